@@ -1,0 +1,106 @@
+"""A rollout's configuration, and the presets users start from."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+GAITS = ("walk", "run")
+EFFORTS = ("metabolic", "activation", "torque")
+
+#: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
+#: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of
+#: a few missed velocity targets, so it shapes the gait without outweighing not falling or the
+#: target speed. The two baselines are scaled to the same order (see objective.py).
+DEFAULT_W_EFFORT = 1.0
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot be simulated; the message names the field."""
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    gait: str = "walk"
+    target_speed: float = 1.25
+    duration: float = 10.0
+    effort: str = "metabolic"
+    planar: bool = False
+    w_effort: float = DEFAULT_W_EFFORT
+    stature: float = 1.75
+    mass: float = 72.0
+    record: bool = False
+    stop_on_fall: bool = True
+    timestep: float = 0.001
+    heading: float = 0.0  # target direction in the ground plane (rad from +x)
+
+    def __post_init__(self):
+        def num(name, lo, hi):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"{name}: expected a finite number, got {v!r}")
+            if not lo <= v <= hi:
+                raise ConfigError(f"{name}: {v} is outside [{lo}, {hi}]")
+
+        if self.gait not in GAITS:
+            raise ConfigError(f"gait: expected one of {', '.join(GAITS)}, got {self.gait!r}")
+        if self.effort not in EFFORTS:
+            raise ConfigError(f"effort: expected one of {', '.join(EFFORTS)}, got {self.effort!r}")
+        num("target_speed", 0.0, 8.0)
+        num("duration", 0.05, 120.0)
+        num("w_effort", 0.0, 100.0)
+        num("stature", 1.0, 2.3)
+        num("mass", 30.0, 200.0)
+        num("timestep", 0.0001, 0.002)
+        num("heading", -math.pi, math.pi)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SimConfig:
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ConfigError(f"{unknown[0]}: unknown configuration field")
+        return cls(**data)
+
+    def replace(self, **changes) -> SimConfig:
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class Preset:
+    name: str
+    config: SimConfig
+    description: str
+
+
+def _presets() -> dict[str, Preset]:
+    out: dict[str, Preset] = {}
+    for gait, speeds in (("walk", (1.0, 1.25, 1.5, 1.75)), ("run", (2.0, 3.0, 4.0, 5.0))):
+        for v in speeds:
+            for planar in (False, True):
+                name = f"{'planar-' if planar else ''}{gait}-{v:g}"
+                if v == int(v):
+                    name = f"{'planar-' if planar else ''}{gait}-{v:.1f}"
+                verb = "walking" if gait == "walk" else "running"
+                out[name] = Preset(
+                    name,
+                    SimConfig(gait=gait, target_speed=v, planar=planar),
+                    f"{verb} at {v:g} m/s, {'planar (sagittal)' if planar else '3D'} model",
+                )
+    return out
+
+
+PRESETS: dict[str, Preset] = _presets()
+
+
+def preset(name: str) -> Preset:
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ConfigError(
+            f"preset: unknown preset {name!r}; choose one of {', '.join(PRESETS)}"
+        ) from None

@@ -1,0 +1,20 @@
+"""What one rollout tells: its cost, the cost's terms, metrics, gait events, recordings."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+
+@dataclass
+class Result:
+    cost: float
+    breakdown: dict[str, float]
+    metrics: dict[str, Any]
+    events: dict[str, dict[str, list[float]]]
+    trajectories: dict[str, Any] | None = None
+    gait_cycle: dict[str, Any] | None = field(default=None)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe (plain floats, ints, lists, None)."""
+        return asdict(self)
