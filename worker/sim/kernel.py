@@ -136,7 +136,9 @@ def _wrap(a):
     return a
 
 
-@njit(cache=True)
+# Not cached on disk: numba cannot cache a function that calls through a ctypes pointer, so
+# each process compiles it once (a few seconds) on its first rollout.
+@njit(cache=False)
 def run_steps(m_addr, d_addr, n_steps, qpos, qvel, qfrc, xpos, xmat, com, sensor, damping,
               qadr, dadr, bid, sadr, C, F, par, mp, mg,
               lce, act, exc, fmtu, fce, vce, metab, tau_m,
@@ -156,6 +158,9 @@ def run_steps(m_addr, d_addr, n_steps, qpos, qvel, qfrc, xpos, xmat, com, sensor
     total_steps = int(round(F[F_DURATION] / dt))
     taken = 0
     nm = mu.N_PER_LEG
+    fs = np.empty(nm)
+    ls = np.empty(nm)
+    u = np.empty(nm)
     for _ in range(n_steps):
         step = int(S[S_STEP])
         if S[S_DONE] != 0.0 or step >= total_steps:
@@ -300,8 +305,6 @@ def run_steps(m_addr, d_addr, n_steps, qpos, qvel, qfrc, xpos, xmat, com, sensor
             k0 = s * nm
             base = 6 + s * N_SIDE_JOINTS
             st = leg[s]
-            fs = np.empty(nm)
-            ls = np.empty(nm)
             for i in range(nm):
                 k = k0 + i
                 cls = MUSCLE_DELAY_CLASS[k]
@@ -309,7 +312,6 @@ def run_steps(m_addr, d_addr, n_steps, qpos, qvel, qfrc, xpos, xmat, com, sensor
                 r = (step - dl) % nbuf if step >= dl else 0
                 fs[i] = buf_f[k, r]
                 ls[i] = buf_l[k, r]
-            u = np.empty(nm)
             u[mu.SOL] = par[P.p_SOL]
             u[mu.TA] = par[P.p_TA]
             u[mu.GAS] = par[P.p_GAS]

@@ -1,0 +1,105 @@
+"""`gaitlab simulate` and `gaitlab model export`: one rollout, and the compiled model as MJCF."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad input: one line on stderr and exit status 2."""
+
+    def error(self, message: str):  # pragma: no cover - exercised through main
+        sys.stderr.write(f"gaitlab {self.prog.split()[-1]}: {message}\n")
+        raise SystemExit(2)
+
+
+def _fail(cmd: str, message: str) -> int:
+    sys.stderr.write(f"gaitlab {cmd}: {message}\n")
+    return 2
+
+
+def simulate_main(argv: list[str]) -> int:
+    from . import PRESETS, ConfigError, ParamError, load_params, param_space, simulate
+
+    p = _Parser(prog="gaitlab simulate", description="Run one rollout and print its cost.")
+    p.add_argument("--preset", default="walk-1.25", help=f"one of: {', '.join(PRESETS)}")
+    p.add_argument("--params", type=Path, help="parameter set (JSON); default: the preset's")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    p.add_argument("--effort", choices=["metabolic", "activation", "torque"])
+    p.add_argument("--target-speed", type=float)
+    p.add_argument("--record", type=Path, help="write the recorded trajectories (JSON) here")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    a = p.parse_args(argv)
+    if a.preset not in PRESETS:
+        return _fail("simulate", f"--preset: unknown preset {a.preset!r}")
+    changes = {}
+    if a.duration is not None:
+        changes["duration"] = a.duration
+    if a.effort:
+        changes["effort"] = a.effort
+    if a.target_speed is not None:
+        changes["target_speed"] = a.target_speed
+    if a.record:
+        changes["record"] = True
+    try:
+        config = PRESETS[a.preset].config.replace(**changes)
+        values = param_space(config).initial
+        if a.params:
+            values = load_params(a.params)
+        result = simulate(values, config)
+    except (ConfigError, ParamError) as e:
+        return _fail("simulate", str(e))
+    except (OSError, json.JSONDecodeError) as e:
+        return _fail("simulate", f"--params: {e}")
+    out = result.to_dict()
+    if a.record:
+        a.record.write_text(json.dumps({k: out[k] for k in ("trajectories", "gait_cycle", "events", "metrics")}))
+        out.pop("trajectories")
+        out.pop("gait_cycle")
+    if a.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    con = Console()
+    t = Table(title=f"{a.preset}: cost {result.cost:.3f}")
+    t.add_column("term")
+    t.add_column("value", justify="right")
+    for k, v in result.breakdown.items():
+        t.add_row(k, f"{v:.4g}")
+    con.print(t)
+    m = Table(title="metrics")
+    m.add_column("metric")
+    m.add_column("value", justify="right")
+    for k, v in result.metrics.items():
+        m.add_row(k, "–" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
+    con.print(m)
+    return 0
+
+
+def model_main(argv: list[str]) -> int:
+    from .body import export_mjcf
+
+    p = _Parser(prog="gaitlab model", description="The compiled model.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    e = sub.add_parser("export", help="write the compiled model as MJCF")
+    e.add_argument("--out", type=Path, required=True)
+    e.add_argument("--planar", action="store_true")
+    e.add_argument("--stature", type=float, default=1.75)
+    e.add_argument("--mass", type=float, default=72.0)
+    a = p.parse_args(argv)
+    try:
+        xml = export_mjcf(a.stature, a.mass, a.planar)
+    except ValueError as err:
+        return _fail("model", str(err))
+    a.out.write_text(xml)
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(simulate_main(sys.argv[1:]))
