@@ -59,7 +59,9 @@ def simulate_main(argv: list[str]) -> int:
         return _fail("simulate", f"--params: {e}")
     out = result.to_dict()
     if a.record:
-        a.record.write_text(json.dumps({k: out[k] for k in ("trajectories", "gait_cycle", "events", "metrics")}))
+        a.record.write_text(
+            json.dumps({k: out[k] for k in ("trajectories", "gait_cycle", "events", "metrics")})
+        )
         out.pop("trajectories")
         out.pop("gait_cycle")
     if a.json:
