@@ -126,9 +126,11 @@ def test_passive_body_falls_and_pays_the_fall_penalty():
     # 100 for each 10 ms evaluation from the fall to the end
     remaining = (cfg.duration - r.metrics["fall_time"]) / 0.01
     assert r.breakdown["fall"] == pytest.approx(100 * remaining, rel=0.03)
-    # and stopping early costs the same as simulating the fallen body to the end
+    # and stopping early costs what simulating the fallen body to the end costs (up to the few
+    # heel strikes of the fallen body, which are evaluation instants too)
     full = simulate(_passive(param_space(cfg)), cfg.replace(stop_on_fall=False))
-    assert full.breakdown["fall"] == pytest.approx(r.breakdown["fall"], rel=0.02)
+    assert full.breakdown["fall"] == pytest.approx(r.breakdown["fall"], rel=0.05)
+    assert full.breakdown["fall"] >= r.breakdown["fall"]
 
 
 def test_standing_still_pays_the_velocity_term():

@@ -50,6 +50,10 @@ HEEL_OFFSET = np.array([-0.0586847, 0.0, 0.005])
 BALL_OFFSET = np.array([0.064702, 0.0, -0.005])
 TOE_BOX = np.array([0.047432, 0.08, 0.025])  # full size
 FRICTION = 1.0  # [ours]: the paper's ODE contact parameters are not available
+#: Passive viscous damping of the muscle-driven joints (N·m·s/rad) [ours]: the tissues' own
+#: damping, which the muscle model lacks. Without it the light foot snaps into plantarflexion
+#: early in swing (tendon recoil on a nearly undamped segment) and the toe catches the floor.
+PASSIVE_DAMPING = {"hip_flexion": 1.0, "knee_flexion": 1.0, "ankle_dorsiflexion": 3.0}
 
 SIDES = ("l", "r")
 
@@ -323,6 +327,7 @@ def build_spec(stature: float = 1.75, mass: float = 72.0, planar: bool = False) 
         j.range = [np.deg2rad(jt.lower_deg), np.deg2rad(jt.upper_deg)]
         j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
         j.armature = 0.01
+        j.damping = [PASSIVE_DAMPING.get(name.rsplit("_", 1)[0], 0.0), 0.0, 0.0]
         return j
 
     z_hip = a.leg_length

@@ -152,6 +152,9 @@ CONTACT_N = 20.0  # N on a foot that counts as ground contact [ours]
 POINT_N = 5.0  # N on one of heel/ball/toe that counts as a contact point [ours]
 FALL_HEIGHT = 0.7
 MAX_STEP_S = 1.0
+#: The toe servo is a spring (kd = 0 in Table 2); this passive damping [ours] keeps the light toe
+#: segment from ringing at its spring's ~9 Hz.
+TOE_DAMPING = 0.5
 SOFT_LIMITS = np.array(
     [
         # lower, upper (rad) for hip flexion, knee flexion, ankle dorsiflexion [ours where Geyer
@@ -549,7 +552,7 @@ def run_steps(
                 (SH_ROT, 0.0, par[P.kp_shoulder], par[P.kd_shoulder]),
                 (EL_FLEX, par[P.elbow_target], par[P.kp_elbow], par[P.kd_elbow]),
                 (EL_PRON, 0.0, par[P.kp_elbow], par[P.kd_elbow]),
-                (TOE, 0.0, par[P.kp_toe], 0.0),
+                (TOE, 0.0, par[P.kp_toe], TOE_DAMPING),
             ):
                 a = qadr[base + jj]
                 if a < 0:
