@@ -151,3 +151,16 @@ def test_effort_models(effort):
     r = simulate(param_space(cfg).initial, cfg)
     assert r.breakdown["effort"] > 0
     assert math.isfinite(r.breakdown["effort"])
+
+
+def test_bootstrap_objective_prefers_walking_on_to_standing():
+    """Under the bootstrap objective, standing still costs more than the same time walking
+    forward; under the paper's, its terms are the same as ever."""
+    standing = load_params(DATA / "standing_planar.json")
+    cfg = SimConfig(planar=True, duration=4.0, objective="bootstrap")
+    r = simulate(standing, cfg)
+    assert set(r.breakdown) == {"effort", "fall", "vel", "progress"}
+    assert r.breakdown["progress"] == pytest.approx(100 * (0.9 * 1.25 * 4.0 - r.metrics["distance_m"]))
+    assert r.cost == pytest.approx(sum(r.breakdown.values()))
+    with pytest.raises(ConfigError, match="objective"):
+        SimConfig(objective="fun")

@@ -7,6 +7,14 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 GAITS = ("walk", "run")
+#: "paper": the supplement's objective (effort + K terms). "bootstrap": a shaped objective for
+#: a controller that does not walk yet, e.g. the supplement's initial values in this body, which
+#: fall within 2 s: under the paper's objective CMA-ES first learns to stop and stand (a fall
+#: costs far more than any slowness), a deep local optimum. The bootstrap cost charges a fall
+#: 100 per second lost instead of 100 per 10 ms, and 100 per metre short of 90 % of the target
+#: speed, so walking on until a late fall beats standing; its result seeds a run with the paper's
+#: objective.
+OBJECTIVES = ("paper", "bootstrap")
 EFFORTS = ("metabolic", "activation", "torque")
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
@@ -34,6 +42,7 @@ class SimConfig:
     stop_on_fall: bool = True
     timestep: float = 0.001
     heading: float = 0.0  # target direction in the ground plane (rad from +x)
+    objective: str = "paper"
 
     def __post_init__(self):
         def num(name, lo, hi):
@@ -47,6 +56,10 @@ class SimConfig:
             raise ConfigError(f"gait: expected one of {', '.join(GAITS)}, got {self.gait!r}")
         if self.effort not in EFFORTS:
             raise ConfigError(f"effort: expected one of {', '.join(EFFORTS)}, got {self.effort!r}")
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(
+                f"objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}"
+            )
         num("target_speed", 0.0, 8.0)
         num("duration", 0.05, 120.0)
         num("w_effort", 0.0, 100.0)

@@ -33,6 +33,7 @@ TORQUE_EFFORT_SCALE = 1e-3
 EVAL_INTERVAL_S = 0.01  # supplement §4: every 20 physics steps of 0.5 ms
 RECORD_INTERVAL_S = 0.01  # trajectories at 100 Hz
 MAX_EVENTS = 4096
+BOOTSTRAP_SPEED_FRACTION = 0.9  # the bootstrap objective's distance goal, of target speed × T
 
 
 @dataclass
@@ -322,8 +323,18 @@ class Rollout:
             "torso": A[K.A_TORSO],
             "foot": A[K.A_FOOT],
         }
-        cost = float(sum(breakdown.values()))
         t_end = S[K.S_T]
+        fell = S[K.S_FELL] != 0.0
+        if c.objective == "bootstrap":
+            lived = S[K.S_FALL_T] if fell else t_end
+            shortfall = max(0.0, BOOTSTRAP_SPEED_FRACTION * c.target_speed * c.duration - distance)
+            breakdown = {
+                "effort": breakdown["effort"],
+                "fall": 100.0 * (c.duration - lived),
+                "vel": breakdown["vel"],
+                "progress": 100.0 * shortfall,
+            }
+        cost = float(sum(breakdown.values()))
         nev = int(S[K.S_NEV])
         ev = self.ev[:nev]
         hs = {
@@ -337,7 +348,6 @@ class Rollout:
         stride_len, stride_freq = _stride_stats(ev)
         hs_all = ev[ev[:, 0] == 0]
         flight = float(np.mean(hs_all[2:, 4])) if len(hs_all) > 2 else 0.0
-        fell = S[K.S_FELL] != 0.0
         speed_last_half = None
         if self.half_com is not None and not fell and t_end > self.half_t:
             speed_last_half = (self._along() - self.half_com) / (t_end - self.half_t)
