@@ -1,0 +1,75 @@
+"""The FastAPI application: `/api` (OpenAPI at /api/openapi.json, docs at /docs) and the dashboard."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import AsyncIterator
+
+from fastapi import APIRouter, FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+
+from backend import dashboard, meta
+from backend.auth.endpoints import router as auth_router
+from backend.db import Database, database_for
+from backend.events.bus import Listener
+from backend.kit import errors
+from backend.kit.context import AppContext
+from backend.queue import TaskQueue
+from backend.runs.endpoints import router as runs_router
+from backend.settings import Settings, get_settings
+from backend.shares.endpoints import router as shares_router
+from backend.version import code_version
+
+DESCRIPTION = """Submit, run and watch muscle-driven gait optimizations.
+
+Authenticate with `Authorization: Bearer <token>`: an API token (`gla_…`) or, read-only for one
+run, a share token (`gls_…`). Errors are `{"detail": …, "errors": [{"field", "reason"}]}`."""
+
+
+def create_app(settings: Settings | None = None, db: Database | None = None) -> FastAPI:
+    settings = settings or get_settings()
+    db = db or database_for(settings)
+    ctx = AppContext(
+        settings=settings,
+        db=db,
+        queue=TaskQueue(settings),
+        listener=Listener(settings.redis_url, settings.sse_poll_interval_s),
+    )
+
+    @contextlib.asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        await ctx.listener.start()
+        try:
+            yield
+        finally:
+            await ctx.listener.stop()
+
+    app = FastAPI(
+        title="gaitlab",
+        version=code_version(),
+        description=DESCRIPTION,
+        openapi_url="/api/openapi.json",
+        docs_url="/docs",
+        redoc_url=None,
+        lifespan=lifespan,
+        max_body_size=settings.max_body_bytes,
+    )
+    app.state.ctx = ctx
+    errors.install(app)
+
+    api = APIRouter(prefix="/api")
+    api.include_router(meta.router)
+    api.include_router(auth_router)
+    api.include_router(runs_router)
+    api.include_router(shares_router)
+    app.include_router(api)
+
+    dashboard.install(app)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST", "DELETE"],
+            allow_headers=["Authorization", "Content-Type", "Last-Event-ID"],
+        )
+    return app

@@ -1,0 +1,107 @@
+"""HTTP handlers for users and API tokens."""
+
+from __future__ import annotations
+
+import datetime as dt
+
+from fastapi import APIRouter, Response
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import select
+
+from backend.auth import service
+from backend.kit.deps import AdminUser, Ctx, CurrentUser
+from backend.kit.errors import invalid, not_found
+from backend.models import User
+
+router = APIRouter(tags=["users"])
+
+
+class UserOut(BaseModel):
+    id: int
+    name: str
+    is_admin: bool
+
+
+class UserCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.@-]+$")
+    is_admin: bool = False
+
+
+class UserCreated(BaseModel):
+    user: UserOut
+    token: str
+
+
+class UserList(BaseModel):
+    items: list[UserOut]
+
+
+class TokenCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(default="", max_length=100)
+
+
+class TokenOut(BaseModel):
+    id: int
+    name: str
+    created_at: dt.datetime
+    last_used_at: dt.datetime | None
+    revoked_at: dt.datetime | None
+
+
+class TokenCreated(BaseModel):
+    id: int
+    name: str
+    token: str
+    created_at: dt.datetime
+
+
+class TokenList(BaseModel):
+    items: list[TokenOut]
+
+
+@router.get("/me", response_model=UserOut)
+def me(user: CurrentUser) -> UserOut:
+    return UserOut.model_validate(user, from_attributes=True)
+
+
+@router.post("/users", status_code=201, response_model=UserCreated)
+def create_user(body: UserCreate, ctx: Ctx, _admin: AdminUser) -> UserCreated:
+    with ctx.db.write() as session:
+        try:
+            user = service.create_user(session, body.name, is_admin=body.is_admin)
+        except service.NameTaken:
+            raise invalid("name", f"a user named {body.name!r} exists") from None
+        _, secret = service.issue_token(session, user, "created by an admin")
+        out = UserOut.model_validate(user, from_attributes=True)
+    return UserCreated(user=out, token=secret)
+
+
+@router.get("/users", response_model=UserList)
+def list_users(ctx: Ctx, _admin: AdminUser) -> UserList:
+    with ctx.db.read() as session:
+        users = session.scalars(select(User).order_by(User.id)).all()
+        return UserList(items=[UserOut.model_validate(u, from_attributes=True) for u in users])
+
+
+@router.post("/tokens", status_code=201, response_model=TokenCreated)
+def create_token(ctx: Ctx, user: CurrentUser, body: TokenCreate | None = None) -> TokenCreated:
+    with ctx.db.write() as session:
+        row, secret = service.issue_token(session, user, (body or TokenCreate()).name)
+        return TokenCreated(id=row.id, name=row.name, token=secret, created_at=row.created_at)
+
+
+@router.get("/tokens", response_model=TokenList)
+def list_tokens(ctx: Ctx, user: CurrentUser) -> TokenList:
+    with ctx.db.read() as session:
+        rows = service.list_tokens(session, user)
+        return TokenList(items=[TokenOut.model_validate(r, from_attributes=True) for r in rows])
+
+
+@router.delete("/tokens/{token_id}", status_code=204, response_class=Response)
+def revoke_token(token_id: int, ctx: Ctx, user: CurrentUser) -> Response:
+    with ctx.db.write() as session:
+        if not service.revoke_token(session, user, token_id):
+            raise not_found("token")
+    return Response(status_code=204)

@@ -1,0 +1,93 @@
+"""Wake-ups for event listeners. The database holds the events; this only says "look now".
+
+With Redis configured, a committed transaction that appended events publishes the run ids on
+one channel, and each API process runs one subscriber that wakes the SSE streams of those runs.
+Without Redis (the embedded default) listeners poll the database; with Redis they still re-read
+it at a slower pace, so a lost message only delays an event.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections import defaultdict
+from collections.abc import Iterable
+
+import redis
+import redis.asyncio as aioredis
+
+CHANNEL = "gaitlab:events"
+log = logging.getLogger(__name__)
+
+
+class Publisher:
+    def __init__(self, redis_url: str | None):
+        self.redis_url = redis_url
+        self._client: redis.Redis | None = None
+
+    def publish(self, run_ids: Iterable[int]) -> None:
+        if not self.redis_url:
+            return
+        try:
+            if self._client is None:
+                self._client = redis.Redis.from_url(self.redis_url, socket_timeout=2)
+            for run_id in run_ids:
+                self._client.publish(CHANNEL, str(run_id))
+        except redis.RedisError as exc:  # listeners fall back to polling
+            log.warning("could not publish event wake-up: %s", exc)
+            self._client = None
+
+
+class Listener:
+    """One per API process: maps wake-ups from Redis to the streams waiting on a run."""
+
+    def __init__(self, redis_url: str | None, poll_interval_s: float):
+        self.redis_url = redis_url
+        self.poll_interval_s = poll_interval_s if not redis_url else max(poll_interval_s, 5.0)
+        self._waiters: dict[int, set[asyncio.Event]] = defaultdict(set)
+        self._task: asyncio.Task[None] | None = None
+
+    async def start(self) -> None:
+        if self.redis_url and self._task is None:
+            self._task = asyncio.create_task(self._subscribe())
+
+    async def stop(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await self._task
+            self._task = None
+
+    async def _subscribe(self) -> None:
+        while True:
+            try:
+                client = aioredis.Redis.from_url(self.redis_url)
+                async with client.pubsub() as pubsub:
+                    await pubsub.subscribe(CHANNEL)
+                    async for message in pubsub.listen():
+                        if message.get("type") != "message":
+                            continue
+                        with contextlib.suppress(ValueError):
+                            self.wake(int(message["data"]))
+            except asyncio.CancelledError:
+                raise
+            except Exception as exc:  # keep serving by polling; retry the subscription
+                log.warning("event subscription lost: %s", exc)
+                await asyncio.sleep(1.0)
+
+    def wake(self, run_id: int) -> None:
+        for waiter in self._waiters.get(run_id, ()):
+            waiter.set()
+
+    async def wait(self, run_id: int, timeout_s: float | None = None) -> None:
+        """Return when the run may have new events (woken, or the poll interval passed)."""
+        waiter = asyncio.Event()
+        self._waiters[run_id].add(waiter)
+        try:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(waiter.wait(), timeout_s or self.poll_interval_s)
+        finally:
+            self._waiters[run_id].discard(waiter)
+            if not self._waiters[run_id]:
+                self._waiters.pop(run_id, None)

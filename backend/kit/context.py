@@ -1,0 +1,18 @@
+"""What every request handler shares: settings, database, task queue, event listener."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from backend.db import Database
+from backend.events.bus import Listener
+from backend.queue import TaskQueue
+from backend.settings import Settings
+
+
+@dataclass
+class AppContext:
+    settings: Settings
+    db: Database
+    queue: TaskQueue
+    listener: Listener

@@ -1,0 +1,347 @@
+"""HTTP handlers of the runs domain: translate between HTTP and RunService / the repository."""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import json
+from collections.abc import AsyncIterator
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Header, Query, Request, Response
+from fastapi.responses import JSONResponse
+from fastapi.sse import EventSourceResponse, ServerSentEvent
+from starlette.concurrency import run_in_threadpool
+
+from backend.events.store import events_after
+from backend.kit.deps import Ctx, CurrentPrincipal, CurrentUser
+from backend.kit.errors import invalid, not_found
+from backend.models import Run
+from backend.runs import repository
+from backend.runs.schemas import (
+    CandidateList,
+    CandidateOut,
+    GenerationList,
+    RecordingList,
+    RecordingSummary,
+    RunCreate,
+    RunList,
+    RunOptions,
+    RunOut,
+)
+from backend.runs.service import RunService, generation_out, run_out
+from backend.runs.state import TERMINAL, Action, RunState
+
+router = APIRouter(tags=["runs"])
+
+
+def _service(ctx: Ctx) -> RunService:
+    return RunService(ctx.db, ctx.queue)
+
+
+def readable_run(ctx: Ctx, principal: CurrentPrincipal, run_id: int) -> Run:
+    """The run if the principal may read it; 404 otherwise (a share link hides other runs)."""
+    if not principal.can_read(run_id):
+        raise not_found()
+    with ctx.db.read() as session:
+        run = repository.get_run(session, run_id)
+    if run is None:
+        raise not_found()
+    return run
+
+
+@router.post("/runs", status_code=201, response_model=RunOut)
+def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser) -> RunOut:
+    return run_out(_service(ctx).create(user, body))
+
+
+@router.get("/runs", response_model=RunList)
+def list_runs(
+    ctx: Ctx,
+    user: CurrentUser,
+    state: Annotated[list[RunState] | None, Query()] = None,
+    preset: str | None = None,
+    owner: Annotated[str | None, Query(description="a user name, or 'me'")] = None,
+    sort: Literal[
+        "created_at",
+        "-created_at",
+        "updated_at",
+        "-updated_at",
+        "best_cost",
+        "-best_cost",
+        "id",
+        "-id",
+    ] = "-created_at",
+    limit: Annotated[int, Query(ge=1, le=200)] = 50,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> RunList:
+    from sqlalchemy import select
+
+    from backend.models import User
+
+    with ctx.db.read() as session:
+        owner_id: int | None = None
+        if owner == "me":
+            owner_id = user.id
+        elif owner:
+            owner_id = session.scalar(select(User.id).where(User.name == owner))
+            if owner_id is None:
+                return RunList(items=[], total=0, limit=limit, offset=offset)
+        runs, total = repository.list_runs(
+            session,
+            states=[s.value for s in state or []],
+            preset=preset,
+            owner_id=owner_id,
+            sort=sort,
+            limit=limit,
+            offset=offset,
+        )
+        items = [run_out(r) for r in runs]
+    return RunList(items=items, total=total, limit=limit, offset=offset)
+
+
+@router.get("/runs/{run_id}", response_model=RunOut)
+def read_run(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> RunOut:
+    return run_out(readable_run(ctx, principal, run_id))
+
+
+@router.post("/runs/{run_id}/pause", response_model=RunOut)
+def pause_run(run_id: int, ctx: Ctx, user: CurrentUser) -> RunOut:
+    return run_out(_service(ctx).act(user, run_id, Action.PAUSE))
+
+
+@router.post("/runs/{run_id}/resume", response_model=RunOut)
+def resume_run(run_id: int, ctx: Ctx, user: CurrentUser) -> RunOut:
+    return run_out(_service(ctx).act(user, run_id, Action.RESUME))
+
+
+@router.post("/runs/{run_id}/cancel", response_model=RunOut)
+def cancel_run(run_id: int, ctx: Ctx, user: CurrentUser) -> RunOut:
+    return run_out(_service(ctx).act(user, run_id, Action.CANCEL))
+
+
+@router.post("/runs/{run_id}/clone", status_code=201, response_model=RunOut)
+def clone_run(
+    run_id: int, ctx: Ctx, user: CurrentUser, changes: RunOptions | None = None
+) -> RunOut:
+    return run_out(_service(ctx).clone(user, run_id, changes or RunOptions()))
+
+
+@router.get("/runs/{run_id}/generations", response_model=GenerationList)
+def list_generations(
+    run_id: int,
+    ctx: Ctx,
+    principal: CurrentPrincipal,
+    since: Annotated[int, Query(ge=0)] = 0,
+    max_points: Annotated[int | None, Query(ge=3, le=100_000)] = None,
+) -> GenerationList:
+    readable_run(ctx, principal, run_id)
+    with ctx.db.read() as session:
+        if max_points is None:
+            rows = repository.generations(session, run_id, since)
+            total, downsampled = len(rows), False
+        else:
+            points = repository.generation_costs(session, run_id, since)
+            keep = repository.downsample(points, max_points)
+            total, downsampled = len(points), len(keep) < len(points)
+            rows = (
+                repository.generations(session, run_id, since, keep)
+                if downsampled
+                else repository.generations(session, run_id, since)
+            )
+        items = [generation_out(g) for g in rows]
+    return GenerationList(run_id=run_id, total=total, downsampled=downsampled, items=items)
+
+
+@router.get("/runs/{run_id}/generations/{index}/candidates", response_model=CandidateList)
+def list_candidates(
+    run_id: int, index: int, ctx: Ctx, principal: CurrentPrincipal
+) -> CandidateList:
+    readable_run(ctx, principal, run_id)
+    with ctx.db.read() as session:
+        rows = repository.candidates(session, run_id, index)
+    if not rows:
+        raise not_found("generation")
+    items = [CandidateOut.model_validate(c, from_attributes=True) for c in rows]
+    return CandidateList(run_id=run_id, generation=index, items=items)
+
+
+@router.get("/runs/{run_id}/best")
+def best_parameters(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> JSONResponse:
+    run = readable_run(ctx, principal, run_id)
+    if not run.best_values:
+        raise not_found("best parameters (no generation told yet)")
+    document = {
+        "run_id": run.id,
+        "generation": run.best_generation,
+        "cost": run.best_cost,
+        "preset": run.preset,
+        "sim": run.sim,
+        "values": run.best_values,
+    }
+    return JSONResponse(
+        document,
+        headers={"Content-Disposition": f'attachment; filename="run-{run.id}-best.json"'},
+    )
+
+
+@router.get("/runs/{run_id}/recordings", response_model=RecordingList)
+def list_recordings(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> RecordingList:
+    readable_run(ctx, principal, run_id)
+    with ctx.db.read() as session:
+        rows = repository.recordings(session, run_id)
+        items = [RecordingSummary.model_validate(r, from_attributes=True) for r in rows]
+    return RecordingList(items=items)
+
+
+@router.get(
+    "/runs/{run_id}/recordings/{which}",
+    responses={200: {"content": {"application/json": {}}}},
+    response_class=Response,
+)
+def read_recording(
+    run_id: int,
+    which: str,
+    ctx: Ctx,
+    principal: CurrentPrincipal,
+    accept_encoding: Annotated[str, Header()] = "",
+) -> Response:
+    readable_run(ctx, principal, run_id)
+    if which == "latest":
+        generation = None
+    elif which.isdigit():
+        generation = int(which)
+    else:
+        raise invalid("which", "expected a generation index or 'latest'")
+    with ctx.db.read() as session:
+        row = repository.recording(session, run_id, generation)
+        data = row.data if row is not None else None
+    if data is None:
+        raise not_found("recording")
+    if "gzip" in accept_encoding.lower():
+        return Response(
+            data,
+            media_type="application/json",
+            headers={"Content-Encoding": "gzip", "Vary": "Accept-Encoding"},
+        )
+    return Response(gzip.decompress(data), media_type="application/json")
+
+
+def _flat_scalars(prefix: str, values: dict[str, Any] | None) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in (values or {}).items():
+        if value is None or isinstance(value, bool | int | float | str):
+            out[f"{prefix}.{key}"] = value
+    return out
+
+
+@router.get("/runs/{run_id}/export", response_class=Response)
+def export_history(
+    run_id: int,
+    ctx: Ctx,
+    principal: CurrentPrincipal,
+    format: Literal["csv", "json"] = "csv",  # noqa: A002 (the query parameter's name)
+) -> Response:
+    run = readable_run(ctx, principal, run_id)
+    with ctx.db.read() as session:
+        items = [
+            generation_out(g).model_dump(mode="json")
+            for g in repository.generations(session, run_id)
+        ]
+    filename = f"run-{run_id}-history.{format}"
+    headers = {"Content-Disposition": f'attachment; filename="{filename}"'}
+    if format == "json":
+        body = {"run": run_out(run).model_dump(mode="json"), "generations": items}
+        return Response(json.dumps(body), media_type="application/json", headers=headers)
+    base = [
+        "index",
+        "best_cost",
+        "median_cost",
+        "worst_cost",
+        "run_best_cost",
+        "best_index",
+        "sigma",
+        "wall_time_s",
+        "worker",
+        "created_at",
+    ]
+    rows = []
+    extra: dict[str, None] = {}
+    for g in items:
+        row = {key: g[key] for key in base}
+        flat = _flat_scalars("breakdown", g["best_breakdown"]) | _flat_scalars(
+            "metrics", g["best_metrics"]
+        )
+        extra.update(dict.fromkeys(flat))
+        rows.append(row | flat)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=base + sorted(extra), extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(rows)
+    return Response(buffer.getvalue(), media_type="text/csv", headers=headers)
+
+
+@router.get("/runs/{run_id}/model", response_class=Response)
+def compiled_model(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> Response:
+    readable_run(ctx, principal, run_id)
+    with ctx.db.read() as session:
+        run = repository.get_run(session, run_id)
+        mjcf = run.model_mjcf if run is not None else None
+    if not mjcf:
+        raise not_found("model (stored when the run starts)")
+    return Response(
+        mjcf,
+        media_type="application/xml",
+        headers={"Content-Disposition": f'inline; filename="run-{run_id}.xml"'},
+    )
+
+
+@router.get("/runs/{run_id}/events", response_class=EventSourceResponse)
+async def run_events(
+    run_id: int,
+    request: Request,
+    ctx: Ctx,
+    principal: CurrentPrincipal,
+    last_event_id_header: Annotated[str | None, Header(alias="Last-Event-ID")] = None,
+    last_event_id: Annotated[int | None, Query(ge=0)] = None,
+) -> AsyncIterator[ServerSentEvent]:
+    await run_in_threadpool(readable_run, ctx, principal, run_id)
+    after = last_event_id or 0
+    if last_event_id_header and last_event_id_header.strip().isdigit():
+        after = max(after, int(last_event_id_header.strip()))
+    settings = ctx.settings
+
+    def fetch(after_seq: int) -> tuple[list[tuple[int, str, dict[str, Any]]], str | None]:
+        with ctx.db.read() as session:
+            # the state first: a terminal state read here has its event in the rows below
+            run = session.get(Run, run_id)
+            state = run.state if run is not None else None
+            rows = [(e.seq, e.kind, e.payload) for e in events_after(session, run_id, after_seq)]
+            return rows, state
+
+    yield ServerSentEvent(comment="connected", retry=3000)
+    idle_s = 0.0
+    while True:
+        rows, state = await run_in_threadpool(fetch, after)
+        for seq, kind, payload in rows:
+            after = seq
+            yield ServerSentEvent(id=str(seq), event=kind, data=payload)
+            if kind == "state" and payload.get("state") in TERMINAL:
+                return
+        if not rows:
+            if state is None:
+                return
+            if state in TERMINAL:
+                # everything up to the terminal state event was delivered before
+                return
+        if await request.is_disconnected():
+            return
+        if rows:
+            idle_s = 0.0
+            continue
+        await ctx.listener.wait(run_id, settings.sse_poll_interval_s)
+        idle_s += settings.sse_poll_interval_s
+        if idle_s >= settings.sse_ping_interval_s:
+            idle_s = 0.0
+            yield ServerSentEvent(comment="ping")

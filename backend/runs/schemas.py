@@ -1,0 +1,219 @@
+"""Request and response bodies of the runs domain."""
+
+from __future__ import annotations
+
+import datetime as dt
+import re
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from backend.presets import PRESETS
+
+PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
+SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
+
+
+class WarmStart(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    run_id: int | None = Field(default=None, ge=1, description="start from this run's best")
+    values: dict[str, float] | None = Field(default=None, description="start from these values")
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> WarmStart:
+        if (self.run_id is None) == (self.values is None):
+            raise ValueError("give exactly one of run_id or values")
+        if self.values is not None:
+            if not self.values:
+                raise ValueError("values must name at least one parameter")
+            for name in self.values:
+                if not PARAM_NAME.match(name):
+                    raise ValueError(f"not a parameter name: {name!r}")
+        return self
+
+
+class RunOptions(BaseModel):
+    """Everything a run can be configured with; all optional so that a clone can change a few."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str | None = Field(default=None, max_length=200)
+    preset: str | None = None
+    target_speed: float | None = Field(default=None, ge=0.3, le=8.0)
+    gait: Literal["walk", "run"] | None = None
+    effort: Literal["metabolic", "activation", "torque"] | None = None
+    duration: float | None = Field(default=None, ge=0.2, le=60.0)
+    planar: bool | None = None
+    popsize: int | None = Field(default=None, ge=2, le=512)
+    sigma0: float | None = Field(default=None, gt=0.0, le=2.0)
+    generations: int | None = Field(default=None, ge=1, le=100_000)
+    seed: int | None = Field(default=None, ge=0, le=2**31 - 1)
+    time_budget_s: float | None = Field(default=None, gt=0.0, le=30 * 86400)
+    tolfun: float | None = Field(default=None, ge=0.0, le=1e6)
+    stagnation_generations: int | None = Field(default=None, ge=1, le=100_000)
+    free: list[str] | None = Field(default=None, max_length=1000)
+    warm_start: WarmStart | None = None
+
+    @field_validator("preset")
+    @classmethod
+    def _known_preset(cls, value: str | None) -> str | None:
+        if value is not None and value not in PRESETS:
+            raise ValueError(f"unknown preset {value!r}; known: {', '.join(PRESETS)}")
+        return value
+
+    @field_validator("free")
+    @classmethod
+    def _free_names(cls, value: list[str] | None) -> list[str] | None:
+        if value is None:
+            return None
+        if not value:
+            raise ValueError("free must name at least one parameter (or be omitted)")
+        for name in value:
+            if not PARAM_NAME.match(name):
+                raise ValueError(f"not a parameter name: {name!r}")
+        if len(set(value)) != len(value):
+            raise ValueError("free names a parameter twice")
+        return value
+
+
+class RunCreate(RunOptions):
+    preset: str = Field(description="a name from GET /api/presets")  # type: ignore[assignment]
+
+
+DEFAULTS: dict[str, Any] = {
+    "name": "",
+    "popsize": 16,
+    "sigma0": 0.3,
+    "generations": 100,
+    "time_budget_s": None,
+    "tolfun": 1e-6,
+    "stagnation_generations": 30,
+    "free": None,
+    "warm_start": None,
+}
+
+
+class RunConfig(BaseModel):
+    """A run's complete configuration, as stored: defaults filled in, seed chosen."""
+
+    name: str
+    preset: str
+    target_speed: float
+    gait: Literal["walk", "run"]
+    effort: Literal["metabolic", "activation", "torque"]
+    duration: float
+    planar: bool
+    popsize: int
+    sigma0: float
+    generations: int
+    seed: int
+    time_budget_s: float | None
+    tolfun: float
+    stagnation_generations: int
+    free: list[str] | None
+    warm_start: WarmStart | None
+
+    def sim(self) -> dict[str, Any]:
+        return {key: getattr(self, key) for key in SIM_FIELDS}
+
+    def optimizer(self) -> dict[str, Any]:
+        return {
+            "popsize": self.popsize,
+            "sigma0": self.sigma0,
+            "seed": self.seed,
+            "max_generations": self.generations,
+            "time_budget_s": self.time_budget_s,
+            "tolfun": self.tolfun,
+            "stagnation_generations": self.stagnation_generations,
+        }
+
+
+class Owner(BaseModel):
+    id: int
+    name: str
+
+
+class Progress(BaseModel):
+    generation: int
+    max_generations: int
+    fraction: float
+    evaluations: int
+
+
+class RunOut(BaseModel):
+    id: int
+    name: str
+    state: str
+    owner: Owner
+    preset: str
+    config: dict[str, Any]
+    sim: dict[str, Any]
+    seed: int
+    code_version: str
+    created_at: dt.datetime
+    started_at: dt.datetime | None
+    finished_at: dt.datetime | None
+    updated_at: dt.datetime
+    progress: Progress
+    best_cost: float | None
+    best_generation: int | None
+    stop_reason: str | None
+    error: str | None
+    parent_id: int | None
+    has_model: bool
+
+
+class RunList(BaseModel):
+    items: list[RunOut]
+    total: int
+    limit: int
+    offset: int
+
+
+class GenerationOut(BaseModel):
+    index: int
+    best_cost: float
+    median_cost: float
+    worst_cost: float
+    best_index: int
+    best_breakdown: dict[str, float]
+    best_metrics: dict[str, Any]
+    sigma: float | None
+    wall_time_s: float
+    worker: str | None
+    created_at: dt.datetime
+    run_best_cost: float
+
+
+class GenerationList(BaseModel):
+    run_id: int
+    total: int
+    downsampled: bool
+    items: list[GenerationOut]
+
+
+class CandidateOut(BaseModel):
+    index: int
+    cost: float | None
+    breakdown: dict[str, float] | None
+    metrics: dict[str, Any] | None
+    values: dict[str, float]
+    error: str | None
+    worker: str | None
+
+
+class CandidateList(BaseModel):
+    run_id: int
+    generation: int
+    items: list[CandidateOut]
+
+
+class RecordingSummary(BaseModel):
+    generation: int
+    cost: float
+    created_at: dt.datetime
+
+
+class RecordingList(BaseModel):
+    items: list[RecordingSummary]

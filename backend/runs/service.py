@@ -1,0 +1,168 @@
+"""What can be done to runs: create, change state, clone. HTTP handlers only translate."""
+
+from __future__ import annotations
+
+import secrets
+from typing import Any
+
+from pydantic import ValidationError
+
+from backend.db import Database
+from backend.kit.errors import ApiError, conflict, forbidden, invalid, not_found
+from backend.models import Run, User
+from backend.presets import PRESETS
+from backend.queue import TaskQueue
+from backend.runs import repository
+from backend.runs.schemas import (
+    DEFAULTS,
+    SIM_FIELDS,
+    GenerationOut,
+    Owner,
+    Progress,
+    RunConfig,
+    RunCreate,
+    RunOptions,
+    RunOut,
+)
+from backend.runs.state import Action, RunState, TransitionError, transition
+from backend.version import code_version
+
+START_RUN = "gaitlab.start_run"
+ADVANCE_RUN = "gaitlab.advance_run"
+
+
+def run_out(run: Run) -> RunOut:
+    done = run.generation
+    return RunOut(
+        id=run.id,
+        name=run.name,
+        state=run.state,
+        owner=Owner(id=run.owner.id, name=run.owner.name),
+        preset=run.preset,
+        config=run.config,
+        sim=run.sim,
+        seed=run.seed,
+        code_version=run.code_version,
+        created_at=run.created_at,
+        started_at=run.started_at,
+        finished_at=run.finished_at,
+        updated_at=run.updated_at,
+        progress=Progress(
+            generation=done,
+            max_generations=run.max_generations,
+            fraction=min(1.0, done / run.max_generations) if run.max_generations else 0.0,
+            evaluations=run.evaluations,
+        ),
+        best_cost=run.best_cost,
+        best_generation=run.best_generation,
+        stop_reason=run.stop_reason,
+        error=run.error,
+        parent_id=run.parent_id,
+        has_model=bool(run.has_model),
+    )
+
+
+def generation_out(g: Any) -> GenerationOut:
+    return GenerationOut.model_validate(g, from_attributes=True)
+
+
+def resolve_config(fields: dict[str, Any]) -> RunConfig:
+    """The complete configuration: defaults, then the preset, then the given fields."""
+    preset = PRESETS[fields["preset"]]
+    data: dict[str, Any] = dict(DEFAULTS)
+    data.update({key: getattr(preset, key) for key in SIM_FIELDS})
+    data.update({key: value for key, value in fields.items() if value is not None})
+    if data.get("seed") is None:
+        data["seed"] = secrets.randbelow(2**31)
+    return RunConfig.model_validate(data)
+
+
+class RunService:
+    def __init__(self, db: Database, queue: TaskQueue):
+        self.db = db
+        self.queue = queue
+
+    # ------------------------------------------------------------------ creation
+    def create(self, user: User, body: RunCreate, *, parent_id: int | None = None) -> Run:
+        config = resolve_config(body.model_dump(exclude_unset=True))
+        with self.db.write() as session:
+            start_values = self._start_values(session, config)
+            stored = config.model_dump(mode="json")
+            stored["start_values"] = start_values
+            run = Run(
+                name=config.name,
+                owner_id=user.id,
+                parent_id=parent_id,
+                preset=config.preset,
+                config=stored,
+                sim=config.sim(),
+                seed=config.seed,
+                code_version=code_version(),
+                state=RunState.QUEUED.value,
+                max_generations=config.generations,
+            )
+            session.add(run)
+            session.flush()
+            run_id = run.id
+        self.queue.send(START_RUN, run_id)
+        return self.get(run_id)
+
+    def _start_values(self, session: Any, config: RunConfig) -> dict[str, float] | None:
+        warm = config.warm_start
+        if warm is None:
+            return None
+        if warm.values is not None:
+            return dict(warm.values)
+        source = repository.get_run(session, int(warm.run_id or 0))
+        if source is None:
+            raise invalid("warm_start.run_id", f"run {warm.run_id} does not exist")
+        if not source.best_values:
+            raise invalid("warm_start.run_id", f"run {warm.run_id} has no best parameters yet")
+        return dict(source.best_values)
+
+    def clone(self, user: User, run_id: int, changes: RunOptions) -> Run:
+        with self.db.read() as session:
+            source = repository.get_run(session, run_id)
+            if source is None:
+                raise not_found()
+            base = {k: v for k, v in source.config.items() if k != "start_values"}
+        delta = changes.model_dump(exclude_unset=True)
+        if "preset" in delta and delta["preset"] != base["preset"]:
+            for key in SIM_FIELDS:  # the new preset's own values unless changed too
+                base.pop(key, None)
+        base.update(delta)
+        if "name" not in delta:
+            base["name"] = f"clone of {source.name or f'run {source.id}'}"[:200]
+        try:
+            body = RunCreate.model_validate(base)
+        except ValidationError as exc:
+            errors = [
+                {"field": ".".join(str(p) for p in e["loc"]), "reason": e["msg"]}
+                for e in exc.errors()
+            ]
+            raise ApiError(422, "invalid clone", errors) from exc
+        return self.create(user, body, parent_id=source.id)
+
+    # ------------------------------------------------------------------ reading
+    def get(self, run_id: int) -> Run:
+        with self.db.read() as session:
+            run = repository.get_run(session, run_id)
+            if run is None:
+                raise not_found()
+            return run
+
+    # ------------------------------------------------------------------ state changes
+    def act(self, user: User, run_id: int, action: Action) -> Run:
+        with self.db.write() as session:
+            run = repository.get_run(session, run_id)
+            if run is None:
+                raise not_found()
+            if not (user.is_admin or user.id == run.owner_id):
+                raise forbidden("only the run's owner or an admin can change it")
+            try:
+                transition(session, run, action)
+            except TransitionError as exc:
+                raise conflict(str(exc)) from exc
+        if action is Action.RESUME:
+            self.queue.send(ADVANCE_RUN, run_id)
+        return self.get(run_id)

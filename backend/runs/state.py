@@ -1,0 +1,130 @@
+"""The run state machine: every change of a run's state goes through `transition`.
+
+    QUEUED → RUNNING ⇄ PAUSED → COMPLETED | CANCELLED | FAILED
+
+A transition is a compare-and-set on the stored state (`UPDATE … WHERE state = :old`), so
+concurrent writers (the API pausing, a worker completing) never overwrite each other: the loser
+gets `TransitionError` with the state it lost to. Each transition appends a `state` event.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Any
+
+from sqlalchemy import update
+from sqlalchemy.orm import Session
+from sqlalchemy.orm.attributes import set_committed_value
+
+from backend.events.store import append_event
+from backend.models import Run, utcnow
+
+
+class RunState(enum.StrEnum):
+    QUEUED = "QUEUED"
+    RUNNING = "RUNNING"
+    PAUSED = "PAUSED"
+    COMPLETED = "COMPLETED"
+    CANCELLED = "CANCELLED"
+    FAILED = "FAILED"
+
+
+class Action(enum.StrEnum):
+    START = "start"
+    PAUSE = "pause"
+    RESUME = "resume"
+    COMPLETE = "complete"
+    CANCEL = "cancel"
+    FAIL = "fail"
+
+
+S, A = RunState, Action
+
+TRANSITIONS: dict[tuple[RunState, Action], RunState] = {
+    (S.QUEUED, A.START): S.RUNNING,
+    (S.QUEUED, A.CANCEL): S.CANCELLED,
+    (S.QUEUED, A.FAIL): S.FAILED,
+    (S.RUNNING, A.PAUSE): S.PAUSED,
+    (S.RUNNING, A.COMPLETE): S.COMPLETED,
+    (S.RUNNING, A.CANCEL): S.CANCELLED,
+    (S.RUNNING, A.FAIL): S.FAILED,
+    (S.PAUSED, A.RESUME): S.RUNNING,
+    # the generation in flight when the run was paused may be its last one
+    (S.PAUSED, A.COMPLETE): S.COMPLETED,
+    (S.PAUSED, A.CANCEL): S.CANCELLED,
+    (S.PAUSED, A.FAIL): S.FAILED,
+}
+
+TERMINAL = frozenset({S.COMPLETED, S.CANCELLED, S.FAILED})
+# states in which the evaluations of a generation already dispatched still run
+EVALUATING = frozenset({S.RUNNING, S.PAUSED})
+
+
+class TransitionError(Exception):
+    """The action is not allowed from the run's current state."""
+
+    def __init__(self, state: RunState, action: Action):
+        self.state = state
+        self.action = action
+        super().__init__(f"cannot {action.value} a run that is {state.value}")
+
+
+def next_state(state: RunState | str, action: Action | str) -> RunState:
+    state, action = RunState(state), Action(action)
+    try:
+        return TRANSITIONS[(state, action)]
+    except KeyError:
+        raise TransitionError(state, action) from None
+
+
+def allowed_actions(state: RunState | str) -> list[Action]:
+    return [a for (s, a) in TRANSITIONS if s == RunState(state)]
+
+
+def transition(
+    session: Session,
+    run: Run,
+    action: Action | str,
+    *,
+    error: str | None = None,
+    stop_reason: str | None = None,
+) -> RunState:
+    """Apply `action` to `run` inside the caller's transaction; returns the new state."""
+    old = RunState(run.state)
+    new = next_state(old, action)
+    now = utcnow()
+    values: dict[str, Any] = {"state": new.value, "updated_at": now}
+    if new is S.RUNNING and run.started_at is None:
+        values["started_at"] = now
+    if new in TERMINAL:
+        values["finished_at"] = now
+    if error is not None:
+        values["error"] = error[:10_000]
+    if stop_reason is not None:
+        values["stop_reason"] = stop_reason
+    if new is S.RUNNING:
+        values["progress_at"] = now  # a resumed run is not stale
+    result = session.execute(
+        update(Run)
+        .where(Run.id == run.id, Run.state == old.value)
+        .values(**values)
+        .execution_options(synchronize_session=False)
+    )
+    if result.rowcount != 1:
+        session.refresh(run)
+        raise TransitionError(RunState(run.state), Action(action))
+    for key, value in values.items():
+        set_committed_value(run, key, value)  # mirror the stored row without a second UPDATE
+    append_event(
+        session,
+        run.id,
+        "state",
+        {
+            "run_id": run.id,
+            "state": new.value,
+            "previous": old.value,
+            "stop_reason": values.get("stop_reason", run.stop_reason),
+            "error": values.get("error", run.error),
+        },
+    )
+    return new

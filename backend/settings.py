@@ -1,0 +1,84 @@
+"""Typed settings, read from `GAITLAB_*` environment variables (or a `.env` file).
+
+The embedded default needs no server: SQLite under ./var and kombu's filesystem broker.
+Production sets `GAITLAB_DATABASE_URL=postgresql+psycopg://…` and `GAITLAB_BROKER_URL=redis://…`.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1"}
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="GAITLAB_", env_file=".env", extra="ignore")
+
+    var_dir: Path = Path("var")
+    database_url: str | None = None  # default: sqlite:///<var_dir>/gaitlab.sqlite
+    broker_url: str | None = None  # default: kombu filesystem transport under <var_dir>/broker
+    result_backend: str | None = None  # for the stateless evaluate_batch task only
+    redis_url: str | None = None  # pub/sub wake-ups for SSE; default: broker_url if redis://
+
+    host: str = "127.0.0.1"
+    port: int = 8000
+    public_url: str | None = None  # e.g. https://gait.example.org, used in share links
+    admin_token: str | None = None  # fixed admin token (required for a public bind)
+    secret_key: str | None = None  # alternative proof that auth was configured on purpose
+    cors_origins: list[str] = Field(default_factory=list)
+    max_body_bytes: int = 1 << 20
+
+    # worker
+    task_time_limit_s: int = 600  # hard limit per evaluation task
+    worker_max_tasks_per_child: int = 200
+    eval_chunk_size: int = 0  # candidates per evaluation task; 0 = popsize / (2 · CPUs)
+    broker_polling_interval_s: float = 0.1  # filesystem broker only
+    visibility_timeout_s: int = 3600  # redis: unacked messages come back after this
+    recordings_kept: int = 3
+
+    # watchdog
+    watchdog_interval_s: float = 10.0
+    stale_after_s: float = 120.0  # a RUNNING run with no progress for this long is re-driven
+
+    # events
+    sse_poll_interval_s: float = 0.5  # database polling when no Redis wakes the listener
+    sse_ping_interval_s: float = 15.0
+
+    @model_validator(mode="after")
+    def _defaults(self) -> Settings:
+        if self.database_url is None:
+            self.database_url = f"sqlite:///{(self.var_dir / 'gaitlab.sqlite').as_posix()}"
+        if self.broker_url is None:
+            self.broker_url = "filesystem://"
+        if self.redis_url is None and self.broker_url.startswith(("redis://", "rediss://")):
+            self.redis_url = self.broker_url
+        return self
+
+    @property
+    def is_sqlite(self) -> bool:
+        return str(self.database_url).startswith("sqlite")
+
+    @property
+    def broker_folder(self) -> Path:
+        return (self.var_dir / "broker").resolve()
+
+    @property
+    def is_public_bind(self) -> bool:
+        return self.host not in LOCAL_HOSTS
+
+    def check_bind(self) -> None:
+        """Refuse a public bind without deliberately configured auth."""
+        if self.is_public_bind and not (self.admin_token or self.secret_key):
+            raise ValueError(
+                f"refusing to listen on {self.host}: set GAITLAB_ADMIN_TOKEN (or "
+                "GAITLAB_SECRET_KEY) before binding a public address"
+            )
+
+
+@functools.cache
+def get_settings() -> Settings:
+    return Settings()

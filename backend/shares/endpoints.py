@@ -1,0 +1,100 @@
+"""HTTP handlers for share links."""
+
+from __future__ import annotations
+
+import datetime as dt
+
+from fastapi import APIRouter, Response
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.auth import service as auth
+from backend.kit.deps import Ctx, CurrentUser
+from backend.kit.errors import ApiError, forbidden, not_found
+from backend.models import Run, ShareLink
+from backend.runs.schemas import RunOut
+from backend.runs.service import run_out
+from backend.shares import service
+
+router = APIRouter(tags=["shares"])
+
+
+class ShareCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    label: str = Field(default="", max_length=200)
+
+
+class ShareOut(BaseModel):
+    id: int
+    run_id: int
+    label: str
+    created_at: dt.datetime
+    revoked_at: dt.datetime | None
+
+
+class ShareCreated(ShareOut):
+    token: str
+    url: str
+
+
+class ShareList(BaseModel):
+    items: list[ShareOut]
+
+
+class SharedRun(BaseModel):
+    run_id: int
+    run: RunOut
+
+
+def _owned_run(session, user, run_id: int) -> Run:  # type: ignore[no-untyped-def]
+    run = session.get(Run, run_id)
+    if run is None:
+        raise not_found()
+    if not (user.is_admin or user.id == run.owner_id):
+        raise forbidden("only the run's owner or an admin can share it")
+    return run
+
+
+@router.post("/runs/{run_id}/shares", status_code=201, response_model=ShareCreated)
+def create_share(
+    run_id: int, ctx: Ctx, user: CurrentUser, body: ShareCreate | None = None
+) -> ShareCreated:
+    with ctx.db.write() as session:
+        _owned_run(session, user, run_id)
+        link, secret = service.create_share(session, run_id, user, (body or ShareCreate()).label)
+        out = ShareOut.model_validate(link, from_attributes=True)
+    base = (ctx.settings.public_url or "").rstrip("/")
+    return ShareCreated(**out.model_dump(), token=secret, url=f"{base}/share/{secret}")
+
+
+@router.get("/runs/{run_id}/shares", response_model=ShareList)
+def list_shares(run_id: int, ctx: Ctx, user: CurrentUser) -> ShareList:
+    with ctx.db.read() as session:
+        _owned_run(session, user, run_id)
+        items = [
+            ShareOut.model_validate(s, from_attributes=True)
+            for s in service.shares_of(session, run_id)
+        ]
+    return ShareList(items=items)
+
+
+@router.delete("/shares/{share_id}", status_code=204, response_class=Response)
+def revoke_share(share_id: int, ctx: Ctx, user: CurrentUser) -> Response:
+    with ctx.db.write() as session:
+        link = session.get(ShareLink, share_id)
+        if link is None:
+            raise not_found("share link")
+        _owned_run(session, user, link.run_id)
+        service.revoke(session, link)
+    return Response(status_code=204)
+
+
+@router.get("/share/{token}", response_model=SharedRun)
+def resolve_share(token: str, ctx: Ctx) -> SharedRun:
+    with ctx.db.read() as session:
+        principal = auth.authenticate(session, token) if token.startswith("gls_") else None
+        if principal is None or principal.share is None:
+            raise ApiError(404, "share link not found or revoked")
+        run = session.get(Run, principal.share.run_id)
+        if run is None:
+            raise not_found()
+        return SharedRun(run_id=run.id, run=run_out(run))

@@ -1,0 +1,61 @@
+"""The Celery application: configuration only (the tasks are in worker.tasks).
+
+Reliability settings: late acks with prefetch 1 (a message is acknowledged only after its task
+finished, and a worker holds one message at a time), requeue when a pool process dies, a hard
+time limit per task, and worker processes recycled after a number of tasks. No result backend
+is needed by the run pipeline (its results go to the database); the stateless `evaluate_batch`
+task uses one when `GAITLAB_RESULT_BACKEND` is set.
+"""
+
+from __future__ import annotations
+
+from celery import Celery
+
+from backend.settings import Settings, get_settings
+
+
+def _broker_options(settings: Settings) -> dict[str, object]:
+    url = str(settings.broker_url)
+    if url.startswith("filesystem"):
+        root = settings.broker_folder
+        for sub in ("queue", "processed", "control"):
+            (root / sub).mkdir(parents=True, exist_ok=True)
+        return {
+            "data_folder_in": str(root / "queue"),
+            "data_folder_out": str(root / "queue"),
+            "processed_folder": str(root / "processed"),
+            "control_folder": str(root / "control"),
+            "store_processed": False,
+            "polling_interval": settings.broker_polling_interval_s,
+        }
+    if url.startswith(("redis://", "rediss://")):
+        return {"visibility_timeout": settings.visibility_timeout_s}
+    return {}
+
+
+def make_celery(settings: Settings | None = None) -> Celery:
+    settings = settings or get_settings()
+    app = Celery("gaitlab", broker=settings.broker_url, include=["worker.tasks"])
+    app.conf.update(
+        broker_transport_options=_broker_options(settings),
+        broker_connection_retry_on_startup=True,
+        result_backend=settings.result_backend,
+        task_ignore_result=True,
+        task_acks_late=True,
+        task_reject_on_worker_lost=True,
+        worker_prefetch_multiplier=1,
+        task_time_limit=settings.task_time_limit_s,
+        task_soft_time_limit=max(1, settings.task_time_limit_s - 10),
+        worker_max_tasks_per_child=settings.worker_max_tasks_per_child,
+        task_serializer="json",
+        accept_content=["json"],
+        result_serializer="json",
+        task_default_queue="gaitlab",
+        worker_hijack_root_logger=False,
+        worker_send_task_events=False,
+    )
+    app.conf.gaitlab_settings = settings
+    return app
+
+
+app = make_celery()
