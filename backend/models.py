@@ -78,7 +78,7 @@ class ApiToken(Base):
     last_used_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     revoked_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
 
-    user: Mapped[User] = relationship(lazy="joined")
+    user: Mapped[User] = relationship(lazy="joined", innerjoin=True)
 
 
 class Run(Base):
@@ -119,7 +119,7 @@ class Run(Base):
     event_seq: Mapped[int] = mapped_column(Integer, default=0)
     model_mjcf: Mapped[str | None] = mapped_column(Text, nullable=True, deferred=True)
 
-    owner: Mapped[User] = relationship(lazy="joined")
+    owner: Mapped[User] = relationship(lazy="joined", innerjoin=True)
     has_model: Mapped[bool] = column_property(model_mjcf.column.isnot(None))
 
 

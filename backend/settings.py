@@ -33,6 +33,7 @@ class Settings(BaseSettings):
     max_body_bytes: int = 1 << 20
 
     # worker
+    queue: str = "gaitlab"  # the Celery queue runs are dispatched on
     task_time_limit_s: int = 600  # hard limit per evaluation task
     worker_max_tasks_per_child: int = 200
     eval_chunk_size: int = 0  # candidates per evaluation task; 0 = popsize / (2 · CPUs)

@@ -10,6 +10,7 @@ task uses one when `GAITLAB_RESULT_BACKEND` is set.
 from __future__ import annotations
 
 from celery import Celery
+from celery.signals import worker_ready, worker_shutdown
 
 from backend.settings import Settings, get_settings
 
@@ -50,7 +51,7 @@ def make_celery(settings: Settings | None = None) -> Celery:
         task_serializer="json",
         accept_content=["json"],
         result_serializer="json",
-        task_default_queue="gaitlab",
+        task_default_queue=settings.queue,
         worker_hijack_root_logger=False,
         worker_send_task_events=False,
     )
@@ -59,3 +60,24 @@ def make_celery(settings: Settings | None = None) -> Celery:
 
 
 app = make_celery()
+
+
+_watchdogs: list[object] = []
+
+
+@worker_ready.connect
+def _start_watchdog(sender: object = None, **_kwargs: object) -> None:
+    """Each worker process (the parent of the pool) runs a watchdog thread."""
+    settings = get_settings()
+    if settings.watchdog_interval_s > 0:
+        from worker.tasks import Watchdog
+
+        watchdog = Watchdog(settings.watchdog_interval_s)
+        watchdog.start()
+        _watchdogs.append(watchdog)
+
+
+@worker_shutdown.connect
+def _stop_watchdog(**_kwargs: object) -> None:
+    for watchdog in _watchdogs:
+        watchdog.stop()  # type: ignore[attr-defined]

@@ -9,7 +9,7 @@ import json
 from collections.abc import AsyncIterator
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Header, Query, Request, Response
+from fastapi import APIRouter, Depends, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from starlette.concurrency import run_in_threadpool
@@ -297,16 +297,19 @@ def compiled_model(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> Respon
     )
 
 
+def _readable(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> Run:
+    return readable_run(ctx, principal, run_id)
+
+
 @router.get("/runs/{run_id}/events", response_class=EventSourceResponse)
 async def run_events(
     run_id: int,
     request: Request,
     ctx: Ctx,
-    principal: CurrentPrincipal,
+    _run: Annotated[Run, Depends(_readable)],  # checked before the stream starts
     last_event_id_header: Annotated[str | None, Header(alias="Last-Event-ID")] = None,
     last_event_id: Annotated[int | None, Query(ge=0)] = None,
 ) -> AsyncIterator[ServerSentEvent]:
-    await run_in_threadpool(readable_run, ctx, principal, run_id)
     after = last_event_id or 0
     if last_event_id_header and last_event_id_header.strip().isdigit():
         after = max(after, int(last_event_id_header.strip()))

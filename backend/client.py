@@ -1,0 +1,198 @@
+"""A small typed client of the gaitlab API (httpx), used by the CLI and by scripts.
+
+from backend.client import Client
+with Client("http://127.0.0.1:8000", token) as api:
+    run = api.submit({"preset": "walk-1.25", "generations": 50})
+    for event in api.events(run["id"]):
+        print(event.kind, event.data)
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import httpx
+
+TERMINAL = {"COMPLETED", "CANCELLED", "FAILED"}
+
+
+class ApiError(Exception):
+    """An error answer of the API: status, message and the fields it names."""
+
+    def __init__(self, status: int, detail: str, errors: list[dict[str, str]] | None = None):
+        super().__init__(f"{status}: {detail}")
+        self.status = status
+        self.detail = detail
+        self.errors = errors or []
+
+
+@dataclass(frozen=True)
+class Event:
+    """One Server-Sent Event of a run's stream."""
+
+    id: int | None
+    kind: str
+    data: dict[str, Any]
+
+    @property
+    def terminal(self) -> bool:
+        return self.kind == "state" and self.data.get("state") in TERMINAL
+
+
+def parse_sse(lines: Iterator[str]) -> Iterator[Event]:
+    """Events from the lines of a text/event-stream (comments and pings are skipped)."""
+    event_id: str | None = None
+    kind = "message"
+    data: list[str] = []
+    for line in lines:
+        if line == "":
+            if data:
+                yield Event(
+                    id=int(event_id) if event_id and event_id.isdigit() else None,
+                    kind=kind,
+                    data=json.loads("\n".join(data)),
+                )
+            event_id, kind, data = None, "message", []
+            continue
+        if line.startswith(":"):
+            continue
+        field, _, value = line.partition(":")
+        value = value.removeprefix(" ")
+        if field == "id":
+            event_id = value
+        elif field == "event":
+            kind = value
+        elif field == "data":
+            data.append(value)
+
+
+class Client:
+    def __init__(
+        self,
+        base_url: str,
+        token: str | None = None,
+        *,
+        timeout: float = 30.0,
+        http: httpx.Client | None = None,
+    ):
+        self._auth = {"Authorization": f"Bearer {token}"} if token else {}
+        self._own = http is None
+        self.http = http or httpx.Client(base_url=base_url.rstrip("/"), timeout=timeout)
+
+    def close(self) -> None:
+        if self._own:
+            self.http.close()
+
+    def __enter__(self) -> Client:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ plumbing
+    def _request(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
+        response = self.http.request(method, path, headers=self._auth, **kwargs)
+        if response.status_code >= 400:
+            try:
+                body = response.json()
+                raise ApiError(response.status_code, body.get("detail", ""), body.get("errors"))
+            except ValueError:
+                raise ApiError(response.status_code, response.text[:200]) from None
+        return response
+
+    def _json(self, method: str, path: str, **kwargs: Any) -> Any:
+        return self._request(method, path, **kwargs).json()
+
+    # ------------------------------------------------------------------ runs
+    def health(self) -> dict[str, Any]:
+        return self._json("GET", "/api/health")  # type: ignore[no-any-return]
+
+    def me(self) -> dict[str, Any]:
+        return self._json("GET", "/api/me")  # type: ignore[no-any-return]
+
+    def presets(self) -> list[dict[str, Any]]:
+        return self._json("GET", "/api/presets")["items"]  # type: ignore[no-any-return]
+
+    def submit(self, config: dict[str, Any]) -> dict[str, Any]:
+        return self._json("POST", "/api/runs", json=config)  # type: ignore[no-any-return]
+
+    def runs(
+        self,
+        *,
+        state: list[str] | None = None,
+        preset: str | None = None,
+        owner: str | None = None,
+        sort: str = "-created_at",
+        limit: int = 50,
+        offset: int = 0,
+    ) -> dict[str, Any]:
+        params: dict[str, Any] = {"sort": sort, "limit": limit, "offset": offset}
+        if state:
+            params["state"] = state
+        if preset:
+            params["preset"] = preset
+        if owner:
+            params["owner"] = owner
+        return self._json("GET", "/api/runs", params=params)  # type: ignore[no-any-return]
+
+    def run(self, run_id: int) -> dict[str, Any]:
+        return self._json("GET", f"/api/runs/{run_id}")  # type: ignore[no-any-return]
+
+    def pause(self, run_id: int) -> dict[str, Any]:
+        return self._json("POST", f"/api/runs/{run_id}/pause")  # type: ignore[no-any-return]
+
+    def resume(self, run_id: int) -> dict[str, Any]:
+        return self._json("POST", f"/api/runs/{run_id}/resume")  # type: ignore[no-any-return]
+
+    def cancel(self, run_id: int) -> dict[str, Any]:
+        return self._json("POST", f"/api/runs/{run_id}/cancel")  # type: ignore[no-any-return]
+
+    def clone(self, run_id: int, changes: dict[str, Any] | None = None) -> dict[str, Any]:
+        return self._json("POST", f"/api/runs/{run_id}/clone", json=changes or {})  # type: ignore[no-any-return]
+
+    def generations(
+        self, run_id: int, since: int = 0, max_points: int | None = None
+    ) -> dict[str, Any]:
+        params: dict[str, Any] = {"since": since}
+        if max_points is not None:
+            params["max_points"] = max_points
+        return self._json("GET", f"/api/runs/{run_id}/generations", params=params)  # type: ignore[no-any-return]
+
+    def candidates(self, run_id: int, generation: int) -> dict[str, Any]:
+        return self._json("GET", f"/api/runs/{run_id}/generations/{generation}/candidates")  # type: ignore[no-any-return]
+
+    def best(self, run_id: int) -> dict[str, Any]:
+        return self._json("GET", f"/api/runs/{run_id}/best")  # type: ignore[no-any-return]
+
+    def recordings(self, run_id: int) -> list[dict[str, Any]]:
+        return self._json("GET", f"/api/runs/{run_id}/recordings")["items"]  # type: ignore[no-any-return]
+
+    def recording(self, run_id: int, which: int | Literal["latest"] = "latest") -> dict[str, Any]:
+        return self._json("GET", f"/api/runs/{run_id}/recordings/{which}")  # type: ignore[no-any-return]
+
+    def export(self, run_id: int, format: Literal["csv", "json"] = "csv") -> bytes:  # noqa: A002
+        return self._request("GET", f"/api/runs/{run_id}/export", params={"format": format}).content
+
+    def model(self, run_id: int) -> str:
+        return self._request("GET", f"/api/runs/{run_id}/model").text
+
+    def share(self, run_id: int, label: str = "") -> dict[str, Any]:
+        return self._json("POST", f"/api/runs/{run_id}/shares", json={"label": label})  # type: ignore[no-any-return]
+
+    def events(self, run_id: int, last_event_id: int = 0) -> Iterator[Event]:
+        """The run's event stream from `last_event_id` on; ends after a terminal state."""
+        headers = {**self._auth, "Last-Event-ID": str(last_event_id), "Accept": "text/event-stream"}
+        with self.http.stream(
+            "GET",
+            f"/api/runs/{run_id}/events",
+            headers=headers,
+            timeout=httpx.Timeout(30.0, read=None),
+        ) as response:
+            if response.status_code >= 400:
+                response.read()
+                body = response.json()
+                raise ApiError(response.status_code, body.get("detail", ""), body.get("errors"))
+            yield from parse_sse(response.iter_lines())

@@ -1,0 +1,353 @@
+"""The run pipeline's database side, used by the worker tasks (no optimizer code here).
+
+A generation g of a run lives in these rows:
+
+- `checkpoints (run, g)`: the CMA-ES state before g was asked (written when g-1 was told);
+- `candidates (run, g, i)`: the population CMA-ES asked, cost NULL until evaluated;
+- `generations (run, g)`: written once, when g is told, with checkpoint g+1 and the
+  candidates of g+1 in the same transaction.
+
+Every write is idempotent: a cost is set only while it is NULL, a generation or checkpoint row
+is unique. The join of a generation is a query (`missing`), not a counter.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import gzip
+import json
+import statistics
+from collections.abc import Sequence
+from typing import Any
+
+from sqlalchemy import delete, func, select, update
+from sqlalchemy.orm import Session
+
+from backend.events.store import append_event
+from backend.models import Candidate, Checkpoint, Generation, Recording, Run, utcnow
+from backend.runs.state import EVALUATING, Action, RunState, transition
+
+CHECKPOINTS_KEPT = 2
+
+
+def lock_run(session: Session, run_id: int) -> Run | None:
+    """The run, row-locked until commit on PostgreSQL (SQLite's write transaction is the lock)."""
+    return session.get(Run, run_id, with_for_update={"of": Run}, populate_existing=True)
+
+
+def checkpoint(session: Session, run_id: int, generation: int) -> bytes | None:
+    return session.scalar(
+        select(Checkpoint.blob).where(
+            Checkpoint.run_id == run_id, Checkpoint.generation == generation
+        )
+    )
+
+
+def has_checkpoint(session: Session, run_id: int, generation: int) -> bool:
+    return (
+        session.scalar(
+            select(Checkpoint.id).where(
+                Checkpoint.run_id == run_id, Checkpoint.generation == generation
+            )
+        )
+        is not None
+    )
+
+
+def store_checkpoint(session: Session, run_id: int, generation: int, blob: bytes) -> None:
+    session.add(Checkpoint(run_id=run_id, generation=generation, blob=blob))
+    session.execute(
+        delete(Checkpoint).where(
+            Checkpoint.run_id == run_id, Checkpoint.generation <= generation - CHECKPOINTS_KEPT
+        )
+    )
+
+
+def has_candidates(session: Session, run_id: int, generation: int) -> bool:
+    return (
+        session.scalar(
+            select(Candidate.id)
+            .where(Candidate.run_id == run_id, Candidate.generation == generation)
+            .limit(1)
+        )
+        is not None
+    )
+
+
+def insert_candidates(
+    session: Session,
+    run_id: int,
+    generation: int,
+    population: Sequence[tuple[list[float], dict[str, float]]],
+) -> bool:
+    """Store the asked population of a generation once; False if it was there already."""
+    if has_candidates(session, run_id, generation):
+        return False
+    now = utcnow()
+    session.add_all(
+        Candidate(run_id=run_id, generation=generation, index=i, z=z, values=values, created_at=now)
+        for i, (z, values) in enumerate(population)
+    )
+    session.execute(update(Run).where(Run.id == run_id).values(progress_at=now))
+    return True
+
+
+def pending(
+    session: Session, run_id: int, generation: int, indices: Sequence[int]
+) -> list[Candidate]:
+    """The candidates among `indices` still without a cost."""
+    return list(
+        session.scalars(
+            select(Candidate)
+            .where(
+                Candidate.run_id == run_id,
+                Candidate.generation == generation,
+                Candidate.index.in_(list(indices)),
+                Candidate.cost.is_(None),
+            )
+            .order_by(Candidate.index)
+        )
+    )
+
+
+def missing(session: Session, run_id: int, generation: int) -> list[int]:
+    """Indices of the generation's candidates still without a cost."""
+    return list(
+        session.scalars(
+            select(Candidate.index)
+            .where(
+                Candidate.run_id == run_id,
+                Candidate.generation == generation,
+                Candidate.cost.is_(None),
+            )
+            .order_by(Candidate.index)
+        )
+    )
+
+
+def record_evaluation(
+    session: Session,
+    run_id: int,
+    generation: int,
+    index: int,
+    evaluation: dict[str, Any],
+    worker: str,
+) -> bool:
+    """Set a candidate's cost unless it has one; True if this call set it."""
+    now = utcnow()
+    result = session.execute(
+        update(Candidate)
+        .where(
+            Candidate.run_id == run_id,
+            Candidate.generation == generation,
+            Candidate.index == index,
+            Candidate.cost.is_(None),
+        )
+        .values(
+            cost=float(evaluation["cost"]),
+            breakdown=evaluation.get("breakdown") or {},
+            metrics=evaluation.get("metrics") or {},
+            error=evaluation.get("error"),
+            wall_time_s=evaluation.get("wall_time_s"),
+            worker=worker,
+            evaluated_at=now,
+        )
+        .execution_options(synchronize_session=False)
+    )
+    if result.rowcount != 1:
+        return False
+    session.execute(
+        update(Run)
+        .where(Run.id == run_id)
+        .values(evaluations=Run.evaluations + 1, progress_at=now)
+        .execution_options(synchronize_session=False)
+    )
+    return True
+
+
+def is_told(session: Session, run_id: int, generation: int) -> bool:
+    return (
+        session.scalar(
+            select(Generation.id).where(Generation.run_id == run_id, Generation.index == generation)
+        )
+        is not None
+    )
+
+
+def elapsed_s(session: Session, run_id: int) -> float:
+    """Wall time spent in told generations (the run's time budget counts this)."""
+    return float(
+        session.scalar(
+            select(func.coalesce(func.sum(Generation.wall_time_s), 0.0)).where(
+                Generation.run_id == run_id
+            )
+        )
+        or 0.0
+    )
+
+
+def summarize(candidates: Sequence[Candidate], now: dt.datetime) -> dict[str, Any]:
+    costs = [float(c.cost) for c in candidates]  # type: ignore[arg-type]
+    best = min(range(len(costs)), key=lambda i: (costs[i], i))
+    started = min(c.created_at for c in candidates)
+    return {
+        "best_cost": costs[best],
+        "median_cost": float(statistics.median(costs)),
+        "worst_cost": max(costs),
+        "best_index": candidates[best].index,
+        "best_breakdown": candidates[best].breakdown or {},
+        "best_metrics": candidates[best].metrics or {},
+        "wall_time_s": max(0.0, (now - started).total_seconds()),
+        "worker": candidates[best].worker,
+    }
+
+
+def persist_generation(
+    session: Session,
+    run: Run,
+    generation: int,
+    summary: dict[str, Any],
+    *,
+    sigma: float | None,
+    run_best_cost: float,
+    run_best_values: dict[str, float],
+    run_best_generation: int | None,
+    blob: bytes,
+    stop_reason: str | None,
+    next_population: Sequence[tuple[list[float], dict[str, float]]] | None,
+) -> dict[str, Any]:
+    """Write a told generation, its checkpoint, the run's progress and the next population.
+
+    Returns what happened: `improved`, `completed`, `dispatched` (the next generation's
+    candidates were stored).
+    """
+    now = utcnow()
+    improved = run.best_cost is None or run_best_cost < run.best_cost
+    row = Generation(
+        run_id=run.id,
+        index=generation,
+        sigma=sigma,
+        run_best_cost=run_best_cost,
+        created_at=now,
+        **summary,
+    )
+    session.add(row)
+    store_checkpoint(session, run.id, generation + 1, blob)
+    run.generation = generation + 1
+    run.best_cost = run_best_cost
+    run.best_values = run_best_values
+    run.best_generation = run_best_generation
+    run.progress_at = now
+    run.updated_at = now
+    session.flush()
+    payload = {
+        "run_id": run.id,
+        "generation": generation_payload(row),
+        "progress": {
+            "generation": generation + 1,
+            "max_generations": run.max_generations,
+            "fraction": min(1.0, (generation + 1) / run.max_generations),
+            "evaluations": run.evaluations,
+        },
+        "best_cost": run_best_cost,
+    }
+    append_event(session, run.id, "generation", payload)
+    outcome = {"improved": improved, "completed": False, "dispatched": False}
+    if stop_reason is not None:
+        transition(session, run, Action.COMPLETE, stop_reason=stop_reason)
+        outcome["completed"] = True
+    elif run.state == RunState.RUNNING.value and next_population is not None:
+        outcome["dispatched"] = insert_candidates(session, run.id, generation + 1, next_population)
+    return outcome
+
+
+def generation_payload(row: Generation) -> dict[str, Any]:
+    return {
+        "index": row.index,
+        "best_cost": row.best_cost,
+        "median_cost": row.median_cost,
+        "worst_cost": row.worst_cost,
+        "best_index": row.best_index,
+        "best_breakdown": row.best_breakdown,
+        "best_metrics": row.best_metrics,
+        "sigma": row.sigma,
+        "wall_time_s": row.wall_time_s,
+        "worker": row.worker,
+        "created_at": row.created_at.isoformat(),
+        "run_best_cost": row.run_best_cost,
+    }
+
+
+def fail(session: Session, run_id: int, error: str) -> None:
+    run = lock_run(session, run_id)
+    if run is not None and run.state in {RunState.QUEUED.value, *EVALUATING}:
+        transition(session, run, Action.FAIL, error=error)
+
+
+def has_recording(session: Session, run_id: int, generation: int) -> bool:
+    return (
+        session.scalar(
+            select(Recording.id).where(
+                Recording.run_id == run_id, Recording.generation == generation
+            )
+        )
+        is not None
+    )
+
+
+def store_recording(
+    session: Session, run_id: int, generation: int, cost: float, document: dict[str, Any], kept: int
+) -> None:
+    data = gzip.compress(json.dumps(document, allow_nan=False).encode(), compresslevel=6)
+    session.add(Recording(run_id=run_id, generation=generation, cost=cost, data=data))
+    session.flush()
+    old = session.scalars(
+        select(Recording.id)
+        .where(Recording.run_id == run_id)
+        .order_by(Recording.generation.desc())
+        .offset(max(1, kept))
+    ).all()
+    if old:
+        session.execute(delete(Recording).where(Recording.id.in_(old)))
+    append_event(
+        session, run_id, "recording", {"run_id": run_id, "generation": generation, "cost": cost}
+    )
+
+
+def stale_runs(session: Session, threshold: dt.datetime) -> list[int]:
+    return list(
+        session.scalars(
+            select(Run.id).where(
+                Run.state.in_([RunState.QUEUED.value, RunState.RUNNING.value]),
+                Run.progress_at < threshold,
+                (Run.watchdog_at.is_(None)) | (Run.watchdog_at < threshold),
+            )
+        )
+    )
+
+
+def claim_stale(session: Session, run_id: int, threshold: dt.datetime) -> bool:
+    """Compare-and-set: True for exactly one of several watchdogs looking at the same run."""
+    result = session.execute(
+        update(Run)
+        .where(
+            Run.id == run_id,
+            Run.progress_at < threshold,
+            (Run.watchdog_at.is_(None)) | (Run.watchdog_at < threshold),
+        )
+        .values(watchdog_at=utcnow())
+        .execution_options(synchronize_session=False)
+    )
+    return result.rowcount == 1
+
+
+def generation_row(session: Session, run_id: int, generation: int) -> Generation | None:
+    return session.scalar(
+        select(Generation).where(Generation.run_id == run_id, Generation.index == generation)
+    )
+
+
+def candidate_query(run_id: int, generation: int, index: int) -> Any:
+    return select(Candidate).where(
+        Candidate.run_id == run_id, Candidate.generation == generation, Candidate.index == index
+    )

@@ -1,0 +1,70 @@
+"""Runs with history written through the pipeline's own functions (what a worker would do)."""
+
+from __future__ import annotations
+
+import random
+
+from backend.db import Database
+from backend.models import Run
+from backend.runs import pipeline
+from backend.runs.state import Action, transition
+
+
+def grow_history(
+    db: Database,
+    run_id: int,
+    generations: int,
+    popsize: int = 4,
+    seed: int = 0,
+    complete: bool = False,
+) -> list[float]:
+    """Start the run and tell `generations` generations of random costs; returns their bests."""
+    rng = random.Random(seed)
+    bests = []
+    with db.write() as session:
+        run = session.get(Run, run_id)
+        if run.state == "QUEUED":
+            transition(session, run, Action.START)
+        pipeline.store_checkpoint(session, run_id, 0, b"state-0")
+        run.model_mjcf = "<mujoco model='test'/>"
+    best_so_far = float("inf")
+    for g in range(generations):
+        population = [([0.1 * i], {"a": float(i), "b": float(g)}) for i in range(popsize)]
+        with db.write() as session:
+            pipeline.insert_candidates(session, run_id, g, population)
+        for i in range(popsize):
+            cost = rng.uniform(100, 1000) / (g + 1)
+            evaluation = {
+                "cost": cost,
+                "breakdown": {"effort": cost / 2, "vel": cost / 2},
+                "metrics": {"distance_m": 1.0 + i, "fall_time": None},
+                "error": None,
+                "wall_time_s": 0.01,
+            }
+            with db.write() as session:
+                pipeline.record_evaluation(session, run_id, g, i, evaluation, "test-worker")
+        with db.write() as session:
+            run = pipeline.lock_run(session, run_id)
+            rows = pipeline.pending(session, run_id, g, range(popsize))
+            assert rows == []
+            from backend.runs import repository
+
+            candidates = repository.candidates(session, run_id, g)
+            summary = pipeline.summarize(candidates, candidates[0].created_at)
+            best_so_far = min(best_so_far, summary["best_cost"])
+            last = complete and g == generations - 1
+            pipeline.persist_generation(
+                session,
+                run,
+                g,
+                summary,
+                sigma=0.3,
+                run_best_cost=best_so_far,
+                run_best_values={"a": 1.0},
+                run_best_generation=g,
+                blob=f"state-{g + 1}".encode(),
+                stop_reason="max_generations" if last else None,
+                next_population=None,
+            )
+        bests.append(summary["best_cost"])
+    return bests

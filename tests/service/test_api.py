@@ -1,0 +1,342 @@
+"""The REST API on a real database (SQLite and PostgreSQL)."""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import json
+
+import pytest
+
+from backend.runs import pipeline
+
+from .conftest import SMALL_RUN
+from .factories import grow_history
+
+
+def create(client, headers, **changes):  # type: ignore[no-untyped-def]
+    response = client.post("/api/runs", json={**SMALL_RUN, **changes}, headers=headers)
+    assert response.status_code == 201, response.text
+    return response.json()
+
+
+def test_health_presets_and_bands(client) -> None:  # type: ignore[no-untyped-def]
+    assert client.get("/api/health").json()["status"] == "ok"
+    presets = client.get("/api/presets").json()["items"]
+    assert {"walk-1.25", "planar-walk-1.25", "run-3.0"} <= {p["name"] for p in presets}
+    bands = client.get("/api/reference/bands").json()
+    assert len(bands["gait_cycle_percent"]) == 101
+    assert "knee_flexion_deg" in bands["variables"]
+    assert len(bands["columns"]["knee_flexion_deg_mean"]) == 101
+    assert "Bovi" in bands["attribution"]
+
+
+def test_create_read_and_list(client, users) -> None:  # type: ignore[no-untyped-def]
+    run = create(client, users.ana, name="first", seed=7, target_speed=1.4)
+    assert run["state"] == "QUEUED" and run["owner"]["name"] == "ana"
+    assert run["config"]["seed"] == 7 and run["sim"]["target_speed"] == 1.4
+    assert run["sim"]["planar"] is True and run["config"]["popsize"] == 4
+    assert client.get(f"/api/runs/{run['id']}", headers=users.ben).json()["name"] == "first"
+    create(client, users.ben, preset="walk-1.0")
+    create(client, users.ana, preset="walk-1.0")
+    listing = client.get("/api/runs", headers=users.ana).json()
+    assert listing["total"] == 3 and [r["id"] for r in listing["items"]] == [3, 2, 1]
+    mine = client.get("/api/runs?owner=me&sort=id", headers=users.ana).json()
+    assert [r["id"] for r in mine["items"]] == [1, 3]
+    by_name = client.get("/api/runs?owner=ben", headers=users.ana).json()
+    assert [r["id"] for r in by_name["items"]] == [2]
+    preset = client.get("/api/runs?preset=walk-1.0&sort=id", headers=users.ana).json()
+    assert [r["id"] for r in preset["items"]] == [2, 3]
+    page = client.get("/api/runs?limit=1&offset=1&sort=id", headers=users.ana).json()
+    assert page["total"] == 3 and [r["id"] for r in page["items"]] == [2]
+    client.post("/api/runs/2/cancel", headers=users.ben)
+    cancelled = client.get("/api/runs?state=CANCELLED", headers=users.ana).json()
+    assert [r["id"] for r in cancelled["items"]] == [2]
+    both = client.get("/api/runs?state=CANCELLED&state=QUEUED", headers=users.ana).json()
+    assert both["total"] == 3
+
+
+def test_list_sorted_by_best_cost(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    a, b, c = (create(client, users.ana)["id"] for _ in range(3))
+    grow_history(db, a, 1, seed=1)
+    grow_history(db, b, 2, seed=2)
+    ids = [
+        r["id"] for r in client.get("/api/runs?sort=best_cost", headers=users.ana).json()["items"]
+    ]
+    costs = {
+        r["id"]: r["best_cost"] for r in client.get("/api/runs", headers=users.ana).json()["items"]
+    }
+    assert ids[-1] == c  # no cost yet: last
+    assert costs[ids[0]] <= costs[ids[1]]
+
+
+@pytest.mark.parametrize(
+    ("body", "field"),
+    [
+        ({"preset": "walk-9.9"}, "preset"),
+        ({"popsize": 1}, "popsize"),
+        ({"popsize": "many"}, "popsize"),
+        ({"sigma0": 0}, "sigma0"),
+        ({"generations": 0}, "generations"),
+        ({"target_speed": 20}, "target_speed"),
+        ({"gait": "hop"}, "gait"),
+        ({"effort": "joy"}, "effort"),
+        ({"duration": 0.01}, "duration"),
+        ({"seed": -1}, "seed"),
+        ({"free": ["bad name!"]}, "free"),
+        ({"free": []}, "free"),
+        ({"warm_start": {"run_id": 1, "values": {"a": 1}}}, "warm_start"),
+        ({"warm_start": {"run_id": 999}}, "warm_start.run_id"),
+        ({"colour": "red"}, "colour"),
+    ],
+)
+def test_invalid_input_names_the_field(client, users, body, field) -> None:  # type: ignore[no-untyped-def]
+    response = client.post("/api/runs", json={**SMALL_RUN, **body}, headers=users.ana)
+    assert response.status_code == 422, response.text
+    errors = response.json()["errors"]
+    assert field in [e["field"] for e in errors], errors
+    assert all(e["reason"] for e in errors)
+
+
+def test_missing_preset_and_bad_query(client, users) -> None:  # type: ignore[no-untyped-def]
+    response = client.post("/api/runs", json={"popsize": 4}, headers=users.ana)
+    assert response.status_code == 422
+    assert response.json()["errors"][0]["field"] == "preset"
+    response = client.get("/api/runs?limit=0", headers=users.ana)
+    assert response.status_code == 422 and response.json()["errors"][0]["field"] == "limit"
+    response = client.get("/api/runs?sort=colour", headers=users.ana)
+    assert response.status_code == 422 and response.json()["errors"][0]["field"] == "sort"
+    response = client.post(
+        "/api/runs", content=b"{", headers={**users.ana, "content-type": "application/json"}
+    )
+    assert response.status_code == 422
+
+
+def test_oversized_body_is_refused(client, users) -> None:  # type: ignore[no-untyped-def]
+    body = json.dumps({**SMALL_RUN, "name": "x" * (2 << 20)})
+    response = client.post(
+        "/api/runs", content=body, headers={**users.ana, "content-type": "application/json"}
+    )
+    assert response.status_code == 413
+
+
+def test_authentication(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    assert client.get("/api/runs").status_code == 401
+    assert client.get("/api/runs", headers={"Authorization": "Bearer gla_nope"}).status_code == 401
+    assert client.get("/api/me", headers=users.ana).json()["name"] == "ana"
+    assert client.get(f"/api/runs?access_token={users.ana_token}").status_code == 200
+    # query credentials are for GET only
+    assert (
+        client.post(f"/api/runs?access_token={users.ana_token}", json=SMALL_RUN).status_code == 401
+    )
+    token = client.post("/api/tokens", json={"name": "laptop"}, headers=users.ana).json()
+    assert client.get("/api/me", headers=users.bearer(token["token"])).status_code == 200
+    listed = client.get("/api/tokens", headers=users.ana).json()["items"]
+    assert "token" not in listed[0] and {t["name"] for t in listed} == {"test", "laptop"}
+    assert client.delete(f"/api/tokens/{token['id']}", headers=users.ben).status_code == 404
+    assert client.delete(f"/api/tokens/{token['id']}", headers=users.ana).status_code == 204
+    assert client.get("/api/me", headers=users.bearer(token["token"])).status_code == 401
+
+
+def test_tokens_are_stored_hashed(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    from backend.models import ApiToken
+
+    with db.read() as session:
+        stored = {row.digest for row in session.query(ApiToken)} | {
+            row.lookup for row in session.query(ApiToken)
+        }
+    assert users.ana_token not in stored and all(users.ana_token not in s for s in stored)
+
+
+def test_admin_manages_users(client, users) -> None:  # type: ignore[no-untyped-def]
+    assert client.post("/api/users", json={"name": "cleo"}, headers=users.ana).status_code == 403
+    created = client.post("/api/users", json={"name": "cleo"}, headers=users.admin)
+    assert created.status_code == 201
+    cleo = users.bearer(created.json()["token"])
+    assert client.get("/api/me", headers=cleo).json() == {
+        "id": 4,
+        "name": "cleo",
+        "is_admin": False,
+    }
+    again = client.post("/api/users", json={"name": "cleo"}, headers=users.admin)
+    assert again.status_code == 422 and again.json()["errors"][0]["field"] == "name"
+    names = [u["name"] for u in client.get("/api/users", headers=users.admin).json()["items"]]
+    assert names == ["admin", "ana", "ben", "cleo"]
+
+
+def test_pause_resume_cancel_rules(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    run = create(client, users.ana)
+    rid = run["id"]
+    assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).status_code == 409
+    grow_history(db, rid, 1)  # now RUNNING
+    assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).json()["state"] == "PAUSED"
+    assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).status_code == 409
+    assert client.post(f"/api/runs/{rid}/resume", headers=users.ana).json()["state"] == "RUNNING"
+    assert (
+        client.post(f"/api/runs/{rid}/cancel", headers=users.admin).json()["state"] == "CANCELLED"
+    )
+    response = client.post(f"/api/runs/{rid}/resume", headers=users.ana)
+    assert response.status_code == 409 and "CANCELLED" in response.json()["detail"]
+    assert client.post("/api/runs/999/cancel", headers=users.ana).status_code == 404
+
+
+def test_only_owner_or_admin_changes_a_run(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    rid = create(client, users.ana)["id"]
+    grow_history(db, rid, 1)
+    for action in ("pause", "cancel"):
+        response = client.post(f"/api/runs/{rid}/{action}", headers=users.ben)
+        assert response.status_code == 403
+    assert client.post(f"/api/runs/{rid}/shares", headers=users.ben).status_code == 403
+    assert client.get(f"/api/runs/{rid}", headers=users.ben).json()["state"] == "RUNNING"
+    assert client.post(f"/api/runs/{rid}/pause", headers=users.admin).json()["state"] == "PAUSED"
+
+
+def test_share_links(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    rid = create(client, users.ana)["id"]
+    other = create(client, users.ana)["id"]
+    grow_history(db, rid, 2)
+    share = client.post(
+        f"/api/runs/{rid}/shares", json={"label": "for cleo"}, headers=users.ana
+    ).json()
+    assert share["url"] == f"/share/{share['token']}" and share["token"].startswith("gls_")
+    viewer = users.bearer(share["token"])
+    resolved = client.get(f"/api/share/{share['token']}").json()
+    assert resolved["run_id"] == rid and resolved["run"]["id"] == rid
+    # read-only access to this run's page and data
+    assert client.get(f"/api/runs/{rid}", headers=viewer).status_code == 200
+    assert len(client.get(f"/api/runs/{rid}/generations", headers=viewer).json()["items"]) == 2
+    assert (
+        client.get(f"/api/runs/{rid}/generations/0/candidates", headers=viewer).status_code == 200
+    )
+    assert client.get(f"/api/runs/{rid}/best", headers=viewer).status_code == 200
+    assert client.get(f"/api/runs/{rid}/export?format=json", headers=viewer).status_code == 200
+    assert client.get(f"/api/runs/{rid}/model?access_token={share['token']}").status_code == 200
+    # and nothing else
+    assert client.get(f"/api/runs/{other}", headers=viewer).status_code == 404
+    assert client.get("/api/runs", headers=viewer).status_code == 403
+    assert client.get("/api/me", headers=viewer).status_code == 403
+    for action in ("pause", "cancel", "resume", "clone", "shares"):
+        assert client.post(f"/api/runs/{rid}/{action}", headers=viewer).status_code == 403
+    assert client.post("/api/runs", json=SMALL_RUN, headers=viewer).status_code == 403
+    assert client.get(f"/api/runs/{rid}", headers=users.ana).json()["state"] == "RUNNING"
+    listed = client.get(f"/api/runs/{rid}/shares", headers=users.ana).json()["items"]
+    assert [s["label"] for s in listed] == ["for cleo"] and "token" not in listed[0]
+    assert client.delete(f"/api/shares/{share['id']}", headers=users.ben).status_code == 403
+    assert client.delete(f"/api/shares/{share['id']}", headers=users.ana).status_code == 204
+    assert client.get(f"/api/runs/{rid}", headers=viewer).status_code == 401
+    assert client.get(f"/api/share/{share['token']}").status_code == 404
+
+
+def test_clone_with_changes(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    source = create(client, users.ana, name="base", seed=5)
+    clone = client.post(f"/api/runs/{source['id']}/clone", json={"popsize": 6}, headers=users.ben)
+    assert clone.status_code == 201
+    body = clone.json()
+    assert body["parent_id"] == source["id"] and body["owner"]["name"] == "ben"
+    assert body["config"]["popsize"] == 6 and body["config"]["seed"] == 5
+    assert body["name"] == "clone of base" and body["state"] == "QUEUED"
+    moved = client.post(
+        f"/api/runs/{source['id']}/clone", json={"preset": "run-3.0"}, headers=users.ana
+    ).json()
+    assert moved["sim"]["gait"] == "run" and moved["sim"]["target_speed"] == 3.0
+    bad = client.post(f"/api/runs/{source['id']}/clone", json={"popsize": 0}, headers=users.ana)
+    assert bad.status_code == 422 and bad.json()["errors"][0]["field"] == "popsize"
+
+
+def test_warm_start_from_another_run(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    source = create(client, users.ana)["id"]
+    response = client.post(
+        "/api/runs", json={**SMALL_RUN, "warm_start": {"run_id": source}}, headers=users.ana
+    )
+    assert (
+        response.status_code == 422 and response.json()["errors"][0]["field"] == "warm_start.run_id"
+    )
+    grow_history(db, source, 1)
+    run = create(client, users.ana, warm_start={"run_id": source})
+    assert run["config"]["start_values"] == {"a": 1.0}
+    run = create(client, users.ana, warm_start={"values": {"a": 2.5}})
+    assert run["config"]["start_values"] == {"a": 2.5}
+
+
+def test_generations_since_and_downsampled(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    rid = create(client, users.ana, generations=40)["id"]
+    bests = grow_history(db, rid, 30, seed=3)
+    everything = client.get(f"/api/runs/{rid}/generations", headers=users.ana).json()
+    assert [g["index"] for g in everything["items"]] == list(range(30))
+    assert [g["best_cost"] for g in everything["items"]] == pytest.approx(bests)
+    since = client.get(f"/api/runs/{rid}/generations?since=25", headers=users.ana).json()
+    assert [g["index"] for g in since["items"]] == [25, 26, 27, 28, 29]
+    small = client.get(f"/api/runs/{rid}/generations?max_points=5", headers=users.ana).json()
+    indices = [g["index"] for g in small["items"]]
+    best = min(range(30), key=lambda i: bests[i])
+    assert small["downsampled"] and small["total"] == 30 and len(indices) == 5
+    assert indices == sorted(indices) and {0, 29, best} <= set(indices)
+    assert (
+        client.get(f"/api/runs/{rid}/generations?max_points=2", headers=users.ana).status_code
+        == 422
+    )
+    run = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    assert run["progress"]["generation"] == 30 and run["progress"]["evaluations"] == 120
+    assert run["best_cost"] == pytest.approx(min(bests))
+
+
+def test_candidates_best_export_and_model(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    rid = create(client, users.ana)["id"]
+    assert client.get(f"/api/runs/{rid}/best", headers=users.ana).status_code == 404
+    assert client.get(f"/api/runs/{rid}/model", headers=users.ana).status_code == 404
+    grow_history(db, rid, 3)
+    cands = client.get(f"/api/runs/{rid}/generations/1/candidates", headers=users.ana).json()
+    assert [c["index"] for c in cands["items"]] == [0, 1, 2, 3]
+    assert all(c["cost"] > 0 and c["worker"] == "test-worker" for c in cands["items"])
+    assert (
+        client.get(f"/api/runs/{rid}/generations/9/candidates", headers=users.ana).status_code
+        == 404
+    )
+    best = client.get(f"/api/runs/{rid}/best", headers=users.ana)
+    assert "attachment" in best.headers["content-disposition"]
+    assert best.json()["values"] == {"a": 1.0}
+    exported = client.get(f"/api/runs/{rid}/export?format=csv", headers=users.ana)
+    rows = list(csv.DictReader(io.StringIO(exported.text)))
+    assert [int(r["index"]) for r in rows] == [0, 1, 2]
+    assert "breakdown.effort" in rows[0] and "metrics.distance_m" in rows[0]
+    as_json = client.get(f"/api/runs/{rid}/export?format=json", headers=users.ana).json()
+    assert as_json["run"]["id"] == rid and len(as_json["generations"]) == 3
+    model = client.get(f"/api/runs/{rid}/model", headers=users.ana)
+    assert model.headers["content-type"].startswith("application/xml") and "<mujoco" in model.text
+    assert client.get(f"/api/runs/{rid}", headers=users.ana).json()["has_model"] is True
+
+
+def test_recordings(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    rid = create(client, users.ana)["id"]
+    grow_history(db, rid, 1)
+    assert client.get(f"/api/runs/{rid}/recordings/latest", headers=users.ana).status_code == 404
+    document = {"cost": 5.0, "trajectories": {"time": [0.0, 0.01]}, "gait_cycle": {"strides": 0}}
+    for generation in range(5):
+        with db.write() as session:
+            pipeline.store_recording(session, rid, generation, 10.0 - generation, document, kept=3)
+    listed = client.get(f"/api/runs/{rid}/recordings", headers=users.ana).json()["items"]
+    assert [r["generation"] for r in listed] == [2, 3, 4]
+    latest = client.get(f"/api/runs/{rid}/recordings/latest", headers=users.ana)
+    assert latest.json()["trajectories"]["time"] == [0.0, 0.01]
+    raw = client.get(
+        f"/api/runs/{rid}/recordings/3", headers={**users.ana, "Accept-Encoding": "identity"}
+    )
+    assert raw.json()["gait_cycle"] == {"strides": 0}
+    assert client.get(f"/api/runs/{rid}/recordings/1", headers=users.ana).status_code == 404
+    assert client.get(f"/api/runs/{rid}/recordings/nope", headers=users.ana).status_code == 422
+    assert gzip.decompress(gzip.compress(b"x")) == b"x"
+
+
+def test_dashboard_pages_and_headers(client, users) -> None:  # type: ignore[no-untyped-def]
+    js = client.get("/static/vendor/plotly.min.js")
+    assert js.status_code == 200 and len(js.content) > 1_000_000
+    for path in ("/", "/new", "/runs/3", "/share/gls_abc"):
+        page = client.get(path)
+        assert page.headers["x-content-type-options"] == "nosniff"
+        assert "frame-ancestors 'none'" in page.headers["content-security-policy"]
+        assert "default-src 'self'" in page.headers["content-security-policy"]
+        assert page.headers["referrer-policy"] == "no-referrer"
+    api = client.get("/api/runs", headers={**users.ana, "Origin": "https://evil.example"})
+    assert "access-control-allow-origin" not in api.headers
+    assert client.get("/api/openapi.json").json()["info"]["title"] == "gaitlab"

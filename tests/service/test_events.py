@@ -1,0 +1,72 @@
+"""Server-Sent Events: replay after Last-Event-ID, live delivery in order, end on a terminal state."""
+
+from __future__ import annotations
+
+import threading
+
+from backend.client import Client, parse_sse
+from backend.models import Run
+from backend.runs.state import Action, transition
+
+from .conftest import SMALL_RUN
+from .factories import grow_history
+
+
+def test_replay_and_resume_from_last_event_id(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    api = Client("", users.ana_token, http=client)
+    rid = api.submit(SMALL_RUN)["id"]
+    grow_history(db, rid, 3, complete=True)
+    events = list(api.events(rid))
+    assert [e.id for e in events] == [1, 2, 3, 4, 5]
+    assert [e.kind for e in events] == ["state", "generation", "generation", "generation", "state"]
+    assert [e.data["generation"]["index"] for e in events if e.kind == "generation"] == [0, 1, 2]
+    assert events[-1].terminal and events[-1].data["stop_reason"] == "max_generations"
+    again = list(api.events(rid, last_event_id=3))
+    assert [e.id for e in again] == [4, 5]
+    assert list(api.events(rid, last_event_id=5)) == []  # terminal and nothing new: the stream ends
+    raw = client.get(f"/api/runs/{rid}/events?last_event_id=4&access_token={users.ana_token}")
+    assert raw.headers["content-type"].startswith("text/event-stream")
+    assert "id: 5" in raw.text and "id: 4" not in raw.text
+
+
+def test_live_events_arrive_in_order(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    api = Client("", users.ana_token, http=client)
+    rid = api.submit(SMALL_RUN)["id"]
+
+    def produce() -> None:
+        grow_history(db, rid, 4)
+        with db.write() as session:
+            transition(session, session.get(Run, rid), Action.CANCEL)
+
+    producer = threading.Thread(target=produce)
+
+    def lines(response):  # type: ignore[no-untyped-def]
+        for line in response.iter_lines():
+            if line.startswith(": connected"):
+                producer.start()  # the stream is open before anything happens
+            yield line
+
+    with client.stream("GET", f"/api/runs/{rid}/events", headers=users.ana) as response:
+        seen = list(parse_sse(lines(response)))
+    producer.join()
+    assert [e.id for e in seen] == list(range(1, len(seen) + 1))
+    kinds = [(e.kind, e.data.get("state") or e.data["generation"]["index"]) for e in seen]
+    assert kinds == [
+        ("state", "RUNNING"),
+        ("generation", 0),
+        ("generation", 1),
+        ("generation", 2),
+        ("generation", 3),
+        ("state", "CANCELLED"),
+    ]
+
+
+def test_share_link_reads_the_stream_but_not_others(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    owner = Client("", users.ana_token, http=client)
+    rid = owner.submit(SMALL_RUN)["id"]
+    other = owner.submit(SMALL_RUN)["id"]
+    grow_history(db, rid, 1, complete=True)
+    share = owner.share(rid)
+    viewer = Client("", share["token"], http=client)
+    assert len(list(viewer.events(rid))) == 3
+    assert client.get(f"/api/runs/{other}/events?access_token={share['token']}").status_code == 404
