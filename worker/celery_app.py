@@ -9,8 +9,10 @@ task uses one when `GAITLAB_RESULT_BACKEND` is set.
 
 from __future__ import annotations
 
+import logging
+
 from celery import Celery
-from celery.signals import worker_ready, worker_shutdown
+from celery.signals import worker_init, worker_ready, worker_shutdown
 
 from backend.settings import Settings, get_settings
 
@@ -63,6 +65,23 @@ app = make_celery()
 
 
 _watchdogs: list[object] = []
+log = logging.getLogger("gaitlab.worker")
+
+
+@worker_init.connect
+def _warm_up(**_kwargs: object) -> None:
+    """Compile the simulation (numba, the model) once in the parent, before the pool forks:
+    every pool process, and every recycled one, then starts warm."""
+    if not get_settings().warm_up:
+        return
+    try:
+        from worker.sim import PRESETS, param_space, simulate
+
+        for name in ("walk-1.25", "planar-walk-1.25"):
+            config = PRESETS[name].config.replace(duration=0.05)
+            simulate(param_space(config).initial, config)
+    except Exception as exc:  # an optimisation only; the tasks will report real failures
+        log.warning("warm-up failed: %s: %s", type(exc).__name__, exc)
 
 
 @worker_ready.connect

@@ -145,24 +145,11 @@ def config_dict(run_id: int, run_config: dict[str, Any]) -> dict[str, Any]:
     return dict(_config_dict(run_id, json.dumps(run_config, sort_keys=True)))
 
 
-def model_mjcf(config: Any) -> str | None:
-    """The MJCF text of the run's model, if the simulation can give it."""
-    try:
-        from worker.sim import build_model
-    except ImportError:
-        return None
-    built = build_model(config)
-    if isinstance(built, str):
-        return built
-    for attr in ("xml", "mjcf", "xml_string"):
-        text = getattr(built, attr, None)
-        if isinstance(text, str):
-            return text
-    if isinstance(built, tuple):
-        for item in built:
-            if isinstance(item, str) and item.lstrip().startswith("<"):
-                return item
-    return None
+def model_mjcf(config: Any) -> str:
+    """The MJCF text of the run's compiled model (stored so that the API needs no MuJoCo)."""
+    from worker.sim import export_mjcf
+
+    return export_mjcf(stature=config.stature, mass=config.mass, planar=config.planar)
 
 
 def population(opt: Any) -> list[tuple[list[float], dict[str, float]]]:
@@ -220,8 +207,7 @@ def start_run(run_id: int) -> str:
         ):
             return "started elsewhere"
         pipeline.store_checkpoint(session, run_id, 0, blob)
-        if mjcf is not None:
-            run.model_mjcf = mjcf
+        run.model_mjcf = mjcf
         pipeline.insert_candidates(session, run_id, 0, first)
         popsize = len(first)
     dispatch(run_id, 0, range(popsize), popsize)
