@@ -105,8 +105,12 @@ def cmd_migrate(args: argparse.Namespace) -> int:
     from backend.db import upgrade
     from backend.settings import get_settings
 
-    upgrade(str(get_settings().database_url), args.revision)
+    settings = get_settings()
+    upgrade(str(settings.database_url), args.revision)
     print(f"database at {args.revision}")
+    if settings.admin_token:  # docker-compose: the admin whose token the operator chose
+        local_admin(settings)
+        print("admin token from GAITLAB_ADMIN_TOKEN is valid")
     return 0
 
 
@@ -130,7 +134,7 @@ def cmd_api(args: argparse.Namespace) -> int:
 def cmd_worker(args: argparse.Namespace) -> int:
     from backend.settings import get_settings
 
-    command = worker_command(get_settings(), args.concurrency, args.pool)
+    command = worker_command(get_settings(), args.concurrency, args.pool, args.name)
     os.execv(command[0], command)  # replaces this process (signals go to Celery)
     return 0  # pragma: no cover
 
@@ -406,6 +410,9 @@ def build_parser() -> Parser:
     p = sub.add_parser("worker", help="run a Celery worker (with its watchdog)")
     p.add_argument("--concurrency", type=_positive)
     p.add_argument("--pool", default="prefork", choices=["prefork", "solo", "threads"])
+    p.add_argument(
+        "--name", default="gaitlab@%h", help="the Celery node name (default gaitlab@%%h)"
+    )
     p.set_defaults(func=cmd_worker)
 
     p = sub.add_parser("migrate", help="bring the database schema up to date")
