@@ -1,0 +1,292 @@
+"""End to end: real Celery workers (subprocesses, not eager mode) run small optimizations.
+
+- the embedded default (SQLite + kombu's filesystem broker): a run to completion with every
+  generation persisted and streamed in order; a worker SIGKILLed mid-generation and restarted,
+  after which the run completes with no generation missing or duplicated;
+- production (PostgreSQL + Redis): a run to completion, then pause, resume and cancel.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import func, select
+
+from backend.app import create_app
+from backend.auth import service as auth
+from backend.client import Client
+from backend.db import Database, database_for, upgrade
+from backend.models import Candidate, Generation, Run
+from backend.settings import Settings
+
+from .conftest import PG_SERVER, create_pg_database, drop_pg_database, postgres_available
+
+pytest.importorskip("worker.optimize")
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
+RUN = {"preset": "planar-walk-1.25", "duration": 0.5, "popsize": 4, "sigma0": 0.3, "seed": 3}
+
+
+def wait_for(predicate: Callable[[], Any], what: str, timeout_s: float = 240.0) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+class Stack:
+    """A database, a broker, the API (in-process) and a worker subprocess on them."""
+
+    def __init__(self, tmp: Path, database_url: str, broker_url: str):
+        self.queue = f"test-{uuid.uuid4().hex[:8]}"
+        self.env = {
+            **os.environ,
+            "GAITLAB_VAR_DIR": str(tmp / "var"),
+            "GAITLAB_DATABASE_URL": database_url,
+            "GAITLAB_BROKER_URL": broker_url,
+            "GAITLAB_QUEUE": self.queue,
+            "GAITLAB_WATCHDOG_INTERVAL_S": "1",
+            "GAITLAB_STALE_AFTER_S": "5",
+            "GAITLAB_EVAL_CHUNK_SIZE": "1",
+            "GAITLAB_BROKER_POLLING_INTERVAL_S": "0.05",
+            "GAITLAB_VISIBILITY_TIMEOUT_S": "3600",
+        }
+        self.settings = Settings(
+            _env_file=None,
+            var_dir=tmp / "var",
+            database_url=database_url,
+            broker_url=broker_url,
+            queue=self.queue,
+            sse_poll_interval_s=0.1,
+        )
+        upgrade(database_url)
+        self.db: Database = database_for(self.settings)
+        with self.db.write() as session:
+            self.token = str(auth.ensure_admin(session))
+        self.http = TestClient(create_app(self.settings, self.db)).__enter__()
+        self.api = Client("", self.token, http=self.http)
+        self.worker: subprocess.Popen[bytes] | None = None
+        self.log = tmp / "worker.log"
+
+    def start_worker(self) -> None:
+        command = [
+            sys.executable,
+            "-m",
+            "celery",
+            "-A",
+            "worker.celery_app:app",
+            "worker",
+            "--loglevel=INFO",
+            "-Q",
+            self.queue,
+            "--pool",
+            "prefork",
+            "--concurrency",
+            "2",
+            "--without-gossip",
+            "--without-mingle",
+            "--without-heartbeat",
+            "-n",
+            f"{self.queue}-{time.monotonic_ns()}@%h",
+        ]
+        with self.log.open("ab") as log:
+            self.worker = subprocess.Popen(
+                command,
+                cwd=ROOT,
+                env=self.env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,  # its own process group: killpg reaches the pool too
+            )
+
+    def kill_worker(self) -> None:
+        if self.worker is not None and self.worker.poll() is None:
+            os.killpg(self.worker.pid, signal.SIGKILL)
+            self.worker.wait(30)
+        self.worker = None
+
+    def stop_worker(self) -> None:
+        if self.worker is not None and self.worker.poll() is None:
+            self.worker.terminate()  # warm shutdown: the parent stops its pool
+            try:
+                self.worker.wait(30)
+            except subprocess.TimeoutExpired:
+                self.kill_worker()
+        self.worker = None
+
+    def close(self) -> None:
+        self.stop_worker()
+        self.http.__exit__(None, None, None)
+        self.db.dispose()
+
+    def run_row(self, run_id: int) -> Run:
+        with self.db.read() as session:
+            return session.get(Run, run_id)
+
+    def told(self, run_id: int) -> list[int]:
+        with self.db.read() as session:
+            return list(
+                session.scalars(
+                    select(Generation.index)
+                    .where(Generation.run_id == run_id)
+                    .order_by(Generation.index)
+                )
+            )
+
+    def settled(self, run_id: int) -> bool:
+        """Every stored candidate is evaluated and every generation of them told."""
+        with self.db.read() as session:
+            unevaluated = session.scalar(
+                select(func.count()).where(Candidate.run_id == run_id, Candidate.cost.is_(None))
+            )
+            generations = session.scalar(
+                select(func.count(func.distinct(Candidate.generation))).where(
+                    Candidate.run_id == run_id
+                )
+            )
+        return unevaluated == 0 and generations == len(self.told(run_id))
+
+    def check_complete_history(self, run_id: int, generations: int, popsize: int) -> None:
+        assert self.told(run_id) == list(range(generations))
+        with self.db.read() as session:
+            costs = session.execute(
+                select(Candidate.generation, func.count(), func.count(Candidate.cost))
+                .where(Candidate.run_id == run_id)
+                .group_by(Candidate.generation)
+                .order_by(Candidate.generation)
+            ).all()
+        assert [tuple(row) for row in costs] == [(g, popsize, popsize) for g in range(generations)]
+        assert self.run_row(run_id).evaluations == generations * popsize
+
+
+def check_stream(events: list[Any], generations: int) -> None:
+    ids = [e.id for e in events]
+    assert ids == sorted(ids) and len(set(ids)) == len(ids)
+    indices = [e.data["generation"]["index"] for e in events if e.kind == "generation"]
+    assert indices == list(range(generations))
+    states = [e.data["state"] for e in events if e.kind == "state"]
+    assert states[0] == "RUNNING" and states[-1] == "COMPLETED"
+
+
+@pytest.fixture(scope="module")
+def embedded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+    tmp = tmp_path_factory.mktemp("embedded")
+    stack = Stack(tmp, f"sqlite:///{tmp / 'gaitlab.sqlite'}", "filesystem://")
+    stack.start_worker()
+    yield stack
+    stack.close()
+
+
+@pytest.fixture(scope="module")
+def production(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+    import redis
+
+    if not postgres_available():
+        pytest.skip("PostgreSQL is not running on 127.0.0.1:5432")
+    try:
+        redis.Redis.from_url("redis://127.0.0.1:6379/0").ping()
+    except redis.RedisError:
+        pytest.skip("Redis is not running on 127.0.0.1:6379")
+    name = create_pg_database()
+    stack = Stack(
+        tmp_path_factory.mktemp("production"), PG_SERVER + name, "redis://127.0.0.1:6379/0"
+    )
+    stack.start_worker()
+    yield stack
+    stack.close()
+    redis.Redis.from_url("redis://127.0.0.1:6379/0").delete(stack.queue)
+    drop_pg_database(name)
+
+
+def test_embedded_run_completes_and_streams_every_generation(embedded: Stack) -> None:
+    run = embedded.api.submit({**RUN, "generations": 3})
+    events = list(embedded.api.events(run["id"]))  # ends with the terminal state
+    check_stream(events, 3)
+    final = embedded.api.run(run["id"])
+    assert final["state"] == "COMPLETED" and final["stop_reason"] == "max_generations"
+    assert final["has_model"] and "<mujoco" in embedded.api.model(run["id"])
+    embedded.check_complete_history(run["id"], 3, 4)
+    history = embedded.api.generations(run["id"])["items"]
+    assert [g["index"] for g in history] == [0, 1, 2]
+    assert final["best_cost"] == pytest.approx(min(g["best_cost"] for g in history))
+    best = embedded.api.best(run["id"])
+    assert best["cost"] == final["best_cost"] and best["values"]
+    # the best gait is recorded with its trajectories and gait-cycle averages
+    wait_for(lambda: embedded.api.recordings(run["id"]), "a recording")
+    recording = embedded.api.recording(run["id"])
+    assert recording["trajectories"]["time"] and "left" in recording["gait_cycle"]
+
+
+def test_worker_killed_mid_generation_loses_nothing(embedded: Stack) -> None:
+    generations, popsize = 5, 6
+    run = embedded.api.submit(
+        {**RUN, "generations": generations, "popsize": popsize, "duration": 2.0}
+    )
+    run_id = run["id"]
+
+    def mid_generation() -> bool:
+        row = embedded.run_row(run_id)
+        if row.generation < 1:
+            return False
+        with embedded.db.read() as session:
+            done = session.scalar(
+                select(func.count(Candidate.cost)).where(
+                    Candidate.run_id == run_id, Candidate.generation == row.generation
+                )
+            )
+        return 0 < (done or 0) < popsize
+
+    wait_for(mid_generation, "a generation half evaluated")
+    embedded.kill_worker()
+    stalled = embedded.run_row(run_id)
+    assert stalled.state == "RUNNING" and stalled.generation < generations
+    embedded.start_worker()
+    events = list(embedded.api.events(run_id))
+    check_stream(events, generations)
+    assert embedded.api.run(run_id)["state"] == "COMPLETED"
+    embedded.check_complete_history(run_id, generations, popsize)
+
+
+def test_production_run_completes_on_postgres_and_redis(production: Stack) -> None:
+    run = production.api.submit({**RUN, "generations": 3})
+    events = list(production.api.events(run["id"]))
+    check_stream(events, 3)
+    production.check_complete_history(run["id"], 3, 4)
+
+
+def test_pause_resume_cancel(production: Stack) -> None:
+    api = production.api
+    run_id = api.submit({**RUN, "generations": 200, "stagnation_generations": 1000})["id"]
+    wait_for(lambda: production.told(run_id), "a first generation")
+    assert api.pause(run_id)["state"] == "PAUSED"
+    # the generation in flight may still be told; then nothing moves
+    wait_for(lambda: production.settled(run_id), "the generation in flight to be told")
+    paused_at = len(production.told(run_id))
+    time.sleep(2.0)
+    assert len(production.told(run_id)) == paused_at
+    assert api.run(run_id)["state"] == "PAUSED"
+    assert api.resume(run_id)["state"] == "RUNNING"
+    wait_for(lambda: len(production.told(run_id)) >= paused_at + 2, "progress after resume")
+    assert api.cancel(run_id)["state"] == "CANCELLED"
+    time.sleep(1.0)
+    settled = len(production.told(run_id))
+    time.sleep(2.0)
+    assert len(production.told(run_id)) == settled
+    told = production.told(run_id)
+    assert told == list(range(len(told)))
+    states = [e.data["state"] for e in api.events(run_id) if e.kind == "state"]
+    assert states == ["RUNNING", "PAUSED", "RUNNING", "CANCELLED"]
