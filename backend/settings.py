@@ -40,6 +40,7 @@ class Settings(BaseSettings):
     broker_polling_interval_s: float = 0.1  # filesystem broker only
     visibility_timeout_s: int = 3600  # redis: unacked messages come back after this
     recordings_kept: int = 3
+    record_every_s: float = 30.0  # the best gait is re-recorded at most this often while running
     warm_up: bool = True  # compile the simulation in the worker's parent before forking
 
     # watchdog

@@ -9,10 +9,9 @@ task uses one when `GAITLAB_RESULT_BACKEND` is set.
 
 from __future__ import annotations
 
-import logging
-
 from celery import Celery
 from celery.signals import worker_init, worker_ready, worker_shutdown
+from celery.utils.log import get_logger
 
 from backend.settings import Settings, get_settings
 
@@ -65,21 +64,28 @@ app = make_celery()
 
 
 _watchdogs: list[object] = []
-log = logging.getLogger("gaitlab.worker")
+log = get_logger("gaitlab.worker")
 
 
 @worker_init.connect
 def _warm_up(**_kwargs: object) -> None:
-    """Compile the simulation (numba, the model) once in the parent, before the pool forks:
-    every pool process, and every recycled one, then starts warm."""
+    """Import the science and compile the simulation (numba, the models) once in the parent,
+    before the pool forks: every pool process, and every recycled one, then starts warm."""
     if not get_settings().warm_up:
         return
     try:
-        from worker.sim import PRESETS, param_space, simulate
+        import time
 
+        import worker.tasks  # noqa: F401  (and with it nothing yet: the imports below)
+        from worker.optimize import Optimization  # noqa: F401
+        from worker.optimize.evaluators import warm_up
+        from worker.optimize.simconfig import config_to_dict
+        from worker.sim import PRESETS
+
+        start = time.perf_counter()
         for name in ("walk-1.25", "planar-walk-1.25"):
-            config = PRESETS[name].config.replace(duration=0.05)
-            simulate(param_space(config).initial, config)
+            warm_up(config_to_dict(PRESETS[name].config))
+        log.info("simulation compiled in %.1f s", time.perf_counter() - start)
     except Exception as exc:  # an optimisation only; the tasks will report real failures
         log.warning("warm-up failed: %s: %s", type(exc).__name__, exc)
 

@@ -16,7 +16,6 @@ Every task is idempotent; a redelivered or duplicated message changes nothing.
 from __future__ import annotations
 
 import functools
-import logging
 import math
 import os
 import socket
@@ -24,6 +23,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from celery import shared_task
+from celery.utils.log import get_logger
 
 from backend.db import Database, database_for
 from backend.models import Candidate, Run, utcnow
@@ -32,7 +32,7 @@ from backend.runs import pipeline
 from backend.runs.state import EVALUATING, Action, RunState, transition
 from backend.settings import Settings, get_settings
 
-log = logging.getLogger("gaitlab.worker")
+log = get_logger("gaitlab.worker")
 
 START_RUN = "gaitlab.start_run"
 EVALUATE = "gaitlab.evaluate"
@@ -303,16 +303,44 @@ def tell_generation(run_id: int, generation: int) -> str:
             sigma=float(opt.sigma),
             run_best_cost=float(opt.best_cost),
             run_best_values=opt.best_values,
-            run_best_generation=opt.best_generation,
             blob=opt.checkpoint(),
             stop_reason=stop_reason,
             next_population=next_population,
         )
     if outcome["dispatched"] and next_population is not None:
         dispatch(run_id, generation + 1, range(len(next_population)), len(next_population))
-    if outcome["improved"]:
-        queue().send(RECORD, run_id, generation)
+    if should_record(run_id, generation, outcome):
+        queue().send(RECORD, run_id, best_generation(run_id))
     return "completed" if outcome["completed"] else "told"
+
+
+def best_generation(run_id: int) -> int | None:
+    with db().read() as session:
+        run = session.get(Run, run_id)
+        return None if run is None else run.best_generation
+
+
+def should_record(run_id: int, generation: int, outcome: dict[str, Any]) -> bool:
+    """Record the best gait when it improved, at most every `record_every_s` seconds (a
+    recording is one more rollout, taken from the evaluations), and always when the run ends."""
+    import datetime as dt
+
+    from sqlalchemy import func, select
+
+    from backend.models import Recording
+
+    if not (outcome["improved"] or outcome["completed"]):
+        return False
+    with db().read() as session:
+        run = session.get(Run, run_id)
+        last = session.scalar(select(func.max(Recording.created_at)).where(Recording.run_id == run_id))
+        best_generation = run.best_generation if run is not None else None
+        recorded = best_generation is not None and pipeline.has_recording(session, run_id, best_generation)
+    if best_generation is None or recorded:
+        return False
+    if outcome["completed"] or last is None:
+        return True
+    return utcnow() - last >= dt.timedelta(seconds=settings().record_every_s)
 
 
 def _candidates(session: Any, run_id: int, generation: int) -> list[Candidate]:

@@ -211,7 +211,6 @@ def persist_generation(
     sigma: float | None,
     run_best_cost: float,
     run_best_values: dict[str, float],
-    run_best_generation: int | None,
     blob: bytes,
     stop_reason: str | None,
     next_population: Sequence[tuple[list[float], dict[str, float]]] | None,
@@ -234,9 +233,10 @@ def persist_generation(
     session.add(row)
     store_checkpoint(session, run.id, generation + 1, blob)
     run.generation = generation + 1
-    run.best_cost = run_best_cost
-    run.best_values = run_best_values
-    run.best_generation = run_best_generation
+    if improved:
+        run.best_cost = run_best_cost
+        run.best_values = run_best_values
+        run.best_generation = generation
     run.progress_at = now
     run.updated_at = now
     session.flush()

@@ -61,7 +61,6 @@ def grow_history(
                 sigma=0.3,
                 run_best_cost=best_so_far,
                 run_best_values={"a": 1.0},
-                run_best_generation=g,
                 blob=f"state-{g + 1}".encode(),
                 stop_reason="max_generations" if last else None,
                 next_population=None,

@@ -279,6 +279,7 @@ def test_generations_since_and_downsampled(client, users, db) -> None:  # type: 
     run = client.get(f"/api/runs/{rid}", headers=users.ana).json()
     assert run["progress"]["generation"] == 30 and run["progress"]["evaluations"] == 120
     assert run["best_cost"] == pytest.approx(min(bests))
+    assert run["best_generation"] == best
 
 
 def test_candidates_best_export_and_model(client, users, db) -> None:  # type: ignore[no-untyped-def]

@@ -225,10 +225,14 @@ def test_embedded_run_completes_and_streams_every_generation(embedded: Stack) ->
     assert final["best_cost"] == pytest.approx(min(g["best_cost"] for g in history))
     best = embedded.api.best(run["id"])
     assert best["cost"] == final["best_cost"] and best["values"]
+    best_index = min(range(3), key=lambda i: history[i]["best_cost"])
+    assert final["best_generation"] == best_index == best["generation"]
     # the best gait is recorded with its trajectories and gait-cycle averages
     wait_for(lambda: embedded.api.recordings(run["id"]), "a recording")
     recording = embedded.api.recording(run["id"])
     assert recording["trajectories"]["time"] and "left" in recording["gait_cycle"]
+    assert recording["generation"] == best_index
+    assert recording["cost"] == pytest.approx(final["best_cost"])  # the same rollout, recorded
 
 
 def test_worker_killed_mid_generation_loses_nothing(embedded: Stack) -> None:
