@@ -6,6 +6,8 @@ import csv
 import gzip
 import io
 import json
+import threading
+from collections import OrderedDict
 from collections.abc import AsyncIterator
 from typing import Annotated, Any, Literal
 
@@ -75,7 +77,7 @@ def list_runs(
     ] = "-created_at",
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0)] = 0,
-) -> RunList:
+) -> Response:
     from sqlalchemy import select
 
     from backend.models import User
@@ -87,7 +89,8 @@ def list_runs(
         elif owner:
             owner_id = session.scalar(select(User.id).where(User.name == owner))
             if owner_id is None:
-                return RunList(items=[], total=0, limit=limit, offset=offset)
+                empty = RunList(items=[], total=0, limit=limit, offset=offset)
+                return Response(empty.model_dump_json(), media_type="application/json")
         runs, total = repository.list_runs(
             session,
             states=[s.value for s in state or []],
@@ -98,7 +101,8 @@ def list_runs(
             offset=offset,
         )
         items = [run_out(r) for r in runs]
-    return RunList(items=items, total=total, limit=limit, offset=offset)
+    body = RunList(items=items, total=total, limit=limit, offset=offset)
+    return Response(body.model_dump_json(), media_type="application/json")
 
 
 @router.get("/runs/{run_id}", response_model=RunOut)
@@ -128,6 +132,34 @@ def clone_run(
     return run_out(_service(ctx).clone(user, run_id, changes or RunOptions()))
 
 
+class _HistoryCache:
+    """Serialized generation listings, keyed by the run's told-generation count: a run's
+    history only grows, and every told generation moves the count, so an entry never goes
+    stale. Reading a long history downsampled is the dashboard's most frequent request."""
+
+    def __init__(self, size: int = 128):
+        self.size = size
+        self._items: OrderedDict[tuple[int, ...], bytes] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: tuple[int, ...]) -> bytes | None:
+        with self._lock:
+            value = self._items.get(key)
+            if value is not None:
+                self._items.move_to_end(key)
+            return value
+
+    def put(self, key: tuple[int, ...], value: bytes) -> None:
+        with self._lock:
+            self._items[key] = value
+            self._items.move_to_end(key)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+
+_history = _HistoryCache()
+
+
 @router.get("/runs/{run_id}/generations", response_model=GenerationList)
 def list_generations(
     run_id: int,
@@ -135,8 +167,12 @@ def list_generations(
     principal: CurrentPrincipal,
     since: Annotated[int, Query(ge=0)] = 0,
     max_points: Annotated[int | None, Query(ge=3, le=100_000)] = None,
-) -> GenerationList:
-    readable_run(ctx, principal, run_id)
+) -> Response:
+    run = readable_run(ctx, principal, run_id)
+    key = (id(ctx.db), run_id, run.generation, since, max_points or 0)
+    cached = _history.get(key)
+    if cached is not None:
+        return Response(cached, media_type="application/json")
     with ctx.db.read() as session:
         if max_points is None:
             rows = repository.generations(session, run_id, since)
@@ -151,7 +187,11 @@ def list_generations(
                 else repository.generations(session, run_id, since)
             )
         items = [generation_out(g) for g in rows]
-    return GenerationList(run_id=run_id, total=total, downsampled=downsampled, items=items)
+    body = GenerationList(run_id=run_id, total=total, downsampled=downsampled, items=items)
+    data = body.model_dump_json().encode()
+    if items and items[-1].index == run.generation - 1:  # the snapshot matches the key
+        _history.put(key, data)
+    return Response(data, media_type="application/json")
 
 
 @router.get("/runs/{run_id}/generations/{index}/candidates", response_model=CandidateList)
