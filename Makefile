@@ -39,6 +39,8 @@ format:
 bench: ## print the speed ratios (simulation, optimizer, service)
 	.venv/bin/python -m bench.sim_speed
 	.venv/bin/python -m bench.optimizer_speedup
+	.venv/bin/python -m bench.service_throughput
+	.venv/bin/python -m bench.service_api
 
 clean:
 	rm -rf .venv .pytest_cache .ruff_cache .mypy_cache var
