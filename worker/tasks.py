@@ -175,7 +175,7 @@ def start_run(run_id: int) -> str:
         elif run.state != RunState.RUNNING.value:
             return f"run is {run.state}"
         run_config = dict(run.config)
-        started = pipeline.has_checkpoint(session, run_id, 0)
+        started = pipeline.has_started(session, run_id)
     if started:
         return advance(run_id)
     try:
@@ -203,7 +203,7 @@ def start_run(run_id: int) -> str:
         if (
             run is None
             or run.state not in EVALUATING
-            or pipeline.has_checkpoint(session, run_id, 0)
+            or pipeline.has_started(session, run_id)
         ):
             return "started elsewhere"
         pipeline.store_checkpoint(session, run_id, 0, blob)
@@ -362,7 +362,7 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
             return "start sent"
         if run.state != RunState.RUNNING.value:
             return f"run is {run.state}"
-        if not pipeline.has_checkpoint(session, run_id, 0):
+        if not pipeline.has_started(session, run_id):
             queue().send(START_RUN, run_id)
             return "start sent"
         generation = run.generation

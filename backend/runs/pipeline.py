@@ -54,6 +54,14 @@ def has_checkpoint(session: Session, run_id: int, generation: int) -> bool:
     )
 
 
+def has_started(session: Session, run_id: int) -> bool:
+    """Whether the run's optimization was created (some checkpoint exists; old ones are pruned)."""
+    return (
+        session.scalar(select(Checkpoint.id).where(Checkpoint.run_id == run_id).limit(1))
+        is not None
+    )
+
+
 def store_checkpoint(session: Session, run_id: int, generation: int, blob: bytes) -> None:
     session.add(Checkpoint(run_id=run_id, generation=generation, blob=blob))
     session.execute(

@@ -51,7 +51,7 @@ def wait_for(predicate: Callable[[], Any], what: str, timeout_s: float = 240.0) 
 class Stack:
     """A database, a broker, the API (in-process) and a worker subprocess on them."""
 
-    def __init__(self, tmp: Path, database_url: str, broker_url: str):
+    def __init__(self, tmp: Path, database_url: str, broker_url: str, stale_after_s: float = 5):
         self.queue = f"test-{uuid.uuid4().hex[:8]}"
         self.env = {
             **os.environ,
@@ -60,7 +60,7 @@ class Stack:
             "GAITLAB_BROKER_URL": broker_url,
             "GAITLAB_QUEUE": self.queue,
             "GAITLAB_WATCHDOG_INTERVAL_S": "1",
-            "GAITLAB_STALE_AFTER_S": "5",
+            "GAITLAB_STALE_AFTER_S": str(stale_after_s),
             "GAITLAB_EVAL_CHUNK_SIZE": "1",
             "GAITLAB_BROKER_POLLING_INTERVAL_S": "0.05",
             "GAITLAB_VISIBILITY_TIMEOUT_S": "3600",
@@ -275,7 +275,8 @@ def test_production_run_completes_on_postgres_and_redis(production: Stack) -> No
 def test_pause_resume_cancel(production: Stack) -> None:
     api = production.api
     run_id = api.submit({**RUN, "generations": 200, "stagnation_generations": 1000})["id"]
-    wait_for(lambda: production.told(run_id), "a first generation")
+    # past the pruning of the first checkpoints (resuming must not mistake it for a new run)
+    wait_for(lambda: len(production.told(run_id)) >= 3, "three generations")
     assert api.pause(run_id)["state"] == "PAUSED"
     # the generation in flight may still be told; then nothing moves
     wait_for(lambda: production.settled(run_id), "the generation in flight to be told")
