@@ -1,0 +1,151 @@
+"""The CMA-ES driver on a small stand-in space: determinism, checkpoints, bounds, stopping."""
+
+import numpy as np
+import pytest
+
+from tests.optimize.standin import BoxSpace, sphere
+from worker.optimize import CheckpointError, Optimization, OptimizerSettings, penalty_cost
+
+CONFIG = {"duration": 1.0}
+
+
+def make(seed=3, popsize=6, generations=10, **kw):
+    settings = OptimizerSettings(
+        popsize=popsize, sigma0=0.25, seed=seed, max_generations=generations, **kw
+    )
+    return Optimization.create(CONFIG, settings, space=BoxSpace())
+
+
+def generation(opt):
+    zs = opt.ask()
+    costs = [sphere(opt.to_values(z)) for z in zs]
+    opt.tell(zs, costs)
+    return np.array(zs), costs
+
+
+def test_resumed_run_matches_uninterrupted_one():
+    straight = make()
+    straight_trace = [generation(straight) for _ in range(10)]
+
+    first = make()
+    trace = [generation(first) for _ in range(4)]
+    blob = first.checkpoint()
+    del first
+    np.random.seed(12345)  # other code using numpy's global generator must not matter
+    np.random.rand(17)
+    resumed = Optimization.restore(blob, space=BoxSpace())
+    trace += [generation(resumed) for _ in range(6)]
+
+    for (za, ca), (zb, cb) in zip(straight_trace, trace, strict=True):
+        assert np.array_equal(za, zb)
+        assert ca == cb
+    assert resumed.best_cost == straight.best_cost
+    assert resumed.best_values == straight.best_values
+    assert resumed.stop_reason == straight.stop_reason == "max_generations"
+    assert [h["best_cost"] for h in resumed.history] == [h["best_cost"] for h in straight.history]
+
+
+def test_checkpoint_between_ask_and_tell_keeps_the_population():
+    opt = make()
+    generation(opt)
+    asked = opt.ask()
+    restored = Optimization.restore(opt.checkpoint(), space=BoxSpace())
+    again = restored.ask()
+    assert all(np.array_equal(a, b) for a, b in zip(asked, again, strict=True))
+    restored.tell(again, [sphere(restored.to_values(z)) for z in again])
+    opt.tell(asked, [sphere(opt.to_values(z)) for z in asked])
+    assert np.array_equal(opt.mean_z, restored.mean_z)
+
+
+def test_ask_is_deterministic_and_idempotent():
+    a, b = make(seed=5), make(seed=5)
+    first = a.ask()
+    assert all(np.array_equal(x, y) for x, y in zip(first, a.ask(), strict=True))
+    assert all(np.array_equal(x, y) for x, y in zip(first, b.ask(), strict=True))
+    other = make(seed=6).ask()
+    assert not np.array_equal(first[0], other[0])
+
+
+def test_interleaved_runs_do_not_share_random_state():
+    alone = make(seed=9)
+    alone_trace = [generation(alone) for _ in range(3)]
+    a, b = make(seed=9), make(seed=10)
+    trace = []
+    for _ in range(3):
+        trace.append(generation(a))
+        generation(b)
+    for (za, _), (zb, _) in zip(alone_trace, trace, strict=True):
+        assert np.array_equal(za, zb)
+
+
+def test_candidates_stay_within_bounds():
+    space = BoxSpace()
+    settings = OptimizerSettings(popsize=10, sigma0=2.0, seed=1, max_generations=5)
+    opt = Optimization.create(CONFIG, settings, space=space)
+    lower, upper = space.to_normalized(space.lower), space.to_normalized(space.upper)
+    for _ in range(5):
+        zs = opt.ask()
+        for z in zs:
+            assert np.all(z >= lower - 1e-12) and np.all(z <= upper + 1e-12)
+        opt.tell(zs, [float(np.sum(z**2)) for z in zs])
+
+
+def test_optimization_lowers_the_cost_and_keeps_fixed_parameters():
+    opt = make(generations=30, popsize=8)
+    start_cost = sphere(opt.best_values)
+    while opt.stop_reason is None:
+        generation(opt)
+    assert opt.best_cost < 0.1 * start_cost
+    assert opt.best_values["fixed"] == 1.0
+    assert len(opt.history) == opt.generation == 30
+    record = opt.history[-1]
+    assert record["best_cost"] <= record["median_cost"] <= record["worst_cost"]
+    assert record["sigma"] > 0
+
+
+def test_warm_start_values_are_the_starting_mean():
+    start = {"p0": 2.0, "p1": -1.0, "fixed": 0.5, "not_a_parameter": 7.0}
+    settings = OptimizerSettings(popsize=4, seed=1, max_generations=2)
+    opt = Optimization.create(CONFIG, settings, start=start, space=BoxSpace())
+    values = opt.to_values(opt.mean_z)
+    assert values["p0"] == pytest.approx(2.0)
+    assert values["p1"] == pytest.approx(-1.0)
+    assert values["p2"] == pytest.approx(1.0)
+    assert values["fixed"] == 0.5
+    assert "not_a_parameter" not in values
+
+
+def test_tell_refuses_other_candidates_and_replaces_non_finite_costs():
+    opt = make()
+    zs = opt.ask()
+    with pytest.raises(ValueError, match="candidate 0"):
+        opt.tell([z + 0.1 for z in zs], [1.0] * len(zs))
+    with pytest.raises(ValueError, match="expected 6"):
+        opt.tell(zs[:-1], [1.0] * (len(zs) - 1))
+    costs = [float("nan")] + [1.0] * (len(zs) - 1)
+    opt.tell(zs, costs)
+    assert opt.history[-1]["worst_cost"] == penalty_cost(1.0)
+
+
+def test_stagnation_and_extension():
+    opt = make(generations=50, stagnation_generations=3)
+    while opt.stop_reason is None:
+        zs = opt.ask()
+        opt.tell(zs, [1.0] * len(zs))  # flat: never improves after the first generation
+    assert opt.stop_reason in ("stagnation", "tolflatfitness", "tolfun")
+    capped = make(generations=2)
+    generation(capped)
+    generation(capped)
+    assert capped.stop_reason == "max_generations"
+    capped.extend(max_generations=3)
+    assert capped.stop_reason is None
+    generation(capped)
+    assert capped.stop_reason == "max_generations" and capped.generation == 3
+
+
+def test_restore_refuses_garbage_and_other_spaces():
+    with pytest.raises(CheckpointError):
+        Optimization.restore(b"not a checkpoint", space=BoxSpace())
+    blob = make().checkpoint()
+    with pytest.raises(CheckpointError, match="free parameters"):
+        Optimization.restore(blob, space=BoxSpace(n=4))

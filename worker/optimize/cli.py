@@ -1,0 +1,427 @@
+"""``gaitlab optimize``: run CMA-ES on a preset from the command line.
+
+    gaitlab optimize --preset walk-1.25 --generations N --popsize L --workers W --out DIR
+                     [--resume DIR] [--from PARAMS] [--sigma S] [--seed K] [--duration T]
+                     [--target-speed V] [--effort metabolic|activation|torque] [--planar]
+                     [--time-budget S] [--quiet]
+
+After every generation DIR holds ``checkpoint.bin`` (resume with ``--resume DIR``),
+``history.json`` (one record per generation) and ``best.json`` (the best parameter set as a
+controller file: see ``worker.optimize.library``), each written atomically. Bad input prints
+one line on stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import math
+import shlex
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from worker.optimize.engine import CheckpointError, Optimization
+from worker.optimize.evaluate import Evaluation
+from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
+from worker.optimize.library import REPO_ROOT, write_bytes_atomic, write_json_atomic
+from worker.optimize.settings import OptimizerSettings, SettingsError
+from worker.optimize.simconfig import config_to_dict, replace_config
+from worker.optimize.warmstart import WarmStartError, adapt_values, load_parameter_set
+
+CHECKPOINT_FILE = "checkpoint.bin"
+HISTORY_FILE = "history.json"
+BEST_FILE = "best.json"
+EFFORTS = ("metabolic", "activation", "torque")
+#: options that define a run; a resumed run keeps its own
+DEFINING = ("preset", "from_", "popsize", "sigma", "seed", "duration", "target_speed", "effort")
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    defaults = OptimizerSettings()
+    parser = _Parser(
+        prog="gaitlab optimize",
+        description="Optimize a reflex gait controller with CMA-ES.",
+    )
+    parser.add_argument("--preset", help="a worker.sim preset, e.g. walk-1.25 (default)")
+    parser.add_argument(
+        "--generations",
+        type=_positive_int,
+        help=f"stop after this many generations in all (default {defaults.max_generations})",
+    )
+    parser.add_argument(
+        "--popsize", type=_positive_int, help=f"population size (default {defaults.popsize})"
+    )
+    parser.add_argument(
+        "--workers", type=_positive_int, help="rollout processes (default: all cores)"
+    )
+    parser.add_argument("--out", type=Path, help="run directory (default: the --resume one)")
+    parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR")
+    parser.add_argument(
+        "--from",
+        dest="from_",
+        metavar="PARAMS",
+        help="start from a parameter set: a preset, a JSON file or a run directory",
+    )
+    parser.add_argument(
+        "--sigma", type=_positive_float, help=f"initial step size (default {defaults.sigma0})"
+    )
+    parser.add_argument(
+        "--seed", type=_nonnegative_int, help=f"random seed (default {defaults.seed})"
+    )
+    parser.add_argument("--duration", type=_positive_float, help="simulated seconds a rollout")
+    parser.add_argument("--target-speed", type=_positive_float, help="target speed in m/s")
+    parser.add_argument("--effort", choices=EFFORTS, help="effort model of the cost")
+    parser.add_argument("--planar", action="store_true", help="the planar (sagittal) model")
+    parser.add_argument(
+        "--time-budget", type=_positive_float, metavar="S", help="stop after S s of generations"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
+    return parser
+
+
+def code_commit() -> str:
+    """The git commit of this code, with ``-dirty`` if the tree has changes; else 'unknown'."""
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return f"{commit}-dirty" if status else commit
+
+
+def reproduce_command(opt: Optimization) -> str:
+    """The command line that reproduces this run's result from scratch.
+
+    Rollout workers do not change results, so they are left out; the generation count is the
+    one the run reached (stagnation and time-budget stops included).
+    """
+    meta, cfg, s = opt.metadata, opt.config, opt.settings
+    parts = ["gaitlab", "optimize", "--preset", str(meta.get("preset"))]
+    parts += ["--generations", str(opt.generation), "--popsize", str(s.popsize)]
+    parts += ["--sigma", repr(s.sigma0), "--seed", str(s.seed)]
+    for flag, key in (("--duration", "duration"), ("--target-speed", "target_speed")):
+        if cfg.get(key) is not None:
+            parts += [flag, repr(float(cfg[key]))]
+    if cfg.get("effort") is not None:
+        parts += ["--effort", str(cfg["effort"])]
+    if cfg.get("planar") and not meta.get("preset_planar"):
+        parts.append("--planar")
+    if meta.get("from"):
+        parts += ["--from", str(meta["from"])]
+    if meta.get("out"):
+        parts += ["--out", str(meta["out"])]
+    return shlex.join(parts)
+
+
+def controller_name(opt: Optimization) -> str:
+    meta, cfg = opt.metadata, opt.config
+    name = str(meta.get("preset"))
+    if cfg.get("planar") and not name.startswith("planar"):
+        name = f"planar-{name}"
+    if meta.get("preset_effort") and cfg.get("effort") != meta.get("preset_effort"):
+        name = f"{name}-{cfg.get('effort')}"
+    return name
+
+
+def best_document(opt: Optimization) -> dict[str, Any]:
+    """best.json: the best parameter set with what it takes to trust and reproduce it."""
+    cfg = opt.config
+    best = opt.best_evaluation or {}
+    metadata = {
+        "preset": opt.metadata.get("preset"),
+        "gait": cfg.get("gait"),
+        "target_speed": cfg.get("target_speed"),
+        "duration": cfg.get("duration"),
+        "effort": cfg.get("effort"),
+        "planar": bool(cfg.get("planar", False)),
+        "seed": opt.settings.seed,
+        "generations": opt.generation,
+        "popsize": opt.settings.popsize,
+        "sigma0": opt.settings.sigma0,
+        "wall_time_s": round(opt.elapsed_s, 3),
+        "command": reproduce_command(opt),
+        "commit": opt.metadata.get("commit", "unknown"),
+        "from": opt.metadata.get("from"),
+        "cost": None if not math.isfinite(opt.best_cost) else opt.best_cost,
+        "best_generation": opt.best_generation,
+        "breakdown": best.get("breakdown"),
+        "metrics": best.get("metrics"),
+        "stop_reason": opt.stop_reason,
+        "written": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "config": cfg,
+    }
+    return {"name": controller_name(opt), "values": opt.best_values, "metadata": metadata}
+
+
+def save_run(opt: Optimization, out: Path) -> None:
+    """checkpoint.bin, history.json and best.json, each replaced atomically."""
+    write_bytes_atomic(out / CHECKPOINT_FILE, opt.checkpoint())
+    write_json_atomic(out / HISTORY_FILE, opt.history)
+    write_json_atomic(out / BEST_FILE, best_document(opt))
+
+
+def _fmt(value: Any, digits: int = 3) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return "-"
+        return f"{value:.{digits}g}" if abs(value) >= 1e4 else f"{value:.{digits}f}"
+    return str(value)
+
+
+def status_line(opt: Optimization) -> str:
+    last = opt.history[-1] if opt.history else {}
+    best = opt.best_evaluation or {}
+    breakdown = best.get("breakdown") or {}
+    terms = " ".join(f"{k} {_fmt(v, 2)}" for k, v in breakdown.items() if v)
+    speed = (best.get("metrics") or {}).get("mean_speed")
+    return (
+        f"best {_fmt(opt.best_cost, 2)}  median {_fmt(last.get('median_cost'), 2)}  "
+        f"[{terms or '-'}]  v {_fmt(speed, 2)} m/s  sigma {_fmt(last.get('sigma'), 3)}"
+    )
+
+
+def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
+    """The optimization to run and its directory, from the parsed arguments."""
+    if args.resume is not None:
+        given = [name for name in DEFINING if getattr(args, name) is not None]
+        if args.planar:
+            given.append("planar")
+        if given:
+            flag = "--" + given[0].rstrip("_").replace("_", "-")
+            raise UsageError(f"{flag} cannot change a resumed run (it keeps its own)")
+        path = args.resume / CHECKPOINT_FILE
+        if not path.is_file():
+            raise UsageError(f"--resume: no {CHECKPOINT_FILE} in {args.resume}")
+        try:
+            opt = Optimization.restore(path.read_bytes())
+        except CheckpointError as exc:
+            raise UsageError(f"--resume: {exc}") from exc
+        opt.extend(max_generations=args.generations, time_budget_s=args.time_budget)
+        return opt, args.out or args.resume
+
+    from worker.sim import PRESETS, param_space
+
+    if args.out is None:
+        raise UsageError("--out DIR is required (or --resume DIR)")
+    if (args.out / CHECKPOINT_FILE).exists():
+        raise UsageError(f"--out: {args.out} already holds a run; continue it with --resume")
+    preset_name = args.preset or "walk-1.25"
+    if preset_name not in PRESETS:
+        raise UsageError(f"--preset: unknown preset {preset_name!r} (try {', '.join(PRESETS)})")
+    preset_config = PRESETS[preset_name].config
+    preset_dict = config_to_dict(preset_config)
+    try:
+        config = replace_config(
+            preset_config,
+            duration=args.duration,
+            target_speed=args.target_speed,
+            effort=args.effort,
+            planar=True if args.planar else None,
+        )
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f"configuration: {exc}") from exc
+    defaults = OptimizerSettings()
+    settings = OptimizerSettings(
+        popsize=args.popsize or defaults.popsize,
+        sigma0=args.sigma or defaults.sigma0,
+        seed=defaults.seed if args.seed is None else args.seed,
+        max_generations=args.generations or defaults.max_generations,
+        tolfun=defaults.tolfun,
+        tolx=defaults.tolx,
+        stagnation_generations=defaults.stagnation_generations,
+        time_budget_s=args.time_budget,
+    )
+    start = None
+    if args.from_ is not None:
+        try:
+            warm = adapt_values(load_parameter_set(args.from_).values, param_space(config))
+        except WarmStartError as exc:
+            raise UsageError(f"--from: {exc}") from exc
+        start = warm.values
+    metadata = {
+        "preset": preset_name,
+        "preset_planar": bool(preset_dict.get("planar", False)),
+        "preset_effort": preset_dict.get("effort"),
+        "from": args.from_,
+        "out": str(args.out),
+        "commit": code_commit(),
+    }
+    opt = Optimization.create(config, settings, start=start, metadata=metadata)
+    return opt, args.out
+
+
+def _summary(opt: Optimization, out: Path) -> Any:
+    from rich.table import Table
+
+    best = opt.best_evaluation or {}
+    metrics = best.get("metrics") or {}
+    table = Table(title=f"gaitlab optimize: {controller_name(opt)}", show_header=False)
+    table.add_column("quantity", style="bold")
+    table.add_column("value")
+    rows: list[tuple[str, Any]] = [
+        ("generations", opt.generation),
+        ("stopped because", opt.stop_reason or "interrupted"),
+        ("evaluations", sum(h["evaluations"] for h in opt.history)),
+        ("best cost", opt.best_cost),
+        ("found in generation", opt.best_generation),
+    ]
+    rows += [(f"  {k}", v) for k, v in (best.get("breakdown") or {}).items()]
+    for key, label in (
+        ("mean_speed", "mean speed [m/s]"),
+        ("distance_m", "distance [m]"),
+        ("fall_time", "fall time [s]"),
+        ("stride_length_m", "stride length [m]"),
+        ("stride_frequency_hz", "stride frequency [Hz]"),
+        ("cost_of_transport", "cost of transport [J/(kg m)]"),
+    ):
+        if key in metrics:
+            rows.append((label, metrics[key]))
+    rows += [("wall time [s]", opt.elapsed_s), ("run directory", str(out))]
+    for label, value in rows:
+        table.add_row(label, _fmt(value))
+    return table
+
+
+def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    err = Console(stderr=True)
+    out_console = Console()
+    save_run(opt, out)
+    if opt.stop_reason is not None:
+        out_console.print(_summary(opt, out))
+        return 0
+    evaluator = InProcessEvaluator() if workers == 1 else ProcessPoolEvaluator(workers)
+    live = not quiet and err.is_terminal
+    progress = Progress(
+        TextColumn("generation"),
+        MofNCompleteColumn(),
+        BarColumn(),
+        TextColumn("{task.fields[status]}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=err,
+        disable=not live,
+    )
+
+    def on_generation(opt: Optimization, evaluations: list[Evaluation]) -> None:
+        save_run(opt, out)
+        progress.update(task, completed=opt.generation, status=status_line(opt))
+        if not live and not quiet:
+            err.print(
+                f"generation {opt.generation}/{opt.settings.max_generations}  {status_line(opt)}",
+                highlight=False,
+                soft_wrap=True,
+            )
+
+    try:
+        with evaluator, progress:
+            task = progress.add_task(
+                "optimize",
+                total=opt.settings.max_generations,
+                completed=opt.generation,
+                status=status_line(opt),
+            )
+            opt.run(evaluator, on_generation)
+    except KeyboardInterrupt:
+        err.print(f"interrupted after generation {opt.generation}; continue with --resume {out}")
+        out_console.print(_summary(opt, out))
+        return 130
+    out_console.print(_summary(opt, out))
+    return 0
+
+
+def optimize_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``gaitlab optimize``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        opt, out = _prepare(args)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except (UsageError, SettingsError, WarmStartError) as exc:
+        print(f"gaitlab optimize: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"gaitlab optimize: error: --out: {exc.strerror}: {out}", file=sys.stderr)
+        return 2
+    return _run(opt, out, args.workers, args.quiet)
+
+
+def report_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``gaitlab report`` (see worker.optimize.report)."""
+    from worker.optimize.report import report_main as main
+
+    return main(argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(optimize_main())

@@ -1,0 +1,413 @@
+"""Gait reports: replay a controller with recording, plot it against human data, write markdown.
+
+    gaitlab report data/controllers/walk-1.25.json --out docs/gaits/ [--duration T] [--bands CSV]
+
+writes ``<out>/<name>.md`` and its figures in ``<out>/<name>/``: hip, knee and ankle angles
+over the gait cycle against the human walking bands (mean ± 1 SD, Bovi et al. 2011), vertical
+ground reaction force in body weights against its band, and muscle activations over the gait
+cycle. The gait-cycle averages come from ``Result.gait_cycle`` (the simulation's own,
+heel strike to heel strike of the same leg).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NoReturn
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from worker.optimize.library import REPO_ROOT, Controller, ControllerError, load_controller  # noqa: E402
+
+BANDS_CSV = REPO_ROOT / "data" / "reference" / "walking_normative_bands.csv"
+BANDS_CITATION = "Bovi et al. 2011, Gait & Posture 33(1):6-13"
+SIDES = ("left", "right")
+SIDE_COLOURS = {"left": "tab:blue", "right": "tab:red"}
+JOINTS = (
+    ("hip_flexion_deg", "hip flexion [deg]"),
+    ("knee_flexion_deg", "knee flexion [deg]"),
+    ("ankle_dorsiflexion_deg", "ankle dorsiflexion [deg]"),
+)
+MUSCLES = ("SOL", "TA", "GAS", "VAS", "HAM", "RF", "GLU", "HFL")
+MUSCLE_NAMES = {
+    "SOL": "soleus",
+    "TA": "tibialis anterior",
+    "GAS": "gastrocnemius",
+    "VAS": "vasti",
+    "HAM": "hamstrings",
+    "RF": "rectus femoris",
+    "GLU": "glutei",
+    "HFL": "hip flexors",
+}
+BASAL_W_PER_KG = 1.51  # MODEL.md §3, basal metabolic rate
+
+
+class ReportError(ValueError):
+    """Input a report cannot be made from."""
+
+
+Bands = dict[str, dict[str, np.ndarray]]
+
+
+def load_bands(path: Path = BANDS_CSV) -> Bands:
+    """A band file: ``{variable: {"percent", "min", "mean", "max"}}`` (columns ``<var>_min`` ...)."""
+    try:
+        with path.open(newline="") as handle:
+            rows = list(csv.DictReader(handle))
+    except OSError as exc:
+        raise ReportError(f"{path}: {exc.strerror}") from exc
+    if not rows or "gait_cycle_percent" not in rows[0]:
+        raise ReportError(f"{path}: expected a gait_cycle_percent column")
+    percent = np.array([float(r["gait_cycle_percent"]) for r in rows])
+    bands: Bands = {}
+    for column in rows[0]:
+        if column.endswith("_mean"):
+            variable = column[: -len("_mean")]
+            if f"{variable}_min" in rows[0] and f"{variable}_max" in rows[0]:
+                bands[variable] = {
+                    "percent": percent,
+                    **{
+                        edge: np.array([float(r[f"{variable}_{edge}"]) for r in rows])
+                        for edge in ("min", "mean", "max")
+                    },
+                }
+    return bands
+
+
+def _cycle_signal(gait_cycle: Mapping[str, Any], side: str, signal: str) -> tuple[Any, Any] | None:
+    data = (gait_cycle.get(side) or {}).get(signal)
+    if not data or not data.get("mean"):
+        return None
+    mean = np.asarray(data["mean"], dtype=float)
+    sd = np.asarray(data.get("sd") or np.zeros_like(mean), dtype=float)
+    return mean, sd
+
+
+def stride_count(gait_cycle: Mapping[str, Any]) -> int:
+    """Complete strides behind the averages (per leg where the simulation gives it per leg)."""
+    if isinstance(gait_cycle.get("strides"), int | float):
+        return int(gait_cycle["strides"])
+    counts = [
+        int(side["strides"])
+        for side in (gait_cycle.get(s) or {} for s in SIDES)
+        if isinstance(side.get("strides"), int | float)
+    ]
+    return min(counts) if counts else 0
+
+
+def _plot_sides(ax: Any, gait_cycle: Mapping[str, Any], signal: str) -> bool:
+    plotted = False
+    for side in SIDES:
+        curve = _cycle_signal(gait_cycle, side, signal)
+        if curve is None:
+            continue
+        mean, sd = curve
+        percent = np.linspace(0.0, 100.0, len(mean))
+        colour = SIDE_COLOURS[side]
+        ax.plot(percent, mean, color=colour, lw=1.8, label=f"simulation, {side} (mean ± SD)")
+        ax.fill_between(percent, mean - sd, mean + sd, color=colour, alpha=0.15, lw=0)
+        plotted = True
+    return plotted
+
+
+def _plot_band(ax: Any, bands: Bands | None, variable: str) -> None:
+    if not bands or variable not in bands:
+        return
+    band = bands[variable]
+    ax.fill_between(
+        band["percent"],
+        band["min"],
+        band["max"],
+        color="0.6",
+        alpha=0.35,
+        lw=0,
+        label=f"human, {BANDS_CITATION} (mean ± 1 SD)",
+    )
+    ax.plot(band["percent"], band["mean"], color="0.35", lw=1.2, ls="--")
+
+
+def plot_joint_angles(
+    gait_cycle: Mapping[str, Any], bands: Bands | None, path: Path, title: str
+) -> Path:
+    """Hip, knee and ankle angles over the gait cycle against the human band."""
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    for ax, (signal, label) in zip(axes, JOINTS, strict=True):
+        _plot_band(ax, bands, signal)
+        _plot_sides(ax, gait_cycle, signal)
+        ax.set_xlabel("gait cycle [%] (heel strike to heel strike)")
+        ax.set_ylabel(label)
+        ax.set_xlim(0, 100)
+        ax.grid(alpha=0.3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, bbox_to_anchor=(0.5, -0.12))
+    fig.suptitle(title)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def plot_grf(gait_cycle: Mapping[str, Any], bands: Bands | None, path: Path, title: str) -> Path:
+    """Vertical ground reaction force in body weights over the gait cycle against the band."""
+    fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
+    _plot_band(ax, bands, "grf_vertical_bw")
+    _plot_sides(ax, gait_cycle, "grf_vertical_bw")
+    ax.set_xlabel("gait cycle [%] (heel strike to heel strike)")
+    ax.set_ylabel("vertical ground reaction force [body weights]")
+    ax.set_xlim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title(title)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def plot_activations(gait_cycle: Mapping[str, Any], path: Path, title: str) -> Path:
+    """The eight muscles' activations over the gait cycle, both legs."""
+    fig, axes = plt.subplots(2, 4, figsize=(14, 6), sharex=True, constrained_layout=True)
+    for ax, muscle in zip(axes.ravel(), MUSCLES, strict=True):
+        _plot_sides(ax, gait_cycle, f"activation_{muscle}")
+        ax.set_title(f"{muscle} ({MUSCLE_NAMES[muscle]})", fontsize=10)
+        ax.set_xlim(0, 100)
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("gait cycle [%]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("activation [0-1]")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, bbox_to_anchor=(0.5, -0.06))
+    fig.suptitle(title)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+@dataclass
+class HumanFigure:
+    quantity: str
+    value: str
+    source: str
+
+
+def human_figures(gait: str, speed: float | None) -> dict[str, HumanFigure]:
+    """The human figures of ``reference/BENCHMARKS.md`` a gait of this kind compares with."""
+    if gait == "run":
+        v = speed or 3.0
+        return {
+            "mean_speed": HumanFigure("speed [m/s]", "walk-run transition ≈ 2", "BENCHMARKS.md"),
+            "cost_of_transport": HumanFigure(
+                "cost of transport [J/(kg·m)]",
+                f"net ≈ 4.2, nearly independent of speed (≈ {4.2 + BASAL_W_PER_KG / v:.1f} gross "
+                f"at {v:g} m/s, adding basal {BASAL_W_PER_KG} W/kg)",
+                "Margaria et al. 1963",
+            ),
+            "peak_grf_bw": HumanFigure(
+                "peak vertical GRF [BW]", "≈ 2.2–2.6 at 3 m/s", "Keller et al. 1996"
+            ),
+        }
+    return {
+        "mean_speed": HumanFigure("speed [m/s]", "preferred 1.24 ± 0.17", "Kowalsky et al. 2019"),
+        "stride_length_m": HumanFigure(
+            "stride length [m]", "≈ 1.35–1.4 at 1.25 m/s", "derived in BENCHMARKS.md"
+        ),
+        "stride_frequency_hz": HumanFigure(
+            "stride frequency [Hz]", "≈ 0.9 at ~1.3 m/s", "Umberger & Martin 2007"
+        ),
+        "cost_of_transport": HumanFigure(
+            "cost of transport [J/(kg·m)]",
+            "gross 3.0–3.5 at ~1.25 m/s (net ≈ 2.1 at the optimum)",
+            "Roberts et al. 2016; Margaria et al. 1963",
+        ),
+        "peak_grf_bw": HumanFigure(
+            "peak vertical GRF [BW]", "≈ 1.05 and 1.15 (trough ≈ 0.8)", "Bovi et al. 2011 band"
+        ),
+    }
+
+
+def _number(value: Any, digits: int = 2) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    if isinstance(value, int | float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def metrics_table(metrics: Mapping[str, Any], gait: str, target_speed: float | None) -> str:
+    """Markdown table: the simulation's figures beside the human ones."""
+    figures = human_figures(gait, target_speed)
+    order = (
+        "mean_speed",
+        "stride_length_m",
+        "stride_frequency_hz",
+        "cost_of_transport",
+        "peak_grf_bw",
+    )
+    labels = {
+        "mean_speed": "speed [m/s]",
+        "stride_length_m": "stride length [m]",
+        "stride_frequency_hz": "stride frequency [Hz]",
+        "cost_of_transport": "cost of transport [J/(kg·m)]",
+        "peak_grf_bw": "peak vertical GRF [BW]",
+    }
+    lines = ["| quantity | simulation | human | source |", "|---|---|---|---|"]
+    for key in order:
+        human = figures.get(key)
+        lines.append(
+            f"| {labels[key]} | {_number(metrics.get(key))} | "
+            f"{human.value if human else '–'} | {human.source if human else ''} |"
+        )
+    return "\n".join(lines)
+
+
+def simulate_controller(controller: Controller, duration: float | None = None) -> Any:
+    """The recorded rollout of a controller (``worker.sim.Result``)."""
+    from worker.sim import simulate
+
+    config = controller.config(duration=duration, record=True)
+    return simulate(dict(controller.values), config)
+
+
+def write_report(
+    controller: Controller,
+    out_dir: Path,
+    *,
+    duration: float | None = None,
+    bands_path: Path | None = None,
+    result: Any = None,
+) -> Path:
+    """Simulate ``controller`` with recording and write its figures and markdown report."""
+    config = controller.config(duration=duration, record=True)
+    if result is None:
+        result = simulate_controller(controller, duration)
+    gait_cycle = getattr(result, "gait_cycle", None)
+    if not gait_cycle:
+        raise ReportError(f"{controller.name}: the rollout has no complete stride to average")
+    gait = str(getattr(config, "gait", "walk"))
+    planar = bool(getattr(config, "planar", False))
+    bands: Bands | None
+    if bands_path is not None:
+        bands = load_bands(bands_path)
+    elif gait == "walk":
+        bands = load_bands()
+    else:
+        bands = None  # no running band ships; a user may pass one with --bands
+    figures_dir = out_dir / controller.name
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    label = f"{controller.name}{' (planar)' if planar else ''}"
+    angles = plot_joint_angles(
+        gait_cycle, bands, figures_dir / "joint_angles.png", f"{label}: sagittal joint angles"
+    )
+    grf = plot_grf(
+        gait_cycle,
+        bands,
+        figures_dir / "grf_vertical.png",
+        f"{label}: vertical ground reaction force",
+    )
+    activations = plot_activations(
+        gait_cycle, figures_dir / "activations.png", f"{label}: muscle activations"
+    )
+    metrics = dict(result.metrics)
+    meta = controller.metadata
+    band_note = (
+        f"Grey: human walking band, mean ± 1 SD ({BANDS_CITATION}; `data/reference/`)."
+        if bands is not None and bands_path is None
+        else f"Grey: the band file `{bands_path}`."
+        if bands is not None
+        else "No running band ships with gaitlab; compare with the literature figures above "
+        "(or pass a band file with --bands)."
+    )
+    fall = metrics.get("fall_time")
+    rel = Path(controller.name)
+    lines = [
+        f"# {label}",
+        "",
+        f"{gait} at a target speed of {_number(getattr(config, 'target_speed', None))} m/s, "
+        f"effort model `{getattr(config, 'effort', '?')}`"
+        f"{', planar model' if planar else ', 3D model'}. Replayed for "
+        f"{_number(getattr(config, 'duration', None), 1)} s of simulated time: "
+        + (f"**fell at {_number(fall)} s**." if fall is not None else "no fall.")
+        + f" Averages over {stride_count(gait_cycle)} complete strides per leg.",
+        "",
+        metrics_table(metrics, gait, getattr(config, "target_speed", None)),
+        "",
+        "Simulation figures: mean over the rollout (speed, cost of transport: the model's "
+        "metabolic energy including basal, per kg and metre) or over its strides.",
+        "",
+        "## Joint angles",
+        "",
+        f"![sagittal joint angles]({(rel / angles.name).as_posix()})",
+        "",
+        f"Hip flexion, knee flexion and ankle dorsiflexion (degrees) over the gait cycle "
+        f"(0 % = heel strike of the leg shown). Coloured: simulation, mean ± SD over strides. "
+        f"{band_note}",
+        "",
+        "## Vertical ground reaction force",
+        "",
+        f"![vertical ground reaction force]({(rel / grf.name).as_posix()})",
+        "",
+        f"Vertical ground reaction force under the leg shown, in body weights. {band_note}",
+        "",
+        "## Muscle activations",
+        "",
+        f"![muscle activations]({(rel / activations.name).as_posix()})",
+        "",
+        "Activation (0–1) of the eight muscle-tendon units of each leg over the gait cycle.",
+        "",
+        "## Provenance",
+        "",
+        "| | |",
+        "|---|---|",
+    ]
+    for key in ("preset", "effort", "seed", "generations", "popsize", "wall_time_s", "commit"):
+        if key in meta:
+            lines.append(f"| {key} | {meta[key]} |")
+    if meta.get("command"):
+        lines.append(f"| command | `{meta['command']}` |")
+    report = out_dir / f"{controller.name}.md"
+    report.write_text("\n".join(lines) + "\n")
+    return report
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(message)
+
+
+def report_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``gaitlab report``; returns the exit status."""
+    parser = _Parser(prog="gaitlab report", description="Write a gait report for a controller.")
+    parser.add_argument("controller", help="a controller file or a library name")
+    parser.add_argument("--out", type=Path, default=REPO_ROOT / "docs" / "gaits")
+    parser.add_argument("--duration", type=float, help="simulated seconds (default: its own)")
+    parser.add_argument("--bands", type=Path, help="a band CSV to compare against")
+    try:
+        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+        if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+            raise _UsageError(f"--duration: expected a positive number, got {args.duration}")
+        controller = load_controller(args.controller)
+        report = write_report(controller, args.out, duration=args.duration, bands_path=args.bands)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    except (_UsageError, ControllerError, ReportError) as exc:
+        print(f"gaitlab report: error: {exc}", file=sys.stderr)
+        return 2
+    print(report)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(report_main())

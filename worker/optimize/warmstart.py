@@ -1,0 +1,98 @@
+"""Warm starts: begin an optimization from any parameter set.
+
+A parameter set may come from a preset (its initial values), a controller file or a run's
+``best.json``, a run directory (its ``best.json``), or a flat JSON object ``{name: value}``.
+It may belong to another configuration: another target speed, a shorter rollout, or the planar
+model. ``adapt_values`` maps it onto the target space by parameter name: parameters the target
+space lacks are dropped, parameters the source lacks (the 3D-only ones when starting 3D from a
+planar set) keep the target space's initial values.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from worker.optimize.engine import SpaceLike, _as_mapping
+
+
+class WarmStartError(ValueError):
+    """A parameter set that cannot be read or shares nothing with the target space."""
+
+
+@dataclass
+class ParameterSet:
+    values: dict[str, float]
+    source: str
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class WarmStart:
+    """A parameter set mapped onto a space: the values, and which names came from where."""
+
+    values: dict[str, float]
+    taken: list[str]
+    dropped: list[str]
+    defaulted: list[str]
+
+
+def _numbers(data: Mapping[str, Any], source: str) -> dict[str, float]:
+    values: dict[str, float] = {}
+    for key, value in data.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise WarmStartError(f"{source}: {key}: not a number")
+        if not math.isfinite(float(value)):
+            raise WarmStartError(f"{source}: {key}: not finite")
+        values[str(key)] = float(value)
+    if not values:
+        raise WarmStartError(f"{source}: no parameter values")
+    return values
+
+
+def load_parameter_set(source: str) -> ParameterSet:
+    """Read a parameter set from a preset name, a JSON file or a run directory."""
+    from worker.sim import PRESETS, param_space
+
+    path = Path(source)
+    if not path.exists() and source in PRESETS:
+        initial = param_space(PRESETS[source].config).initial
+        return ParameterSet(dict(initial), f"preset {source}", {"preset": source})
+    if path.is_dir():
+        path = path / "best.json"
+    if not path.is_file():
+        raise WarmStartError(f"{source}: no preset, JSON file or run directory of that name")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise WarmStartError(f"{path}: not readable JSON ({exc})") from exc
+    if not isinstance(data, Mapping):
+        raise WarmStartError(f"{path}: expected a JSON object")
+    if "values" in data and isinstance(data["values"], Mapping):
+        metadata = data.get("metadata") if isinstance(data.get("metadata"), Mapping) else {}
+        return ParameterSet(_numbers(data["values"], str(path)), str(path), dict(metadata or {}))
+    return ParameterSet(_numbers(data, str(path)), str(path), {})
+
+
+def adapt_values(values: Mapping[str, float], space: SpaceLike) -> WarmStart:
+    """Map ``values`` onto ``space`` by name, clipping to its bounds (see module docstring)."""
+    names = [str(n) for n in space.names]
+    initial = _as_mapping(space, "initial")
+    lower, upper = _as_mapping(space, "lower"), _as_mapping(space, "upper")
+    taken = [n for n in names if n in values]
+    if not taken:
+        raise WarmStartError("the parameter set shares no parameter with the target space")
+    adapted = dict(initial)
+    for name in taken:
+        value = float(values[name])
+        adapted[name] = min(max(value, lower.get(name, value)), upper.get(name, value))
+    return WarmStart(
+        values=adapted,
+        taken=taken,
+        dropped=sorted(set(values) - set(names)),
+        defaulted=[n for n in names if n not in values],
+    )
