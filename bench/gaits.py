@@ -1,0 +1,123 @@
+"""The gait library's criteria: replay every shipped controller for 20 s and judge it.
+
+    python -m bench.gaits [--duration 20] [NAME_OR_FILE ...]
+
+Criteria (issue 3): the model does not fall; its mean speed over the last 10 s is within
+±0.1 m/s of the target; running gaits also have a flight phase (no foot on the ground) in every
+stride. Prints each criterion with its number and PASS/FAIL; exits 1 if any controller fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from worker.optimize.library import (
+    ControllerError,
+    list_controllers,
+    load_controller,
+    validate_controller,
+)
+
+SPEED_TOLERANCE = 0.1  # m/s
+SPEED_WINDOW_S = 10.0
+
+
+def pelvis_x(trajectories: dict[str, Any]) -> np.ndarray:
+    bodies = trajectories["bodies"]
+    index = list(bodies["names"]).index("pelvis")
+    return np.array([sample[index][0] for sample in bodies["pos"]], dtype=float)
+
+
+def mean_speed_last(trajectories: dict[str, Any], window_s: float) -> float:
+    """Forward pelvis displacement over the last ``window_s`` seconds, divided by the time."""
+    time = np.asarray(trajectories["time"], dtype=float)
+    x = pelvis_x(trajectories)
+    start = int(np.searchsorted(time, time[-1] - window_s))
+    return float((x[-1] - x[start]) / (time[-1] - time[start]))
+
+
+def flight_in_strides(result: Any) -> tuple[int, int]:
+    """(strides with a flight phase, complete strides), strides from left heel strike to the
+    next; a flight phase is a sample with neither foot in contact."""
+    traj = result.trajectories
+    time = np.asarray(traj["time"], dtype=float)
+    airborne = (np.asarray(traj["contact"]["left"]) == 0) & (
+        np.asarray(traj["contact"]["right"]) == 0
+    )
+    strikes = sorted(result.events["heel_strikes"]["left"])
+    with_flight = 0
+    for t0, t1 in zip(strikes, strikes[1:], strict=False):
+        window = (time >= t0) & (time < t1)
+        with_flight += int(bool(np.any(airborne[window])))
+    return with_flight, max(len(strikes) - 1, 0)
+
+
+def judge(path: Path, duration: float) -> bool:
+    from worker.sim import simulate
+
+    try:
+        controller = load_controller(path)
+        validate_controller(controller)
+    except ControllerError as exc:
+        print(f"{path.name}: FAIL (does not load: {exc})")
+        return False
+    config = controller.config(duration=duration, record=True)
+    result = simulate(dict(controller.values), config)
+    metrics = result.metrics
+    label = controller.name + (" (planar)" if controller.planar else "")
+    target = float(config.target_speed)
+    checks: list[tuple[str, bool]] = []
+    fall = metrics.get("fall_time")
+    checks.append(
+        (
+            f"no fall in {duration:g} s: {'none' if fall is None else f'fell at {fall:.2f} s'}",
+            fall is None,
+        )
+    )
+    speed = mean_speed_last(result.trajectories, SPEED_WINDOW_S)
+    checks.append(
+        (
+            f"mean speed over the last {SPEED_WINDOW_S:g} s: {speed:.3f} m/s "
+            f"(target {target:.2f} ± {SPEED_TOLERANCE})",
+            abs(speed - target) <= SPEED_TOLERANCE,
+        )
+    )
+    if config.gait == "run":
+        flights, strides = flight_in_strides(result)
+        checks.append(
+            (f"flight phase in {flights}/{strides} strides", strides > 0 and flights == strides)
+        )
+    ok = all(passed for _, passed in checks)
+    print(
+        f"{label}: {'PASS' if ok else 'FAIL'}  (cost {result.cost:.2f}, "
+        f"{metrics.get('steps')} steps, stride {metrics.get('stride_length_m')} m)"
+    )
+    for text, passed in checks:
+        print(f"  [{'PASS' if passed else 'FAIL'}] {text}")
+    return ok
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench.gaits")
+    parser.add_argument("controllers", nargs="*", help="names or files (default: the library)")
+    parser.add_argument("--duration", type=float, default=20.0)
+    args = parser.parse_args(argv)
+    paths = [
+        Path(c) if c.endswith(".json") else Path("data/controllers") / f"{c}.json"
+        for c in args.controllers
+    ] or list_controllers()
+    if not paths:
+        print("no controllers in data/controllers/")
+        return 1
+    results = [judge(path, args.duration) for path in paths]
+    print(f"{sum(results)}/{len(results)} controllers pass")
+    return 0 if all(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

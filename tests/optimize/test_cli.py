@@ -1,0 +1,111 @@
+"""gaitlab optimize: bad input is one line on stderr; a run writes resumable files."""
+
+import json
+
+import pytest
+
+from worker.optimize.cli import BEST_FILE, CHECKPOINT_FILE, HISTORY_FILE, optimize_main
+from worker.optimize.library import load_controller, validate_controller
+from worker.optimize.report import report_main
+
+SHORT = [
+    "--preset",
+    "planar-walk-1.25",
+    "--duration",
+    "0.5",
+    "--popsize",
+    "4",
+    "--workers",
+    "1",
+    "--quiet",
+    "--seed",
+    "3",
+]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--preset", "moonwalk-9", "--out", "{out}"],
+        ["--generations", "0", "--out", "{out}"],
+        ["--popsize", "many", "--out", "{out}"],
+        ["--effort", "joy", "--out", "{out}"],
+        ["--sigma", "-1", "--out", "{out}"],
+        ["--duration", "nan", "--out", "{out}"],
+        ["--duration", "1000", "--out", "{out}"],
+        ["--target-speed", "0", "--out", "{out}"],
+        ["--no-such-flag"],
+        ["--preset", "walk-1.25"],
+        ["--resume", "{out}/nothing-here"],
+        ["--from", "{out}/absent.json", "--out", "{out}"],
+        ["--resume", "{out}", "--seed", "4"],
+    ],
+)
+def test_bad_input_is_one_line_and_non_zero(argv, tmp_path, capsys):
+    status = optimize_main([a.replace("{out}", str(tmp_path)) for a in argv])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith("gaitlab optimize: error: ")
+    assert err.count("\n") == 1
+
+
+def test_a_run_writes_its_files_and_resumes_exactly(tmp_path, capsys):
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    assert optimize_main([*SHORT, "--generations", "3", "--out", str(straight)]) == 0
+    assert optimize_main([*SHORT, "--generations", "2", "--out", str(split)]) == 0
+    assert "best cost" in capsys.readouterr().out
+    for name in (CHECKPOINT_FILE, HISTORY_FILE, BEST_FILE):
+        assert (split / name).is_file()
+    assert len(json.loads((split / HISTORY_FILE).read_text())) == 2
+    assert optimize_main([*SHORT, "--out", str(split)]) == 2  # refuses to overwrite a run
+    assert optimize_main(["--resume", str(split), "--generations", "3", "--quiet"]) == 0
+
+    history_a = json.loads((straight / HISTORY_FILE).read_text())
+    history_b = json.loads((split / HISTORY_FILE).read_text())
+    for key in ("best_cost", "median_cost", "worst_cost", "sigma"):
+        assert [h[key] for h in history_a] == [h[key] for h in history_b]
+
+    best = load_controller(split / BEST_FILE)
+    validate_controller(best)
+    straight_best = json.loads((straight / BEST_FILE).read_text())
+    assert best.values == straight_best["values"]
+    meta = best.metadata
+    assert meta["generations"] == 3 and meta["popsize"] == 4 and meta["seed"] == 3
+    assert meta["planar"] is True and meta["preset"] == "planar-walk-1.25"
+    assert meta["command"].startswith("gaitlab optimize --preset planar-walk-1.25 --generations 3")
+    assert meta["commit"]
+
+
+def test_warm_start_from_a_run_into_3d(tmp_path):
+    planar = tmp_path / "planar"
+    assert optimize_main([*SHORT, "--generations", "1", "--out", str(planar)]) == 0
+    run3d = tmp_path / "3d"
+    argv = [
+        "--preset",
+        "walk-1.25",
+        "--from",
+        str(planar),
+        "--duration",
+        "0.3",
+        "--generations",
+        "1",
+        "--popsize",
+        "4",
+        "--workers",
+        "1",
+        "--quiet",
+        "--out",
+        str(run3d),
+    ]
+    assert optimize_main(argv) == 0
+    planar_best = json.loads((planar / BEST_FILE).read_text())["values"]
+    doc = json.loads((run3d / BEST_FILE).read_text())
+    assert doc["metadata"]["from"] == str(planar)
+    assert doc["metadata"]["planar"] is False
+    assert set(planar_best) < set(doc["values"])
+
+
+def test_report_bad_input(tmp_path, capsys):
+    assert report_main([str(tmp_path / "absent.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gaitlab report: error: ") and err.count("\n") == 1

@@ -1,0 +1,99 @@
+"""Gait report figures and tables."""
+
+import numpy as np
+import pytest
+
+from worker.optimize.library import Controller
+from worker.optimize.report import (
+    BANDS_CITATION,
+    MUSCLES,
+    ReportError,
+    load_bands,
+    metrics_table,
+    write_report,
+)
+
+
+def test_reference_bands_load():
+    bands = load_bands()
+    for variable in (
+        "hip_flexion_deg",
+        "knee_flexion_deg",
+        "ankle_dorsiflexion_deg",
+        "grf_vertical_bw",
+    ):
+        band = bands[variable]
+        assert len(band["percent"]) == 101
+        assert np.all(band["min"] <= band["mean"]) and np.all(band["mean"] <= band["max"])
+    assert bands["knee_flexion_deg"]["mean"].max() > 50  # swing knee flexion, in degrees
+
+
+def test_bad_band_file(tmp_path):
+    path = tmp_path / "bands.csv"
+    path.write_text("a,b\n1,2\n")
+    with pytest.raises(ReportError, match="gait_cycle_percent"):
+        load_bands(path)
+
+
+class FakeResult:
+    """A recorded rollout's gait-cycle averages, built from the human band's means."""
+
+    def __init__(self):
+        bands = load_bands()
+        side = {
+            name: {"mean": list(bands[name]["mean"]), "sd": [2.0] * 101}
+            for name in (
+                "hip_flexion_deg",
+                "knee_flexion_deg",
+                "ankle_dorsiflexion_deg",
+                "grf_vertical_bw",
+            )
+        }
+        for muscle in MUSCLES:
+            side[f"activation_{muscle}"] = {
+                "mean": list(np.linspace(0.1, 0.5, 101)),
+                "sd": [0.05] * 101,
+            }
+        self.gait_cycle = {"left": side, "right": side, "strides": 7}
+        self.metrics = {
+            "mean_speed": 1.24,
+            "stride_length_m": 1.31,
+            "stride_frequency_hz": 0.95,
+            "cost_of_transport": 3.4,
+            "peak_grf_bw": 1.2,
+            "fall_time": None,
+        }
+
+
+def test_report_writes_figures_and_a_table(tmp_path):
+    from worker.sim import PRESETS, param_space
+
+    config = PRESETS["walk-1.25"].config
+    controller = Controller(
+        "walk-1.25",
+        dict(param_space(config).initial),
+        {"preset": "walk-1.25", "seed": 1, "command": "gaitlab optimize"},
+    )
+    report = write_report(controller, tmp_path, result=FakeResult())
+    text = report.read_text()
+    for figure in ("joint_angles.png", "grf_vertical.png", "activations.png"):
+        png = tmp_path / "walk-1.25" / figure
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"walk-1.25/{figure}" in text
+    assert "| speed [m/s] | 1.24 | preferred 1.24 ± 0.17 |" in text
+    assert "Bovi et al. 2011" in text and "7 complete strides" in text
+
+
+def test_report_needs_strides(tmp_path):
+    result = FakeResult()
+    result.gait_cycle = {}
+    controller = Controller("walk-1.25", {}, {"preset": "walk-1.25"})
+    with pytest.raises(ReportError, match="no complete stride"):
+        write_report(controller, tmp_path, result=result)
+
+
+def test_running_table_uses_running_figures():
+    table = metrics_table({"mean_speed": 3.0, "cost_of_transport": 4.9}, "run", 3.0)
+    assert "net ≈ 4.2" in table and "Margaria" in table
+    assert "Kowalsky" not in table
+    assert BANDS_CITATION.startswith("Bovi")
