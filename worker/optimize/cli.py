@@ -257,13 +257,13 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
 
     from worker.sim import PRESETS, param_space
 
+    preset_name = args.preset or "walk-1.25"
+    if preset_name not in PRESETS:
+        raise UsageError(f"--preset: unknown preset {preset_name!r} (try {', '.join(PRESETS)})")
     if args.out is None:
         raise UsageError("--out DIR is required (or --resume DIR)")
     if (args.out / CHECKPOINT_FILE).exists():
         raise UsageError(f"--out: {args.out} already holds a run; continue it with --resume")
-    preset_name = args.preset or "walk-1.25"
-    if preset_name not in PRESETS:
-        raise UsageError(f"--preset: unknown preset {preset_name!r} (try {', '.join(PRESETS)})")
     preset_config = PRESETS[preset_name].config
     preset_dict = config_to_dict(preset_config)
     try:
