@@ -54,7 +54,7 @@ class FakeResult:
                 "mean": list(np.linspace(0.1, 0.5, 101)),
                 "sd": [0.05] * 101,
             }
-        self.gait_cycle = {"left": side, "right": side, "strides": 7}
+        self.gait_cycle = {"left": {**side, "strides": 7}, "right": {**side, "strides": 6}}
         self.metrics = {
             "mean_speed": 1.24,
             "stride_length_m": 1.31,
@@ -81,12 +81,12 @@ def test_report_writes_figures_and_a_table(tmp_path):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"walk-1.25/{figure}" in text
     assert "| speed [m/s] | 1.24 | preferred 1.24 ± 0.17 |" in text
-    assert "Bovi et al. 2011" in text and "7 complete strides" in text
+    assert "Bovi et al. 2011" in text and "7 (left) and 6 (right)" in text
 
 
 def test_report_needs_strides(tmp_path):
     result = FakeResult()
-    result.gait_cycle = {}
+    result.gait_cycle = {"left": {"strides": 0}, "right": {"strides": 0}}
     controller = Controller("walk-1.25", {}, {"preset": "walk-1.25"})
     with pytest.raises(ReportError, match="no complete stride"):
         write_report(controller, tmp_path, result=result)

@@ -92,16 +92,14 @@ def _cycle_signal(gait_cycle: Mapping[str, Any], side: str, signal: str) -> tupl
     return mean, sd
 
 
-def stride_count(gait_cycle: Mapping[str, Any]) -> int:
-    """Complete strides behind the averages (per leg where the simulation gives it per leg)."""
-    if isinstance(gait_cycle.get("strides"), int | float):
-        return int(gait_cycle["strides"])
-    counts = [
-        int(side["strides"])
-        for side in (gait_cycle.get(s) or {} for s in SIDES)
-        if isinstance(side.get("strides"), int | float)
-    ]
-    return min(counts) if counts else 0
+def stride_counts(gait_cycle: Mapping[str, Any]) -> dict[str, int]:
+    """Complete strides behind each leg's averages."""
+    counts: dict[str, int] = {}
+    for side in SIDES:
+        entry = gait_cycle.get(side) or {}
+        value = entry.get("strides", gait_cycle.get("strides", 0))
+        counts[side] = int(value) if isinstance(value, int | float) else 0
+    return counts
 
 
 def _plot_sides(ax: Any, gait_cycle: Mapping[str, Any], signal: str) -> bool:
@@ -289,8 +287,9 @@ def write_report(
     config = controller.config(duration=duration, record=True)
     if result is None:
         result = simulate_controller(controller, duration)
-    gait_cycle = getattr(result, "gait_cycle", None)
-    if not gait_cycle:
+    gait_cycle = getattr(result, "gait_cycle", None) or {}
+    strides = stride_counts(gait_cycle)
+    if not any(strides.values()):
         raise ReportError(f"{controller.name}: the rollout has no complete stride to average")
     gait = str(getattr(config, "gait", "walk"))
     planar = bool(getattr(config, "planar", False))
@@ -336,7 +335,8 @@ def write_report(
         f"{', planar model' if planar else ', 3D model'}. Replayed for "
         f"{_number(getattr(config, 'duration', None), 1)} s of simulated time: "
         + (f"**fell at {_number(fall)} s**." if fall is not None else "no fall.")
-        + f" Averages over {stride_count(gait_cycle)} complete strides per leg.",
+        + f" Gait-cycle averages over {strides['left']} (left) and {strides['right']} (right)"
+        " complete strides.",
         "",
         metrics_table(metrics, gait, getattr(config, "target_speed", None)),
         "",
