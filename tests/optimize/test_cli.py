@@ -58,7 +58,10 @@ def test_a_run_writes_its_files_and_resumes_exactly(tmp_path, capsys):
         assert (split / name).is_file()
     assert len(json.loads((split / HISTORY_FILE).read_text())) == 2
     assert optimize_main([*SHORT, "--out", str(split)]) == 2  # refuses to overwrite a run
-    assert optimize_main(["--resume", str(split), "--generations", "3", "--quiet"]) == 0
+    assert (
+        optimize_main(["--resume", str(split), "--generations", "3", "--workers", "1", "--quiet"])
+        == 0
+    )
 
     history_a = json.loads((straight / HISTORY_FILE).read_text())
     history_b = json.loads((split / HISTORY_FILE).read_text())

@@ -21,23 +21,17 @@ def population(planar_config):
 
 
 def test_process_pool_matches_in_process(planar_config, population):
+    bad = population[0] | {"G_VAS": float("inf")}
     serial = InProcessEvaluator().evaluate(planar_config, population)
     with ProcessPoolEvaluator(workers=2) as pool:
         assert isinstance(pool, Evaluator)
         pooled = pool.evaluate(planar_config, population)
-        again = pool.evaluate(planar_config, population[:2])  # the pool stays up
+        again = pool.evaluate(planar_config, [bad, *population[:2]])  # the pool stays up
     assert [e.cost for e in pooled] == [e.cost for e in serial]
     assert [e.breakdown for e in pooled] == [e.breakdown for e in serial]
-    assert [e.cost for e in again] == [e.cost for e in serial[:2]]
     assert all(e.error is None for e in pooled)
-
-
-def test_process_pool_gives_a_penalty_not_an_exception(planar_config, population):
-    bad = population[0] | {"G_VAS": float("inf")}
-    with ProcessPoolEvaluator(workers=1) as pool:
-        result = pool.evaluate(planar_config, [bad, population[1]])
-    assert result[0].error and "G_VAS" in result[0].error
-    assert result[1].error is None
+    assert again[0].error and "G_VAS" in again[0].error  # a penalty, not an exception
+    assert [e.cost for e in again[1:]] == [e.cost for e in serial[:2]]
 
 
 def test_celery_evaluator_matches_in_process(planar_config, population):

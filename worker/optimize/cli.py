@@ -14,6 +14,7 @@ one line on stderr and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as dt
 import math
 import shlex
@@ -224,16 +225,25 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return str(value)
 
 
-def status_line(opt: Optimization) -> str:
+def headline(opt: Optimization) -> str:
+    """Best and median cost, the best's speed and the step size, for the progress line."""
     last = opt.history[-1] if opt.history else {}
-    best = opt.best_evaluation or {}
-    breakdown = best.get("breakdown") or {}
-    terms = " ".join(f"{k} {_fmt(v, 2)}" for k, v in breakdown.items() if v)
-    speed = (best.get("metrics") or {}).get("mean_speed")
+    speed = ((opt.best_evaluation or {}).get("metrics") or {}).get("mean_speed")
     return (
         f"best {_fmt(opt.best_cost, 2)}  median {_fmt(last.get('median_cost'), 2)}  "
-        f"[{terms or '-'}]  v {_fmt(speed, 2)} m/s  sigma {_fmt(last.get('sigma'), 3)}"
+        f"v {_fmt(speed, 2)} m/s  sigma {_fmt(last.get('sigma'), 3)}"
     )
+
+
+def breakdown_line(opt: Optimization) -> str:
+    """The best candidate's cost terms."""
+    breakdown = (opt.best_evaluation or {}).get("breakdown") or {}
+    terms = "  ".join(f"{k} {_fmt(v, 2)}" for k, v in breakdown.items())
+    return f"best's cost terms: {terms or '-'}"
+
+
+def status_line(opt: Optimization) -> str:
+    return f"{headline(opt)}  [{breakdown_line(opt)}]"
 
 
 def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
@@ -308,6 +318,7 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
 
 def _summary(opt: Optimization, out: Path) -> Any:
     from rich.table import Table
+    from rich.text import Text
 
     best = opt.best_evaluation or {}
     metrics = best.get("metrics") or {}
@@ -334,12 +345,13 @@ def _summary(opt: Optimization, out: Path) -> Any:
             rows.append((label, metrics[key]))
     rows += [("wall time [s]", opt.elapsed_s), ("run directory", str(out))]
     for label, value in rows:
-        table.add_row(label, _fmt(value))
+        table.add_row(Text(label), Text(_fmt(value)))
     return table
 
 
 def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
-    from rich.console import Console
+    from rich.console import Console, Group
+    from rich.live import Live
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -348,6 +360,7 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
+    from rich.text import Text
 
     err = Console(stderr=True)
     out_console = Console()
@@ -360,36 +373,42 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
     progress = Progress(
         TextColumn("generation"),
         MofNCompleteColumn(),
-        BarColumn(),
-        TextColumn("{task.fields[status]}"),
+        BarColumn(bar_width=20),
+        TextColumn("{task.fields[headline]}", markup=False),
         TimeElapsedColumn(),
         TextColumn("ETA"),
         TimeRemainingColumn(),
         console=err,
-        disable=not live,
     )
+    terms = Text(breakdown_line(opt), style="dim")
+    task = progress.add_task(
+        "optimize",
+        total=opt.settings.max_generations,
+        completed=opt.generation,
+        headline=headline(opt),
+    )
+    display = Live(Group(progress, terms), console=err, refresh_per_second=4) if live else None
 
     def on_generation(opt: Optimization, evaluations: list[Evaluation]) -> None:
         save_run(opt, out)
-        progress.update(task, completed=opt.generation, status=status_line(opt))
+        progress.update(task, completed=opt.generation, headline=headline(opt))
+        terms.plain = breakdown_line(opt)
         if not live and not quiet:
             err.print(
                 f"generation {opt.generation}/{opt.settings.max_generations}  {status_line(opt)}",
                 highlight=False,
+                markup=False,
                 soft_wrap=True,
             )
 
     try:
-        with evaluator, progress:
-            task = progress.add_task(
-                "optimize",
-                total=opt.settings.max_generations,
-                completed=opt.generation,
-                status=status_line(opt),
-            )
+        with evaluator, display or contextlib.nullcontext():
             opt.run(evaluator, on_generation)
     except KeyboardInterrupt:
-        err.print(f"interrupted after generation {opt.generation}; continue with --resume {out}")
+        err.print(
+            f"interrupted after generation {opt.generation}; continue with --resume {out}",
+            markup=False,
+        )
         out_console.print(_summary(opt, out))
         return 130
     out_console.print(_summary(opt, out))
