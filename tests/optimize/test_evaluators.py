@@ -46,7 +46,7 @@ def test_celery_evaluator_matches_in_process(planar_config, population):
     with start_worker(app, pool="solo", perform_ping_check=False):
         evaluator = CeleryEvaluator(app, batch_size=2, timeout_s=120)
         remote = evaluator.evaluate(planar_config, population)
-        missing = CeleryEvaluator(app, task_name="gaitlab.no_such_task", timeout_s=5)
+        missing = CeleryEvaluator(app, task_name="gaitlab.no_such_task", timeout_s=1)
         failed = missing.evaluate(planar_config, population[:1])
     assert [e.cost for e in remote] == [e.cost for e in serial]
     assert failed[0].error and "gaitlab.no_such_task" in failed[0].error
