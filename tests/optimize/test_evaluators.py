@@ -50,3 +50,27 @@ def test_celery_evaluator_matches_in_process(planar_config, population):
         failed = missing.evaluate(planar_config, population[:1])
     assert [e.cost for e in remote] == [e.cost for e in serial]
     assert failed[0].error and "gaitlab.no_such_task" in failed[0].error
+
+
+def crash_on_marker(config_dict, values):
+    """Runs in a pool process: dies like a native crash on a marked candidate."""
+    import os
+
+    from worker.optimize.evaluate import Evaluation
+
+    if values.get("crash"):
+        os._exit(1)
+    return Evaluation(cost=float(values["x"]))
+
+
+def test_a_dying_process_costs_only_its_candidate():
+    with ProcessPoolEvaluator(workers=2, function=crash_on_marker) as pool:
+        result = pool.evaluate(
+            {"duration": 1.0}, [{"x": 1.0}, {"x": 2.0, "crash": 1.0}, {"x": 3.0}]
+        )
+        assert pool.restarts >= 2
+        after = pool.evaluate({"duration": 1.0}, [{"x": 4.0}])
+    assert result[0].cost == 1.0 and result[2].cost == 3.0
+    assert result[1].error and "died" in result[1].error
+    assert result[1].cost >= 1e6
+    assert after[0].cost == 4.0

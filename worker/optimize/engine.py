@@ -38,9 +38,14 @@ _RNG_LOCK = threading.RLock()
 class SpaceLike(Protocol):
     """What the optimizer needs of ``worker.sim.ParamSpace``."""
 
-    names: Sequence[str]
-    initial: Mapping[str, float]
-    free: Sequence[str]
+    @property
+    def names(self) -> Sequence[str]: ...
+
+    @property
+    def initial(self) -> Mapping[str, float]: ...
+
+    @property
+    def free(self) -> Sequence[str]: ...
 
     def to_normalized(self, values: Mapping[str, float]) -> np.ndarray: ...
 

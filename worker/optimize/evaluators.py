@@ -24,7 +24,8 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
-from collections.abc import Mapping, Sequence
+import signal
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol, runtime_checkable
@@ -102,6 +103,9 @@ def warm_up(config_dict: Mapping[str, Any]) -> None:
 
 
 def _pool_initializer(config_dict: Mapping[str, Any] | None) -> None:
+    # Ctrl-C is the parent's to handle: it stops the run between generations, while a child
+    # killed mid-rollout would turn its candidates into penalties.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # One rollout thread per process: the pool is the parallelism.
     for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(variable, "1")
@@ -114,25 +118,38 @@ def _pool_evaluate(config_dict: dict[str, Any], values: dict[str, float]) -> Eva
     return evaluate_candidate(config_dict, values)
 
 
+PoolFunction = Callable[[dict[str, Any], dict[str, float]], Evaluation]
+
+
 class ProcessPoolEvaluator(_EvaluatorBase):
     """Rollouts spread over ``workers`` local processes (all cores by default).
 
     The processes start on the first ``evaluate`` (or ``start``) and stay for later calls;
-    ``close()`` (or ``with``) stops them. A process that dies takes only its candidates down:
-    they get the penalty cost, and the pool is restarted for the next call.
+    ``close()`` (or ``with``) stops them. If a process dies (a crash in native code), the pool
+    is restarted and the candidates it took down are tried again one at a time; a candidate
+    that kills its process on its own gets the penalty cost. ``function`` is what runs in the processes
+    (``evaluate_candidate`` after a warm-up unless given).
     """
 
-    def __init__(self, workers: int | None = None, context: str = "spawn") -> None:
+    def __init__(
+        self,
+        workers: int | None = None,
+        context: str = "spawn",
+        function: PoolFunction | None = None,
+    ) -> None:
         if workers is not None and (not isinstance(workers, int) or workers < 1):
             raise ValueError(f"workers: must be an integer >= 1, got {workers!r}")
         self.workers = workers or os.cpu_count() or 1
         self._context = multiprocessing.get_context(context)
+        self._function: PoolFunction = function or _pool_evaluate
         self._executor: ProcessPoolExecutor | None = None
+        self.restarts = 0
 
     def start(self, config: ConfigLike | None = None) -> None:
         """Start the processes now, warming each for ``config``."""
         if self._executor is None:
-            config_dict = None if config is None else config_to_dict(config)
+            warm = config is not None and self._function is _pool_evaluate
+            config_dict = config_to_dict(config) if warm else None
             self._executor = ProcessPoolExecutor(
                 max_workers=self.workers,
                 mp_context=self._context,
@@ -140,33 +157,49 @@ class ProcessPoolEvaluator(_EvaluatorBase):
                 initargs=(config_dict,),
             )
 
+    def _run(
+        self, config_dict: dict[str, Any], values: list[dict[str, float]], indices: list[int]
+    ) -> tuple[dict[int, Evaluation], dict[int, str]]:
+        """Evaluate ``values[i]`` for i in indices: results, and the indices lost to a crash."""
+        self.start(config_dict)
+        assert self._executor is not None
+        futures: dict[int, Future[Evaluation]] = {}
+        lost: dict[int, str] = {}
+        for i in indices:
+            try:
+                futures[i] = self._executor.submit(self._function, config_dict, values[i])
+            except BrokenProcessPool as exc:
+                lost[i] = f"worker process died: {exc}"
+        done: dict[int, Evaluation] = {}
+        duration = config_duration(config_dict)
+        for i, future in futures.items():
+            try:
+                done[i] = future.result()
+            except BrokenProcessPool as exc:
+                lost[i] = f"worker process died: {exc}"
+            except Exception as exc:  # pickling errors and the like
+                done[i] = Evaluation.failure(f"{type(exc).__name__}: {exc}", duration)
+        if lost:
+            logger.warning("a pool process died; restarting the pool")
+            self.close()
+            self.restarts += 1
+        return done, lost
+
     def evaluate(
         self, config: ConfigLike, values: Sequence[Mapping[str, float]]
     ) -> list[Evaluation]:
         config_dict = config_to_dict(config)
-        self.start(config_dict)
-        assert self._executor is not None
-        futures: list[Future[Evaluation]] = [
-            self._executor.submit(_pool_evaluate, config_dict, dict(v)) for v in values
-        ]
-        results: list[Evaluation] = []
-        broken = False
-        for future in futures:
-            try:
-                results.append(future.result())
-            except BrokenProcessPool as exc:
-                broken = True
-                results.append(
-                    Evaluation.failure(f"worker process died: {exc}", config_duration(config_dict))
-                )
-            except Exception as exc:  # pickling errors and the like
-                results.append(
-                    Evaluation.failure(f"{type(exc).__name__}: {exc}", config_duration(config_dict))
-                )
-        if broken:
-            logger.warning("a pool process died; restarting the pool")
-            self.close()
-        return results
+        candidates = [dict(v) for v in values]
+        done, lost = self._run(config_dict, candidates, list(range(len(candidates))))
+        # A crash takes every candidate in flight down with it: try those again one at a
+        # time in a fresh pool, so that only a candidate that crashes by itself is penalised.
+        duration = config_duration(config_dict)
+        for i in sorted(lost):
+            retried, lost_again = self._run(config_dict, candidates, [i])
+            done.update(retried)
+            if i in lost_again:
+                done[i] = Evaluation.failure(lost_again[i], duration)
+        return [done[i] for i in range(len(candidates))]
 
     def close(self) -> None:
         if self._executor is not None:
