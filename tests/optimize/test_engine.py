@@ -1,5 +1,7 @@
 """The CMA-ES driver on a small stand-in space: determinism, checkpoints, bounds, stopping."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -149,3 +151,16 @@ def test_restore_refuses_garbage_and_other_spaces():
     blob = make().checkpoint()
     with pytest.raises(CheckpointError, match="free parameters"):
         Optimization.restore(blob, space=BoxSpace(n=4))
+
+
+def test_time_budget_stops_the_run():
+    opt = make(generations=50, time_budget_s=1e-3)
+    zs = opt.ask()
+    time.sleep(0.01)  # the generation's evaluations take longer than the whole budget
+    opt.tell(zs, [sphere(opt.to_values(z)) for z in zs])
+    assert opt.stop_reason == "time_budget"
+    assert opt.elapsed_s >= 1e-3
+    with pytest.raises(RuntimeError, match="stopped"):
+        opt.tell(opt.ask(), [1.0] * 6)
+    opt.extend(time_budget_s=3600.0)
+    assert opt.stop_reason is None
