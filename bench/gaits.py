@@ -93,10 +93,19 @@ def judge(path: Path, duration: float) -> bool:
             (f"flight phase in {flights}/{strides} strides", strides > 0 and flights == strides)
         )
     ok = all(passed for _, passed in checks)
+    meta = controller.metadata
+    wall = meta.get("wall_time_s")
+    optimized = (
+        f"optimized in {wall / 60:.1f} min ({meta.get('generations')} generations of "
+        f"{meta.get('popsize')}, effort {meta.get('effort', config.effort)})"
+        if isinstance(wall, int | float)
+        else "optimization time not recorded"
+    )
     print(
         f"{label}: {'PASS' if ok else 'FAIL'}  (cost {result.cost:.2f}, "
         f"{metrics.get('steps')} steps, stride {metrics.get('stride_length_m')} m)"
     )
+    print(f"  {optimized}")
     for text, passed in checks:
         print(f"  [{'PASS' if passed else 'FAIL'}] {text}")
     return ok
