@@ -11,21 +11,7 @@ from .result import Result
 from .rollout import simulate
 
 __all__ = [
-    "EFFORTS",
-    "GAITS",
-    "PRESETS",
-    "ConfigError",
-    "ParamError",
-    "ParamSpace",
-    "Preset",
-    "Result",
-    "SimConfig",
-    "build_model",
-    "build_spec",
-    "export_mjcf",
-    "load_params",
-    "param_space",
-    "preset",
-    "save_params",
-    "simulate",
+    "EFFORTS", "GAITS", "PRESETS", "ConfigError", "ParamError", "ParamSpace", "Preset", "Result",
+    "SimConfig", "build_model", "build_spec", "export_mjcf", "load_params", "param_space",
+    "preset", "save_params", "simulate",
 ]

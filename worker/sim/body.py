@@ -347,14 +347,8 @@ def build_spec(stature: float = 1.75, mass: float = 72.0, planar: bool = False) 
     visual(torso, (0, 0, 0.03, 0, 0, L["torso"] - 0.05), 0.11)
     visual(
         torso,
-        (
-            0,
-            -L["shoulder_half_width"],
-            L["torso"] - 0.05,
-            0,
-            L["shoulder_half_width"],
-            L["torso"] - 0.05,
-        ),
+        (0, -L["shoulder_half_width"], L["torso"] - 0.05, 0, L["shoulder_half_width"],
+         L["torso"] - 0.05),
         0.05,
     )
 
@@ -372,12 +366,8 @@ def build_spec(stature: float = 1.75, mass: float = 72.0, planar: bool = False) 
 
     heel, ball, _ = _foot_contact_points()
     for s, sign in (("l", 1.0), ("r", -1.0)):
-        ua = body(
-            torso,
-            f"upper_arm_{s}",
-            (0, sign * L["shoulder_half_width"], L["torso"] - 0.05),
-            "upper_arm",
-        )
+        ua = body(torso, f"upper_arm_{s}",
+                  (0, sign * L["shoulder_half_width"], L["torso"] - 0.05), "upper_arm")
         for n in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation"):
             hinge(ua, f"{n}_{s}")
         visual(ua, (0, 0, 0, 0, 0, -L["upper_arm"]), 0.04)

@@ -22,9 +22,7 @@ from . import muscles as mu
 from .metabolics import muscle_rate
 from .params import PIdx as P
 
-_LIB = ctypes.CDLL(
-    os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
-)
+_LIB = ctypes.CDLL(os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}"))
 _mj_step = _LIB.mj_step
 _mj_step.argtypes = [ctypes.c_uint64, ctypes.c_uint64]
 _mj_step.restype = None
@@ -32,43 +30,18 @@ _mj_step.restype = None
 # ---------------------------------------------------------------------------------------------
 # Indices into the joint address tables (qadr/dadr); -1 where the planar model lacks the DOF.
 J_BACK_FLEX, J_BACK_BEND, J_BACK_ROT, J_NECK_FLEX, J_NECK_BEND, J_NECK_ROT = range(6)
-(
-    SH_FLEX,
-    SH_ABD,
-    SH_ROT,
-    EL_FLEX,
-    EL_PRON,
-    HIP_FLEX,
-    HIP_ADD,
-    HIP_ROT,
-    KNEE,
-    ANKLE,
-    ANKLE_INV,
-    TOE,
-) = range(12)
+SH_FLEX, SH_ABD, SH_ROT, EL_FLEX, EL_PRON, HIP_FLEX, HIP_ADD, HIP_ROT, KNEE, ANKLE, ANKLE_INV, TOE = (
+    range(12)
+)
 N_SIDE_JOINTS = 12
 N_JOINTS = 6 + 2 * N_SIDE_JOINTS
 SIDE_JOINT_NAMES = (
-    "shoulder_flexion",
-    "shoulder_abduction",
-    "shoulder_rotation",
-    "elbow_flexion",
-    "elbow_pronation",
-    "hip_flexion",
-    "hip_adduction",
-    "hip_rotation",
-    "knee_flexion",
-    "ankle_dorsiflexion",
-    "ankle_inversion",
-    "toe_extension",
+    "shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "elbow_flexion",
+    "elbow_pronation", "hip_flexion", "hip_adduction", "hip_rotation", "knee_flexion",
+    "ankle_dorsiflexion", "ankle_inversion", "toe_extension",
 )
 CENTRE_JOINT_NAMES = (
-    "back_flexion",
-    "back_bending",
-    "back_rotation",
-    "neck_flexion",
-    "neck_bending",
-    "neck_rotation",
+    "back_flexion", "back_bending", "back_rotation", "neck_flexion", "neck_bending", "neck_rotation",
 )
 
 
@@ -85,43 +58,10 @@ STANCE, SWING_INIT, SWING, STANCE_PREP = 0, 1, 2, 3
 STATE_NAMES = ("stance", "swing_initiation", "swing", "stance_preparation")
 
 # Scalars in S.
-(
-    S_T,
-    S_STEP,
-    S_COMX,
-    S_COMY,
-    S_COMZ,
-    S_VCOMX,
-    S_VCOMY,
-    S_HEADX,
-    S_HEADY,
-    S_HS_T,
-    S_HS_X,
-    S_HS_Y,
-    S_HVMAX_X,
-    S_HVMAX_Y,
-    S_NEV,
-    S_FLIGHT,
-    S_FLIGHT_T,
-    S_FLIGHT_SINCE_HS,
-    S_X0,
-    S_Y0,
-    S_LEGT_L,
-    S_LEGT_R,
-    S_OFF_T_L,
-    S_OFF_T_R,
-    S_GRF_SUM_L,
-    S_GRF_SUM_R,
-    S_GRF_N,
-    S_PEAK_GRF,
-    S_FELL,
-    S_FALL_T,
-    S_DONE,
-    S_HEADZ,
-    S_PREV_THIGH_L,
-    S_PREV_THIGH_R,
-    S_PREV_PITCH,
-) = range(35)
+(S_T, S_STEP, S_COMX, S_COMY, S_COMZ, S_VCOMX, S_VCOMY, S_HEADX, S_HEADY, S_HS_T, S_HS_X,
+ S_HS_Y, S_HVMAX_X, S_HVMAX_Y, S_NEV, S_FLIGHT, S_FLIGHT_T, S_FLIGHT_SINCE_HS, S_X0, S_Y0,
+ S_LEGT_L, S_LEGT_R, S_OFF_T_L, S_OFF_T_R, S_GRF_SUM_L, S_GRF_SUM_R, S_GRF_N, S_PEAK_GRF,
+ S_FELL, S_FALL_T, S_DONE, S_HEADZ, S_PREV_THIGH_L, S_PREV_THIGH_R, S_PREV_PITCH) = range(35)
 N_S = 40
 
 # Accumulators.
@@ -129,16 +69,8 @@ N_S = 40
 N_A = 12
 
 # Constants (sizes, in the int vector `C`).
-(
-    C_PLANAR,
-    C_NSTEPS_EVAL,
-    C_NBUF,
-    C_DELAY_HIP,
-    C_DELAY_KNEE,
-    C_DELAY_ANKLE,
-    C_NEV_MAX,
-    C_STOP_ON_FALL,
-) = range(8)
+(C_PLANAR, C_NSTEPS_EVAL, C_NBUF, C_DELAY_HIP, C_DELAY_KNEE, C_DELAY_ANKLE, C_NEV_MAX,
+ C_STOP_ON_FALL) = range(8)
 N_C = 8
 
 # Floats in the constant vector `F`.
@@ -152,15 +84,13 @@ CONTACT_N = 20.0  # N on a foot that counts as ground contact [ours]
 POINT_N = 5.0  # N on one of heel/ball/toe that counts as a contact point [ours]
 FALL_HEIGHT = 0.7
 MAX_STEP_S = 1.0
-SOFT_LIMITS = np.array(
-    [
-        # lower, upper (rad) for hip flexion, knee flexion, ankle dorsiflexion [ours where Geyer
-        # is silent: the hip's]
-        [-0.5236, 2.0944],
-        [0.0, 2.618],
-        [-0.698, 0.349],
-    ]
-)
+SOFT_LIMITS = np.array([
+    # lower, upper (rad) for hip flexion, knee flexion, ankle dorsiflexion [ours where Geyer
+    # is silent: the hip's]
+    [-0.5236, 2.0944],
+    [0.0, 2.618],
+    [-0.698, 0.349],
+])
 
 
 @njit(cache=True)
@@ -207,43 +137,10 @@ def _wrap(a):
 
 
 @njit(cache=True)
-def run_steps(
-    m_addr,
-    d_addr,
-    n_steps,
-    qpos,
-    qvel,
-    qfrc,
-    xpos,
-    xmat,
-    com,
-    sensor,
-    damping,
-    qadr,
-    dadr,
-    bid,
-    sadr,
-    C,
-    F,
-    par,
-    mp,
-    mg,
-    lce,
-    act,
-    exc,
-    fmtu,
-    fce,
-    vce,
-    metab,
-    tau_m,
-    buf_f,
-    buf_l,
-    buf_sig,
-    leg,
-    S,
-    A,
-    ev,
-):
+def run_steps(m_addr, d_addr, n_steps, qpos, qvel, qfrc, xpos, xmat, com, sensor, damping,
+              qadr, dadr, bid, sadr, C, F, par, mp, mg,
+              lce, act, exc, fmtu, fce, vce, metab, tau_m,
+              buf_f, buf_l, buf_sig, leg, S, A, ev):
     """Advance up to n_steps physics steps. Returns the number of steps taken.
 
     Stops early when the rollout ends (duration reached, or a fall with stop_on_fall).
@@ -408,11 +305,7 @@ def run_steps(
             for i in range(nm):
                 k = k0 + i
                 cls = MUSCLE_DELAY_CLASS[k]
-                dl = (
-                    C[C_DELAY_HIP]
-                    if cls == 0
-                    else (C[C_DELAY_KNEE] if cls == 1 else C[C_DELAY_ANKLE])
-                )
+                dl = C[C_DELAY_HIP] if cls == 0 else (C[C_DELAY_KNEE] if cls == 1 else C[C_DELAY_ANKLE])
                 r = (step - dl) % nbuf if step >= dl else 0
                 fs[i] = buf_f[k, r]
                 ls[i] = buf_l[k, r]
@@ -449,11 +342,9 @@ def run_steps(
                 u[mu.TA] += ta_len
                 u[mu.HAM] += par[P.G_HAM] * fs[mu.HAM]
                 u[mu.GLU] += par[P.G_GLU] * fs[mu.GLU]
-                u[mu.HFL] += (
-                    par[P.k_lean] * (pitch_d - par[P.theta_ref])
-                    + par[P.G_HFL] * max(0.0, ls[mu.HFL] - par[P.H_HFL])
-                    - par[P.G_HAM_HFL] * max(0.0, ls[mu.HAM] - par[P.H_HAM_HFL])
-                )
+                u[mu.HFL] += (par[P.k_lean] * (pitch_d - par[P.theta_ref])
+                              + par[P.G_HFL] * max(0.0, ls[mu.HFL] - par[P.H_HFL])
+                              - par[P.G_HAM_HFL] * max(0.0, ls[mu.HAM] - par[P.H_HAM_HFL]))
             else:  # STANCE_PREP: muscle PD on hip and knee, SIMBICON-style hip target
                 u[mu.TA] += ta_len
                 ox = xpos[bid[B_FOOT_L + o], 0] * ch + xpos[bid[B_FOOT_L + o], 1] * sh
@@ -499,9 +390,8 @@ def run_steps(
                 fse, fc = mu.mtu_forces(new_l, lmtu, act[k], f0, lopt, lsl, v)
                 fmtu[k] = fse
                 fce[k] = fc
-                metab[k] = muscle_rate(
-                    exc[k], act[k], new_l / lopt, fc, v, mp[k, mu.P_MASS], mp[k, mu.P_LAMBDA]
-                )
+                metab[k] = muscle_rate(exc[k], act[k], new_l / lopt, fc, v, mp[k, mu.P_MASS],
+                                       mp[k, mu.P_LAMBDA])
                 buf_f[k, w] = fse / f0
                 buf_l[k, w] = new_l / lopt
                 th -= mg[k, 0, 0] * mu.moment_arm(mg[k], 0, qh) * fse
@@ -640,9 +530,7 @@ def run_steps(
             hup_x = xmat[hb, 2] * ch + xmat[hb, 5] * sh
             hup_y = -xmat[hb, 2] * sh + xmat[hb, 5] * ch
             hup_z = xmat[hb, 8]
-            A[A_HEAD] += 0.1 * _q(np.arctan2(hup_x, hup_z), 0.05) + 0.1 * _q(
-                np.arctan2(hup_y, hup_z), 0.05
-            )
+            A[A_HEAD] += 0.1 * _q(np.arctan2(hup_x, hup_z), 0.05) + 0.1 * _q(np.arctan2(hup_y, hup_z), 0.05)
             tb = bid[B_TORSO]
             tilt = np.arccos(_clip(xmat[tb, 8], -1.0, 1.0))
             A[A_TORSO] += 0.01 * _q(p_yaw, 0.05) + 0.1 * _q(tilt, 0.1)
@@ -661,9 +549,8 @@ def run_steps(
                     va = vxa * ch + vya * sh
                     vc = -vxa * sh + vya * ch
                     A[A_VEL] += _q(va - F[F_TARGET_V], 0.05) + _q(vc, 0.05)
-                A[A_HEADV] += 0.1 * _q(S[S_HVMAX_X], 0.15 * F[F_TARGET_V]) + 0.1 * _q(
-                    S[S_HVMAX_Y], 0.2
-                )
+                A[A_HEADV] += (0.1 * _q(S[S_HVMAX_X], 0.15 * F[F_TARGET_V])
+                               + 0.1 * _q(S[S_HVMAX_Y], 0.2))
                 S[S_HS_T] = t
                 S[S_HS_X] = comx
                 S[S_HS_Y] = comy

@@ -21,9 +21,8 @@ SHORTENING_COEFF = 0.25
 @njit(cache=True)
 def activation_heat(u, mass, lam):
     """Ȧ = mass [40 λ sin(πu/2) + 133 (1 − λ)(1 − cos(πu/2))] (supplement eq. 12, 15)."""
-    return mass * (
-        40.0 * lam * np.sin(0.5 * np.pi * u) + 133.0 * (1.0 - lam) * (1.0 - np.cos(0.5 * np.pi * u))
-    )
+    return mass * (40.0 * lam * np.sin(0.5 * np.pi * u)
+                   + 133.0 * (1.0 - lam) * (1.0 - np.cos(0.5 * np.pi * u)))
 
 
 @njit(cache=True)
@@ -41,14 +40,8 @@ def g_length(l_ce_norm):
 @njit(cache=True)
 def maintenance_heat(a, l_ce_norm, mass, lam):
     """Ṁ = mass g(l̃) [74 λ sin(πa/2) + 111 (1 − λ)(1 − cos(πa/2))] (supplement eq. 13, 16)."""
-    return (
-        mass
-        * g_length(l_ce_norm)
-        * (
-            74.0 * lam * np.sin(0.5 * np.pi * a)
-            + 111.0 * (1.0 - lam) * (1.0 - np.cos(0.5 * np.pi * a))
-        )
-    )
+    return mass * g_length(l_ce_norm) * (74.0 * lam * np.sin(0.5 * np.pi * a)
+                                         + 111.0 * (1.0 - lam) * (1.0 - np.cos(0.5 * np.pi * a)))
 
 
 @njit(cache=True)
@@ -70,12 +63,8 @@ def positive_work(f_ce, v_ce):
 @njit(cache=True)
 def muscle_rate(u, a, l_ce_norm, f_ce, v_ce, mass, lam):
     """Total metabolic rate of one MTU (W)."""
-    return (
-        activation_heat(u, mass, lam)
-        + maintenance_heat(a, l_ce_norm, mass, lam)
-        + shortening_heat(f_ce, v_ce)
-        + positive_work(f_ce, v_ce)
-    )
+    return (activation_heat(u, mass, lam) + maintenance_heat(a, l_ce_norm, mass, lam)
+            + shortening_heat(f_ce, v_ce) + positive_work(f_ce, v_ce))
 
 
 def basal_rate(body_mass: float) -> float:

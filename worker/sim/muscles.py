@@ -57,10 +57,7 @@ PI = np.pi
 _GEOM = {
     "SOL": {ANKLE: (+1, 0.047, PI / 2 - 1.92, PI / 2 - 1.40)},
     "TA": {ANKLE: (-1, 0.037, PI / 2 - 1.40, PI / 2 - 1.92)},
-    "GAS": {
-        KNEE: (-1, 0.047, PI - 2.44, PI - 2.88),
-        ANKLE: (+1, 0.047, PI / 2 - 1.92, PI / 2 - 1.40),
-    },
+    "GAS": {KNEE: (-1, 0.047, PI - 2.44, PI - 2.88), ANKLE: (+1, 0.047, PI / 2 - 1.92, PI / 2 - 1.40)},
     "VAS": {KNEE: (+1, 0.056, PI - 2.88, PI - 2.18)},
     "HAM": {HIP: (+1, 0.075, 0.0, PI - 2.71), KNEE: (-1, 0.047, 0.0, 0.0)},
     "RF": {HIP: (-1, 0.094, 0.0, 0.0), KNEE: (+1, 0.056, PI - 2.88, PI - 2.18)},
@@ -259,7 +256,9 @@ def equilibrium_fibre_length(l_mtu, a, f0, lopt, lslack):
 
     def g(lc):
         ln = lc / lopt
-        return f_se(l_mtu - lc, lslack, f0) + f_lpe(ln, f0) - a * f0 * f_l(ln) - f_hpe(ln, f0)
+        return (
+            f_se(l_mtu - lc, lslack, f0) + f_lpe(ln, f0) - a * f0 * f_l(ln) - f_hpe(ln, f0)
+        )
 
     glo, ghi = g(lo), g(hi)
     if glo * ghi > 0:

@@ -83,13 +83,7 @@ DEFINITIONS: tuple[ParamDef, ...] = (
     _p("k_lean", 1.15, 0.0, 10.0),
     # VAS knee-overextension inhibition.
     _p("k_knee_overext", 2.0, 0.0, 10.0),
-    _p(
-        "theta_knee_overext",
-        PI - 2.97,
-        0.0,
-        0.6,
-        doc="knee flexion below which VAS is inhibited (rad)",
-    ),
+    _p("theta_knee_overext", PI - 2.97, 0.0, 0.6, doc="knee flexion below which VAS is inhibited (rad)"),
     # Swing initiation.
     _p("s_RF", 0.01, 0.0, 1.0),
     _p("s_VAS", 1.0, 0.0, 5.0),
@@ -169,9 +163,7 @@ class ParamSpace:
         """A complete, checked parameter set (missing names take their initial value); raises
         ParamError naming the offending parameter."""
         if not isinstance(values, Mapping):
-            raise ParamError(
-                f"parameters: expected a mapping of name to number, got {type(values).__name__}"
-            )
+            raise ParamError(f"parameters: expected a mapping of name to number, got {type(values).__name__}")
         out = dict(self.initial)
         known = set(self.names)
         all_known = {d.name for d in DEFINITIONS}

@@ -58,22 +58,16 @@ def _tables(stature: float, mass: float, planar: bool) -> _Tables:
             qadr[i] = m.jnt_qposadr[jid]
             dadr[i] = m.jnt_dofadr[jid]
     bid = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in K.BODY_KEYS])
-    sadr = np.array(
-        [
-            m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"touch_{p}_{s}")]
-            for s in SIDES
-            for p in ("heel", "ball", "toe")
-        ]
-    )
+    sadr = np.array([
+        m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"touch_{p}_{s}")]
+        for s in SIDES for p in ("heel", "ball", "toe")
+    ])
     contact = {}
     for si, s in enumerate(SIDES):
         for p in ("heel", "ball", "toe"):
             contact[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{p}_{s}")] = si
-    hinges = [
-        m.joint(j).name
-        for j in range(m.njnt)
-        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE and not m.joint(j).name.startswith("root")
-    ]
+    hinges = [m.joint(j).name for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+              and not m.joint(j).name.startswith("root")]
     bodies = [m.body(b).name for b in range(1, m.nbody)]
     return _Tables(qadr, dadr, bid, sadr, contact, hinges, bodies)
 
@@ -178,15 +172,9 @@ class Rollout:
             lopt, lsl, f0 = self.mp[k, mu.P_LOPT], self.mp[k, mu.P_LSLACK], self.mp[k, mu.P_F0]
             s = k // mu.N_PER_LEG
             base = 6 + s * K.N_SIDE_JOINTS
-            lmtu = mu.mtu_length(
-                self.mg[k],
-                lopt,
-                lsl,
-                self.mp[k, mu.P_RHO],
-                d.qpos[tab.qadr[base + K.HIP_FLEX]],
-                d.qpos[tab.qadr[base + K.KNEE]],
-                d.qpos[tab.qadr[base + K.ANKLE]],
-            )
+            lmtu = mu.mtu_length(self.mg[k], lopt, lsl, self.mp[k, mu.P_RHO],
+                                 d.qpos[tab.qadr[base + K.HIP_FLEX]], d.qpos[tab.qadr[base + K.KNEE]],
+                                 d.qpos[tab.qadr[base + K.ANKLE]])
             self.buf_f[k, :] = mu.f_se(lmtu - self.lce[k], lsl, f0) / f0
             self.buf_l[k, :] = self.lce[k] / lopt
         self.buf_sig = np.zeros((12, self.nbuf))
@@ -237,41 +225,11 @@ class Rollout:
     def advance(self, n_steps: int) -> int:
         d, m, t = self.d, self.m, self.tab
         return K.run_steps(
-            m._address,
-            d._address,
-            n_steps,
-            d.qpos,
-            d.qvel,
-            d.qfrc_applied,
-            d.xpos,
-            d.xmat,
-            d.subtree_com,
-            d.sensordata,
-            m.dof_damping,
-            t.qadr,
-            t.dadr,
-            t.bid,
-            t.sadr,
-            self.C,
-            self.F,
-            self.par,
-            self.mp,
-            self.mg,
-            self.lce,
-            self.act,
-            self.exc,
-            self.fmtu,
-            self.fce,
-            self.vce,
-            self.metab,
-            self.tau_m,
-            self.buf_f,
-            self.buf_l,
-            self.buf_sig,
-            self.leg,
-            self.S,
-            self.A,
-            self.ev,
+            m._address, d._address, n_steps, d.qpos, d.qvel, d.qfrc_applied, d.xpos, d.xmat,
+            d.subtree_com, d.sensordata, m.dof_damping, t.qadr, t.dadr, t.bid, t.sadr,
+            self.C, self.F, self.par, self.mp, self.mg, self.lce, self.act, self.exc,
+            self.fmtu, self.fce, self.vce, self.metab, self.tau_m, self.buf_f, self.buf_l,
+            self.buf_sig, self.leg, self.S, self.A, self.ev,
         )
 
     @property
@@ -280,7 +238,7 @@ class Rollout:
 
     def _along(self) -> float:
         c = self.config
-        return self.S[K.S_COMX] * math.cos(c.heading) + self.S[K.S_COMY] * math.sin(c.heading)
+        return (self.S[K.S_COMX] * math.cos(c.heading) + self.S[K.S_COMY] * math.sin(c.heading))
 
     def run(self) -> Result:
         half = self.total_steps // 2
@@ -326,14 +284,8 @@ class Rollout:
         t_end = S[K.S_T]
         nev = int(S[K.S_NEV])
         ev = self.ev[:nev]
-        hs = {
-            s: [float(e[2]) for e in ev if e[0] == 0 and int(e[1]) == i]
-            for i, s in enumerate(("left", "right"))
-        }
-        to = {
-            s: [float(e[2]) for e in ev if e[0] == 1 and int(e[1]) == i]
-            for i, s in enumerate(("left", "right"))
-        }
+        hs = {s: [float(e[2]) for e in ev if e[0] == 0 and int(e[1]) == i] for i, s in enumerate(("left", "right"))}
+        to = {s: [float(e[2]) for e in ev if e[0] == 1 and int(e[1]) == i] for i, s in enumerate(("left", "right"))}
         stride_len, stride_freq = _stride_stats(ev)
         hs_all = ev[ev[:, 0] == 0]
         flight = float(np.mean(hs_all[2:, 4])) if len(hs_all) > 2 else 0.0
@@ -351,21 +303,15 @@ class Rollout:
             "steps": int(len(hs_all)),
             "stride_length_m": stride_len,
             "stride_frequency_hz": stride_freq,
-            "cost_of_transport": float(A[K.A_METAB] / (c.mass * distance))
-            if distance > 0.5
-            else None,
+            "cost_of_transport": float(A[K.A_METAB] / (c.mass * distance)) if distance > 0.5 else None,
             "metabolic_energy_j": float(A[K.A_METAB]),
             "peak_grf_bw": float(S[K.S_PEAK_GRF]),
             "flight_fraction": flight,
         }
         if not all(math.isfinite(x) for x in breakdown.values()):
             raise FloatingPointError("simulation produced a non-finite cost")
-        result = Result(
-            cost=cost,
-            breakdown={k: float(v) for k, v in breakdown.items()},
-            metrics=metrics,
-            events={"heel_strikes": hs, "toe_offs": to},
-        )
+        result = Result(cost=cost, breakdown={k: float(v) for k, v in breakdown.items()},
+                        metrics=metrics, events={"heel_strikes": hs, "toe_offs": to})
         if recorder is not None:
             result.trajectories = recorder.finish()
             result.gait_cycle = gait_cycle_averages(result.trajectories, hs)
@@ -398,23 +344,9 @@ class _Recorder:
         self.ro = ro
         self.names = ro.tab.hinge_names
         self.qadr = [ro.m.joint(n).qposadr[0] for n in self.names]
-        self.rows: dict[str, list] = {
-            k: []
-            for k in (
-                "time",
-                "q",
-                "grf",
-                "contact",
-                "exc",
-                "act",
-                "lce",
-                "force",
-                "power",
-                "pos",
-                "quat",
-                "pelvis",
-            )
-        }
+        self.rows: dict[str, list] = {k: [] for k in (
+            "time", "q", "grf", "contact", "exc", "act", "lce", "force", "power", "pos", "quat",
+            "pelvis")}
 
     def sample(self) -> None:
         ro, d, m = self.ro, self.ro.d, self.ro.m
@@ -439,9 +371,7 @@ class _Recorder:
             grf[2 * side + 1] += fw[0] * math.cos(c.heading) + fw[1] * math.sin(c.heading)
         r["grf"].append(grf / (c.mass * 9.81))
         sa = ro.tab.sadr
-        r["contact"].append(
-            [int(d.sensordata[sa[3 * s : 3 * s + 3]].sum() > K.CONTACT_N) for s in range(2)]
-        )
+        r["contact"].append([int(d.sensordata[sa[3 * s:3 * s + 3]].sum() > K.CONTACT_N) for s in range(2)])
         r["exc"].append(ro.exc.copy())
         r["act"].append(ro.act.copy())
         lopt = ro.mp[:, mu.P_LOPT]
@@ -481,10 +411,7 @@ class _Recorder:
                 "right_vertical": grf[:, 2].round(4).tolist(),
                 "right_horizontal": grf[:, 3].round(4).tolist(),
             },
-            "contact": {
-                "left": [c[0] for c in r["contact"]],
-                "right": [c[1] for c in r["contact"]],
-            },
+            "contact": {"left": [c[0] for c in r["contact"]], "right": [c[1] for c in r["contact"]]},
             "muscles": {
                 "names": names,
                 "excitation": cols(r["exc"]),
@@ -509,9 +436,7 @@ def simulate(params: Mapping[str, float], config: SimConfig) -> Result:
     if isinstance(params, np.ndarray):
         raise ParamError("parameters: expected a mapping of name to value, got an array")
     if not isinstance(params, Mapping):
-        raise ParamError(
-            f"parameters: expected a mapping of name to value, got {type(params).__name__}"
-        )
+        raise ParamError(f"parameters: expected a mapping of name to value, got {type(params).__name__}")
     return Rollout(params, config).run()
 
 
