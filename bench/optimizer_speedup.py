@@ -4,9 +4,10 @@
                                       [--generations 2] [--workers 2]
 
 One CMA-ES population of the preset is evaluated ``--generations`` times in this process and
-the same times in a pool of ``--workers`` processes (each warmed once, as in a real run: the
-warm-up is not timed). Prints both mean generation times and their ratio; target >= 1.8x with
-2 workers on a 2-core machine. Also checks that both give the same costs.
+as many times in a pool of ``--workers`` processes, alternately (each pool process is warmed
+once, as in a real run: the warm-up is not timed). Prints the median generation times and their
+ratio; target >= 1.8x with 2 workers on an otherwise idle 2-core machine. Also checks that both
+give the same costs.
 """
 
 from __future__ import annotations
@@ -50,22 +51,21 @@ def main(argv: list[str] | None = None) -> int:
     warm_up(config_to_dict(config))
     serial_evaluator = InProcessEvaluator()
     serial_times: list[float] = []
-    serial: list[Evaluation] = []
-    for _ in range(args.generations):
-        begin = time.perf_counter()
-        serial = serial_evaluator.evaluate(config, population)
-        serial_times.append(time.perf_counter() - begin)
-
     pool_times: list[float] = []
+    serial: list[Evaluation] = []
     pooled: list[Evaluation] = []
     with ProcessPoolEvaluator(workers=args.workers) as pool:
         pool.evaluate(config, population[: args.workers])  # start and warm every process
+        # Alternate the two, so that a change in what else the machine runs hits both alike.
         for _ in range(args.generations):
+            begin = time.perf_counter()
+            serial = serial_evaluator.evaluate(config, population)
+            serial_times.append(time.perf_counter() - begin)
             begin = time.perf_counter()
             pooled = pool.evaluate(config, population)
             pool_times.append(time.perf_counter() - begin)
 
-    t1, tn = statistics.mean(serial_times), statistics.mean(pool_times)
+    t1, tn = statistics.median(serial_times), statistics.median(pool_times)
     simulated = sum(float(e.metrics.get("duration_s") or 0.0) for e in serial)
     rollout_1 = statistics.mean(e.wall_time_s for e in serial)
     rollout_n = statistics.mean(e.wall_time_s for e in pooled)
