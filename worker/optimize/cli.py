@@ -196,6 +196,7 @@ def best_document(opt: Optimization) -> dict[str, Any]:
         "wall_time_s": round(opt.elapsed_s, 3),
         "command": reproduce_command(opt),
         "commit": opt.metadata.get("commit", "unknown"),
+        "resumed_with_commits": opt.metadata.get("resumed_with_commits", []),
         "from": opt.metadata.get("from"),
         "cost": None if not math.isfinite(opt.best_cost) else opt.best_cost,
         "best_generation": opt.best_generation,
@@ -263,6 +264,11 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         except CheckpointError as exc:
             raise UsageError(f"--resume: {exc}") from exc
         opt.extend(max_generations=args.generations, time_budget_s=args.time_budget)
+        commit = code_commit()
+        if commit != opt.metadata.get("commit"):
+            resumed = opt.metadata.setdefault("resumed_with_commits", [])
+            if commit not in resumed:
+                resumed.append(commit)
         return opt, args.out or args.resume
 
     from worker.sim import PRESETS, param_space
