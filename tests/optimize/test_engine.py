@@ -164,3 +164,51 @@ def test_time_budget_stops_the_run():
         opt.tell(opt.ask(), [1.0] * 6)
     opt.extend(time_budget_s=3600.0)
     assert opt.stop_reason is None
+
+
+RESTORE_AND_RUN = """
+import sys, json, numpy as np
+from worker.optimize import Optimization
+from tests.optimize.standin import BoxSpace, sphere
+opt = Optimization.restore(open(sys.argv[1], 'rb').read(), space=BoxSpace())
+out = []
+for _ in range(3):
+    zs = opt.ask()
+    costs = [sphere(opt.to_values(z)) for z in zs]
+    opt.tell(zs, costs)
+    out.append([np.asarray(zs).tolist(), costs])
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.parametrize("pending", [False, True], ids=["after-tell", "after-ask"])
+def test_restore_in_another_process_continues_exactly(tmp_path, pending):
+    """As the service does: a checkpoint told in one process, restored in another (with its
+    own hash seed), must continue as the uninterrupted run."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    straight = make()
+    expected = [generation(straight) for _ in range(5)]
+    first = make()
+    for _ in range(2):
+        generation(first)
+    if pending:
+        first.ask()
+    blob = tmp_path / "checkpoint.bin"
+    blob.write_bytes(first.checkpoint())
+    env = dict(os.environ, PYTHONHASHSEED="12345")
+    done = subprocess.run(
+        [sys.executable, "-c", RESTORE_AND_RUN, str(blob)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=env,
+        timeout=120,
+    )
+    got = json.loads(done.stdout)
+    for (z_expected, c_expected), (z_got, c_got) in zip(expected[2:], got, strict=True):
+        assert np.array_equal(z_expected, np.array(z_got))
+        assert c_expected == c_got

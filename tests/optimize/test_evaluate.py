@@ -3,8 +3,8 @@
 import math
 
 import pytest
-import worker.sim
 
+import worker.sim
 from worker.optimize import Evaluation, Optimization, OptimizerSettings, evaluate_candidate
 from worker.optimize.evaluate import penalty_cost
 from worker.optimize.evaluators import InProcessEvaluator

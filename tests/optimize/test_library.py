@@ -3,7 +3,6 @@
 import json
 
 import pytest
-from worker.sim import PRESETS, param_space
 
 from worker.optimize.library import (
     CONTROLLERS_DIR,
@@ -12,6 +11,7 @@ from worker.optimize.library import (
     load_controller,
     validate_controller,
 )
+from worker.sim import PRESETS, param_space
 
 
 @pytest.mark.parametrize("path", list_controllers(), ids=lambda p: p.name)

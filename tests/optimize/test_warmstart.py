@@ -3,10 +3,10 @@
 import json
 
 import pytest
-from worker.sim import PRESETS, param_space
 
 from worker.optimize import Optimization, OptimizerSettings
 from worker.optimize.warmstart import WarmStartError, adapt_values, load_parameter_set
+from worker.sim import PRESETS, param_space
 
 
 def test_planar_values_start_a_3d_run():

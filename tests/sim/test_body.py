@@ -26,9 +26,19 @@ def test_dof_count_and_names():
     assert m.nv == 36
     names = [m.joint(j).name for j in range(m.njnt)]
     assert names[0] == "root" and m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
-    for n in ("hip_flexion_l", "hip_adduction_r", "hip_rotation_l", "knee_flexion_r",
-              "ankle_dorsiflexion_l", "ankle_inversion_r", "toe_extension_l", "back_bending",
-              "neck_rotation", "shoulder_abduction_r", "elbow_pronation_l"):
+    for n in (
+        "hip_flexion_l",
+        "hip_adduction_r",
+        "hip_rotation_l",
+        "knee_flexion_r",
+        "ankle_dorsiflexion_l",
+        "ankle_inversion_r",
+        "toe_extension_l",
+        "back_bending",
+        "neck_rotation",
+        "shoulder_abduction_r",
+        "elbow_pronation_l",
+    ):
         assert n in names
     assert len(names) - 1 == HINGES_3D
 
@@ -38,8 +48,10 @@ def test_planar_variant_has_only_sagittal_dofs():
     names = [m.joint(j).name for j in range(m.njnt)]
     assert m.nv == 17
     for n in names:
-        assert not any(k in n for k in ("adduction", "rotation", "inversion", "abduction",
-                                          "pronation", "bending"))
+        assert not any(
+            k in n
+            for k in ("adduction", "rotation", "inversion", "abduction", "pronation", "bending")
+        )
     for j in range(m.njnt):
         if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
             assert abs(m.jnt_axis[j][1]) == 1.0  # about the lateral axis
@@ -58,8 +70,12 @@ def test_standing_pose_touches_the_floor_with_flat_feet():
 
 def test_only_the_feet_collide():
     m = build_model()
-    colliding = [m.geom(g).name for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
-    assert sorted(colliding) == sorted(["floor"] + [f"{p}_{s}" for p in ("heel", "ball", "toe") for s in "lr"])
+    colliding = [
+        m.geom(g).name for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]
+    ]
+    assert sorted(colliding) == sorted(
+        ["floor"] + [f"{p}_{s}" for p in ("heel", "ball", "toe") for s in "lr"]
+    )
 
 
 def test_export_round_trips():

@@ -16,7 +16,10 @@ def test_simulate_prints_json(capsys):
 
 def test_simulate_records(tmp_path, capsys):
     rec = tmp_path / "rec.json"
-    assert simulate_main(["--preset", "planar-walk-1.25", "--duration", "0.2", "--record", str(rec)]) == 0
+    assert (
+        simulate_main(["--preset", "planar-walk-1.25", "--duration", "0.2", "--record", str(rec)])
+        == 0
+    )
     data = json.loads(rec.read_text())
     assert len(data["trajectories"]["time"]) >= 20
     assert "cost" in capsys.readouterr().out

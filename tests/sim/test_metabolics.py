@@ -18,7 +18,17 @@ def test_maintenance_heat_endpoints():
 
 
 @pytest.mark.parametrize(
-    "l,g", [(0.3, 0.5), (0.49, 0.5), (0.5, 0.5), (0.75, 0.75), (1.0, 1.0), (1.25, 0.5), (1.5, 0.0), (2.0, 0.0)]
+    "l,g",
+    [
+        (0.3, 0.5),
+        (0.49, 0.5),
+        (0.5, 0.5),
+        (0.75, 0.75),
+        (1.0, 1.0),
+        (1.25, 0.5),
+        (1.5, 0.0),
+        (2.0, 0.0),
+    ],
 )
 def test_length_dependence_pieces(l, g):
     assert me.g_length(l) == pytest.approx(g)
@@ -44,10 +54,12 @@ def test_whole_body_rate_is_basal_plus_muscle_minimum():
     )
     expected_muscle = sum(
         params[k, mu.P_MASS]
-        * (40 * params[k, mu.P_LAMBDA] * math.sin(math.pi * u / 2)
-           + 133 * (1 - params[k, mu.P_LAMBDA]) * (1 - math.cos(math.pi * u / 2))
-           + 74 * params[k, mu.P_LAMBDA] * math.sin(math.pi * u / 2)
-           + 111 * (1 - params[k, mu.P_LAMBDA]) * (1 - math.cos(math.pi * u / 2)))
+        * (
+            40 * params[k, mu.P_LAMBDA] * math.sin(math.pi * u / 2)
+            + 133 * (1 - params[k, mu.P_LAMBDA]) * (1 - math.cos(math.pi * u / 2))
+            + 74 * params[k, mu.P_LAMBDA] * math.sin(math.pi * u / 2)
+            + 111 * (1 - params[k, mu.P_LAMBDA]) * (1 - math.cos(math.pi * u / 2))
+        )
         for k in range(mu.N_MUSCLES)
     )
     assert rest == pytest.approx(1.51 * body_mass + expected_muscle)

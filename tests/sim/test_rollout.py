@@ -29,8 +29,16 @@ def test_result_has_breakdown_metrics_and_events():
     r = simulate(param_space(SHORT).initial, SHORT)
     assert set(r.breakdown) == {"effort", "fall", "vel", "head", "headv", "torso", "foot"}
     assert r.cost == pytest.approx(sum(r.breakdown.values()))
-    for k in ("distance_m", "mean_speed", "fall_time", "steps", "stride_length_m",
-              "stride_frequency_hz", "cost_of_transport", "peak_grf_bw"):
+    for k in (
+        "distance_m",
+        "mean_speed",
+        "fall_time",
+        "steps",
+        "stride_length_m",
+        "stride_frequency_hz",
+        "cost_of_transport",
+        "peak_grf_bw",
+    ):
         assert k in r.metrics
     assert set(r.events) == {"heel_strikes", "toe_offs"}
     assert r.trajectories is None
