@@ -137,6 +137,9 @@ class Optimization:
         self._rng = _PinnedRandomState(None)
         self._pending: list[np.ndarray] | None = None
         self._pending_since: float | None = None
+        # The CMA-ES object and random state as they were before the pending ask: what a
+        # checkpoint taken between ask and tell stores (see checkpoint()).
+        self._before_ask: tuple[bytes, Any] | None = None
         self._last_improvement = 0
 
     # ------------------------------------------------------------------ construction
@@ -226,12 +229,27 @@ class Optimization:
         self._last_improvement = int(state["last_improvement"])
         self._es = pickle.loads(state["es"])
         self._rng = _PinnedRandomState(state["rng_state"])
-        pending = state["pending"]
-        self._pending = None if pending is None else [np.asarray(z, float) for z in pending]
+        if state["asked"] is not None:
+            again = self.ask()
+            asked = [np.asarray(z, float) for z in state["asked"]]
+            if len(again) != len(asked) or not all(
+                np.array_equal(a, b) for a, b in zip(again, asked, strict=True)
+            ):
+                raise CheckpointError("checkpoint: its pending population does not re-ask")
+            self._pending_since = None
         return self
 
     def checkpoint(self) -> bytes:
-        """All of the state as bytes (a pickle: restore only checkpoints you wrote)."""
+        """All of the state as bytes (a pickle: restore only checkpoints you wrote).
+
+        Between ``ask`` and ``tell`` it holds the state from before the ask (pycma keys the
+        solutions it handed out by hashes that another process would not reproduce), and
+        ``restore`` asks again, getting the same population.
+        """
+        if self._pending is not None and self._before_ask is not None:
+            es_blob, rng_state = self._before_ask
+        else:
+            es_blob, rng_state = self._es.pickle_dumps(), self._rng.state
         state = {
             "format": CHECKPOINT_FORMAT,
             "version": CHECKPOINT_VERSION,
@@ -249,9 +267,9 @@ class Optimization:
             "elapsed_s": self.elapsed_s,
             "stop_reason": self.stop_reason,
             "last_improvement": self._last_improvement,
-            "es": self._es.pickle_dumps(),
-            "rng_state": self._rng.state,
-            "pending": None if self._pending is None else [z.tolist() for z in self._pending],
+            "es": es_blob,
+            "rng_state": rng_state,
+            "asked": None if self._pending is None else [z.tolist() for z in self._pending],
         }
         return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
 
@@ -290,6 +308,7 @@ class Optimization:
         population, and so does asking after ``restore`` of a checkpoint.
         """
         if self._pending is None:
+            self._before_ask = (self._es.pickle_dumps(), self._rng.state)
             with self._rng.active():
                 population = self._es.ask()
             self._pending = [np.array(z, dtype=float) for z in population]
@@ -333,6 +352,7 @@ class Optimization:
         wall = 0.0 if self._pending_since is None else now - self._pending_since
         self._pending = None
         self._pending_since = None
+        self._before_ask = None
         self.generation += 1
         self.elapsed_s += wall
         self._record(pending, values, evaluations, wall)
