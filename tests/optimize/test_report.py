@@ -97,3 +97,34 @@ def test_running_table_uses_running_figures():
     assert "net ≈ 4.2" in table and "Margaria" in table
     assert "Kowalsky" not in table
     assert BANDS_CITATION.startswith("Bovi")
+
+
+def test_report_command_writes_the_report(tmp_path, monkeypatch, capsys):
+    import json
+
+    import worker.sim
+    from worker.optimize.report import report_main
+
+    space = worker.sim.param_space(worker.sim.PRESETS["walk-1.25"].config)
+    path = tmp_path / "walk-1.25.json"
+    path.write_text(
+        json.dumps(
+            {
+                "name": "walk-1.25",
+                "values": dict(space.initial),
+                "metadata": {"preset": "walk-1.25", "duration": 10.0},
+            }
+        )
+    )
+    seen = {}
+
+    def recorded(values, config):
+        seen["config"] = config
+        return FakeResult()
+
+    monkeypatch.setattr(worker.sim, "simulate", recorded)
+    assert report_main([str(path), "--out", str(tmp_path / "gaits"), "--duration", "12"]) == 0
+    assert seen["config"].record and seen["config"].duration == 12.0
+    report = tmp_path / "gaits" / "walk-1.25.md"
+    assert capsys.readouterr().out.strip() == str(report)
+    assert (tmp_path / "gaits" / "walk-1.25" / "joint_angles.png").is_file()
