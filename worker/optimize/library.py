@@ -2,7 +2,7 @@
 
 A controller file is JSON::
 
-    {"name": "walk-1.25",
+    {"name": "walk-1.25",                            (default: the file name's stem)
      "values": {"<parameter>": <number>, ...},      every parameter of its space
      "metadata": {"preset": "walk-1.25",             a key of worker.sim.PRESETS
                   "config": {...},                   the SimConfig it was optimized under
@@ -78,14 +78,18 @@ class Controller:
         return {"name": self.name, "values": dict(self.values), "metadata": dict(self.metadata)}
 
 
-def parse_controller(data: Any, source: str = "controller") -> Controller:
-    """A Controller from the decoded JSON, checking its shape (not yet its parameter space)."""
+def parse_controller(
+    data: Any, source: str = "controller", default_name: str | None = None
+) -> Controller:
+    """A Controller from the decoded JSON, checking its shape (not yet its parameter space).
+
+    A file without a ``name`` is named by ``default_name`` (its file name's stem)."""
     if not isinstance(data, Mapping):
         raise ControllerError(f"{source}: expected a JSON object")
-    for key in ("name", "values", "metadata"):
+    for key in ("values", "metadata"):
         if key not in data:
             raise ControllerError(f"{source}: missing {key!r}")
-    name = data["name"]
+    name = data.get("name", default_name)
     if not isinstance(name, str) or not name:
         raise ControllerError(f"{source}: 'name' must be a non-empty string")
     values = data["values"]
@@ -123,7 +127,7 @@ def load_controller(name_or_path: str | os.PathLike[str]) -> Controller:
         raise ControllerError(f"{path}: no such controller file") from exc
     except (OSError, json.JSONDecodeError) as exc:
         raise ControllerError(f"{path}: not readable JSON ({exc})") from exc
-    controller = parse_controller(data, source=str(path))
+    controller = parse_controller(data, source=str(path), default_name=path.stem)
     controller.path = path
     return controller
 
