@@ -92,6 +92,11 @@ def test_report_needs_strides(tmp_path):
         write_report(controller, tmp_path, result=result)
 
 
+def test_speed_of_the_second_half_when_known():
+    table = metrics_table({"mean_speed": 1.1, "speed_last_half": 1.26}, "walk", 1.25)
+    assert "| speed [m/s] | 1.26 (second half; whole rollout 1.10) |" in table
+
+
 def test_running_table_uses_running_figures():
     table = metrics_table({"mean_speed": 3.0, "cost_of_transport": 4.9}, "run", 3.0)
     assert "net ≈ 4.2" in table and "Margaria" in table

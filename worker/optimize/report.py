@@ -260,8 +260,12 @@ def metrics_table(metrics: Mapping[str, Any], gait: str, target_speed: float | N
     lines = ["| quantity | simulation | human | source |", "|---|---|---|---|"]
     for key in order:
         human = figures.get(key)
+        value = _number(metrics.get(key))
+        if key == "mean_speed" and metrics.get("speed_last_half") is not None:
+            # the steady gait, as the library's criterion judges it
+            value = f"{_number(metrics['speed_last_half'])} (second half; whole rollout {value})"
         lines.append(
-            f"| {labels[key]} | {_number(metrics.get(key))} | "
+            f"| {labels[key]} | {value} | "
             f"{human.value if human else '–'} | {human.source if human else ''} |"
         )
     return "\n".join(lines)
