@@ -97,6 +97,8 @@ def test_warm_start_from_a_run_into_3d(tmp_path):
         "--workers",
         "1",
         "--quiet",
+        "--objective",
+        "bootstrap",
         "--out",
         str(run3d),
     ]
@@ -105,6 +107,8 @@ def test_warm_start_from_a_run_into_3d(tmp_path):
     doc = json.loads((run3d / BEST_FILE).read_text())
     assert doc["metadata"]["from"] == str(planar)
     assert doc["metadata"]["planar"] is False
+    assert doc["metadata"]["objective"] == "bootstrap"
+    assert "--objective bootstrap" in doc["metadata"]["command"]
     assert set(planar_best) < set(doc["values"])
 
 
@@ -112,3 +116,11 @@ def test_report_bad_input(tmp_path, capsys):
     assert report_main([str(tmp_path / "absent.json")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("gaitlab report: error: ") and err.count("\n") == 1
+
+
+def test_choices_follow_the_simulation():
+    from worker.optimize import cli
+    from worker.sim import config
+
+    assert cli.EFFORTS == config.EFFORTS
+    assert cli.OBJECTIVES == config.OBJECTIVES

@@ -3,7 +3,7 @@
     gaitlab optimize --preset walk-1.25 --generations N --popsize L --workers W --out DIR
                      [--resume DIR] [--from PARAMS] [--sigma S] [--seed K] [--duration T]
                      [--target-speed V] [--effort metabolic|activation|torque] [--planar]
-                     [--time-budget S] [--quiet]
+                     [--objective paper|bootstrap] [--time-budget S] [--quiet]
 
 After every generation DIR holds ``checkpoint.bin`` (resume with ``--resume DIR``),
 ``history.json`` (one record per generation) and ``best.json`` (the best parameter set as a
@@ -36,8 +36,19 @@ CHECKPOINT_FILE = "checkpoint.bin"
 HISTORY_FILE = "history.json"
 BEST_FILE = "best.json"
 EFFORTS = ("metabolic", "activation", "torque")
+OBJECTIVES = ("paper", "bootstrap")
 #: options that define a run; a resumed run keeps its own
-DEFINING = ("preset", "from_", "popsize", "sigma", "seed", "duration", "target_speed", "effort")
+DEFINING = (
+    "preset",
+    "from_",
+    "popsize",
+    "sigma",
+    "seed",
+    "duration",
+    "target_speed",
+    "effort",
+    "objective",
+)
 
 
 class UsageError(Exception):
@@ -114,6 +125,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--duration", type=_positive_float, help="simulated seconds a rollout")
     parser.add_argument("--target-speed", type=_positive_float, help="target speed in m/s")
     parser.add_argument("--effort", choices=EFFORTS, help="effort model of the cost")
+    parser.add_argument(
+        "--objective",
+        choices=OBJECTIVES,
+        help="the paper's cost (default) or the shaped bootstrap cost that seeds it",
+    )
     parser.add_argument("--planar", action="store_true", help="the planar (sagittal) model")
     parser.add_argument(
         "--time-budget", type=_positive_float, metavar="S", help="stop after S s of generations"
@@ -159,6 +175,8 @@ def reproduce_command(opt: Optimization) -> str:
             parts += [flag, repr(float(cfg[key]))]
     if cfg.get("effort") is not None:
         parts += ["--effort", str(cfg["effort"])]
+    if cfg.get("objective") not in (None, "paper"):
+        parts += ["--objective", str(cfg["objective"])]
     if cfg.get("planar") and not meta.get("preset_planar"):
         parts.append("--planar")
     if meta.get("from"):
@@ -188,6 +206,7 @@ def best_document(opt: Optimization) -> dict[str, Any]:
         "target_speed": cfg.get("target_speed"),
         "duration": cfg.get("duration"),
         "effort": cfg.get("effort"),
+        "objective": cfg.get("objective", "paper"),
         "planar": bool(cfg.get("planar", False)),
         "seed": opt.settings.seed,
         "generations": opt.generation,
@@ -288,6 +307,7 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
             duration=args.duration,
             target_speed=args.target_speed,
             effort=args.effort,
+            objective=args.objective,
             planar=True if args.planar else None,
         )
     except (TypeError, ValueError) as exc:
