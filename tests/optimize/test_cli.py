@@ -108,6 +108,9 @@ def test_warm_start_from_a_run_into_3d(tmp_path):
     assert doc["metadata"]["from"] == str(planar)
     assert doc["metadata"]["planar"] is False
     assert doc["metadata"]["objective"] == "bootstrap"
+    planar_meta = json.loads((planar / BEST_FILE).read_text())["metadata"]
+    assert doc["metadata"]["from_command"] == planar_meta["command"]
+    assert doc["metadata"]["total_wall_time_s"] >= planar_meta["wall_time_s"]
     assert "--objective bootstrap" in doc["metadata"]["command"]
     assert set(planar_best) < set(doc["values"])
 

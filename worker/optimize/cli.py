@@ -213,6 +213,8 @@ def best_document(opt: Optimization) -> dict[str, Any]:
         "popsize": opt.settings.popsize,
         "sigma0": opt.settings.sigma0,
         "wall_time_s": round(opt.elapsed_s, 3),
+        "total_wall_time_s": round(opt.elapsed_s + (opt.metadata.get("from_wall_time_s") or 0), 3),
+        "from_command": opt.metadata.get("from_command"),
         "command": reproduce_command(opt),
         "commit": opt.metadata.get("commit", "unknown"),
         "resumed_with_commits": opt.metadata.get("resumed_with_commits", []),
@@ -324,13 +326,22 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         time_budget_s=args.time_budget,
     )
     start = None
+    lineage: dict[str, Any] = {}
     if args.from_ is not None:
         try:
-            warm = adapt_values(load_parameter_set(args.from_).values, param_space(config))
+            source = load_parameter_set(args.from_)
+            warm = adapt_values(source.values, param_space(config))
         except WarmStartError as exc:
             raise UsageError(f"--from: {exc}") from exc
         start = warm.values
+        previous = source.metadata
+        earlier = previous.get("total_wall_time_s", previous.get("wall_time_s"))
+        lineage = {
+            "from_command": previous.get("command"),
+            "from_wall_time_s": float(earlier) if isinstance(earlier, int | float) else None,
+        }
     metadata = {
+        **lineage,
         "preset": preset_name,
         "preset_planar": bool(preset_dict.get("planar", False)),
         "preset_effort": preset_dict.get("effort"),
