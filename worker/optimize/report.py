@@ -1,6 +1,7 @@
 """Gait reports: replay a controller with recording, plot it against human data, write markdown.
 
-    gaitlab report data/controllers/walk-1.25.json --out docs/gaits/ [--duration T] [--bands CSV]
+    gaitlab report data/controllers/walk-1.25.json [more ...] --out docs/gaits/ [--duration T]
+                   [--bands CSV]
 
 writes ``<out>/<name>.md`` and its figures in ``<out>/<name>/``: hip, knee and ankle angles
 over the gait cycle against the human walking bands (mean ± 1 SD, Bovi et al. 2011), vertical
@@ -394,7 +395,7 @@ class _Parser(argparse.ArgumentParser):
 def report_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``gaitlab report``; returns the exit status."""
     parser = _Parser(prog="gaitlab report", description="Write a gait report for a controller.")
-    parser.add_argument("controller", help="a controller file or a library name")
+    parser.add_argument("controllers", nargs="+", help="controller files or library names")
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "docs" / "gaits")
     parser.add_argument("--duration", type=float, help="simulated seconds (default: its own)")
     parser.add_argument("--bands", type=Path, help="a band CSV to compare against")
@@ -402,14 +403,14 @@ def report_main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
             raise _UsageError(f"--duration: expected a positive number, got {args.duration}")
-        controller = load_controller(args.controller)
-        report = write_report(controller, args.out, duration=args.duration, bands_path=args.bands)
+        controllers = [load_controller(name) for name in args.controllers]
+        for controller in controllers:
+            print(write_report(controller, args.out, duration=args.duration, bands_path=args.bands))
     except SystemExit as exc:
         return int(exc.code or 0)
     except (_UsageError, ControllerError, ReportError) as exc:
         print(f"gaitlab report: error: {exc}", file=sys.stderr)
         return 2
-    print(report)
     return 0
 
 
