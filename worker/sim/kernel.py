@@ -16,7 +16,9 @@ import os
 
 import mujoco
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from . import muscles as mu
 from .metabolics import muscle_rate
@@ -25,9 +27,23 @@ from .params import PIdx as P
 _LIB = ctypes.CDLL(
     os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
 )
-_mj_step = _LIB.mj_step
-_mj_step.argtypes = [ctypes.c_uint64, ctypes.c_uint64]
-_mj_step.restype = None
+#: The address of MuJoCo's C mj_step, the library the Python bindings loaded.
+MJ_STEP_ADDRESS = ctypes.cast(_LIB.mj_step, ctypes.c_void_p).value
+
+
+@intrinsic
+def _call_step(typingctx, fn, m_addr, d_addr):
+    """Call the C function at address `fn` as mj_step(m, d). An address passed as an argument,
+    not a ctypes global, keeps the compiled loop cacheable on disk."""
+    sig = types.void(types.uint64, types.uint64, types.uint64)
+
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
+        builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
 
 # ---------------------------------------------------------------------------------------------
 # Indices into the joint address tables (qadr/dadr); -1 where the planar model lacks the DOF.
@@ -209,10 +225,9 @@ def _wrap(a):
     return a
 
 
-# Not cached on disk: numba cannot cache a function that calls through a ctypes pointer, so
-# each process compiles it once (a few seconds) on its first rollout.
-@njit(cache=False)
+@njit(cache=True)
 def run_steps(
+    step_addr,
     m_addr,
     d_addr,
     n_steps,
@@ -686,7 +701,7 @@ def run_steps(
                 taken += 1
                 break
 
-        _mj_step(m_addr, d_addr)
+        _call_step(step_addr, m_addr, d_addr)
         S[S_STEP] = step + 1
         S[S_T] = (step + 1) * dt
         taken += 1

@@ -238,6 +238,7 @@ class Rollout:
     def advance(self, n_steps: int) -> int:
         d, m, t = self.d, self.m, self.tab
         return K.run_steps(
+            K.MJ_STEP_ADDRESS,
             m._address,
             d._address,
             n_steps,
