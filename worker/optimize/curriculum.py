@@ -44,11 +44,12 @@ _PLANAR = False
 _TARGET = 1.25
 _GAIT = "walk"
 _EFFORT = "metabolic"
+_W_EFFORT = 1.0
 
 
-def _init(planar: bool, gait: str, target: float, effort: str) -> None:
-    global _SPACE, _PLANAR, _TARGET, _GAIT, _EFFORT
-    _PLANAR, _TARGET, _GAIT, _EFFORT = planar, target, gait, effort
+def _init(planar: bool, gait: str, target: float, effort: str, w_effort: float) -> None:
+    global _SPACE, _PLANAR, _TARGET, _GAIT, _EFFORT, _W_EFFORT
+    _PLANAR, _TARGET, _GAIT, _EFFORT, _W_EFFORT = planar, target, gait, effort, w_effort
     _SPACE = param_space(SimConfig(gait=gait, planar=planar))
 
 
@@ -61,6 +62,7 @@ def _evaluate(args):
         target_speed=_TARGET,
         effort=_EFFORT,
         objective=objective,
+        w_effort=_W_EFFORT,
     )
     try:
         r = simulate(_SPACE.from_normalized(z), cfg)
@@ -108,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--target-speed", type=float)
     p.add_argument("--effort", choices=["metabolic", "activation", "torque"], default="metabolic")
+    p.add_argument("--w-effort", type=float, default=1.0, help="weight of the effort term")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     try:
@@ -137,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     best_values, best_cost, best_metrics = base, None, None
     ctx = mp.get_context("forkserver")
     with ctx.Pool(
-        a.workers, initializer=_init, initargs=(cfg.planar, cfg.gait, target, a.effort)
+        a.workers, initializer=_init, initargs=(cfg.planar, cfg.gait, target, a.effort, a.w_effort)
     ) as pool:
         for si, (objective, duration, gens, sigma) in enumerate(stages):
             es = cma.CMAEvolutionStrategy(
@@ -183,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         "target_speed": target,
         "duration": stages[-1][1],
         "effort": a.effort,
+        "w_effort": a.w_effort,
         "planar": cfg.planar,
         "gait": cfg.gait,
         "objective": stages[-1][0],
