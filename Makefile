@@ -41,6 +41,7 @@ bench: ## print the speed ratios (simulation, optimizer, service)
 	.venv/bin/python -m bench.optimizer_speedup
 	.venv/bin/python -m bench.service_throughput
 	.venv/bin/python -m bench.service_api
+	.venv/bin/python -m bench.gaits
 
 clean:
 	rm -rf .venv .pytest_cache .ruff_cache .mypy_cache var
