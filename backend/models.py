@@ -111,6 +111,7 @@ class Run(Base):
     best_cost: Mapped[float | None] = mapped_column(Float, nullable=True)
     best_generation: Mapped[int | None] = mapped_column(Integer, nullable=True)
     best_values: Mapped[dict[str, float] | None] = mapped_column(JSON, nullable=True)
+    best_metrics: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
     stop_reason: Mapped[str | None] = mapped_column(String(64), nullable=True)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     # liveness: any committed candidate or generation moves it; the watchdog reads it

@@ -74,6 +74,14 @@ def list_runs(
         "-best_cost",
         "id",
         "-id",
+        "state",
+        "-state",
+        "preset",
+        "-preset",
+        "generation",
+        "-generation",
+        "target_speed",
+        "-target_speed",
     ] = "-created_at",
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0)] = 0,
@@ -187,7 +195,13 @@ def list_generations(
                 else repository.generations(session, run_id, since)
             )
         items = [generation_out(g) for g in rows]
-    body = GenerationList(run_id=run_id, total=total, downsampled=downsampled, items=items)
+    body = GenerationList(
+        run_id=run_id,
+        last_event_id=run.event_seq,  # read before the rows: subscribing from it misses nothing
+        total=total,
+        downsampled=downsampled,
+        items=items,
+    )
     data = body.model_dump_json().encode()
     if items and items[-1].index == run.generation - 1:  # the snapshot matches the key
         _history.put(key, data)

@@ -245,6 +245,7 @@ def persist_generation(
         run.best_cost = run_best_cost
         run.best_values = run_best_values
         run.best_generation = generation
+        run.best_metrics = summary.get("best_metrics") or {}
     run.progress_at = now
     run.updated_at = now
     session.flush()

@@ -18,6 +18,14 @@ SORTS = {
     "-best_cost": Run.best_cost.desc(),
     "id": Run.id.asc(),
     "-id": Run.id.desc(),
+    "state": Run.state.asc(),
+    "-state": Run.state.desc(),
+    "preset": Run.preset.asc(),
+    "-preset": Run.preset.desc(),
+    "generation": Run.generation.asc(),
+    "-generation": Run.generation.desc(),
+    "target_speed": Run.sim["target_speed"].as_float().asc(),
+    "-target_speed": Run.sim["target_speed"].as_float().desc(),
 }
 
 

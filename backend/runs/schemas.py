@@ -158,6 +158,7 @@ class RunOut(BaseModel):
     progress: Progress
     best_cost: float | None
     best_generation: int | None
+    best_metrics: dict[str, Any] | None
     stop_reason: str | None
     error: str | None
     parent_id: int | None
@@ -188,6 +189,7 @@ class GenerationOut(BaseModel):
 
 class GenerationList(BaseModel):
     run_id: int
+    last_event_id: int
     total: int
     downsampled: bool
     items: list[GenerationOut]

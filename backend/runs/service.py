@@ -55,6 +55,7 @@ def run_out(run: Run) -> RunOut:
         ),
         best_cost=run.best_cost,
         best_generation=run.best_generation,
+        best_metrics=run.best_metrics,
         stop_reason=run.stop_reason,
         error=run.error,
         parent_id=run.parent_id,

@@ -9,6 +9,7 @@ import json
 
 import pytest
 
+from backend.client import Client
 from backend.runs import pipeline
 
 from .conftest import SMALL_RUN
@@ -55,6 +56,24 @@ def test_create_read_and_list(client, users) -> None:  # type: ignore[no-untyped
     assert [r["id"] for r in cancelled["items"]] == [2]
     both = client.get("/api/runs?state=CANCELLED&state=QUEUED", headers=users.ana).json()
     assert both["total"] == 3
+
+
+def test_list_sorted_by_other_columns(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    slow = create(client, users.ana, preset="walk-1.0")["id"]
+    fast = create(client, users.ana, preset="run-4.0", target_speed=4.5)["id"]
+    mid = create(client, users.ana, preset="walk-1.75")["id"]
+    grow_history(db, mid, 2)
+    client.post(f"/api/runs/{slow}/cancel", headers=users.ana)
+
+    def order(sort: str) -> list[int]:
+        items = client.get(f"/api/runs?sort={sort}", headers=users.ana).json()["items"]
+        return [r["id"] for r in items]
+
+    assert order("target_speed") == [slow, mid, fast]
+    assert order("-target_speed") == [fast, mid, slow]
+    assert order("state") == [slow, fast, mid]  # CANCELLED, QUEUED, RUNNING
+    assert order("preset") == [fast, slow, mid]
+    assert order("-generation")[0] == mid
 
 
 def test_list_sorted_by_best_cost(client, users, db) -> None:  # type: ignore[no-untyped-def]
@@ -280,6 +299,13 @@ def test_generations_since_and_downsampled(client, users, db) -> None:  # type: 
     assert run["progress"]["generation"] == 30 and run["progress"]["evaluations"] == 120
     assert run["best_cost"] == pytest.approx(min(bests))
     assert run["best_generation"] == best
+    assert run["best_metrics"] == everything["items"][best]["best_metrics"]
+    assert run["best_metrics"]["distance_m"] > 0
+    # subscribing to the events from last_event_id misses no generation after these
+    assert small["last_event_id"] == everything["last_event_id"] == 31  # RUNNING + 30 generations
+    client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
+    events = list(Client("", users.ana_token, http=client).events(rid, small["last_event_id"]))
+    assert [(e.id, e.kind) for e in events] == [(32, "state")]
 
 
 def test_candidates_best_export_and_model(client, users, db) -> None:  # type: ignore[no-untyped-def]
