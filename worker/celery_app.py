@@ -9,11 +9,43 @@ task uses one when `GAITLAB_RESULT_BACKEND` is set.
 
 from __future__ import annotations
 
+import os
+import time
+import uuid
+
 from celery import Celery
 from celery.signals import worker_init, worker_ready, worker_shutdown
 from celery.utils.log import get_logger
+from kombu.exceptions import ChannelError
+from kombu.transport import filesystem
+from kombu.utils.json import dumps
 
 from backend.settings import Settings, get_settings
+
+
+class _AtomicFilesystemChannel(filesystem.Channel):
+    """kombu's filesystem channel, writing each message atomically.
+
+    kombu creates the message file and then writes it, so a consumer can take (rename) and
+    read the file before its content is there, and a producer killed mid-write leaves a
+    truncated message; either crashes the consuming worker. Here the message is written under
+    a name no consumer matches, then renamed into place in one step.
+    """
+
+    def _put(self, queue: str, payload: object, **kwargs: object) -> None:
+        name = f"{int(round(time.monotonic() * 1000))}_{uuid.uuid4()}.{queue}.msg"
+        final = os.path.join(self.data_folder_out, name)
+        partial = os.path.join(self.data_folder_out, f".{name}.part")
+        try:
+            with open(partial, "wb") as fh:
+                fh.write(dumps(payload).encode())
+            os.replace(partial, final)
+        except OSError as exc:
+            raise ChannelError(f"cannot add message {name!r} to the queue folder") from exc
+
+
+class FilesystemTransport(filesystem.Transport):
+    Channel = _AtomicFilesystemChannel
 
 
 def _broker_options(settings: Settings) -> dict[str, object]:
@@ -40,6 +72,11 @@ def make_celery(settings: Settings | None = None) -> Celery:
     app = Celery("gaitlab", broker=settings.broker_url, include=["worker.tasks"])
     app.conf.update(
         broker_transport_options=_broker_options(settings),
+        broker_transport=(
+            "worker.celery_app:FilesystemTransport"
+            if str(settings.broker_url).startswith("filesystem")
+            else None
+        ),
         broker_connection_retry_on_startup=True,
         result_backend=settings.result_backend,
         task_ignore_result=True,

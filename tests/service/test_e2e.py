@@ -228,8 +228,12 @@ def test_embedded_run_completes_and_streams_every_generation(embedded: Stack) ->
     best_index = min(range(3), key=lambda i: history[i]["best_cost"])
     assert final["best_generation"] == best_index == best["generation"]
     # the best gait is recorded with its trajectories and gait-cycle averages
-    wait_for(lambda: embedded.api.recordings(run["id"]), "a recording")
-    recording = embedded.api.recording(run["id"])
+    # (the best of the last generation is recorded when the run ends, after the stream closed)
+    wait_for(
+        lambda: best_index in [r["generation"] for r in embedded.api.recordings(run["id"])],
+        "the recording of the best",
+    )
+    recording = embedded.api.recording(run["id"], best_index)
     assert recording["trajectories"]["time"] and "left" in recording["gait_cycle"]
     assert recording["generation"] == best_index
     assert recording["cost"] == pytest.approx(final["best_cost"])  # the same rollout, recorded
