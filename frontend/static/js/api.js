@@ -1,0 +1,222 @@
+// The REST API client: one place that knows URLs, credentials and error bodies.
+
+const TOKEN_KEY = 'gaitlab.token';
+
+/** The credential of this page: an API token (dashboard) or a share token (share page). */
+export const auth = {
+  token: safeGet(TOKEN_KEY),
+  share: null,
+};
+
+function safeGet(key) {
+  try { return localStorage.getItem(key); } catch { return null; }
+}
+
+/** The signed-in user ({id, name, is_admin}) once /api/me answered. */
+export const session = { me: null };
+
+export function setToken(token) {
+  auth.token = token || null;
+  try {
+    if (token) localStorage.setItem(TOKEN_KEY, token);
+    else localStorage.removeItem(TOKEN_KEY);
+  } catch { /* storage disabled: the token lives for this page only */ }
+}
+
+/** Takes `?token=` from the address once, stores it and removes it from the address bar. */
+export function adoptTokenFromUrl() {
+  const url = new URL(window.location.href);
+  const token = url.searchParams.get('token');
+  if (!token) return false;
+  setToken(token);
+  url.searchParams.delete('token');
+  window.history.replaceState(window.history.state, '', url.pathname + url.search + url.hash);
+  return true;
+}
+
+export class ApiError extends Error {
+  constructor(status, body, fallback) {
+    super(errorMessage(body) || fallback || `HTTP ${status}`);
+    this.status = status;
+    this.body = body;
+  }
+
+  /** {field: message} from a 422 body: FastAPI's detail list or {errors: [{field, message}]}. */
+  get fields() {
+    return fieldErrors(this.body);
+  }
+}
+
+export function fieldErrors(body) {
+  const out = {};
+  if (!body || typeof body !== 'object') return out;
+  const add = (field, message) => {
+    if (!field) return;
+    out[field] = out[field] ? `${out[field]}; ${message}` : message;
+  };
+  const list = Array.isArray(body.errors) ? body.errors
+    : Array.isArray(body.detail) ? body.detail : [];
+  for (const err of list) {
+    if (!err || typeof err !== 'object') continue;
+    const message = err.reason || err.message || err.msg || 'invalid';
+    let field = err.field;
+    if (!field && Array.isArray(err.loc)) {
+      field = err.loc.filter((p) => p !== 'body' && p !== 'query').join('.');
+    }
+    add(field, message);
+  }
+  return out;
+}
+
+/** The message for a form field named `name` among {dotted.field: message}. */
+export function messageFor(fields, name) {
+  if (fields[name]) return fields[name];
+  for (const [key, message] of Object.entries(fields)) {
+    const parts = key.split('.');
+    if (parts[0] === name || parts[parts.length - 1] === name) return message;
+  }
+  return null;
+}
+
+function errorMessage(body) {
+  if (!body) return '';
+  if (typeof body === 'string') return body.slice(0, 300);
+  if (typeof body.detail === 'string') return body.detail;
+  if (typeof body.message === 'string') return body.message;
+  if (body.detail && typeof body.detail.message === 'string') return body.detail.message;
+  const fields = fieldErrors(body);
+  const keys = Object.keys(fields);
+  if (keys.length) return keys.map((k) => `${k}: ${fields[k]}`).join('; ');
+  return '';
+}
+
+function credential() {
+  return auth.share || auth.token;
+}
+
+export function buildUrl(path, query) {
+  const url = new URL(path.startsWith('/api') ? path : `/api${path}`, window.location.origin);
+  for (const [key, value] of Object.entries(query || {})) {
+    if (value === null || value === undefined || value === '') continue;
+    url.searchParams.set(key, String(value));
+  }
+  return url;
+}
+
+/** fetch + JSON with the page's credential; throws ApiError on a non-2xx answer. */
+export async function request(path, { method = 'GET', body, query, raw = false, signal } = {}) {
+  const headers = { Accept: raw ? '*/*' : 'application/json' };
+  const cred = credential();
+  if (cred) headers.Authorization = `Bearer ${cred}`;
+  if (body !== undefined) headers['Content-Type'] = 'application/json';
+  const res = await fetch(buildUrl(path, query), {
+    method,
+    headers,
+    body: body === undefined ? undefined : JSON.stringify(body),
+    signal,
+  });
+  if (!res.ok) {
+    let data = null;
+    const text = await res.text();
+    try { data = JSON.parse(text); } catch { data = text; }
+    throw new ApiError(res.status, data, `${res.status} ${res.statusText}`);
+  }
+  if (raw) return res;
+  if (res.status === 204) return null;
+  const type = res.headers.get('content-type') || '';
+  return type.includes('json') ? res.json() : res.text();
+}
+
+/**
+ * The URL of a run's event stream. EventSource cannot send headers, so the credential rides along
+ * as ?access_token=; on its own reconnects EventSource sends Last-Event-ID itself.
+ */
+export function eventsUrl(runId, lastEventId) {
+  const query = { last_event_id: lastEventId > 0 ? lastEventId : null, access_token: credential() };
+  return buildUrl(`/runs/${encodeURIComponent(runId)}/events`, query).toString();
+}
+
+// ---- endpoints -----------------------------------------------------------------------------
+
+const enc = encodeURIComponent;
+
+export const api = {
+  me: () => request('/me'),
+  presets: () => request('/presets').then((d) => (Array.isArray(d) ? d : d.items || [])),
+  bands: () => request('/reference/bands'),
+  listRuns: (query) => request('/runs', { query }),
+  createRun: (body) => request('/runs', { method: 'POST', body }),
+  run: (id) => request(`/runs/${enc(id)}`),
+  shareRun: (token) => request(`/share/${enc(token)}`),
+  action: (id, name) => request(`/runs/${enc(id)}/${name}`, { method: 'POST' }),
+  clone: (id, changes) => request(`/runs/${enc(id)}/clone`, { method: 'POST', body: changes }),
+  generations: (id, query) => request(`/runs/${enc(id)}/generations`, { query }),
+  recording: (id, which = 'latest') => request(`/runs/${enc(id)}/recordings/${enc(which)}`),
+  model: (id) => request(`/runs/${enc(id)}/model`, { raw: true }).then((r) => r.text()),
+  bestParams: (id) => request(`/runs/${enc(id)}/best`, { raw: true }),
+  exportHistory: (id, format) => request(`/runs/${enc(id)}/export`, { raw: true, query: { format } }),
+  shares: (id) => request(`/runs/${enc(id)}/shares`).then((d) => (Array.isArray(d) ? d : d.items || [])),
+  createShare: (id, label) => request(`/runs/${enc(id)}/shares`, { method: 'POST', body: label ? { label } : {} }),
+  revokeShare: (shareId) => request(`/shares/${enc(shareId)}`, { method: 'DELETE' }),
+};
+
+// ---- shapes ---------------------------------------------------------------------------------
+
+/** One shape for a run (the API's Run, see docs/api.md). */
+export function normalizeRun(run) {
+  const sim = run.sim || {};
+  const config = run.config || {};
+  const progress = run.progress || {};
+  const metrics = run.best_metrics || (run.best && run.best.metrics) || null;
+  const owner = run.owner && typeof run.owner === 'object' ? run.owner : { name: run.owner };
+  return {
+    raw: run,
+    id: run.id,
+    name: run.name || '',
+    state: String(run.state || '').toLowerCase(),
+    preset: run.preset || '',
+    gait: sim.gait ?? config.gait ?? (String(run.preset || '').includes('run') ? 'run' : 'walk'),
+    planar: Boolean(sim.planar ?? config.planar),
+    targetSpeed: sim.target_speed ?? config.target_speed,
+    effort: sim.effort ?? config.effort,
+    duration: sim.duration ?? config.duration,
+    popsize: config.popsize,
+    sigma0: config.sigma0,
+    maxGenerations: progress.max_generations ?? config.generations,
+    seed: run.seed ?? config.seed,
+    generation: progress.generation ?? 0,
+    evaluations: progress.evaluations,
+    bestCost: run.best_cost ?? null,
+    bestGeneration: run.best_generation ?? null,
+    bestSpeed: run.best_speed ?? (metrics ? metrics.mean_speed : null),
+    bestMetrics: metrics,
+    ownerId: owner ? owner.id : null,
+    ownerName: owner ? (owner.name || '') : '',
+    createdAt: run.created_at,
+    startedAt: run.started_at,
+    finishedAt: run.finished_at,
+    updatedAt: run.updated_at,
+    stopReason: run.stop_reason,
+    error: run.error,
+    parentId: run.parent_id ?? null,
+    codeVersion: run.code_version,
+    hasModel: Boolean(run.has_model),
+    config,
+  };
+}
+
+/** One shape for a generation row. */
+export function normalizeGeneration(g) {
+  return {
+    index: g.index,
+    best: g.best_cost,
+    median: g.median_cost,
+    worst: g.worst_cost,
+    breakdown: g.best_breakdown || {},
+    metrics: g.best_metrics || {},
+    sigma: g.sigma,
+    wallTime: g.wall_time_s,
+    worker: g.worker,
+    runBest: g.run_best_cost,
+  };
+}

@@ -1,0 +1,249 @@
+// The new run form (also the clone form, /new?clone=ID): validated in the browser, then by the
+// server, whose 422 errors are shown beside the fields they name.
+import { api, messageFor, normalizeRun } from '../api.js';
+import { h, replace, toast } from '../dom.js';
+import * as fmt from '../format.js';
+import { navigate } from '../router.js';
+import { presetList } from './runs.js';
+
+// Target speed ranges of the presets (m/s).
+export const SPEED_RANGES = { walk: [1.0, 1.75], run: [2.0, 5.0] };
+
+const DEFAULTS = {
+  preset: 'walk-1.25', gait: 'walk', planar: false, target_speed: 1.25, effort: 'metabolic',
+  duration: 10, popsize: 16, generations: 100, seed: '', sigma0: 0.3, warm_start: '', name: '',
+};
+
+export async function newRunPage(main) {
+  const params = new URLSearchParams(window.location.search);
+  const cloneId = params.get('clone');
+  const [presets, source] = await Promise.all([
+    api.presets().then(presetList).catch(() => []),
+    cloneId ? api.run(cloneId).then(normalizeRun) : Promise.resolve(null),
+  ]);
+
+  const inputs = {};
+  const errors = {};
+
+  function control(name, label, el, hint) {
+    el.id = el.id || `f-${name}`;
+    el.name = name;
+    inputs[name] = el;
+    const err = h('p', { class: 'field-error', id: `${el.id}-error`, 'aria-live': 'polite' });
+    errors[name] = err;
+    const described = [hint ? `${el.id}-hint` : null, err.id].filter(Boolean).join(' ');
+    el.setAttribute('aria-describedby', described);
+    return h('div', { class: 'field', dataset: { field: name } },
+      h('label', { for: el.id, text: label }),
+      el,
+      hint ? h('p', { class: 'hint', id: `${el.id}-hint`, text: hint }) : null,
+      err);
+  }
+
+  function radios(name, legend, options) {
+    const group = h('fieldset', { class: 'field radios', dataset: { field: name } }, h('legend', { text: legend }));
+    const err = h('p', { class: 'field-error', id: `f-${name}-error`, 'aria-live': 'polite' });
+    errors[name] = err;
+    const list = [];
+    for (const [value, text] of options) {
+      const id = `f-${name}-${value}`;
+      const input = h('input', { type: 'radio', id, name, value, aria: { describedby: err.id } });
+      list.push(input);
+      group.append(h('label', { class: 'radio', for: id }, input, ` ${text}`));
+    }
+    group.append(err);
+    inputs[name] = {
+      radios: list,
+      get value() { const c = list.find((r) => r.checked); return c ? c.value : ''; },
+      set value(v) { for (const r of list) r.checked = r.value === String(v); },
+      focus() { (list.find((r) => r.checked) || list[0]).focus(); },
+      addEventListener(ev, fn) { for (const r of list) r.addEventListener(ev, fn); },
+      setCustomValidity() {},
+      checkValidity() { return true; },
+      setAttribute(k, v) { for (const r of list) r.setAttribute(k, v); },
+      removeAttribute(k) { for (const r of list) r.removeAttribute(k); },
+    };
+    return group;
+  }
+
+  const presetSelect = h('select', {}, presets.map((p) => h('option', { value: p.name, text: presetLabel(p) })));
+  const speed = h('input', { type: 'number', step: '0.05', required: true, inputmode: 'decimal' });
+  const effort = h('select', {}, Object.entries(fmt.EFFORT_LABELS).map(([v, t]) => h('option', { value: v, text: t })));
+  const durationIn = h('input', { type: 'number', min: '0.2', max: '60', step: '0.1', required: true, inputmode: 'decimal' });
+  const popsize = h('input', { type: 'number', min: '2', max: '512', step: '1', required: true, inputmode: 'numeric' });
+  const generations = h('input', { type: 'number', min: '1', max: '100000', step: '1', required: true, inputmode: 'numeric' });
+  const seed = h('input', { type: 'number', min: '0', max: '2147483647', step: '1', inputmode: 'numeric', placeholder: 'random' });
+  const sigma0 = h('input', { type: 'number', min: '0.001', max: '2', step: 'any', required: true, inputmode: 'decimal' });
+  const warm = h('select', {}, h('option', { value: '', text: 'None: start from the preset’s controller' }));
+  const nameIn = h('input', { type: 'text', maxlength: '200', autocomplete: 'off' });
+  const formError = h('div', { class: 'form-error', role: 'alert', id: 'form-error' });
+  const submit = h('button', { type: 'submit', class: 'btn primary', text: source ? `Start clone of #${source.id}` : 'Start run' });
+
+  const form = h('form', { class: 'panel run-form', novalidate: true, 'aria-labelledby': 'new-run-title' },
+    h('h1', { id: 'new-run-title', text: source ? `Clone run #${source.id}` : 'New run' }),
+    source ? h('p', { class: 'muted', text: `Starts a new run from run #${source.id}’s configuration with the changes made here.` }) : null,
+    formError,
+    h('fieldset', { class: 'group' }, h('legend', { text: 'Gait' }),
+      control('preset', 'Preset', presetSelect, 'Fills the fields below; any of them can then be changed.'),
+      radios('gait', 'Gait', [['walk', 'Walk (1.0–1.75 m/s)'], ['run', 'Run (2–5 m/s)']]),
+      radios('planar', 'Model', [['false', '3D'], ['true', 'Planar (sagittal plane)']]),
+      control('target_speed', 'Target speed (m/s)', speed, 'Walk: 1.0–1.75 m/s.'),
+      control('effort', 'Effort model', effort),
+      control('duration', 'Simulated duration per rollout (s)', durationIn)),
+    h('fieldset', { class: 'group' }, h('legend', { text: 'Optimizer (CMA-ES)' }),
+      control('popsize', 'Population size', popsize),
+      control('generations', 'Generations (maximum)', generations),
+      control('sigma0', 'Initial step size σ₀ (normalized)', sigma0),
+      control('seed', 'Seed', seed, 'Leave empty for a random seed; the same seed gives the same run.'),
+      control('warm_start', 'Warm start', warm, 'Start CMA-ES from the best parameters of another run.'),
+      control('name', 'Label (optional)', nameIn)),
+    h('div', { class: 'actions' }, submit, h('a', { class: 'btn', href: '/', text: 'Cancel' })));
+
+  replace(main, form);
+
+  // Initial values: the clone source, else the first preset, else defaults.
+  const initial = { ...DEFAULTS };
+  const firstPreset = presets.find((p) => p.name === DEFAULTS.preset) || presets[0];
+  if (firstPreset) Object.assign(initial, fromPreset(firstPreset));
+  if (source) {
+    Object.assign(initial, {
+      preset: source.preset, gait: source.gait, planar: source.planar, target_speed: source.targetSpeed,
+      effort: source.effort, duration: source.duration, popsize: source.popsize ?? initial.popsize,
+      generations: source.maxGenerations ?? initial.generations, seed: source.seed ?? '',
+      sigma0: source.sigma0 ?? initial.sigma0, name: source.name ? `${source.name} (clone)` : '',
+    });
+  }
+  setValues(initial);
+  applySpeedRange();
+
+  presetSelect.addEventListener('change', () => {
+    const p = presets.find((x) => x.name === presetSelect.value);
+    if (p) setValues(fromPreset(p));
+    applySpeedRange();
+    clearError('target_speed');
+  });
+  inputs.gait.addEventListener('change', () => { applySpeedRange(); validateField('target_speed'); });
+  for (const [name, el] of Object.entries(inputs)) {
+    el.addEventListener('input', () => clearError(name));
+    el.addEventListener('change', () => { if (errors[name].textContent) validateField(name); });
+  }
+
+  // Runs with a best to warm-start from.
+  api.listRuns({ sort: 'best_cost', limit: 100 }).then((data) => {
+    const runs = (data.items || []).map(normalizeRun).filter((r) => r.bestCost !== null && r.bestCost !== undefined);
+    for (const r of runs) {
+      warm.append(h('option', { value: String(r.id), text: `#${r.id} ${r.preset}${r.name ? ` “${r.name}”` : ''} — best cost ${fmt.cost(r.bestCost)} (${r.state})` }));
+    }
+    const fromUrl = params.get('warm_start');
+    if (fromUrl) warm.value = fromUrl;
+  }).catch(() => {});
+
+  function setValues(values) {
+    for (const [k, v] of Object.entries(values)) {
+      if (!inputs[k]) continue;
+      inputs[k].value = v === null || v === undefined ? '' : String(v);
+    }
+  }
+
+  function applySpeedRange() {
+    const [lo, hi] = SPEED_RANGES[inputs.gait.value] || SPEED_RANGES.walk;
+    speed.min = String(lo);
+    speed.max = String(hi);
+    const hint = document.getElementById('f-target_speed-hint');
+    if (hint) hint.textContent = `${inputs.gait.value === 'run' ? 'Run' : 'Walk'}: ${lo}–${hi} m/s.`;
+  }
+
+  function showError(name, message) {
+    const el = errors[name];
+    if (!el) return false;
+    el.textContent = message;
+    inputs[name].setAttribute('aria-invalid', 'true');
+    el.closest('.field')?.classList.add('invalid');
+    return true;
+  }
+
+  function clearError(name) {
+    if (!errors[name]) return;
+    errors[name].textContent = '';
+    inputs[name].removeAttribute('aria-invalid');
+    errors[name].closest('.field')?.classList.remove('invalid');
+  }
+
+  function validateField(name) {
+    const el = inputs[name];
+    if (name === 'target_speed') {
+      const [lo, hi] = SPEED_RANGES[inputs.gait.value] || SPEED_RANGES.walk;
+      const v = Number(speed.value);
+      speed.setCustomValidity(speed.value !== '' && (v < lo || v > hi)
+        ? `A ${inputs.gait.value} preset takes a target speed from ${lo} to ${hi} m/s.` : '');
+    }
+    if (el.checkValidity()) { clearError(name); return true; }
+    showError(name, el.validationMessage || 'Invalid value.');
+    return false;
+  }
+
+  function body() {
+    const numberOrNull = (el) => (el.value === '' ? null : Number(el.value));
+    const out = {
+      preset: presetSelect.value || undefined,
+      gait: inputs.gait.value,
+      planar: inputs.planar.value === 'true',
+      target_speed: numberOrNull(speed),
+      effort: effort.value,
+      duration: numberOrNull(durationIn),
+      popsize: numberOrNull(popsize),
+      generations: numberOrNull(generations),
+      sigma0: numberOrNull(sigma0),
+    };
+    if (seed.value !== '') out.seed = Number(seed.value);
+    if (warm.value) out.warm_start = { run_id: Number(warm.value) };
+    if (nameIn.value.trim()) out.name = nameIn.value.trim();
+    return out;
+  }
+
+  form.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    formError.textContent = '';
+    const invalid = Object.keys(inputs).filter((name) => !validateField(name));
+    if (invalid.length) {
+      inputs[invalid[0]].focus();
+      return;
+    }
+    submit.disabled = true;
+    try {
+      const run = source ? await api.clone(source.id, body()) : await api.createRun(body());
+      toast(`Run #${run.id} submitted`);
+      navigate(`/runs/${run.id}`);
+    } catch (err) {
+      submit.disabled = false;
+      const fields = err.fields || {};
+      let first = null;
+      for (const name of Object.keys(inputs)) {
+        const message = messageFor(fields, name);
+        if (message && showError(name, message) && !first) first = name;
+      }
+      const unplaced = Object.entries(fields).filter(([k]) => !Object.keys(inputs).some((n) => messageFor({ [k]: 'x' }, n)));
+      if (!first || unplaced.length) {
+        formError.textContent = unplaced.length
+          ? unplaced.map(([k, m]) => `${k}: ${m}`).join('; ')
+          : `The run was not created: ${err.message}`;
+      }
+      if (first) inputs[first].focus();
+      else formError.focus?.();
+    }
+  });
+
+  return null;
+}
+
+function fromPreset(p) {
+  const out = { preset: p.name };
+  for (const k of ['gait', 'target_speed', 'effort', 'duration', 'planar']) if (p[k] !== undefined) out[k] = p[k];
+  return out;
+}
+
+function presetLabel(p) {
+  const parts = [p.name];
+  if (p.gait) parts.push(`${p.gait}${p.target_speed ? ` ${p.target_speed} m/s` : ''}${p.planar ? ', planar' : ', 3D'}`);
+  return parts.length > 1 ? `${parts[0]} (${parts[1]})` : parts[0];
+}

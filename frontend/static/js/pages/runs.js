@@ -1,0 +1,183 @@
+// The runs list: filter, sort, page, and refresh while the page is open.
+import { api, normalizeRun } from '../api.js';
+import { h, replace } from '../dom.js';
+import * as fmt from '../format.js';
+
+const PAGE_SIZE = 25;
+const REFRESH_MS = 3000;
+
+// Columns: label, the API's sort key (null: not sortable), cell renderer.
+const COLUMNS = [
+  { key: 'id', label: 'Run', sort: 'id', cell: (r) => [h('a', { href: `/runs/${r.id}`, text: `#${r.id}` }), r.name ? h('span', { class: 'muted small run-name', text: ` ${r.name}` }) : null] },
+  { key: 'state', label: 'State', sort: null, cell: (r) => stateBadge(r.state) },
+  { key: 'preset', label: 'Preset', sort: null, cell: (r) => [r.preset || '–', h('span', { class: 'muted small', text: r.planar ? ' planar' : ' 3D' })] },
+  { key: 'target', label: 'Target speed', sort: null, cell: (r) => fmt.withUnit(r.targetSpeed, 'm/s') },
+  { key: 'generation', label: 'Generation', sort: null, cell: (r) => `${r.generation ?? 0} / ${r.maxGenerations ?? '–'}` },
+  { key: 'best', label: 'Best cost', sort: 'best_cost', cell: (r) => fmt.cost(r.bestCost) },
+  { key: 'speed', label: 'Speed of best', sort: null, cell: (r) => fmt.withUnit(r.bestSpeed, 'm/s') },
+  { key: 'owner', label: 'Owner', sort: null, cell: (r) => r.ownerName || '–' },
+  { key: 'age', label: 'Age', sort: 'created_at', cell: (r) => h('time', { datetime: r.createdAt || '', title: fmt.dateTime(r.createdAt), text: fmt.age(r.createdAt) }) },
+];
+
+export function stateBadge(state) {
+  const s = fmt.stateName(state);
+  return h('span', { class: `badge state-${s}`, text: s || 'unknown' });
+}
+
+export async function runsPage(main) {
+  const params = new URLSearchParams(window.location.search);
+  const view = {
+    state: params.get('state') || '',
+    preset: params.get('preset') || '',
+    owner: params.get('owner') || '',
+    sort: (params.get('sort') || '-created_at').replace(/^-/, ''),
+    order: (params.get('sort') || '-created_at').startsWith('-') ? 'desc' : 'asc',
+    offset: Number(params.get('offset') || 0),
+  };
+
+  const stateSelect = h('select', { id: 'filter-state', name: 'state' },
+    h('option', { value: '', text: 'All states' }),
+    fmt.STATES.map((s) => h('option', { value: s, text: s })));
+  const presetSelect = h('select', { id: 'filter-preset', name: 'preset' }, h('option', { value: '', text: 'All presets' }));
+  const ownerSelect = h('select', { id: 'filter-owner', name: 'owner' },
+    h('option', { value: '', text: 'Everyone' }),
+    h('option', { value: 'me', text: 'Mine' }));
+  const SORTS = [
+    ['-created_at', 'Newest first'], ['created_at', 'Oldest first'], ['best_cost', 'Best cost, lowest first'],
+    ['-best_cost', 'Best cost, highest first'], ['-updated_at', 'Recently updated'], ['-id', 'Run number, descending'], ['id', 'Run number, ascending'],
+  ];
+  const sortSelect = h('select', { id: 'filter-sort', name: 'sort' }, SORTS.map(([v, t]) => h('option', { value: v, text: t })));
+  stateSelect.value = view.state;
+  ownerSelect.value = view.owner;
+
+  const status = h('p', { class: 'muted small', 'aria-live': 'polite', id: 'runs-status' });
+  const thead = h('thead');
+  const tbody = h('tbody');
+  const table = h('table', { class: 'runs-table', id: 'runs-table' },
+    h('caption', { class: 'visually-hidden', text: 'Optimization runs' }), thead, tbody);
+  const prev = h('button', { type: 'button', class: 'btn small', text: 'Previous' });
+  const next = h('button', { type: 'button', class: 'btn small', text: 'Next' });
+  const pageInfo = h('span', { class: 'muted small' });
+
+  replace(main,
+    h('section', { class: 'page-head' },
+      h('h1', { text: 'Runs' }),
+      h('a', { class: 'btn primary', href: '/new', 'data-nav': true, text: 'New run' })),
+    h('form', { class: 'filters', role: 'search', 'aria-label': 'Filter runs', on: { submit: (e) => e.preventDefault() } },
+      field('filter-state', 'State', stateSelect),
+      field('filter-preset', 'Preset', presetSelect),
+      field('filter-owner', 'Owner', ownerSelect),
+      field('filter-sort', 'Sort', sortSelect)),
+    h('div', { class: 'table-wrap' }, table),
+    h('div', { class: 'pager' }, prev, pageInfo, next, status));
+
+  api.presets().then((presets) => {
+    for (const p of presetList(presets)) presetSelect.append(h('option', { value: p.name, text: p.name }));
+    presetSelect.value = view.preset;
+  }).catch(() => {});
+
+  let timer = null;
+  let inflight = null;
+  let disposed = false;
+
+  function renderHead() {
+    sortSelect.value = sortParam();
+    replace(thead, h('tr', {}, COLUMNS.map((c) => {
+      if (!c.sort) return h('th', { scope: 'col', text: c.label });
+      const active = view.sort === c.sort;
+      const th = h('th', { scope: 'col', aria: { sort: active ? (view.order === 'asc' ? 'ascending' : 'descending') : 'none' } });
+      const btn = h('button', {
+        type: 'button', class: 'sort-btn', text: c.label,
+        aria: { label: `Sort by ${c.label}` },
+        on: {
+          click: () => {
+            if (view.sort === c.sort) view.order = view.order === 'asc' ? 'desc' : 'asc';
+            else { view.sort = c.sort; view.order = c.sort === 'best_cost' ? 'asc' : 'desc'; }
+            view.offset = 0;
+            update(true);
+          },
+        },
+      }, h('span', { class: 'sort-mark', 'aria-hidden': 'true', text: active ? (view.order === 'asc' ? '▲' : '▼') : '' }));
+      th.append(btn);
+      return th;
+    })));
+  }
+
+  function syncUrl() {
+    const q = new URLSearchParams();
+    for (const k of ['state', 'preset', 'owner']) if (view[k]) q.set(k, view[k]);
+    const sort = sortParam();
+    if (sort !== '-created_at') q.set('sort', sort);
+    if (view.offset) q.set('offset', String(view.offset));
+    const text = q.toString();
+    window.history.replaceState({}, '', text ? `/?${text}` : '/');
+  }
+
+  function sortParam() {
+    return `${view.order === 'desc' ? '-' : ''}${view.sort}`;
+  }
+
+  async function load() {
+    if (inflight) inflight.abort();
+    const ctl = new AbortController();
+    inflight = ctl;
+    const query = {
+      state: view.state ? view.state.toUpperCase() : '', preset: view.preset, owner: view.owner,
+      sort: sortParam(), limit: PAGE_SIZE, offset: view.offset,
+    };
+    const data = await api.listRuns(query);
+    if (ctl.signal.aborted || disposed) return;
+    const items = (Array.isArray(data) ? data : data.items || data.runs || []).map(normalizeRun);
+    const total = Array.isArray(data) ? items.length : (data.total ?? items.length);
+    if (items.length === 0) {
+      replace(tbody, h('tr', {}, h('td', { colspan: COLUMNS.length, class: 'empty', text: 'No runs match these filters.' })));
+    } else {
+      replace(tbody, items.map((r) => h('tr', { dataset: { runId: r.id, state: r.state } },
+        COLUMNS.map((c) => h('td', { dataset: { label: c.label, col: c.key } }, c.cell(r))))));
+    }
+    const first = total ? view.offset + 1 : 0;
+    const last = view.offset + items.length;
+    pageInfo.textContent = `${first}–${last} of ${total}`;
+    prev.disabled = view.offset <= 0;
+    next.disabled = last >= total;
+    status.textContent = `Updated ${new Date().toLocaleTimeString()}`;
+  }
+
+  async function update(userAction = false) {
+    if (userAction) { renderHead(); syncUrl(); }
+    try {
+      await load();
+    } catch (err) {
+      if (err.name !== 'AbortError') status.textContent = `Could not load the runs: ${err.message}`;
+    }
+  }
+
+  for (const [sel, key] of [[stateSelect, 'state'], [presetSelect, 'preset'], [ownerSelect, 'owner']]) {
+    sel.addEventListener('change', () => { view[key] = sel.value; view.offset = 0; update(true); });
+  }
+  sortSelect.addEventListener('change', () => {
+    view.sort = sortSelect.value.replace(/^-/, '');
+    view.order = sortSelect.value.startsWith('-') ? 'desc' : 'asc';
+    view.offset = 0;
+    update(true);
+  });
+  prev.addEventListener('click', () => { view.offset = Math.max(0, view.offset - PAGE_SIZE); update(true); });
+  next.addEventListener('click', () => { view.offset += PAGE_SIZE; update(true); });
+
+  renderHead();
+  await update();
+  timer = setInterval(() => { if (!document.hidden) update(); }, REFRESH_MS);
+  return () => { disposed = true; clearInterval(timer); if (inflight) inflight.abort(); };
+}
+
+function field(id, label, control) {
+  return h('div', { class: 'field inline' }, h('label', { for: id, text: label }), control);
+}
+
+/** Presets as a list of {name, ...}, whether the API answers a list or a mapping. */
+export function presetList(presets) {
+  if (Array.isArray(presets)) return presets.map((p) => (typeof p === 'string' ? { name: p } : p));
+  if (presets && Array.isArray(presets.items)) return presetList(presets.items);
+  if (presets && typeof presets === 'object') return Object.entries(presets).map(([name, p]) => ({ name, ...(p || {}) }));
+  return [];
+}

@@ -1,0 +1,90 @@
+// Cost per generation (best, median, worst, the best's terms; log scale) and CMA-ES step size.
+// Live generations are appended with Plotly.extendTraces; a long history is re-read downsampled.
+import { COLORS, CONFIG, axis, baseLayout, plotly, positive } from './common.js';
+
+export const TERM_ORDER = ['effort', 'fall', 'vel', 'head', 'headv', 'torso', 'foot'];
+const TERM_LABELS = {
+  effort: 'effort', fall: 'fall', vel: 'velocity', head: 'head orientation', headv: 'head velocity',
+  torso: 'torso orientation', foot: 'foot contact',
+};
+const BASE = [
+  { key: 'best', name: 'best', color: COLORS.best, width: 2.2 },
+  { key: 'median', name: 'median', color: COLORS.median, width: 1.4 },
+  { key: 'worst', name: 'worst', color: COLORS.worst, width: 1.2 },
+];
+
+export class CostPlots {
+  constructor(costEl, sigmaEl) {
+    this.costEl = costEl;
+    this.sigmaEl = sigmaEl;
+    this.terms = [];
+    this.points = 0;
+  }
+
+  /** Draws from scratch from a list of normalized generations. */
+  async render(gens) {
+    const P = plotly();
+    this.terms = termsOf(gens);
+    const x = gens.map((g) => g.index);
+    const traces = BASE.map((b) => ({
+      type: 'scatter', mode: 'lines', name: b.name, x, y: gens.map((g) => positive(g[b.key])),
+      line: { color: b.color, width: b.width }, legendgroup: 'cost',
+    }));
+    this.terms.forEach((t, i) => traces.push({
+      type: 'scatter', mode: 'lines', name: `best: ${TERM_LABELS[t] || t}`, x,
+      y: gens.map((g) => positive(g.breakdown[t])),
+      line: { color: COLORS.terms[i % COLORS.terms.length], width: 1.2, dash: 'dot' },
+      legendgroup: 'terms',
+    }));
+    const layout = baseLayout({
+      title: { text: 'Cost per generation', x: 0, xanchor: 'left', font: { size: 14 } },
+      xaxis: axis('generation', { rangemode: 'tozero' }),
+      yaxis: axis('cost (log scale)', { type: 'log', exponentformat: 'power' }),
+      uirevision: 'cost',
+    });
+    await P.react(this.costEl, traces, layout, CONFIG);
+    await P.react(this.sigmaEl, [{
+      type: 'scatter', mode: 'lines', name: 'step size σ', x, y: gens.map((g) => positive(g.sigma)),
+      line: { color: COLORS.sigma, width: 1.8 },
+    }], baseLayout({
+      title: { text: 'CMA-ES step size', x: 0, xanchor: 'left', font: { size: 14 } },
+      xaxis: axis('generation', { rangemode: 'tozero' }),
+      yaxis: axis('σ (normalized, log scale)', { type: 'log', exponentformat: 'power' }),
+      showlegend: true,
+      uirevision: 'sigma',
+    }), CONFIG);
+    this.points = gens.length;
+  }
+
+  /** Appends generations (in index order) to the drawn traces. */
+  async extend(gens) {
+    if (!gens.length) return;
+    const P = plotly();
+    const newTerms = termsOf(gens).filter((t) => !this.terms.includes(t));
+    if (newTerms.length) return false; // a term appeared: the caller re-renders
+    const x = gens.map((g) => g.index);
+    const xs = [];
+    const ys = [];
+    for (const b of BASE) { xs.push(x); ys.push(gens.map((g) => positive(g[b.key]))); }
+    for (const t of this.terms) { xs.push(x); ys.push(gens.map((g) => positive(g.breakdown[t]))); }
+    await P.extendTraces(this.costEl, { x: xs, y: ys }, xs.map((_, i) => i));
+    await P.extendTraces(this.sigmaEl, { x: [x], y: [gens.map((g) => positive(g.sigma))] }, [0]);
+    this.points += gens.length;
+    return true;
+  }
+
+  purge() {
+    const P = window.Plotly;
+    if (!P) return;
+    P.purge(this.costEl);
+    P.purge(this.sigmaEl);
+  }
+}
+
+function termsOf(gens) {
+  const seen = new Set();
+  for (const g of gens) for (const k of Object.keys(g.breakdown || {})) seen.add(k);
+  const ordered = TERM_ORDER.filter((t) => seen.has(t));
+  for (const k of [...seen].sort()) if (!ordered.includes(k)) ordered.push(k);
+  return ordered;
+}

@@ -1,0 +1,168 @@
+// Gait plots of the current best over the normalized gait cycle, against human bands:
+// joint and pelvis angles, vertical GRF, muscle activations, metabolic power per muscle.
+import { COLORS, CONFIG, axis, baseLayout, plotly } from './common.js';
+
+export const GAIT_SIGNALS = [
+  { key: 'hip_flexion_deg', title: 'Hip flexion (+) / extension', unit: 'angle (deg)' },
+  { key: 'knee_flexion_deg', title: 'Knee flexion (+)', unit: 'angle (deg)' },
+  { key: 'ankle_dorsiflexion_deg', title: 'Ankle dorsiflexion (+) / plantarflexion', unit: 'angle (deg)' },
+  { key: 'pelvis_tilt_deg', title: 'Pelvis tilt (+ posterior)', unit: 'angle (deg)' },
+  { key: 'pelvis_list_deg', title: 'Pelvis list (+ toward the leg)', unit: 'angle (deg)', planar: false },
+  { key: 'pelvis_rotation_deg', title: 'Pelvis rotation (+ forward)', unit: 'angle (deg)', planar: false },
+  { key: 'grf_vertical_bw', title: 'Vertical ground reaction force', unit: 'force (body weights)' },
+];
+
+export const MUSCLES = ['SOL', 'TA', 'GAS', 'VAS', 'HAM', 'RF', 'GLU', 'HFL'];
+export const MUSCLE_NAMES = {
+  SOL: 'soleus', TA: 'tibialis anterior', GAS: 'gastrocnemius', VAS: 'vasti', HAM: 'hamstrings',
+  RF: 'rectus femoris', GLU: 'gluteus', HFL: 'hip flexors',
+};
+
+const percent = Array.from({ length: 101 }, (_, i) => i);
+
+/** The band's traces (edges as a filled area, mean dashed); showlegend on the first plot only. */
+function bandTraces(band, name, showlegend) {
+  if (!band) return [];
+  const x = band.x;
+  return [
+    { type: 'scatter', mode: 'lines', x, y: band.max, line: { width: 0 }, hoverinfo: 'skip', showlegend: false, legendgroup: 'human' },
+    {
+      type: 'scatter', mode: 'lines', x, y: band.min, fill: 'tonexty', fillcolor: COLORS.human,
+      line: { width: 0 }, name, legendgroup: 'human', showlegend, hoverinfo: 'skip',
+    },
+    {
+      type: 'scatter', mode: 'lines', x, y: band.mean, line: { color: COLORS.humanLine, width: 1.2, dash: 'dash' },
+      name: 'human mean', legendgroup: 'human', showlegend: false,
+    },
+  ];
+}
+
+function sideTraces(cycle, key, showlegend, extra = {}) {
+  const out = [];
+  for (const side of ['right', 'left']) {
+    const s = cycle && cycle[side] && cycle[side][key];
+    if (!s || !Array.isArray(s.mean)) continue;
+    out.push({
+      type: 'scatter', mode: 'lines', x: percent.slice(0, s.mean.length), y: s.mean,
+      name: `simulation, ${side}`, legendgroup: side, showlegend,
+      line: { color: COLORS[side], width: 2, dash: side === 'left' ? 'solid' : 'solid' },
+      ...extra,
+    });
+  }
+  return out;
+}
+
+export function bandFor(bands, key) {
+  if (!bands || !bands.vars || !bands.vars[key]) return null;
+  const v = bands.vars[key];
+  return { x: bands.percent, min: v.min, mean: v.mean, max: v.max };
+}
+
+/**
+ * Renders one plot per gait signal into `container` (a grid); keeps the same divs on updates so
+ * Plotly.react only redraws what changed.
+ */
+export async function renderGaitPlots(container, cycle, bands, { planar = false } = {}) {
+  const P = plotly();
+  const signals = GAIT_SIGNALS.filter((s) => !(planar && s.planar === false));
+  const jobs = [];
+  signals.forEach((sig, i) => {
+    let div = container.querySelector(`[data-signal="${sig.key}"]`);
+    if (!div) {
+      div = document.createElement('div');
+      div.className = 'plot gait-plot';
+      div.dataset.signal = sig.key;
+      div.setAttribute('role', 'img');
+      div.setAttribute('aria-label', `${sig.title} over the gait cycle, simulation against human reference`);
+      container.append(div);
+    }
+    const band = bandFor(bands, sig.key);
+    const traces = [...bandTraces(band, bands ? bands.source : '', true), ...sideTraces(cycle, sig.key, true)];
+    div.dataset.hasBand = band ? 'true' : 'false';
+    const layout = baseLayout({
+      title: { text: sig.title, x: 0, xanchor: 'left', font: { size: 13 } },
+      xaxis: axis('gait cycle (%)', { range: [0, 100], dtick: 20 }),
+      yaxis: axis(sig.unit),
+      margin: { l: 58, r: 10, t: 32, b: 40 },
+      legend: { orientation: 'h', x: 0, y: -0.28, xanchor: 'left', yanchor: 'top', font: { size: 10 }, entrywidthmode: 'fraction', entrywidth: 0.5 },
+      height: 300,
+      uirevision: sig.key,
+    });
+    jobs.push(P.react(div, traces, layout, { ...CONFIG, responsive: true }));
+    if (i === 0) div.dataset.first = 'true';
+  });
+  for (const div of container.querySelectorAll('[data-signal]')) {
+    if (!signals.some((s) => s.key === div.dataset.signal)) { P.purge(div); div.remove(); }
+  }
+  await Promise.all(jobs);
+}
+
+/** Each muscle's activation over the gait cycle, small multiples in one figure. */
+export async function renderActivations(div, cycle) {
+  const P = plotly();
+  const muscles = MUSCLES.filter((m) => hasSignal(cycle, `activation_${m}`));
+  const cols = div.clientWidth && div.clientWidth < 560 ? 2 : 4;
+  const rows = Math.max(1, Math.ceil(muscles.length / cols));
+  const traces = [];
+  const layout = baseLayout({
+    title: { text: 'Muscle activation over the gait cycle', x: 0, xanchor: 'left', font: { size: 14 } },
+    grid: { rows, columns: cols, pattern: 'independent', xgap: 0.08, ygap: 0.28 },
+    height: 170 * rows + 136,
+    margin: { l: 56, r: 12, t: 56, b: 90 },
+    legend: { orientation: 'h', x: 0, y: -70 / (170 * rows + 110), xanchor: 'left', yanchor: 'top', font: { size: 11 } },
+    annotations: [],
+    hovermode: 'closest',
+    uirevision: 'activations',
+  });
+  muscles.forEach((m, i) => {
+    const n = i + 1;
+    const ax = n === 1 ? '' : String(n);
+    for (const trace of sideTraces(cycle, `activation_${m}`, i === 0)) {
+      traces.push({ ...trace, xaxis: `x${ax}`, yaxis: `y${ax}` });
+    }
+    const row = Math.floor(i / cols);
+    const col = i % cols;
+    layout[`xaxis${ax}`] = axis(row === rows - 1 ? 'gait cycle (%)' : '', { range: [0, 100], dtick: 25 });
+    layout[`yaxis${ax}`] = axis(col === 0 ? 'activation (0–1)' : '', { range: [0, 1.02], dtick: 0.5 });
+    layout.annotations.push({
+      text: `<b>${m}</b> ${MUSCLE_NAMES[m]}`, showarrow: false, xref: `x${ax} domain`, yref: `y${ax} domain`,
+      x: 0, y: 1.02, xanchor: 'left', yanchor: 'bottom', font: { size: 11 },
+    });
+  });
+  div.dataset.muscles = String(muscles.length);
+  await P.react(div, traces, layout, CONFIG);
+}
+
+/** Mean metabolic power of each muscle over the gait cycle (W), right and left. */
+export async function renderMetabolic(div, cycle) {
+  const P = plotly();
+  const muscles = MUSCLES.filter((m) => hasSignal(cycle, `metabolic_power_${m}`));
+  const traces = ['right', 'left'].map((side) => ({
+    type: 'bar', name: `${side} leg`, x: muscles,
+    y: muscles.map((m) => mean(cycle[side] && cycle[side][`metabolic_power_${m}`] && cycle[side][`metabolic_power_${m}`].mean)),
+    marker: { color: COLORS[side] },
+    hovertemplate: '%{x}: %{y:.1f} W<extra>%{fullData.name}</extra>',
+  }));
+  const layout = baseLayout({
+    title: { text: 'Metabolic power per muscle (mean over the gait cycle)', x: 0, xanchor: 'left', font: { size: 14 } },
+    barmode: 'group',
+    xaxis: axis('muscle', { tickvals: muscles, ticktext: muscles.map((m) => `${m}`) }),
+    yaxis: axis('metabolic power (W)', { rangemode: 'tozero' }),
+    hovermode: 'closest',
+    uirevision: 'metabolic',
+  });
+  div.dataset.muscles = String(muscles.length);
+  await P.react(div, traces, layout, CONFIG);
+}
+
+function hasSignal(cycle, key) {
+  return ['right', 'left'].some((side) => cycle && cycle[side] && cycle[side][key] && Array.isArray(cycle[side][key].mean));
+}
+
+function mean(values) {
+  if (!Array.isArray(values) || !values.length) return null;
+  let s = 0;
+  let n = 0;
+  for (const v of values) if (Number.isFinite(v)) { s += v; n += 1; }
+  return n ? s / n : null;
+}
