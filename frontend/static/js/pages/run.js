@@ -142,7 +142,7 @@ export async function runPage(main, { runId, shareToken }) {
     const list = [];
     if (isOwner) {
       list.push(
-        actionButton('pause', 'Pause', s === 'running' || s === 'queued', () => act('pause')),
+        actionButton('pause', 'Pause', s === 'running', () => act('pause')),
         actionButton('resume', 'Resume', s === 'paused', () => act('resume'), { primary: true }),
         actionButton('cancel', 'Cancel', !fmt.TERMINAL.has(s), () => {
           if (window.confirm(`Cancel run #${run.id}? It cannot be resumed afterwards.`)) act('cancel');

@@ -133,7 +133,7 @@ export async function runsPage(main) {
       replace(tbody, h('tr', {}, h('td', { colspan: COLUMNS.length, class: 'empty', text: 'No runs match these filters.' })));
     } else {
       replace(tbody, items.map((r) => h('tr', { dataset: { runId: r.id, state: r.state } },
-        COLUMNS.map((c) => h('td', { dataset: { label: c.label, col: c.key } }, c.cell(r))))));
+        COLUMNS.map((c) => h('td', { dataset: { label: c.label, col: c.key } }, h('span', { class: 'cell' }, c.cell(r)))))));
     }
     const first = total ? view.offset + 1 : 0;
     const last = view.offset + items.length;

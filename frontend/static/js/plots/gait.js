@@ -84,7 +84,7 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
       xaxis: axis('gait cycle (%)', { range: [0, 100], dtick: 20 }),
       yaxis: axis(sig.unit),
       margin: { l: 58, r: 10, t: 32, b: 40 },
-      legend: { orientation: 'h', x: 0, y: -0.28, xanchor: 'left', yanchor: 'top', font: { size: 10 }, entrywidthmode: 'fraction', entrywidth: 0.5 },
+      legend: { orientation: 'h', x: 0, y: -0.28, xanchor: 'left', yanchor: 'top', font: { size: 10 } },
       height: 300,
       uirevision: sig.key,
     });
@@ -100,6 +100,8 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
 /** Each muscle's activation over the gait cycle, small multiples in one figure. */
 export async function renderActivations(div, cycle) {
   const P = plotly();
+  div.classList.remove('empty');
+  div.querySelector('.plot-empty')?.remove();
   const muscles = MUSCLES.filter((m) => hasSignal(cycle, `activation_${m}`));
   const cols = div.clientWidth && div.clientWidth < 560 ? 2 : 4;
   const rows = Math.max(1, Math.ceil(muscles.length / cols));
@@ -130,12 +132,22 @@ export async function renderActivations(div, cycle) {
     });
   });
   div.dataset.muscles = String(muscles.length);
+  if (!muscles.length) { emptyPlot(div, 'No muscle activations recorded yet.'); return; }
   await P.react(div, traces, layout, CONFIG);
+}
+
+/** Replaces a plot by a line of text (no data yet). */
+function emptyPlot(div, text) {
+  if (window.Plotly) window.Plotly.purge(div);
+  div.replaceChildren(Object.assign(document.createElement('p'), { className: 'muted plot-empty', textContent: text }));
+  div.classList.add('empty');
 }
 
 /** Mean metabolic power of each muscle over the gait cycle (W), right and left. */
 export async function renderMetabolic(div, cycle) {
   const P = plotly();
+  div.classList.remove('empty');
+  div.querySelector('.plot-empty')?.remove();
   const muscles = MUSCLES.filter((m) => hasSignal(cycle, `metabolic_power_${m}`));
   const traces = ['right', 'left'].map((side) => ({
     type: 'bar', name: `${side} leg`, x: muscles,
@@ -152,6 +164,7 @@ export async function renderMetabolic(div, cycle) {
     uirevision: 'metabolic',
   });
   div.dataset.muscles = String(muscles.length);
+  if (!muscles.length) { emptyPlot(div, 'No metabolic power recorded yet.'); return; }
   await P.react(div, traces, layout, CONFIG);
 }
 

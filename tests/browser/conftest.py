@@ -1,0 +1,82 @@
+"""Fixtures of the browser tests: the real stack (API + Celery worker on the embedded default)
+and Debian's Chromium driven by Playwright."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterator
+
+import pytest
+
+from tests.browser.live import LiveApp, live_app
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if "tests/browser/" in item.nodeid.replace("\\", "/"):
+            item.add_marker(pytest.mark.browser)
+
+
+@pytest.fixture(scope="session")
+def stack() -> Iterator[LiveApp]:
+    with live_app() as app:
+        yield app
+
+
+@pytest.fixture(scope="session")
+def browser() -> Iterator[object]:
+    sync_api = pytest.importorskip("playwright.sync_api")
+    if not shutil.which(CHROMIUM):
+        pytest.skip("Chromium is not installed (make browser)")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+class PageProblems:
+    """Script errors and Content-Security-Policy violations seen by a page."""
+
+    def __init__(self) -> None:
+        self.errors: list[str] = []
+
+    def watch(self, page) -> None:  # type: ignore[no-untyped-def]
+        page.on("pageerror", lambda exc: self.errors.append(f"page error: {exc}"))
+
+        def on_console(msg) -> None:  # type: ignore[no-untyped-def]
+            text = msg.text
+            if msg.type == "error" and "Failed to load resource" not in text:
+                self.errors.append(f"console error: {text}")
+            elif "Content Security Policy" in text:
+                self.errors.append(f"CSP: {text}")
+
+        page.on("console", on_console)
+
+
+def new_page(browser, stack: LiveApp, token: str | None, *, width: int = 1280, height: int = 900):  # type: ignore[no-untyped-def]
+    """A fresh context (no stored token, no cookies); with `token`, signed in through ?token=."""
+    context = browser.new_context(viewport={"width": width, "height": height}, base_url=stack.url)
+    page = context.new_page()
+    page.set_default_timeout(30_000)
+    problems = PageProblems()
+    problems.watch(page)
+    page.problems = problems  # type: ignore[attr-defined]
+    if token:
+        page.goto(f"/?token={token}")
+        page.wait_for_selector("#runs-table tbody tr")
+    return context, page
+
+
+@pytest.fixture
+def admin_page(browser, stack: LiveApp) -> Iterator[object]:  # type: ignore[no-untyped-def]
+    context, page = new_page(browser, stack, stack.admin_token)
+    yield page
+    problems = page.problems.errors  # type: ignore[attr-defined]
+    context.close()
+    assert not problems, "\n".join(problems)

@@ -1,0 +1,296 @@
+"""The dashboard in a real browser against the real stack: submit through the form and watch the
+cost curve grow live, read the gait plots against the human bands, pause and resume, share
+read-only, and see the form's errors beside the fields."""
+
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+
+from tests.browser.conftest import new_page
+from tests.browser.live import LiveApp
+
+pytestmark = pytest.mark.browser
+
+TINY = {"preset": "planar-walk-1.25", "popsize": 4, "duration": 0.5, "seed": 3}
+
+
+def wait_for(predicate, timeout: float = 120.0, interval: float = 0.25, what: str = "condition"):  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(interval)
+
+
+def run_state(stack: LiveApp, run_id: int) -> str:
+    with stack.client() as c:
+        return c.get(f"/api/runs/{run_id}").json()["state"]
+
+
+def create_run(stack: LiveApp, **changes) -> dict:  # type: ignore[no-untyped-def]
+    with stack.client() as c:
+        res = c.post("/api/runs", json={**TINY, **changes})
+        assert res.status_code == 201, res.text
+        return res.json()
+
+
+def cost_x(page) -> list[int]:  # type: ignore[no-untyped-def]
+    return page.evaluate(
+        "() => { const d = document.querySelector('#cost-plot');"
+        " return d && d.data && d.data.length ? Array.from(d.data[0].x) : []; }"
+    )
+
+
+@pytest.fixture(scope="module")
+def finished_run(stack: LiveApp) -> dict:
+    run = create_run(stack, generations=3, duration=1.0)
+    wait_for(lambda: run_state(stack, run["id"]) in {"COMPLETED", "FAILED"}, 170, 0.5,
+             f"run {run['id']} to finish\n{stack.logs()}")
+    assert run_state(stack, run["id"]) == "COMPLETED", stack.logs()
+    return run
+
+
+def test_a_page_without_a_token_asks_for_one_and_refuses_a_wrong_one(browser, stack: LiveApp) -> None:
+    context, page = new_page(browser, stack, None)
+    try:
+        page.goto("/")
+        page.get_by_label("API token").fill("gla_not-a-valid-token-at-all-000000000")
+        page.get_by_role("button", name="Sign in").click()
+        page.wait_for_selector("#login-token-error:text('not valid')")
+        page.get_by_label("API token").fill(stack.admin_token)
+        page.get_by_role("button", name="Sign in").click()
+        page.wait_for_selector("#runs-table")
+        assert page.locator("#account").inner_text().startswith("admin")
+    finally:
+        context.close()
+
+
+def test_the_token_in_the_address_is_stored_and_removed_from_it(admin_page) -> None:  # type: ignore[no-untyped-def]
+    assert "token=" not in admin_page.url
+    stored = admin_page.evaluate("() => localStorage.getItem('gaitlab.token')")
+    assert stored and stored.startswith("gla_")
+
+
+def test_invalid_input_shows_the_error_beside_the_field(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    with stack.client() as c:
+        before = c.get("/api/runs").json()["total"]
+    page.goto("/new")
+    page.wait_for_selector("#f-target_speed")
+    # In the browser: a walk preset takes 1.0–1.75 m/s.
+    page.check("#f-gait-walk")
+    page.fill("#f-target_speed", "3.2")
+    page.get_by_role("button", name="Start run").click()
+    error = page.locator("#f-target_speed-error")
+    assert re.search(r"1(\.0)?.*1\.75", error.inner_text()), error.inner_text()
+    assert page.get_attribute("#f-target_speed", "aria-invalid") == "true"
+    assert page.evaluate("() => document.activeElement.id") == "f-target_speed"
+    # By the server: with the browser's limit lifted, the 422 names the field.
+    page.fill("#f-target_speed", "1.3")
+    page.evaluate("() => document.querySelector('#f-popsize').removeAttribute('min')")
+    page.fill("#f-popsize", "1")
+    page.get_by_role("button", name="Start run").click()
+    page.wait_for_selector("#f-popsize-error:not(:empty)")
+    assert "greater than or equal to 2" in page.locator("#f-popsize-error").inner_text()
+    assert page.url.endswith("/new")
+    with stack.client() as c:
+        assert c.get("/api/runs").json()["total"] == before
+
+
+def test_a_run_submitted_through_the_form_gains_points_live(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    page.goto("/new")
+    page.wait_for_selector("#f-preset option[value='planar-walk-1.25']", state="attached")
+    page.select_option("#f-preset", "planar-walk-1.25")
+    assert page.is_checked("#f-planar-true")
+    page.fill("#f-duration", "0.5")
+    page.fill("#f-popsize", "4")
+    page.fill("#f-generations", "5")
+    page.fill("#f-seed", "11")
+    page.get_by_role("button", name="Start run").click()
+    page.wait_for_url(re.compile(r"/runs/\d+$"))
+    run_id = int(page.url.rsplit("/", 1)[1])
+    with stack.client() as c:
+        config = c.get(f"/api/runs/{run_id}").json()["config"]
+    assert (config["popsize"], config["generations"], config["seed"], config["duration"]) == (4, 5, 11, 0.5)
+    # The page was drawn once; the generations arrive through the event stream.
+    page.evaluate("() => { window.__samePage = true; }")
+    wait_for(lambda: len(cost_x(page)) >= 1, 150, what=f"a first generation\n{stack.logs()}")
+    first = len(cost_x(page))
+    wait_for(lambda: len(cost_x(page)) > first, 150, what="more generations")
+    page.wait_for_selector("#run-state .badge:text('completed')", timeout=150_000)
+    assert page.evaluate("() => window.__samePage === true")
+    xs = cost_x(page)
+    assert xs == list(range(5)), xs  # every generation once, in order
+    assert page.locator("#run-progress-text").inner_text() == "generation 5 of 5"
+    # best ≤ median ≤ worst on the drawn curves, and a log axis
+    data = page.evaluate("() => document.querySelector('#cost-plot').data.map(t => [t.name, Array.from(t.y)])")
+    by_name = dict(data)
+    assert all(b <= m <= w for b, m, w in zip(by_name["best"], by_name["median"], by_name["worst"], strict=True))
+    assert page.evaluate("() => document.querySelector('#cost-plot').layout.yaxis.type") == "log"
+    assert any(name.startswith("best: ") for name in by_name)  # the best's breakdown
+    sigma = page.evaluate("() => Array.from(document.querySelector('#sigma-plot').data[0].y)")
+    assert len(sigma) == 5
+
+
+def test_the_gait_plots_show_the_best_against_the_human_bands(admin_page, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    page.goto(f"/runs/{finished_run['id']}")
+    page.wait_for_selector("#gait-plots [data-signal='knee_flexion_deg'] .main-svg")
+    for signal in ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg", "pelvis_tilt_deg", "grf_vertical_bw"):
+        traces = page.evaluate(
+            "s => document.querySelector(`[data-signal='${s}']`).data.map(t => ({name: t.name, fill: t.fill || null, n: (t.y || []).length}))",
+            signal,
+        )
+        band = [t for t in traces if t["fill"] == "tonexty"]
+        assert band and band[0]["n"] == 101, (signal, traces)
+        assert "Bovi et al. 2011" in band[0]["name"]
+    # The legend cites the source, and the axes carry units.
+    assert page.locator("[data-signal='hip_flexion_deg'] .legendtext", has_text="Bovi et al. 2011").count() == 1
+    assert "deg" in page.locator("[data-signal='knee_flexion_deg'] .ytitle").inner_text()
+    assert "body weights" in page.locator("[data-signal='grf_vertical_bw'] .ytitle").inner_text()
+    assert page.locator("[data-signal='knee_flexion_deg'] .xtitle").inner_text() == "gait cycle (%)"
+    # A planar run has no pelvis list or rotation.
+    assert page.locator("[data-signal='pelvis_list_deg']").count() == 0
+
+
+def test_the_best_gait_is_summarised_and_replayed(admin_page, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    with stack.client() as c:
+        recording = c.get(f"/api/runs/{finished_run['id']}/recordings/latest")
+    assert recording.status_code == 200, recording.text
+    rec = recording.json()
+    page.goto(f"/runs/{finished_run['id']}")
+    page.wait_for_selector("#summary tr[data-quantity='Speed'] .value")
+    speed = page.locator("#summary tr[data-quantity='Speed'] .value").inner_text()
+    assert speed == f"{rec['metrics']['mean_speed']:.2f} m/s"
+    assert "Kowalsky" in page.locator("#summary").inner_text()
+    # Simulation traces on the gait plots when the recording has complete strides.
+    strides = (rec.get("gait_cycle") or {}).get("strides") or 0
+    names = page.evaluate("() => document.querySelector(\"[data-signal='hip_flexion_deg']\").data.map(t => t.name)")
+    assert any(n.startswith("simulation") for n in names) == (strides > 0)
+    # The replay draws the body and plays, pauses and scrubs.
+    n_poses = len(rec["trajectories"]["bodies"]["pos"])
+    assert page.get_attribute("#replay-scrub", "max") == str(n_poses - 1)
+    colours = page.evaluate(
+        "() => { const c = document.querySelector('.replay-canvas'); const d = c.getContext('2d')"
+        ".getImageData(0, 0, c.width, c.height).data; const s = new Set();"
+        " for (let i = 0; i < d.length; i += 16) s.add(d[i] * 65536 + d[i+1] * 256 + d[i+2]); return s.size; }"
+    )
+    assert colours > 5  # more than background and ground
+    play = page.locator(".replay-controls button")
+    play.click()
+    assert play.get_attribute("aria-pressed") == "true"
+    wait_for(lambda: page.locator(".replay-time").inner_text() != "0.00 s", 10, what="the replay to advance")
+    play.click()
+    assert play.get_attribute("aria-pressed") == "false"
+    page.locator("#replay-scrub").focus()
+    page.keyboard.press("End")
+    last = rec["trajectories"]["time"][-1] - rec["trajectories"]["time"][0]
+    assert page.locator(".replay-time").inner_text() == f"{last:.2f} s"
+
+
+def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    run = create_run(stack, generations=400, seed=5)
+    page.goto(f"/runs/{run['id']}")
+    wait_for(lambda: len(cost_x(page)) >= 1, 150, what=f"a first generation\n{stack.logs()}")
+    page.locator("[data-action='pause']").click()
+    page.wait_for_selector("#run-state .badge:text('paused')")
+    assert run_state(stack, run["id"]) == "PAUSED"
+    assert page.locator("[data-action='pause']").is_disabled()
+    # Paused: the generation in flight may still land, then nothing more.
+    with stack.client() as c:
+        wait_for(lambda: c.get(f"/api/runs/{run['id']}/generations").json()["total"]
+                 == c.get(f"/api/runs/{run['id']}").json()["progress"]["generation"], 60, what="the generation in flight")
+        settled = c.get(f"/api/runs/{run['id']}/generations").json()["total"]
+    wait_for(lambda: len(cost_x(page)) == settled, 30, what="the page to show every generation")
+    page.locator("[data-action='resume']").click()
+    page.wait_for_selector("#run-state .badge:text('running')")
+    wait_for(lambda: len(cost_x(page)) > settled, 150, what="generations after resuming")
+    page.once("dialog", lambda d: d.accept())
+    page.locator("[data-action='cancel']").click()
+    page.wait_for_selector("#run-state .badge:text('cancelled')")
+    assert run_state(stack, run["id"]) == "CANCELLED"
+    assert page.locator("[data-action='resume']").is_disabled()
+
+
+def test_a_share_link_shows_the_run_read_only_until_revoked(admin_page, browser, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    page.goto(f"/runs/{finished_run['id']}")
+    page.fill("#share-label", "for a colleague")
+    page.click("#create-share")
+    url = page.locator("#share-url").input_value()
+    assert re.search(r"/share/gls_", url)
+    guest_ctx, guest = new_page(browser, stack, None)
+    try:
+        guest.goto(url)
+        guest.wait_for_selector("h1:text('Run #%d')" % finished_run["id"])
+        wait_for(lambda: len(cost_x(guest)) == 3, 30, what="the shared cost curve")
+        guest.wait_for_selector("#gait-plots [data-signal='hip_flexion_deg'] .main-svg")
+        assert guest.locator("[data-action]").count() == 0
+        assert guest.locator("#run-actions, #share-panel").count() == 0
+        assert guest.locator("nav.mainnav").is_hidden()
+        assert guest.evaluate("() => localStorage.getItem('gaitlab.token')") is None
+        assert not guest.problems.errors, guest.problems.errors  # type: ignore[attr-defined]
+        # Revoked: the same link is refused at once.
+        page.locator("#share-list [data-action='revoke']").first.click()
+        page.wait_for_selector("#share-list li[data-revoked='true']")
+        guest.reload()
+        guest.wait_for_selector(".error-panel")
+        assert guest.locator("[data-action]").count() == 0
+    finally:
+        guest_ctx.close()
+
+
+def test_another_user_sees_no_owner_actions(browser, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+    context, page = new_page(browser, stack, stack.other_token)
+    try:
+        page.goto(f"/runs/{finished_run['id']}")
+        page.wait_for_selector("#run-actions [data-action='clone']")
+        for action in ("pause", "resume", "cancel"):
+            assert page.locator(f"[data-action='{action}']").count() == 0
+        assert page.locator("#share-panel").count() == 0
+        assert page.locator("[data-action='download-csv']").is_enabled()
+    finally:
+        context.close()
+
+
+def test_the_runs_list_filters_and_sorts(admin_page, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    page.goto("/")
+    page.wait_for_selector(f"#runs-table tr[data-run-id='{finished_run['id']}']")
+    row = page.locator(f"#runs-table tr[data-run-id='{finished_run['id']}']")
+    assert row.locator("[data-col='state']").inner_text() == "completed"
+    assert row.locator("[data-col='generation']").inner_text() == "3 / 3"
+    page.select_option("#filter-state", "completed")
+    wait_for(lambda: page.locator("#runs-table tbody tr").count() > 0 and all(
+        s == "completed" for s in page.locator("#runs-table tbody [data-col='state']").all_inner_texts()), 20,
+        what="only completed runs")
+    assert "state=completed" in page.url
+    page.select_option("#filter-sort", "best_cost")
+    page.wait_for_url(re.compile("sort=best_cost"))
+    with stack.client() as c:
+        expected = [r["id"] for r in c.get("/api/runs", params={"state": "COMPLETED", "sort": "best_cost"}).json()["items"]]
+    wait_for(lambda: [int(x) for x in page.locator("#runs-table tbody tr").evaluate_all("rs => rs.map(r => r.dataset.runId)")] == expected,
+             20, what="the list in the API's order")
+
+
+def test_the_run_page_fits_a_phone(browser, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+    context, page = new_page(browser, stack, stack.admin_token, width=390, height=844)
+    try:
+        page.goto(f"/runs/{finished_run['id']}")
+        page.wait_for_selector("#gait-plots [data-signal='hip_flexion_deg'] .main-svg")
+        overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
+        assert overflow <= 1, overflow
+        # Keyboard: the first action is reachable with Tab and has a visible name.
+        page.keyboard.press("Tab")
+        assert page.evaluate("() => document.activeElement.textContent") == "Skip to content"
+    finally:
+        context.close()
