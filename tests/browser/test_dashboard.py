@@ -294,3 +294,50 @@ def test_the_run_page_fits_a_phone(browser, stack: LiveApp, finished_run: dict) 
         assert page.evaluate("() => document.activeElement.textContent") == "Skip to content"
     finally:
         context.close()
+
+
+def _generation_event_ids(stack: LiveApp, run_id: int) -> dict[int, int]:
+    """{generation index: SSE id} read from the run's (finished) event stream."""
+    ids: dict[int, int] = {}
+    with stack.client() as c, c.stream("GET", f"/api/runs/{run_id}/events") as res:
+        event_id, name = None, None
+        for line in res.iter_lines():
+            if line.startswith("id:"):
+                event_id = int(line[3:].strip())
+            elif line.startswith("event:"):
+                name = line[6:].strip()
+            elif line.startswith("data:") and name == "generation":
+                import json
+
+                ids[json.loads(line[5:])["generation"]["index"]] = event_id  # type: ignore[assignment]
+            elif line.startswith("data:") and name == "state" and '"COMPLETED"' in line:
+                break
+    return ids
+
+
+STREAM_JS = """async ({runId, lastIndex, lastEventId}) => {
+  const { RunStream } = await import('/static/js/stream.js');
+  const got = [];
+  await new Promise((resolve) => {
+    const s = new RunStream(runId, {
+      onGenerations: (batch) => got.push(...batch.map((g) => g.index)),
+      onStatus: (st) => { if (st === 'closed') resolve(); },
+    }, { lastIndex, lastEventId });
+    s.start();
+  });
+  return got;
+}"""
+
+
+def test_the_event_stream_drops_duplicates_and_fills_gaps(admin_page, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    run_id = finished_run["id"]
+    ids = _generation_event_ids(stack, run_id)
+    assert sorted(ids) == [0, 1, 2]
+    page.goto(f"/runs/{run_id}")
+    page.wait_for_selector("#cost-plot .main-svg")
+    # Everything replayed while the page already has generations 0 and 1: only 2 is new.
+    assert page.evaluate(STREAM_JS, {"runId": run_id, "lastIndex": 1, "lastEventId": 0}) == [2]
+    # Reconnecting after generation 1's event while the page has nothing: 0 and 1 come from the
+    # history, 2 from the stream, each once and in order.
+    assert page.evaluate(STREAM_JS, {"runId": run_id, "lastIndex": -1, "lastEventId": ids[1]}) == [0, 1, 2]

@@ -1,0 +1,77 @@
+"""Screenshots of the dashboard's main pages for the README, taken from the real stack.
+
+    python -m tests.browser.screenshots [--out docs/screenshots] [--generations 8] [--duration 3]
+
+Starts the API and a worker on the embedded default in a temporary folder, runs a small
+optimization to completion, and saves the runs list, the new run form, the run page (laptop
+and phone) and the share page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from playwright.sync_api import sync_playwright
+
+from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS
+from tests.browser.live import ROOT, live_app
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "screenshots")
+    parser.add_argument("--preset", default="planar-walk-1.25")
+    parser.add_argument("--generations", type=int, default=8)
+    parser.add_argument("--popsize", type=int, default=6)
+    parser.add_argument("--duration", type=float, default=3.0)
+    parser.add_argument("--timeout", type=float, default=900.0)
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    with live_app() as stack, stack.client() as api:
+        run = api.post("/api/runs", json={
+            "preset": args.preset, "popsize": args.popsize, "generations": args.generations,
+            "duration": args.duration, "seed": 7, "name": "screenshot run",
+        }).json()
+        queued = api.post("/api/runs", json={
+            "preset": "walk-1.25", "popsize": 8, "generations": 50, "duration": 1.0, "seed": 2,
+            "name": "waiting in the queue",
+        }).json()
+        api.post(f"/api/runs/{queued['id']}/cancel")
+        deadline = time.monotonic() + args.timeout
+        while api.get(f"/api/runs/{run['id']}").json()["state"] not in {"COMPLETED", "FAILED"}:
+            if time.monotonic() > deadline:
+                raise SystemExit(f"run {run['id']} did not finish\n{stack.logs()}")
+            time.sleep(1)
+        share = api.post(f"/api/runs/{run['id']}/shares", json={"label": "screenshots"}).json()
+
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+
+            def shoot(path: str, name: str, *, width: int = 1360, height: int = 900,
+                      token: str | None = stack.admin_token, wait: str = "main h1",
+                      full_page: bool = True) -> None:
+                context = browser.new_context(viewport={"width": width, "height": height},
+                                              base_url=stack.url, device_scale_factor=1)
+                page = context.new_page()
+                sep = "&" if "?" in path else "?"
+                page.goto(f"{path}{sep}token={token}" if token else path)
+                page.wait_for_selector(wait, timeout=60_000)
+                page.wait_for_timeout(1500)  # let the plots settle
+                page.screenshot(path=str(args.out / name), full_page=full_page)
+                context.close()
+                print(f"saved {args.out / name}")
+
+            run_ready = "#gait-plots [data-signal='hip_flexion_deg'] .main-svg"
+            shoot("/", "runs.png", wait="#runs-table tbody tr", full_page=False)
+            shoot("/new", "new-run.png", wait="#f-target_speed", full_page=False)
+            shoot(f"/runs/{run['id']}", "run.png", wait=run_ready)
+            shoot(f"/runs/{run['id']}", "run-phone.png", width=390, height=844, wait=run_ready)
+            shoot(share["url"], "share.png", token=None, wait=run_ready, full_page=False)
+            browser.close()
+
+
+if __name__ == "__main__":
+    main()
