@@ -172,7 +172,8 @@ def test_the_best_gait_is_summarised_and_replayed(admin_page, stack: LiveApp, fi
     assert speed == f"{rec['metrics']['mean_speed']:.2f} m/s"
     assert "Kowalsky" in page.locator("#summary").inner_text()
     # Simulation traces on the gait plots when the recording has complete strides.
-    strides = (rec.get("gait_cycle") or {}).get("strides") or 0
+    cycle = rec.get("gait_cycle") or {}
+    strides = max((cycle.get(side) or {}).get("strides", 0) for side in ("left", "right"))
     names = page.evaluate("() => document.querySelector(\"[data-signal='hip_flexion_deg']\").data.map(t => t.name)")
     assert any(n.startswith("simulation") for n in names) == (strides > 0)
     # The replay draws the body and plays, pauses and scrubs.

@@ -340,7 +340,9 @@ export async function runPage(main, { runId, shareToken }) {
   async function renderRecording() {
     const cycle = recording ? recording.gait_cycle : null;
     const bands = currentBands();
-    const strides = cycle ? cycle.strides ?? null : null;
+    // Strides per leg ({left: {strides}, right: {strides}}), or one count for both.
+    const strides = !cycle ? null : cycle.strides ?? Math.max(
+      (cycle.left && cycle.left.strides) || 0, (cycle.right && cycle.right.strides) || 0);
     const notes = [];
     if (!recording) notes.push('No recording of the best gait yet: it is made when the best improves.');
     else if (!cycle || strides === 0) notes.push('The recorded best gait has no complete stride yet; the human bands are shown alone.');
