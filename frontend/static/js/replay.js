@@ -196,7 +196,9 @@ export class Replay {
     this.playBtn.addEventListener('click', () => this.toggle());
     this.scrub.addEventListener('input', () => {
       this.pause();
-      this.t = Number(this.scrub.value) * this.dt();
+      const { time } = this.frames || { time: [0] };
+      const k = Math.min(Number(this.scrub.value), time.length - 1);
+      this.t = time[k] - time[0];
       this.draw();
     });
     this.speedSel.addEventListener('change', () => { this.speed = Number(this.speedSel.value); });
@@ -209,22 +211,32 @@ export class Replay {
     this.resizeObserver.observe(this.front);
   }
 
+  /** The sampling interval (s): the median step of the recorded times. */
   dt() {
+    if (this.cachedDt) return this.cachedDt;
     const time = this.frames && this.frames.time;
-    return time && time.length > 1 ? (time[time.length - 1] - time[0]) / (time.length - 1) : 0.01;
+    if (!time || time.length < 2) return 0.01;
+    const steps = [];
+    for (let k = 1; k < time.length; k += 1) steps.push(time[k] - time[k - 1]);
+    steps.sort((a, b) => a - b);
+    this.cachedDt = steps[Math.floor(steps.length / 2)] || 0.01;
+    return this.cachedDt;
   }
 
   /** trajectories: Result.trajectories; modelXml: MJCF text or null. */
   load(trajectories, modelXml) {
     const bodies = trajectories && trajectories.bodies;
     if (!bodies || !Array.isArray(bodies.pos) || !bodies.pos.length) {
+      this.pause();
       this.frames = null;
+      this.cachedDt = null;
       this.note.textContent = 'This recording has no body poses.';
       this.scrub.max = '0';
       this.draw();
       return;
     }
     const keepPosition = this.frames ? this.t / Math.max(this.duration(), 1e-9) : 0;
+    this.cachedDt = null;
     this.frames = {
       names: bodies.names,
       pos: bodies.pos,
@@ -251,12 +263,23 @@ export class Replay {
   }
 
   duration() {
-    return this.frames ? (this.frames.pos.length - 1) * this.dt() : 0;
+    if (!this.frames) return 0;
+    const { time } = this.frames;
+    return time[time.length - 1] - time[0];
   }
 
+  /** The last sample at or before the replay's time t (binary search over the recorded times). */
   frameIndex() {
     if (!this.frames) return 0;
-    return Math.min(this.frames.pos.length - 1, Math.max(0, Math.round(this.t / this.dt())));
+    const { time } = this.frames;
+    const target = time[0] + this.t + 1e-9;
+    let lo = 0;
+    let hi = time.length - 1;
+    while (lo < hi) {
+      const mid = (lo + hi + 1) >> 1;
+      if (time[mid] <= target) lo = mid; else hi = mid - 1;
+    }
+    return lo;
   }
 
   toggle() { if (this.playing) this.pause(); else this.play(); }
@@ -377,10 +400,9 @@ export class Replay {
         items.push({ depth: depth(pose[k]) + 1e-3, side, draw: (near) => disc(ctx, toScreen(pose[k]), name === 'head' ? 0.1 * scale : 3.5, side, near) });
       });
     }
-    const depths = items.map((it) => it.depth);
-    const mid = (Math.min(...depths) + Math.max(...depths)) / 2;
+    // Far to near; in the side view the left limbs are the far ones and are drawn paler.
     items.sort((a, b) => a.depth - b.depth);
-    for (const it of items) it.draw(it.side === 'c' || it.depth >= mid - 1e-9);
+    for (const it of items) it.draw(view !== 'side' || it.side !== 'l');
 
     // Ground reaction forces under each foot, 0.4 m per body weight.
     const grf = this.frames.grf;
