@@ -4,6 +4,7 @@ and Debian's Chromium driven by Playwright."""
 from __future__ import annotations
 
 import shutil
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -12,8 +13,14 @@ from tests.browser.live import LiveApp, live_app
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
 ]
 
 
@@ -80,3 +87,44 @@ def admin_page(browser, stack: LiveApp) -> Iterator[object]:  # type: ignore[no-
     problems = page.problems.errors  # type: ignore[attr-defined]
     context.close()
     assert not problems, "\n".join(problems)
+
+
+TINY = {"preset": "planar-walk-1.25", "popsize": 4, "duration": 0.5, "seed": 3}
+
+
+def wait_for(predicate, timeout: float = 120.0, interval: float = 0.25, what: str = "condition"):  # type: ignore[no-untyped-def]
+    """Polls `predicate` until it returns something true (and returns that)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(interval)
+
+
+def run_state(stack: LiveApp, run_id: int) -> str:
+    with stack.client() as c:
+        return c.get(f"/api/runs/{run_id}").json()["state"]
+
+
+def create_run(stack: LiveApp, **changes) -> dict:  # type: ignore[no-untyped-def]
+    with stack.client() as c:
+        res = c.post("/api/runs", json={**TINY, **changes})
+        assert res.status_code == 201, res.text
+        return res.json()
+
+
+@pytest.fixture(scope="session")
+def finished_run(stack: LiveApp) -> dict:
+    """A tiny planar run, finished (three generations of four 1 s rollouts)."""
+    run = create_run(stack, generations=3, duration=1.0)
+    wait_for(
+        lambda: run_state(stack, run["id"]) in {"COMPLETED", "FAILED"},
+        170,
+        0.5,
+        f"run {run['id']} to finish\n{stack.logs()}",
+    )
+    assert run_state(stack, run["id"]) == "COMPLETED", stack.logs()
+    return run

@@ -92,22 +92,62 @@ def live_app(*, worker: bool = True) -> Iterator[LiveApp]:
     env = _env(var_dir)
     port = free_port()
     app = LiveApp(url=f"http://127.0.0.1:{port}", var_dir=var_dir)
+    logs = contextlib.ExitStack()
     try:
         _prepare_database(env)
         nice = ["nice", "-n", "10"] if shutil.which("nice") else []
-        api_log = open(var_dir / "api.log", "wb")
-        app.processes.append(subprocess.Popen(
-            [*nice, sys.executable, "-m", "uvicorn", "backend.app:create_app", "--factory",
-             "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"],
-            env=env, cwd=ROOT, stdout=api_log, stderr=subprocess.STDOUT, start_new_session=True))
+        api_log = logs.enter_context(open(var_dir / "api.log", "wb"))  # noqa: SIM115 (closed by logs)
+        app.processes.append(
+            subprocess.Popen(
+                [
+                    *nice,
+                    sys.executable,
+                    "-m",
+                    "uvicorn",
+                    "backend.app:create_app",
+                    "--factory",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    str(port),
+                    "--log-level",
+                    "warning",
+                ],
+                env=env,
+                cwd=ROOT,
+                stdout=api_log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+        )
         if worker and (ROOT / "worker" / "tasks.py").exists():
-            worker_log = open(var_dir / "worker.log", "wb")
-            app.processes.append(subprocess.Popen(
-                [*nice, sys.executable, "-m", "celery", "-A", "worker.celery_app", "worker",
-                 "--loglevel", "warning", "--concurrency", "2", "-Q", "gaitlab",
-                 "--hostname", f"browser-tests-{port}@%h"],
-                env=env, cwd=ROOT, stdout=worker_log, stderr=subprocess.STDOUT,
-                start_new_session=True))
+            worker_log = logs.enter_context(open(var_dir / "worker.log", "wb"))  # noqa: SIM115
+            app.processes.append(
+                subprocess.Popen(
+                    [
+                        *nice,
+                        sys.executable,
+                        "-m",
+                        "celery",
+                        "-A",
+                        "worker.celery_app",
+                        "worker",
+                        "--loglevel",
+                        "warning",
+                        "--concurrency",
+                        "2",
+                        "-Q",
+                        "gaitlab",
+                        "--hostname",
+                        f"browser-tests-{port}@%h",
+                    ],
+                    env=env,
+                    cwd=ROOT,
+                    stdout=worker_log,
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                )
+            )
         deadline = time.monotonic() + 60
         while True:
             try:
@@ -133,6 +173,7 @@ def live_app(*, worker: bool = True) -> Iterator[LiveApp]:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.pid, signal.SIGKILL)
                 p.wait(timeout=5)
+        logs.close()
         shutil.rmtree(var_dir, ignore_errors=True)
 
 

@@ -31,14 +31,28 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
 
     with live_app() as stack, stack.client() as api:
-        run = api.post("/api/runs", json={
-            "preset": args.preset, "popsize": args.popsize, "generations": args.generations,
-            "duration": args.duration, "seed": 7, "name": "screenshot run",
-        }).json()
-        queued = api.post("/api/runs", json={
-            "preset": "walk-1.25", "popsize": 8, "generations": 50, "duration": 1.0, "seed": 2,
-            "name": "waiting in the queue",
-        }).json()
+        run = api.post(
+            "/api/runs",
+            json={
+                "preset": args.preset,
+                "popsize": args.popsize,
+                "generations": args.generations,
+                "duration": args.duration,
+                "seed": 7,
+                "name": "screenshot run",
+            },
+        ).json()
+        queued = api.post(
+            "/api/runs",
+            json={
+                "preset": "walk-1.25",
+                "popsize": 8,
+                "generations": 50,
+                "duration": 1.0,
+                "seed": 2,
+                "name": "waiting in the queue",
+            },
+        ).json()
         api.post(f"/api/runs/{queued['id']}/cancel")
         deadline = time.monotonic() + args.timeout
         while api.get(f"/api/runs/{run['id']}").json()["state"] not in {"COMPLETED", "FAILED"}:
@@ -50,11 +64,21 @@ def main() -> None:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
 
-            def shoot(path: str, name: str, *, width: int = 1360, height: int = 900,
-                      token: str | None = stack.admin_token, wait: str = "main h1",
-                      full_page: bool = True) -> None:
-                context = browser.new_context(viewport={"width": width, "height": height},
-                                              base_url=stack.url, device_scale_factor=1)
+            def shoot(
+                path: str,
+                name: str,
+                *,
+                width: int = 1360,
+                height: int = 900,
+                token: str | None = stack.admin_token,
+                wait: str = "main h1",
+                full_page: bool = True,
+            ) -> None:
+                context = browser.new_context(
+                    viewport={"width": width, "height": height},
+                    base_url=stack.url,
+                    device_scale_factor=1,
+                )
                 page = context.new_page()
                 sep = "&" if "?" in path else "?"
                 page.goto(f"{path}{sep}token={token}" if token else path)

@@ -5,39 +5,13 @@ read-only, and see the form's errors beside the fields."""
 from __future__ import annotations
 
 import re
-import time
 
 import pytest
 
-from tests.browser.conftest import new_page
+from tests.browser.conftest import create_run, new_page, run_state, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
-
-TINY = {"preset": "planar-walk-1.25", "popsize": 4, "duration": 0.5, "seed": 3}
-
-
-def wait_for(predicate, timeout: float = 120.0, interval: float = 0.25, what: str = "condition"):  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(interval)
-
-
-def run_state(stack: LiveApp, run_id: int) -> str:
-    with stack.client() as c:
-        return c.get(f"/api/runs/{run_id}").json()["state"]
-
-
-def create_run(stack: LiveApp, **changes) -> dict:  # type: ignore[no-untyped-def]
-    with stack.client() as c:
-        res = c.post("/api/runs", json={**TINY, **changes})
-        assert res.status_code == 201, res.text
-        return res.json()
 
 
 def cost_x(page) -> list[int]:  # type: ignore[no-untyped-def]
@@ -47,16 +21,9 @@ def cost_x(page) -> list[int]:  # type: ignore[no-untyped-def]
     )
 
 
-@pytest.fixture(scope="module")
-def finished_run(stack: LiveApp) -> dict:
-    run = create_run(stack, generations=3, duration=1.0)
-    wait_for(lambda: run_state(stack, run["id"]) in {"COMPLETED", "FAILED"}, 170, 0.5,
-             f"run {run['id']} to finish\n{stack.logs()}")
-    assert run_state(stack, run["id"]) == "COMPLETED", stack.logs()
-    return run
-
-
-def test_a_page_without_a_token_asks_for_one_and_refuses_a_wrong_one(browser, stack: LiveApp) -> None:
+def test_a_page_without_a_token_asks_for_one_and_refuses_a_wrong_one(
+    browser, stack: LiveApp
+) -> None:
     context, page = new_page(browser, stack, None)
     try:
         page.goto("/")
@@ -118,7 +85,12 @@ def test_a_run_submitted_through_the_form_gains_points_live(admin_page, stack: L
     run_id = int(page.url.rsplit("/", 1)[1])
     with stack.client() as c:
         config = c.get(f"/api/runs/{run_id}").json()["config"]
-    assert (config["popsize"], config["generations"], config["seed"], config["duration"]) == (4, 5, 11, 0.5)
+    assert (config["popsize"], config["generations"], config["seed"], config["duration"]) == (
+        4,
+        5,
+        11,
+        0.5,
+    )
     # The page was drawn once; the generations arrive through the event stream.
     page.evaluate("() => { window.__samePage = true; }")
     wait_for(lambda: len(cost_x(page)) >= 1, 150, what=f"a first generation\n{stack.logs()}")
@@ -130,20 +102,33 @@ def test_a_run_submitted_through_the_form_gains_points_live(admin_page, stack: L
     assert xs == list(range(5)), xs  # every generation once, in order
     assert page.locator("#run-progress-text").inner_text() == "generation 5 of 5"
     # best ≤ median ≤ worst on the drawn curves, and a log axis
-    data = page.evaluate("() => document.querySelector('#cost-plot').data.map(t => [t.name, Array.from(t.y)])")
+    data = page.evaluate(
+        "() => document.querySelector('#cost-plot').data.map(t => [t.name, Array.from(t.y)])"
+    )
     by_name = dict(data)
-    assert all(b <= m <= w for b, m, w in zip(by_name["best"], by_name["median"], by_name["worst"], strict=True))
+    assert all(
+        b <= m <= w
+        for b, m, w in zip(by_name["best"], by_name["median"], by_name["worst"], strict=True)
+    )
     assert page.evaluate("() => document.querySelector('#cost-plot').layout.yaxis.type") == "log"
     assert any(name.startswith("best: ") for name in by_name)  # the best's breakdown
     sigma = page.evaluate("() => Array.from(document.querySelector('#sigma-plot').data[0].y)")
     assert len(sigma) == 5
 
 
-def test_the_gait_plots_show_the_best_against_the_human_bands(admin_page, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+def test_the_gait_plots_show_the_best_against_the_human_bands(
+    admin_page, finished_run: dict
+) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
     page.goto(f"/runs/{finished_run['id']}")
     page.wait_for_selector("#gait-plots [data-signal='knee_flexion_deg'] .main-svg")
-    for signal in ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg", "pelvis_tilt_deg", "grf_vertical_bw"):
+    for signal in (
+        "hip_flexion_deg",
+        "knee_flexion_deg",
+        "ankle_dorsiflexion_deg",
+        "pelvis_tilt_deg",
+        "grf_vertical_bw",
+    ):
         traces = page.evaluate(
             "s => document.querySelector(`[data-signal='${s}']`).data.map(t => ({name: t.name, fill: t.fill || null, n: (t.y || []).length}))",
             signal,
@@ -152,7 +137,12 @@ def test_the_gait_plots_show_the_best_against_the_human_bands(admin_page, finish
         assert band and band[0]["n"] == 101, (signal, traces)
         assert "Bovi et al. 2011" in band[0]["name"]
     # The legend cites the source, and the axes carry units.
-    assert page.locator("[data-signal='hip_flexion_deg'] .legendtext", has_text="Bovi et al. 2011").count() == 1
+    assert (
+        page.locator(
+            "[data-signal='hip_flexion_deg'] .legendtext", has_text="Bovi et al. 2011"
+        ).count()
+        == 1
+    )
     assert "deg" in page.locator("[data-signal='knee_flexion_deg'] .ytitle").inner_text()
     assert "body weights" in page.locator("[data-signal='grf_vertical_bw'] .ytitle").inner_text()
     assert page.locator("[data-signal='knee_flexion_deg'] .xtitle").inner_text() == "gait cycle (%)"
@@ -160,7 +150,9 @@ def test_the_gait_plots_show_the_best_against_the_human_bands(admin_page, finish
     assert page.locator("[data-signal='pelvis_list_deg']").count() == 0
 
 
-def test_the_best_gait_is_summarised_and_replayed(admin_page, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+def test_the_best_gait_is_summarised_and_replayed(
+    admin_page, stack: LiveApp, finished_run: dict
+) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
     with stack.client() as c:
         recording = c.get(f"/api/runs/{finished_run['id']}/recordings/latest")
@@ -174,7 +166,9 @@ def test_the_best_gait_is_summarised_and_replayed(admin_page, stack: LiveApp, fi
     # Simulation traces on the gait plots when the recording has complete strides.
     cycle = rec.get("gait_cycle") or {}
     strides = max((cycle.get(side) or {}).get("strides", 0) for side in ("left", "right"))
-    names = page.evaluate("() => document.querySelector(\"[data-signal='hip_flexion_deg']\").data.map(t => t.name)")
+    names = page.evaluate(
+        "() => document.querySelector(\"[data-signal='hip_flexion_deg']\").data.map(t => t.name)"
+    )
     assert any(n.startswith("simulation") for n in names) == (strides > 0)
     # The replay draws the body and plays, pauses and scrubs.
     n_poses = len(rec["trajectories"]["bodies"]["pos"])
@@ -188,7 +182,11 @@ def test_the_best_gait_is_summarised_and_replayed(admin_page, stack: LiveApp, fi
     play = page.locator(".replay-controls button")
     play.click()
     assert play.get_attribute("aria-pressed") == "true"
-    wait_for(lambda: page.locator(".replay-time").inner_text() != "0.00 s", 10, what="the replay to advance")
+    wait_for(
+        lambda: page.locator(".replay-time").inner_text() != "0.00 s",
+        10,
+        what="the replay to advance",
+    )
     play.click()
     assert play.get_attribute("aria-pressed") == "false"
     page.locator("#replay-scrub").focus()
@@ -208,8 +206,14 @@ def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[n
     assert page.locator("[data-action='pause']").is_disabled()
     # Paused: the generation in flight may still land, then nothing more.
     with stack.client() as c:
-        wait_for(lambda: c.get(f"/api/runs/{run['id']}/generations").json()["total"]
-                 == c.get(f"/api/runs/{run['id']}").json()["progress"]["generation"], 60, what="the generation in flight")
+        wait_for(
+            lambda: (
+                c.get(f"/api/runs/{run['id']}/generations").json()["total"]
+                == c.get(f"/api/runs/{run['id']}").json()["progress"]["generation"]
+            ),
+            60,
+            what="the generation in flight",
+        )
         settled = c.get(f"/api/runs/{run['id']}/generations").json()["total"]
     wait_for(lambda: len(cost_x(page)) == settled, 30, what="the page to show every generation")
     page.locator("[data-action='resume']").click()
@@ -222,7 +226,9 @@ def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[n
     assert page.locator("[data-action='resume']").is_disabled()
 
 
-def test_a_share_link_shows_the_run_read_only_until_revoked(admin_page, browser, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+def test_a_share_link_shows_the_run_read_only_until_revoked(
+    admin_page, browser, stack: LiveApp, finished_run: dict
+) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
     page.goto(f"/runs/{finished_run['id']}")
     page.fill("#share-label", "for a colleague")
@@ -232,7 +238,7 @@ def test_a_share_link_shows_the_run_read_only_until_revoked(admin_page, browser,
     guest_ctx, guest = new_page(browser, stack, None)
     try:
         guest.goto(url)
-        guest.wait_for_selector("h1:text('Run #%d')" % finished_run["id"])
+        guest.wait_for_selector(f"h1:text('Run #{finished_run['id']}')")
         wait_for(lambda: len(cost_x(guest)) == 3, 30, what="the shared cost curve")
         guest.wait_for_selector("#gait-plots [data-signal='hip_flexion_deg'] .main-svg")
         assert guest.locator("[data-action]").count() == 0
@@ -271,16 +277,40 @@ def test_the_runs_list_filters_and_sorts(admin_page, stack: LiveApp, finished_ru
     assert row.locator("[data-col='state']").inner_text() == "completed"
     assert row.locator("[data-col='generation']").inner_text() == "3 / 3"
     page.select_option("#filter-state", "completed")
-    wait_for(lambda: page.locator("#runs-table tbody tr").count() > 0 and all(
-        s == "completed" for s in page.locator("#runs-table tbody [data-col='state']").all_inner_texts()), 20,
-        what="only completed runs")
+    wait_for(
+        lambda: (
+            page.locator("#runs-table tbody tr").count() > 0
+            and all(
+                s == "completed"
+                for s in page.locator("#runs-table tbody [data-col='state']").all_inner_texts()
+            )
+        ),
+        20,
+        what="only completed runs",
+    )
     assert "state=completed" in page.url
     page.select_option("#filter-sort", "best_cost")
     page.wait_for_url(re.compile("sort=best_cost"))
     with stack.client() as c:
-        expected = [r["id"] for r in c.get("/api/runs", params={"state": "COMPLETED", "sort": "best_cost"}).json()["items"]]
-    wait_for(lambda: [int(x) for x in page.locator("#runs-table tbody tr").evaluate_all("rs => rs.map(r => r.dataset.runId)")] == expected,
-             20, what="the list in the API's order")
+        expected = [
+            r["id"]
+            for r in c.get("/api/runs", params={"state": "COMPLETED", "sort": "best_cost"}).json()[
+                "items"
+            ]
+        ]
+    wait_for(
+        lambda: (
+            [
+                int(x)
+                for x in page.locator("#runs-table tbody tr").evaluate_all(
+                    "rs => rs.map(r => r.dataset.runId)"
+                )
+            ]
+            == expected
+        ),
+        20,
+        what="the list in the API's order",
+    )
 
 
 def test_the_run_page_fits_a_phone(browser, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
@@ -330,7 +360,9 @@ STREAM_JS = """async ({runId, lastIndex, lastEventId}) => {
 }"""
 
 
-def test_the_event_stream_drops_duplicates_and_fills_gaps(admin_page, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
+def test_the_event_stream_drops_duplicates_and_fills_gaps(
+    admin_page, stack: LiveApp, finished_run: dict
+) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
     run_id = finished_run["id"]
     ids = _generation_event_ids(stack, run_id)
@@ -341,4 +373,8 @@ def test_the_event_stream_drops_duplicates_and_fills_gaps(admin_page, stack: Liv
     assert page.evaluate(STREAM_JS, {"runId": run_id, "lastIndex": 1, "lastEventId": 0}) == [2]
     # Reconnecting after generation 1's event while the page has nothing: 0 and 1 come from the
     # history, 2 from the stream, each once and in order.
-    assert page.evaluate(STREAM_JS, {"runId": run_id, "lastIndex": -1, "lastEventId": ids[1]}) == [0, 1, 2]
+    assert page.evaluate(STREAM_JS, {"runId": run_id, "lastIndex": -1, "lastEventId": ids[1]}) == [
+        0,
+        1,
+        2,
+    ]
