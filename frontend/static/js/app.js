@@ -14,6 +14,8 @@ const routes = [
 ];
 
 let cleanup = null;
+let navigation = 0;
+let moved = false; // the next render follows a link inside the app (focus moves to the page)
 
 async function render() {
   if (typeof cleanup === 'function') {
@@ -25,19 +27,27 @@ async function render() {
   const isShare = path.startsWith('/share/');
   document.body.classList.toggle('share-mode', isShare);
   markNav(path);
+  navigation += 1;
+  const current = navigation;
   for (const route of routes) {
     const m = path.match(route.pattern);
     if (!m) continue;
     document.title = `${route.title} · gaitlab`;
-    replace(main);
+    // Each page draws into its own view: a page still loading when the user moves on writes
+    // into a detached view, and its cleanup runs as soon as it is known.
+    const view = h('div', { class: 'view' });
+    replace(main, view);
     if (!isShare && !auth.token) {
-      renderLogin(main);
+      renderLogin(view);
       return;
     }
     try {
-      cleanup = await route.page(main, m);
+      if (moved) { moved = false; window.scrollTo(0, 0); main.focus({ preventScroll: true }); }
+      const done = await route.page(view, m);
+      if (current === navigation) cleanup = done;
+      else if (typeof done === 'function') done();
     } catch (err) {
-      replace(main, errorBox(err));
+      if (current === navigation) replace(view, errorBox(err));
     }
     return;
   }
@@ -133,7 +143,7 @@ function start() {
   if (window.location.pathname.startsWith('/share/')) auth.share = decodeURIComponent(window.location.pathname.split('/')[2] || '');
   document.addEventListener('click', interceptLinks);
   window.addEventListener('popstate', render);
-  window.addEventListener('gaitlab:navigate', render);
+  window.addEventListener('gaitlab:navigate', () => { moved = true; render(); });
   renderAccount();
   render();
 }

@@ -101,6 +101,7 @@ export async function runPage(main, { runId, shareToken }) {
   let disposed = false;
   let pending = [];
   let flushScheduled = false;
+  let flushing = Promise.resolve();
   let recordingTimer = null;
   const costPlots = new CostPlots(costDiv, sigmaDiv);
   const replay = new Replay(replayBox);
@@ -259,21 +260,25 @@ export async function runPage(main, { runId, shareToken }) {
     pending.push(...batch);
     if (flushScheduled) return;
     flushScheduled = true;
-    requestAnimationFrame(flush);
+    requestAnimationFrame(() => { flushing = flushing.then(flush).catch((err) => console.error(err)); });
   }
 
+  /** Draws the pending generations; one flush at a time, each generation once. */
   async function flush() {
     flushScheduled = false;
     if (disposed || !pending.length) return;
-    const batch = pending;
+    const lastDrawn = gens.length ? gens[gens.length - 1].index : -1;
+    const batch = pending.filter((g) => g.index > lastDrawn);
     pending = [];
+    if (!batch.length) return;
     gens.push(...batch);
     trackBest(batch);
     appended += batch.length;
     const last = batch[batch.length - 1];
     run.generation = Math.max(run.generation || 0, last.index + 1);
     if (appended > REDRAW_AFTER) {
-      await loadHistory();
+      const lastIndex = await loadHistory();
+      if (stream && lastIndex > stream.lastIndex) stream.lastIndex = lastIndex;
     } else {
       const ok = await costPlots.extend(batch);
       if (!ok) await costPlots.render(gens);

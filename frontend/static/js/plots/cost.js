@@ -28,18 +28,18 @@ export class CostPlots {
     const x = gens.map((g) => g.index);
     const traces = BASE.map((b) => ({
       type: 'scatter', mode: 'lines', name: b.name, x, y: gens.map((g) => positive(g[b.key])),
-      line: { color: b.color, width: b.width }, legendgroup: 'cost',
+      line: { color: b.color, width: b.width },
     }));
     this.terms.forEach((t, i) => traces.push({
       type: 'scatter', mode: 'lines', name: `best: ${TERM_LABELS[t] || t}`, x,
       y: gens.map((g) => positive(g.breakdown[t])),
       line: { color: COLORS.terms[i % COLORS.terms.length], width: 1.2, dash: 'dot' },
-      legendgroup: 'terms',
     }));
     const layout = baseLayout({
       title: { text: 'Cost per generation', x: 0, xanchor: 'left', font: { size: 14 } },
       xaxis: axis('generation', { rangemode: 'tozero' }),
       yaxis: axis('cost (log scale)', { type: 'log', exponentformat: 'power' }),
+      legend: { orientation: 'h', traceorder: 'normal', x: 0, y: -0.2, xanchor: 'left', yanchor: 'top', font: { size: 11 } },
       uirevision: 'cost',
     });
     await P.react(this.costEl, traces, layout, CONFIG);
