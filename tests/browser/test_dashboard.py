@@ -21,6 +21,23 @@ def cost_x(page) -> list[int]:  # type: ignore[no-untyped-def]
     )
 
 
+def wait_for_points(page, stack: LiveApp, run_id: int, more_than: int, timeout: float = 150) -> int:  # type: ignore[no-untyped-def]
+    """Waits until the page's cost curve has more than `more_than` points; fails at once when
+    the run fails."""
+
+    def points() -> int:
+        n = len(cost_x(page))
+        if n > more_than:
+            return n
+        with stack.client() as c:
+            run = c.get(f"/api/runs/{run_id}").json()
+        if run["state"] == "FAILED":
+            raise AssertionError(f"run {run_id} failed: {run['error']}\n{stack.logs()}")
+        return 0
+
+    return wait_for(points, timeout, 0.5, what=f"more than {more_than} points\n{stack.logs()}")
+
+
 def test_a_page_without_a_token_asks_for_one_and_refuses_a_wrong_one(
     browser, stack: LiveApp
 ) -> None:
@@ -93,9 +110,8 @@ def test_a_run_submitted_through_the_form_gains_points_live(admin_page, stack: L
     )
     # The page was drawn once; the generations arrive through the event stream.
     page.evaluate("() => { window.__samePage = true; }")
-    wait_for(lambda: len(cost_x(page)) >= 1, 150, what=f"a first generation\n{stack.logs()}")
-    first = len(cost_x(page))
-    wait_for(lambda: len(cost_x(page)) > first, 150, what="more generations")
+    first = wait_for_points(page, stack, run_id, 0)
+    wait_for_points(page, stack, run_id, first)
     page.wait_for_selector("#run-state .badge:text('completed')", timeout=150_000)
     assert page.evaluate("() => window.__samePage === true")
     xs = cost_x(page)
@@ -199,7 +215,7 @@ def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[n
     page = admin_page
     run = create_run(stack, generations=400, seed=5)
     page.goto(f"/runs/{run['id']}")
-    wait_for(lambda: len(cost_x(page)) >= 1, 150, what=f"a first generation\n{stack.logs()}")
+    wait_for_points(page, stack, run["id"], 0)
     page.locator("[data-action='pause']").click()
     page.wait_for_selector("#run-state .badge:text('paused')")
     assert run_state(stack, run["id"]) == "PAUSED"
@@ -218,7 +234,7 @@ def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[n
     wait_for(lambda: len(cost_x(page)) == settled, 30, what="the page to show every generation")
     page.locator("[data-action='resume']").click()
     page.wait_for_selector("#run-state .badge:text('running')")
-    wait_for(lambda: len(cost_x(page)) > settled, 150, what="generations after resuming")
+    wait_for_points(page, stack, run["id"], settled)
     page.once("dialog", lambda d: d.accept())
     page.locator("[data-action='cancel']").click()
     page.wait_for_selector("#run-state .badge:text('cancelled')")
