@@ -159,9 +159,11 @@ def test_the_gait_plots_show_the_best_against_the_human_bands(
         ).count()
         == 1
     )
-    assert "deg" in page.locator("[data-signal='knee_flexion_deg'] .ytitle").inner_text()
-    assert "body weights" in page.locator("[data-signal='grf_vertical_bw'] .ytitle").inner_text()
-    assert page.locator("[data-signal='knee_flexion_deg'] .xtitle").inner_text() == "gait cycle (%)"
+    assert "deg" in page.locator("[data-signal='knee_flexion_deg'] .ytitle").text_content()
+    assert "body weights" in page.locator("[data-signal='grf_vertical_bw'] .ytitle").text_content()
+    assert (
+        page.locator("[data-signal='knee_flexion_deg'] .xtitle").text_content() == "gait cycle (%)"
+    )
     # A planar run has no pelvis list or rotation.
     assert page.locator("[data-signal='pelvis_list_deg']").count() == 0
 
@@ -175,6 +177,7 @@ def test_the_best_gait_is_summarised_and_replayed(
     assert recording.status_code == 200, recording.text
     rec = recording.json()
     page.goto(f"/runs/{finished_run['id']}")
+    page.wait_for_selector("#gait-plots [data-signal='hip_flexion_deg'] .main-svg")
     page.wait_for_selector("#summary tr[data-quantity='Speed'] .value")
     speed = page.locator("#summary tr[data-quantity='Speed'] .value").inner_text()
     assert speed == f"{rec['metrics']['mean_speed']:.2f} m/s"
@@ -185,7 +188,7 @@ def test_the_best_gait_is_summarised_and_replayed(
     names = page.evaluate(
         "() => document.querySelector(\"[data-signal='hip_flexion_deg']\").data.map(t => t.name)"
     )
-    assert any(n.startswith("simulation") for n in names) == (strides > 0)
+    assert any((n or "").startswith("simulation") for n in names) == (strides > 0)
     # The replay draws the body and plays, pauses and scrubs.
     n_poses = len(rec["trajectories"]["bodies"]["pos"])
     assert page.get_attribute("#replay-scrub", "max") == str(n_poses - 1)
