@@ -189,6 +189,19 @@ def test_the_best_gait_is_summarised_and_replayed(
         "() => document.querySelector(\"[data-signal='hip_flexion_deg']\").data.map(t => t.name)"
     )
     assert any((n or "").startswith("simulation") for n in names) == (strides > 0)
+    # Each muscle's activation (both legs), over the gait cycle or, without a stride, over time;
+    # and each muscle's metabolic power.
+    act = page.evaluate(
+        "() => { const d = document.querySelector('#activation-plot');"
+        " return {n: d.data.length, x: d.layout.xaxis5 ? d.layout.xaxis5.title.text : d.layout.xaxis.title.text}; }"
+    )
+    assert act["n"] == 16, act
+    assert act["x"] == ("gait cycle (%)" if strides > 0 else "time (s)")
+    bars = page.evaluate(
+        "() => document.querySelector('#metabolic-plot').data.map(t => t.x.length)"
+    )
+    assert bars == [8, 8]
+    assert "metabolic power (W)" in page.locator("#metabolic-plot .ytitle").text_content()
     # The replay draws the body and plays, pauses and scrubs.
     n_poses = len(rec["trajectories"]["bodies"]["pos"])
     assert page.get_attribute("#replay-scrub", "max") == str(n_poses - 1)

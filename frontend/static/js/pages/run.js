@@ -356,8 +356,10 @@ export async function runPage(main, { runId, shareToken }) {
     else notes.push(`Bands: ${bands.source}.`);
     gaitNote.textContent = notes.join(' ');
     await renderGaitPlots(gaitGrid, cycle && strides !== 0 ? cycle : null, bands, { planar: run.planar });
-    await renderActivations(actDiv, cycle);
-    await renderMetabolic(metDiv, cycle);
+    const usable = cycle && strides !== 0 ? cycle : null;
+    const traj = recording ? recording.trajectories : null;
+    await renderActivations(actDiv, usable, usable ? null : traj);
+    await renderMetabolic(metDiv, usable, usable ? null : traj);
     renderSummaryBox();
     if (recording && recording.trajectories) {
       replay.load(recording.trajectories, modelXml);

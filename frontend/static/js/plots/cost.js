@@ -35,11 +35,16 @@ export class CostPlots {
       y: gens.map((g) => positive(g.breakdown[t])),
       line: { color: COLORS.terms[i % COLORS.terms.length], width: 1.2, dash: 'dot' },
     }));
+    const narrow = (this.costEl.clientWidth || 800) < 560;
     const layout = baseLayout({
       title: { text: 'Cost per generation', x: 0, xanchor: 'left', font: { size: 14 } },
       xaxis: axis('generation', { rangemode: 'tozero' }),
       yaxis: axis('cost (log scale)', { type: 'log', exponentformat: 'power' }),
-      legend: { orientation: 'h', traceorder: 'normal', x: 0, y: -0.2, xanchor: 'left', yanchor: 'top', font: { size: 11 } },
+      legend: {
+        orientation: 'h', traceorder: 'normal', x: 0, y: -0.22, xanchor: 'left', yanchor: 'top',
+        font: { size: 11 }, entrywidthmode: 'fraction', entrywidth: narrow ? 0.5 : 0.25,
+      },
+      margin: { l: 60, r: 16, t: 36, b: 48 },
       uirevision: 'cost',
     });
     await P.react(this.costEl, traces, layout, CONFIG);

@@ -97,17 +97,52 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
   await Promise.all(jobs);
 }
 
-/** Each muscle's activation over the gait cycle, small multiples in one figure. */
-export async function renderActivations(div, cycle) {
+/**
+ * The recording's raw signals of one kind per muscle and side over time, shaped like a gait
+ * cycle average ({right|left: {KEY_M: {mean}}}), for a recording without a complete stride.
+ */
+export function overTime(trajectories, kind, prefix) {
+  const muscles = trajectories && trajectories.muscles;
+  const series = muscles && muscles[kind];
+  if (!series || !Array.isArray(trajectories.time)) return null;
+  const out = { right: {}, left: {}, x: trajectories.time };
+  for (const m of MUSCLES) {
+    for (const [side, s] of [['right', 'r'], ['left', 'l']]) {
+      const y = series[`${m}_${s}`];
+      if (Array.isArray(y)) out[side][`${prefix}${m}`] = { mean: y };
+    }
+  }
+  return out;
+}
+
+/**
+ * Each muscle's activation over the gait cycle, small multiples in one figure; over time when
+ * the recording has no complete stride (trajectories given).
+ */
+export async function renderActivations(div, cycle, trajectories = null) {
   const P = plotly();
   div.classList.remove('empty');
   div.querySelector('.plot-empty')?.remove();
-  const muscles = MUSCLES.filter((m) => hasSignal(cycle, `activation_${m}`));
+  let muscles = MUSCLES.filter((m) => hasSignal(cycle, `activation_${m}`));
+  let xTitle = 'gait cycle (%)';
+  let xRange = [0, 100];
+  let title = 'Muscle activation over the gait cycle';
+  if (!muscles.length && trajectories) {
+    const raw = overTime(trajectories, 'activation', 'activation_');
+    if (raw) {
+      cycle = raw;
+      muscles = MUSCLES.filter((m) => hasSignal(cycle, `activation_${m}`));
+      const t = raw.x;
+      xTitle = 'time (s)';
+      xRange = [t[0], t[t.length - 1]];
+      title = 'Muscle activation over time (the recording has no complete stride)';
+    }
+  }
   const cols = div.clientWidth && div.clientWidth < 560 ? 2 : 4;
   const rows = Math.max(1, Math.ceil(muscles.length / cols));
   const traces = [];
   const layout = baseLayout({
-    title: { text: 'Muscle activation over the gait cycle', x: 0, xanchor: 'left', font: { size: 14 } },
+    title: { text: title, x: 0, xanchor: 'left', font: { size: 14 } },
     grid: { rows, columns: cols, pattern: 'independent', xgap: 0.08, ygap: 0.28 },
     height: 170 * rows + 136,
     margin: { l: 56, r: 12, t: 56, b: 90 },
@@ -120,11 +155,12 @@ export async function renderActivations(div, cycle) {
     const n = i + 1;
     const ax = n === 1 ? '' : String(n);
     for (const trace of sideTraces(cycle, `activation_${m}`, i === 0)) {
-      traces.push({ ...trace, xaxis: `x${ax}`, yaxis: `y${ax}` });
+      const x = cycle.x || trace.x;
+      traces.push({ ...trace, x, xaxis: `x${ax}`, yaxis: `y${ax}` });
     }
     const row = Math.floor(i / cols);
     const col = i % cols;
-    layout[`xaxis${ax}`] = axis(row === rows - 1 ? 'gait cycle (%)' : '', { range: [0, 100], dtick: 25 });
+    layout[`xaxis${ax}`] = axis(row === rows - 1 ? xTitle : '', cycle.x ? { range: xRange } : { range: xRange, dtick: 25 });
     layout[`yaxis${ax}`] = axis(col === 0 ? 'activation (0–1)' : '', { range: [0, 1.02], dtick: 0.5 });
     layout.annotations.push({
       text: `<b>${m}</b> ${MUSCLE_NAMES[m]}`, showarrow: false, xref: `x${ax} domain`, yref: `y${ax} domain`,
@@ -143,12 +179,24 @@ function emptyPlot(div, text) {
   div.classList.add('empty');
 }
 
-/** Mean metabolic power of each muscle over the gait cycle (W), right and left. */
-export async function renderMetabolic(div, cycle) {
+/**
+ * Mean metabolic power of each muscle over the gait cycle (W), right and left; over the whole
+ * recording when it has no complete stride (trajectories given).
+ */
+export async function renderMetabolic(div, cycle, trajectories = null) {
   const P = plotly();
   div.classList.remove('empty');
   div.querySelector('.plot-empty')?.remove();
-  const muscles = MUSCLES.filter((m) => hasSignal(cycle, `metabolic_power_${m}`));
+  let muscles = MUSCLES.filter((m) => hasSignal(cycle, `metabolic_power_${m}`));
+  let title = 'Metabolic power per muscle (mean over the gait cycle)';
+  if (!muscles.length && trajectories) {
+    const raw = overTime(trajectories, 'metabolic_power', 'metabolic_power_');
+    if (raw) {
+      cycle = raw;
+      muscles = MUSCLES.filter((m) => hasSignal(cycle, `metabolic_power_${m}`));
+      title = 'Metabolic power per muscle (mean over the recording: no complete stride)';
+    }
+  }
   const traces = ['right', 'left'].map((side) => ({
     type: 'bar', name: `${side} leg`, x: muscles,
     y: muscles.map((m) => mean(cycle[side] && cycle[side][`metabolic_power_${m}`] && cycle[side][`metabolic_power_${m}`].mean)),
@@ -156,7 +204,7 @@ export async function renderMetabolic(div, cycle) {
     hovertemplate: '%{x}: %{y:.1f} W<extra>%{fullData.name}</extra>',
   }));
   const layout = baseLayout({
-    title: { text: 'Metabolic power per muscle (mean over the gait cycle)', x: 0, xanchor: 'left', font: { size: 14 } },
+    title: { text: title, x: 0, xanchor: 'left', font: { size: 14 } },
     barmode: 'group',
     xaxis: axis('muscle', { tickvals: muscles, ticktext: muscles.map((m) => `${m}`) }),
     yaxis: axis('metabolic power (W)', { rangemode: 'tozero' }),
