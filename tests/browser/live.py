@@ -56,10 +56,6 @@ def _env(var_dir: Path) -> dict[str, str]:
     env.update(
         GAITLAB_VAR_DIR=str(var_dir),
         GAITLAB_ADMIN_TOKEN=ADMIN_TOKEN,
-        GAITLAB_SSE_POLL_INTERVAL_S="0.2",
-        GAITLAB_SSE_PING_INTERVAL_S="5",
-        GAITLAB_BROKER_POLLING_INTERVAL_S="0.05",
-        GAITLAB_WATCHDOG_INTERVAL_S="2",
         PYTHONPATH=str(ROOT) + os.pathsep + env.get("PYTHONPATH", ""),
         PYTHONUNBUFFERED="1",
     )
