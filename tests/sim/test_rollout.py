@@ -29,8 +29,16 @@ def test_result_has_breakdown_metrics_and_events():
     r = simulate(param_space(SHORT).initial, SHORT)
     assert set(r.breakdown) == {"effort", "fall", "vel", "head", "headv", "torso", "foot"}
     assert r.cost == pytest.approx(sum(r.breakdown.values()))
-    for k in ("distance_m", "mean_speed", "fall_time", "steps", "stride_length_m",
-              "stride_frequency_hz", "cost_of_transport", "peak_grf_bw"):
+    for k in (
+        "distance_m",
+        "mean_speed",
+        "fall_time",
+        "steps",
+        "stride_length_m",
+        "stride_frequency_hz",
+        "cost_of_transport",
+        "peak_grf_bw",
+    ):
         assert k in r.metrics
     assert set(r.events) == {"heel_strikes", "toe_offs"}
     assert r.trajectories is None
@@ -118,9 +126,11 @@ def test_passive_body_falls_and_pays_the_fall_penalty():
     # 100 for each 10 ms evaluation from the fall to the end
     remaining = (cfg.duration - r.metrics["fall_time"]) / 0.01
     assert r.breakdown["fall"] == pytest.approx(100 * remaining, rel=0.03)
-    # and stopping early costs the same as simulating the fallen body to the end
+    # and stopping early costs what simulating the fallen body to the end costs (up to the few
+    # heel strikes of the fallen body, which are evaluation instants too)
     full = simulate(_passive(param_space(cfg)), cfg.replace(stop_on_fall=False))
-    assert full.breakdown["fall"] == pytest.approx(r.breakdown["fall"], rel=0.02)
+    assert full.breakdown["fall"] == pytest.approx(r.breakdown["fall"], rel=0.05)
+    assert full.breakdown["fall"] >= r.breakdown["fall"]
 
 
 def test_standing_still_pays_the_velocity_term():
@@ -141,3 +151,16 @@ def test_effort_models(effort):
     r = simulate(param_space(cfg).initial, cfg)
     assert r.breakdown["effort"] > 0
     assert math.isfinite(r.breakdown["effort"])
+
+
+def test_bootstrap_objective_prefers_walking_on_to_standing():
+    """Under the bootstrap objective, standing still costs more than the same time walking
+    forward; under the paper's, its terms are the same as ever."""
+    standing = load_params(DATA / "standing_planar.json")
+    cfg = SimConfig(planar=True, duration=4.0, objective="bootstrap")
+    r = simulate(standing, cfg)
+    assert set(r.breakdown) == {"effort", "fall", "vel", "progress"}
+    assert r.breakdown["progress"] == pytest.approx(100 * (0.9 * 1.25 * 4.0 - r.metrics["distance_m"]))
+    assert r.cost == pytest.approx(sum(r.breakdown.values()))
+    with pytest.raises(ConfigError, match="objective"):
+        SimConfig(objective="fun")
