@@ -308,6 +308,17 @@ def test_the_runs_list_filters_and_sorts(admin_page, stack: LiveApp, finished_ru
     row = page.locator(f"#runs-table tr[data-run-id='{finished_run['id']}']")
     assert row.locator("[data-col='state']").inner_text() == "completed"
     assert row.locator("[data-col='generation']").inner_text() == "3 / 3"
+    with stack.client() as c:
+        run = c.get(f"/api/runs/{finished_run['id']}").json()
+        gens = c.get(f"/api/runs/{finished_run['id']}/generations").json()["items"]
+    best = next(g for g in gens if g["index"] == run["best_generation"])
+    speed = f"{best['best_metrics']['mean_speed']:.2f} m/s"
+    wait_for(
+        lambda: row.locator("[data-col='speed']").inner_text() == speed, 20, what="the best's speed"
+    )
+    assert row.locator("[data-col='best']").inner_text() == page.evaluate(
+        "async (v) => (await import('/static/js/format.js')).cost(v)", run["best_cost"]
+    )
     page.select_option("#filter-state", "completed")
     wait_for(
         lambda: (
