@@ -61,6 +61,12 @@ def _env(var_dir: Path) -> dict[str, str]:
     )
     env.pop("GAITLAB_DATABASE_URL", None)
     env.pop("GAITLAB_BROKER_URL", None)
+    env.pop("GAITLAB_REDIS_URL", None)
+    # The embedded default (filesystem broker) unless a broker is named for these tests, e.g.
+    # GAITLAB_BROWSER_BROKER_URL=redis://127.0.0.1:6379/13 (a database of its own).
+    broker = os.environ.get("GAITLAB_BROWSER_BROKER_URL")
+    if broker:
+        env["GAITLAB_BROKER_URL"] = broker
     return env
 
 
