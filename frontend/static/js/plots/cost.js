@@ -42,7 +42,7 @@ export class CostPlots {
       yaxis: axis('cost (log scale)', { type: 'log', exponentformat: 'power' }),
       legend: {
         orientation: 'h', traceorder: 'normal', x: 0, y: -0.22, xanchor: 'left', yanchor: 'top',
-        font: { size: 11 }, entrywidthmode: 'fraction', entrywidth: narrow ? 0.5 : 0.25,
+        font: { size: narrow ? 10 : 11 }, entrywidthmode: 'fraction', entrywidth: narrow ? 0.5 : 0.25,
       },
       margin: { l: 60, r: 16, t: 36, b: 48 },
       uirevision: 'cost',
