@@ -43,11 +43,20 @@ class LiveApp:
         return httpx.Client(base_url=self.url, headers=headers, timeout=30)
 
     def logs(self) -> str:
+        """The API's and the worker's errors (and the watchdog's lines), then the logs' ends."""
         out = []
         for name in ("api.log", "worker.log"):
             path = self.var_dir / name
-            if path.exists():
-                out.append(f"--- {name} ---\n{path.read_text(errors='replace')[-4000:]}")
+            if not path.exists():
+                continue
+            text = path.read_text(errors="replace")
+            marks = [
+                line
+                for line in text.splitlines()
+                if any(k in line for k in ("ERROR", "CRITICAL", "watchdog", "Error:"))
+            ]
+            out.append(f"--- {name}: errors ---\n" + "\n".join(marks[-30:]))
+            out.append(f"--- {name}: end ---\n{text[-2500:]}")
         return "\n".join(out)
 
 
