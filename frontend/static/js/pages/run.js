@@ -306,6 +306,7 @@ export async function runPage(main, { runId, shareToken }) {
         if (data.error) run.error = data.error;
         renderHeader();
         try { run = normalizeRun(await api.run(runId)); renderHeader(); } catch { /* keep what the event said */ }
+        if (fmt.TERMINAL.has(run.state)) awaitFinalRecording();
       },
       onRecording: () => scheduleRecording(),
       onStatus: (s) => {
@@ -335,6 +336,19 @@ export async function runPage(main, { runId, shareToken }) {
       try { modelXml = await api.model(runId); } catch { modelXml = null; }
     }
     await renderRecording();
+  }
+
+  // The best's last recording is made when the run ends, after the stream has closed: look for
+  // it a few times.
+  async function awaitFinalRecording() {
+    for (let attempt = 0; attempt < 10 && !disposed; attempt += 1) {
+      if (recording && run.bestGeneration !== null && recording.generation >= run.bestGeneration) return;
+      await new Promise((resolve) => { setTimeout(resolve, 3000); });
+      if (disposed) return;
+      const before = recording ? recording.generation : null;
+      await loadRecording();
+      if (recording && recording.generation !== before && recording.generation >= (run.bestGeneration ?? 0)) return;
+    }
   }
 
   function currentBands() {
