@@ -345,9 +345,17 @@ export async function runPage(main, { runId, shareToken }) {
       if (recording && run.bestGeneration !== null && recording.generation >= run.bestGeneration) return;
       await new Promise((resolve) => { setTimeout(resolve, 3000); });
       if (disposed) return;
-      const before = recording ? recording.generation : null;
-      await loadRecording();
-      if (recording && recording.generation !== before && recording.generation >= (run.bestGeneration ?? 0)) return;
+      let latest = null;
+      try { latest = await api.recording(runId, 'latest'); } catch { latest = null; }
+      if (disposed || !latest) continue;
+      if (!recording || latest.generation !== recording.generation) {
+        recording = latest;
+        if (!modelTried) {
+          modelTried = true;
+          try { modelXml = await api.model(runId); } catch { modelXml = null; }
+        }
+        await renderRecording();
+      }
     }
   }
 
