@@ -4,7 +4,6 @@ import { h, replace } from '../dom.js';
 import * as fmt from '../format.js';
 
 const PAGE_SIZE = 25;
-const bestSpeedCache = new Map(); // "run:generation" -> Promise of the best's mean speed (m/s)
 const REFRESH_MS = 3000;
 
 // Columns: label, the API's sort key (null: not sortable), cell renderer.
@@ -136,34 +135,12 @@ export async function runsPage(main) {
       replace(tbody, items.map((r) => h('tr', { dataset: { runId: r.id, state: r.state } },
         COLUMNS.map((c) => h('td', { dataset: { label: c.label, col: c.key } }, h('span', { class: 'cell' }, c.cell(r)))))));
     }
-    fillBestSpeeds(items);
     const first = total ? view.offset + 1 : 0;
     const last = view.offset + items.length;
     pageInfo.textContent = `${first}–${last} of ${total}`;
     prev.disabled = view.offset <= 0;
     next.disabled = last >= total;
     status.textContent = `Updated ${new Date().toLocaleTimeString()}`;
-  }
-
-  // The Run carries no metrics of its best: read the best generation's once per improvement.
-  async function fillBestSpeeds(items) {
-    const wanted = items.filter((r) => (r.bestSpeed === null || r.bestSpeed === undefined)
-      && r.bestGeneration !== null && r.bestGeneration !== undefined);
-    for (const r of wanted) {
-      const key = `${r.id}:${r.bestGeneration}`;
-      if (!bestSpeedCache.has(key)) {
-        bestSpeedCache.set(key, api.generations(r.id, { since: r.bestGeneration, max_points: 3 })
-          .then((res) => {
-            const g = (res.items || []).find((x) => x.index === r.bestGeneration);
-            return g && g.best_metrics ? g.best_metrics.mean_speed ?? null : null;
-          })
-          .catch(() => { bestSpeedCache.delete(key); return null; }));
-      }
-      const speed = await bestSpeedCache.get(key);
-      if (disposed) return;
-      const cell = tbody.querySelector(`tr[data-run-id="${r.id}"] [data-col="speed"] .cell`);
-      if (cell && speed !== null && speed !== undefined) cell.textContent = fmt.withUnit(speed, 'm/s');
-    }
   }
 
   async function update(userAction = false) {
