@@ -89,6 +89,9 @@ def admin_page(browser, stack: LiveApp) -> Iterator[object]:  # type: ignore[no-
     assert not problems, "\n".join(problems)
 
 
+# Upper bounds for a tiny run's steps on a busy two-core machine (never expected durations).
+SLOW = 420.0
+
 TINY = {"preset": "planar-walk-1.25", "popsize": 4, "duration": 0.5, "seed": 3}
 
 
@@ -122,7 +125,7 @@ def finished_run(stack: LiveApp) -> dict:
     run = create_run(stack, generations=3, duration=1.0)
     wait_for(
         lambda: run_state(stack, run["id"]) in {"COMPLETED", "FAILED"},
-        170,
+        SLOW,
         0.5,
         f"run {run['id']} to finish\n{stack.logs()}",
     )

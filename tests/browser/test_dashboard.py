@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-from tests.browser.conftest import create_run, new_page, run_state, wait_for
+from tests.browser.conftest import SLOW, create_run, new_page, run_state, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -21,7 +21,9 @@ def cost_x(page) -> list[int]:  # type: ignore[no-untyped-def]
     )
 
 
-def wait_for_points(page, stack: LiveApp, run_id: int, more_than: int, timeout: float = 150) -> int:  # type: ignore[no-untyped-def]
+def wait_for_points(
+    page, stack: LiveApp, run_id: int, more_than: int, timeout: float = SLOW
+) -> int:  # type: ignore[no-untyped-def]
     """Waits until the page's cost curve has more than `more_than` points; fails at once when
     the run fails."""
 
@@ -112,7 +114,7 @@ def test_a_run_submitted_through_the_form_gains_points_live(admin_page, stack: L
     page.evaluate("() => { window.__samePage = true; }")
     first = wait_for_points(page, stack, run_id, 0)
     wait_for_points(page, stack, run_id, first)
-    page.wait_for_selector("#run-state .badge:text('completed')", timeout=150_000)
+    page.wait_for_selector("#run-state .badge:text('completed')", timeout=SLOW * 1000)
     assert page.evaluate("() => window.__samePage === true")
     xs = cost_x(page)
     assert xs == list(range(5)), xs  # every generation once, in order
