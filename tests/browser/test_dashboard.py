@@ -245,7 +245,7 @@ def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[n
                 c.get(f"/api/runs/{run['id']}/generations").json()["total"]
                 == c.get(f"/api/runs/{run['id']}").json()["progress"]["generation"]
             ),
-            60,
+            SLOW,
             what="the generation in flight",
         )
         settled = c.get(f"/api/runs/{run['id']}/generations").json()["total"]
