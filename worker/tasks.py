@@ -200,11 +200,7 @@ def start_run(run_id: int) -> str:
         return "failed"
     with db().write() as session:
         run = pipeline.lock_run(session, run_id)
-        if (
-            run is None
-            or run.state not in EVALUATING
-            or pipeline.has_started(session, run_id)
-        ):
+        if run is None or run.state not in EVALUATING or pipeline.has_started(session, run_id):
             return "started elsewhere"
         pipeline.store_checkpoint(session, run_id, 0, blob)
         run.model_mjcf = mjcf
@@ -333,9 +329,13 @@ def should_record(run_id: int, generation: int, outcome: dict[str, Any]) -> bool
         return False
     with db().read() as session:
         run = session.get(Run, run_id)
-        last = session.scalar(select(func.max(Recording.created_at)).where(Recording.run_id == run_id))
+        last = session.scalar(
+            select(func.max(Recording.created_at)).where(Recording.run_id == run_id)
+        )
         best_generation = run.best_generation if run is not None else None
-        recorded = best_generation is not None and pipeline.has_recording(session, run_id, best_generation)
+        recorded = best_generation is not None and pipeline.has_recording(
+            session, run_id, best_generation
+        )
     if best_generation is None or recorded:
         return False
     if outcome["completed"] or last is None:
