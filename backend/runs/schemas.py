@@ -8,6 +8,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from backend.parameters import PARAMETER_NAMES
 from backend.presets import PRESETS
 
 PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
@@ -72,6 +73,8 @@ class RunOptions(BaseModel):
         for name in value:
             if not PARAM_NAME.match(name):
                 raise ValueError(f"not a parameter name: {name!r}")
+            if name not in PARAMETER_NAMES:
+                raise ValueError(f"unknown parameter {name!r}")
         if len(set(value)) != len(value):
             raise ValueError("free names a parameter twice")
         return value

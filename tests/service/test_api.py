@@ -105,6 +105,7 @@ def test_list_sorted_by_best_cost(client, users, db) -> None:  # type: ignore[no
         ({"seed": -1}, "seed"),
         ({"free": ["bad name!"]}, "free"),
         ({"free": []}, "free"),
+        ({"free": ["G_SOL", "G_NOSUCH"]}, "free"),
         ({"warm_start": {"run_id": 1, "values": {"a": 1}}}, "warm_start"),
         ({"warm_start": {"run_id": 999}}, "warm_start.run_id"),
         ({"colour": "red"}, "colour"),

@@ -36,3 +36,11 @@ def test_presets_match_the_simulation() -> None:
             preset.effort,
             preset.planar,
         ) == (config.gait, config.target_speed, config.duration, config.effort, config.planar), name
+
+
+def test_parameter_names_match_the_simulation() -> None:
+    from backend.parameters import PARAMETER_NAMES, THREE_D_ONLY
+    from worker.sim.params import DEFINITIONS
+
+    assert list(PARAMETER_NAMES) == [d.name for d in DEFINITIONS]
+    assert {d.name for d in DEFINITIONS if not d.planar} == THREE_D_ONLY
