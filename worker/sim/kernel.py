@@ -1,7 +1,7 @@
 """The compiled inner loop: muscles, reflex controller, PD servos, objective and `mj_step`.
 
 One call advances the simulation by many physics steps without returning to Python: the loop
-is numba-compiled and calls MuJoCo's C `mj_step` through ctypes on the model and data that the
+is numba-compiled and calls MuJoCo's C `mj_step` (by its address) on the model and data that the
 Python bindings own (their numpy views alias the same memory). Python only sets up a rollout,
 records trajectories between chunks when asked to, and reads the accumulators at the end.
 

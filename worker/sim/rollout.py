@@ -22,7 +22,7 @@ from .body import SIDES, anthropometry, build_model
 from .config import SimConfig
 from .gaitcycle import gait_cycle_averages
 from .metabolics import basal_rate
-from .params import INDEX, ParamError, param_space
+from .params import ParamError, param_space
 from .result import Result
 
 #: Scale of the "min. activation" effort, ∫Σa² dt per metre, and of the "min. torque" effort,
@@ -526,4 +526,4 @@ def simulate(params: Mapping[str, float], config: SimConfig) -> Result:
     return Rollout(params, config).run()
 
 
-__all__ = ["simulate", "Rollout", "INDEX"]
+__all__ = ["Rollout", "simulate"]
