@@ -10,6 +10,7 @@ and phone) and the share page.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -27,7 +28,15 @@ def main() -> None:
     parser.add_argument("--popsize", type=int, default=6)
     parser.add_argument("--duration", type=float, default=3.0)
     parser.add_argument("--timeout", type=float, default=900.0)
+    parser.add_argument(
+        "--warm-start",
+        type=Path,
+        help="start the run from this controller (e.g. data/controllers/planar-walk-1.25.json)",
+    )
     args = parser.parse_args()
+    warm = None
+    if args.warm_start:
+        warm = {"values": json.loads(args.warm_start.read_text())["values"]}
     args.out.mkdir(parents=True, exist_ok=True)
 
     with live_app() as stack, stack.client() as api:
@@ -40,6 +49,7 @@ def main() -> None:
                 "duration": args.duration,
                 "seed": 7,
                 "name": "screenshot run",
+                **({"warm_start": warm} if warm else {}),
             },
         ).json()
         queued = api.post(
