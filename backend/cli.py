@@ -76,8 +76,16 @@ def local_admin(settings: Any) -> str:
 
 
 def worker_command(
-    settings: Any, concurrency: int | None = None, pool: str = "prefork"
+    settings: Any,
+    concurrency: int | None = None,
+    pool: str = "prefork",
+    name: str | None = None,
+    *,
+    queue: str | None = None,
+    loglevel: str = "INFO",
 ) -> list[str]:
+    """The Celery worker command line every way of starting a worker shares (`gaitlab worker`,
+    `gaitlab up`, the end-to-end tests and benchmarks)."""
     command = [
         sys.executable,
         "-m",
@@ -85,16 +93,16 @@ def worker_command(
         "-A",
         "worker.celery_app:app",
         "worker",
-        "--loglevel=INFO",
+        f"--loglevel={loglevel}",
         "-Q",
-        settings.queue,
+        queue or settings.queue,  # settings may be None when the queue is given
         "--pool",
         pool,
         "--without-gossip",
         "--without-mingle",
         "--without-heartbeat",
         "-n",
-        f"gaitlab-{os.getpid()}@%h",
+        name or f"gaitlab-{os.getpid()}@%h",
     ]
     if concurrency:
         command += ["--concurrency", str(concurrency)]

@@ -14,7 +14,6 @@ import argparse
 import os
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 import uuid
@@ -51,6 +50,7 @@ def pool_rate(args: argparse.Namespace) -> float:
 
 def celery_rate(args: argparse.Namespace) -> float:
     from backend.auth import service as auth
+    from backend.cli import worker_command
     from backend.db import database_for, upgrade
     from backend.models import Generation, Run, User
     from backend.queue import TaskQueue
@@ -79,24 +79,7 @@ def celery_rate(args: argparse.Namespace) -> float:
         auth.ensure_admin(session)
     log = (tmp / "worker.log").open("wb")
     worker = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "celery",
-            "-A",
-            "worker.celery_app:app",
-            "worker",
-            "--loglevel=INFO",
-            "-Q",
-            queue,
-            "--concurrency",
-            str(args.workers),
-            "--without-gossip",
-            "--without-mingle",
-            "--without-heartbeat",
-            "-n",
-            f"{queue}@%h",
-        ],
+        worker_command(settings, args.workers, name=f"{queue}@%h", queue=queue),
         cwd=ROOT,
         env=env,
         stdout=log,

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import httpx
 
+from backend.cli import worker_command
+
 ROOT = Path(__file__).resolve().parents[2]
 ADMIN_TOKEN = "gla_browser-tests-admin-token-0123456789abcdef"
 OTHER_TOKEN = "gla_browser-tests-other-user-token-0123456789"
@@ -137,20 +139,13 @@ def live_app(*, worker: bool = True) -> Iterator[LiveApp]:
                 subprocess.Popen(
                     [
                         *nice,
-                        sys.executable,
-                        "-m",
-                        "celery",
-                        "-A",
-                        "worker.celery_app",
-                        "worker",
-                        "--loglevel",
-                        "warning",
-                        "--concurrency",
-                        "2",
-                        "-Q",
-                        "gaitlab",
-                        "--hostname",
-                        f"browser-tests-{port}@%h",
+                        *worker_command(
+                            None,
+                            2,
+                            name=f"browser-tests-{port}@%h",
+                            queue="gaitlab",
+                            loglevel="WARNING",
+                        ),
                     ],
                     env=env,
                     cwd=ROOT,

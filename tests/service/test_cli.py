@@ -161,3 +161,16 @@ def test_science_commands_are_dispatched(tmp_path, capsys) -> None:  # type: ign
     out = tmp_path / "model.xml"
     assert cli.main(["model", "export", "--planar", "--out", str(out)]) == 0
     assert out.read_text().lstrip().startswith("<mujoco")
+
+
+def test_worker_command_takes_its_node_name_and_concurrency() -> None:
+    from backend.cli import build_parser, worker_command
+    from backend.settings import Settings
+
+    args = build_parser().parse_args(["worker", "--name", "w1@%h", "--concurrency", "3"])
+    command = worker_command(Settings(_env_file=None), args.concurrency, args.pool, args.name)
+    assert command[command.index("-n") + 1] == "w1@%h"
+    assert command[command.index("--concurrency") + 1] == "3"
+    assert command[command.index("-Q") + 1] == "gaitlab"
+    other = worker_command(None, name="x@%h", queue="q1")
+    assert other[other.index("-Q") + 1] == "q1"

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -24,6 +23,7 @@ from sqlalchemy import func, select
 
 from backend.app import create_app
 from backend.auth import service as auth
+from backend.cli import worker_command
 from backend.client import Client
 from backend.db import Database, database_for, upgrade
 from backend.models import Candidate, Generation, Run
@@ -83,26 +83,9 @@ class Stack:
         self.log = tmp / "worker.log"
 
     def start_worker(self) -> None:
-        command = [
-            sys.executable,
-            "-m",
-            "celery",
-            "-A",
-            "worker.celery_app:app",
-            "worker",
-            "--loglevel=INFO",
-            "-Q",
-            self.queue,
-            "--pool",
-            "prefork",
-            "--concurrency",
-            "2",
-            "--without-gossip",
-            "--without-mingle",
-            "--without-heartbeat",
-            "-n",
-            f"{self.queue}-{time.monotonic_ns()}@%h",
-        ]
+        command = worker_command(
+            self.settings, 2, "prefork", f"{self.queue}-{time.monotonic_ns()}@%h", queue=self.queue
+        )
         with self.log.open("ab") as log:
             self.worker = subprocess.Popen(
                 command,

@@ -160,7 +160,9 @@ def test_bootstrap_objective_prefers_walking_on_to_standing():
     cfg = SimConfig(planar=True, duration=4.0, objective="bootstrap")
     r = simulate(standing, cfg)
     assert set(r.breakdown) == {"effort", "fall", "vel", "progress"}
-    assert r.breakdown["progress"] == pytest.approx(100 * (0.9 * 1.25 * 4.0 - r.metrics["distance_m"]))
+    assert r.breakdown["progress"] == pytest.approx(
+        100 * (0.9 * 1.25 * 4.0 - r.metrics["distance_m"])
+    )
     assert r.cost == pytest.approx(sum(r.breakdown.values()))
     with pytest.raises(ConfigError, match="objective"):
         SimConfig(objective="fun")

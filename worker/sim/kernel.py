@@ -161,7 +161,7 @@ N_C = 8
 (F_DT, F_BW, F_MASS, F_LEG, F_TARGET_V, F_HEADING, F_DURATION, F_BASAL, F_ALPHA_ACT) = range(9)
 N_F = 10
 
-MUSCLE_DELAY_CLASS = np.array([2, 2, 2, 1, 0, 0, 0, 0] * 2)  # 0 hip, 1 knee, 2 ankle
+MUSCLE_DELAY_CLASS = np.array([2, 2, 2, 1, 0, 0, 0, 0])  # per leg: 0 hip, 1 knee, 2 ankle
 SOFT_LIMIT_K = 0.3 * 180.0 / np.pi  # 0.3 N·m per degree (Geyer & Herr 2010)
 SOFT_LIMIT_D = 1.0  # N·m·s/rad of damping inside the violated range [ours]
 CONTACT_N = 20.0  # N on a foot that counts as ground contact [ours]
@@ -282,6 +282,13 @@ def run_steps(
     fs = np.empty(nm)
     ls = np.empty(nm)
     u = np.empty(nm)
+    # each muscle's feedback delay in steps, looked up once per call rather than every step
+    mdelay = np.empty(nm, dtype=np.int64)
+    for i in range(nm):
+        cls = MUSCLE_DELAY_CLASS[i]
+        mdelay[i] = (
+            C[C_DELAY_HIP] if cls == 0 else (C[C_DELAY_KNEE] if cls == 1 else C[C_DELAY_ANKLE])
+        )
     for _ in range(n_steps):
         step = int(S[S_STEP])
         if S[S_DONE] != 0.0 or step >= total_steps:
@@ -423,12 +430,7 @@ def run_steps(
             st = leg[s]
             for i in range(nm):
                 k = k0 + i
-                cls = MUSCLE_DELAY_CLASS[k]
-                dl = (
-                    C[C_DELAY_HIP]
-                    if cls == 0
-                    else (C[C_DELAY_KNEE] if cls == 1 else C[C_DELAY_ANKLE])
-                )
+                dl = mdelay[i]
                 r = (step - dl) % nbuf if step >= dl else 0
                 fs[i] = buf_f[k, r]
                 ls[i] = buf_l[k, r]

@@ -158,6 +158,14 @@ class Rollout:
         self.exc = pre.copy()
         self.act = pre.copy()
         self.lce = np.zeros(n)
+        self.fmtu = np.zeros(n)
+        self.fce = np.zeros(n)
+        self.vce = np.zeros(n)
+        self.metab = np.zeros(n)
+        self.tau_m = np.zeros(6)
+        # fibres start in equilibrium in the initial pose; the delay buffers hold that state
+        self.buf_f = np.zeros((n, self.nbuf))
+        self.buf_l = np.zeros((n, self.nbuf))
         for s in range(2):
             base = 6 + s * K.N_SIDE_JOINTS
             qh = d.qpos[tab.qadr[base + K.HIP_FLEX]]
@@ -168,28 +176,8 @@ class Rollout:
                 f0, lopt, lsl, _, _, rho = self.mp[k]
                 lmtu = mu.mtu_length(self.mg[k], lopt, lsl, rho, qh, qk, qa)
                 self.lce[k] = mu.equilibrium_fibre_length(lmtu, self.act[k], f0, lopt, lsl)
-        self.fmtu = np.zeros(n)
-        self.fce = np.zeros(n)
-        self.vce = np.zeros(n)
-        self.metab = np.zeros(n)
-        self.tau_m = np.zeros(6)
-        self.buf_f = np.zeros((n, self.nbuf))
-        self.buf_l = np.zeros((n, self.nbuf))
-        for k in range(n):
-            lopt, lsl, f0 = self.mp[k, mu.P_LOPT], self.mp[k, mu.P_LSLACK], self.mp[k, mu.P_F0]
-            s = k // mu.N_PER_LEG
-            base = 6 + s * K.N_SIDE_JOINTS
-            lmtu = mu.mtu_length(
-                self.mg[k],
-                lopt,
-                lsl,
-                self.mp[k, mu.P_RHO],
-                d.qpos[tab.qadr[base + K.HIP_FLEX]],
-                d.qpos[tab.qadr[base + K.KNEE]],
-                d.qpos[tab.qadr[base + K.ANKLE]],
-            )
-            self.buf_f[k, :] = mu.f_se(lmtu - self.lce[k], lsl, f0) / f0
-            self.buf_l[k, :] = self.lce[k] / lopt
+                self.buf_f[k, :] = mu.f_se(lmtu - self.lce[k], lsl, f0) / f0
+                self.buf_l[k, :] = self.lce[k] / lopt
         self.buf_sig = np.zeros((12, self.nbuf))
         # legs: the lower foot stands; with both down, the front one stands and the rear one is
         # in swing initiation; the other is in swing.
