@@ -71,6 +71,18 @@ def _evaluate(args):
         return 1e6, {"error": f"{type(e).__name__}: {e}"}
 
 
+def _start_metadata(path: Path | None) -> dict:
+    """The metadata of the file a stage starts from ({} for a bare parameter file)."""
+    if path is None:
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    meta = data.get("metadata") if isinstance(data, dict) else None
+    return meta if isinstance(meta, dict) else {}
+
+
 def parse_stages(text: str) -> list[tuple[str, float, int, float]]:
     stages = []
     for part in text.split(","):
@@ -181,6 +193,15 @@ def main(argv: list[str] | None = None) -> int:
             z0 = stage_best[1]
             best_cost, best_metrics = stage_best[0], stage_best[2]
             best_values = space.from_normalized(z0)
+    own_command = "python -m worker.optimize.curriculum " + shlex.join(argv or sys.argv[1:])
+    own_wall = round(time.time() - t0, 1)
+    chain, wall, generations = [own_command], own_wall, sum(s[2] for s in stages)
+    earlier = _start_metadata(a.start)
+    if earlier.get("command"):
+        # the start's own chain comes first: the file then says everything that made it
+        chain = list(earlier.get("chain") or [earlier["command"]]) + chain
+        wall += float(earlier.get("wall_time_s") or 0.0)
+        generations += int(earlier.get("generations") or 0)
     meta = {
         "preset": a.preset,
         "target_speed": target,
@@ -191,11 +212,13 @@ def main(argv: list[str] | None = None) -> int:
         "gait": cfg.gait,
         "objective": stages[-1][0],
         "seed": a.seed,
-        "generations": sum(s[2] for s in stages),
+        "generations": generations,
         "popsize": a.popsize,
         "stages": a.stages,
-        "wall_time_s": round(time.time() - t0, 1),
-        "command": "python -m worker.optimize.curriculum " + shlex.join(argv or sys.argv[1:]),
+        "wall_time_s": round(wall, 1),
+        "stage_wall_time_s": own_wall,
+        "command": " && ".join(chain),
+        "chain": chain,
         "commit": _commit(),
         "cost": best_cost,
         "metrics": best_metrics,
