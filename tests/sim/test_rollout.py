@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 from worker.sim import ParamError, SimConfig, load_params, param_space, simulate
 from worker.sim.config import ConfigError
 
+CONTROLLERS = Path(__file__).resolve().parents[2] / "data" / "controllers"
+
 SHORT = SimConfig(planar=True, duration=0.6)
 SHORT_3D = SimConfig(planar=False, duration=0.4)
 DATA = Path(__file__).parent / "data"
@@ -166,3 +168,21 @@ def test_bootstrap_objective_prefers_walking_on_to_standing():
     assert r.cost == pytest.approx(sum(r.breakdown.values()))
     with pytest.raises(ConfigError, match="objective"):
         SimConfig(objective="fun")
+
+
+def test_paced_objective_is_the_papers_plus_the_distance_shortfall():
+    """The paced cost adds 100 per metre short of (target − 0.05) × T to the paper's terms."""
+    values = load_params(CONTROLLERS / "planar-walk-1.25.json")
+    paper = simulate(values, SimConfig(planar=True, duration=2.0, target_speed=1.25))
+    slow = simulate(
+        values, SimConfig(planar=True, duration=2.0, target_speed=1.25, objective="paced")
+    )
+    fast = simulate(
+        values, SimConfig(planar=True, duration=2.0, target_speed=3.0, objective="paced")
+    )
+    assert slow.breakdown["progress"] == 0.0  # it walks 1.28 m/s
+    assert slow.cost == pytest.approx(paper.cost)
+    distance = fast.metrics["distance_m"]
+    assert fast.breakdown["progress"] == pytest.approx(100.0 * (2.95 * 2.0 - distance))
+    for term in ("effort", "head", "torso", "foot", "fall"):
+        assert term in fast.breakdown

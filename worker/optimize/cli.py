@@ -3,7 +3,7 @@
     gaitlab optimize --preset walk-1.25 --generations N --popsize L --workers W --out DIR
                      [--resume DIR] [--from PARAMS] [--sigma S] [--seed K] [--duration T]
                      [--target-speed V] [--effort metabolic|activation|torque] [--planar]
-                     [--objective paper|bootstrap] [--time-budget S] [--quiet]
+                     [--objective paper|bootstrap|paced] [--time-budget S] [--quiet]
 
 After every generation DIR holds ``checkpoint.bin`` (resume with ``--resume DIR``),
 ``history.json`` (one record per generation) and ``best.json`` (the best parameter set as a
@@ -31,12 +31,12 @@ from worker.optimize.library import REPO_ROOT, write_bytes_atomic, write_json_at
 from worker.optimize.settings import OptimizerSettings, SettingsError
 from worker.optimize.simconfig import config_to_dict, replace_config
 from worker.optimize.warmstart import WarmStartError, adapt_values, load_parameter_set
+from worker.sim import OBJECTIVES
 
 CHECKPOINT_FILE = "checkpoint.bin"
 HISTORY_FILE = "history.json"
 BEST_FILE = "best.json"
 EFFORTS = ("metabolic", "activation", "torque")
-OBJECTIVES = ("paper", "bootstrap")
 #: options that define a run; a resumed run keeps its own
 DEFINING = (
     "preset",
@@ -128,7 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--objective",
         choices=OBJECTIVES,
-        help="the paper's cost (default) or the shaped bootstrap cost that seeds it",
+        help="the paper's cost (default), the shaped bootstrap cost that seeds it, "
+        "or the paper's cost holding the target speed (paced)",
     )
     parser.add_argument("--planar", action="store_true", help="the planar (sagittal) model")
     parser.add_argument(

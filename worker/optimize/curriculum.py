@@ -30,6 +30,7 @@ import cma
 import numpy as np
 
 from worker.sim import (
+    OBJECTIVES,
     PRESETS,
     ConfigError,
     ParamError,
@@ -90,7 +91,7 @@ def parse_stages(text: str) -> list[tuple[str, float, int, float]]:
         if len(bits) != 4:
             raise ValueError(f"--stages: {part!r} is not objective:duration:generations:sigma")
         obj, dur, gens, sig = bits
-        if obj not in ("paper", "bootstrap"):
+        if obj not in OBJECTIVES:
             raise ValueError(f"--stages: unknown objective {obj!r}")
         stages.append((obj, float(dur), int(gens), float(sig)))
     return stages

@@ -5,7 +5,7 @@ no global state beyond per-process caches of the compiled model).
 """
 
 from .body import build_model, build_spec, export_mjcf
-from .config import EFFORTS, GAITS, PRESETS, ConfigError, Preset, SimConfig, preset
+from .config import EFFORTS, GAITS, OBJECTIVES, PRESETS, ConfigError, Preset, SimConfig, preset
 from .params import ParamError, ParamSpace, load_params, param_space, save_params
 from .result import Result
 from .rollout import simulate
@@ -13,6 +13,7 @@ from .rollout import simulate
 __all__ = [
     "EFFORTS",
     "GAITS",
+    "OBJECTIVES",
     "PRESETS",
     "ConfigError",
     "ParamError",

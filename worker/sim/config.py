@@ -13,8 +13,12 @@ GAITS = ("walk", "run")
 #: costs far more than any slowness), a deep local optimum. The bootstrap cost charges a fall
 #: 100 per second lost instead of 100 per 10 ms, and 100 per metre short of 90 % of the target
 #: speed, so walking on until a late fall beats standing; its result seeds a run with the paper's
-#: objective.
-OBJECTIVES = ("paper", "bootstrap")
+#: objective. "paced": the paper's objective plus 100 per metre short of (target − 0.05 m/s) × T,
+#: i.e. the average speed must meet the same bar K_vel sets each step. Under the paper's
+#: objective alone a gait that already walks trades speed for posture and effort (K_vel is
+#: evaluated once a step, K_head and K_torso every 10 ms), drifting well below its target; the
+#: paced objective keeps the paper's terms and holds the target speed.
+OBJECTIVES = ("paper", "bootstrap", "paced")
 EFFORTS = ("metabolic", "activation", "torque")
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)

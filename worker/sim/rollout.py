@@ -34,6 +34,8 @@ EVAL_INTERVAL_S = 0.01  # supplement §4: every 20 physics steps of 0.5 ms
 RECORD_INTERVAL_S = 0.01  # trajectories at 100 Hz
 MAX_EVENTS = 4096
 BOOTSTRAP_SPEED_FRACTION = 0.9  # the bootstrap objective's distance goal, of target speed × T
+PACED_SPEED_MARGIN = 0.05  # m/s: the paced objective's distance goal is (target − this) × T,
+# the edge of K_vel's dead zone
 
 
 @dataclass
@@ -323,6 +325,9 @@ class Rollout:
                 "vel": breakdown["vel"],
                 "progress": 100.0 * shortfall,
             }
+        elif c.objective == "paced":
+            goal = max(0.0, c.target_speed - PACED_SPEED_MARGIN) * c.duration
+            breakdown["progress"] = 100.0 * max(0.0, goal - distance)
         cost = float(sum(breakdown.values()))
         nev = int(S[K.S_NEV])
         ev = self.ev[:nev]
