@@ -12,6 +12,7 @@ from backend import dashboard, meta
 from backend.auth.endpoints import router as auth_router
 from backend.db import Database, database_for
 from backend.events.bus import Listener
+from backend.events.hub import Hub, database_fetch
 from backend.kit import errors
 from backend.kit.context import AppContext
 from backend.queue import TaskQueue
@@ -29,11 +30,19 @@ run, a share token (`gls_…`). Errors are `{"detail": …, "errors": [{"field",
 def create_app(settings: Settings | None = None, db: Database | None = None) -> FastAPI:
     settings = settings or get_settings()
     db = db or database_for(settings)
+    listener = Listener(settings.redis_url, settings.sse_poll_interval_s)
     ctx = AppContext(
         settings=settings,
         db=db,
         queue=TaskQueue(settings),
-        listener=Listener(settings.redis_url, settings.sse_poll_interval_s),
+        listener=listener,
+        # one database reader per watched run, whatever the number of its watchers
+        hub=Hub(
+            database_fetch(db),
+            listener,
+            poll_interval_s=listener.poll_interval_s,
+            ping_interval_s=settings.sse_ping_interval_s,
+        ),
     )
 
     @contextlib.asynccontextmanager
@@ -42,6 +51,7 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
         try:
             yield
         finally:
+            await ctx.hub.stop()
             await ctx.listener.stop()
 
     app = FastAPI(

@@ -1,4 +1,4 @@
-"""What every request handler shares: settings, database, task queue, event listener."""
+"""What every request handler shares: settings, database, task queue, event listener and hub."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from backend.db import Database
 from backend.events.bus import Listener
+from backend.events.hub import Hub
 from backend.queue import TaskQueue
 from backend.settings import Settings
 
@@ -16,3 +17,4 @@ class AppContext:
     db: Database
     queue: TaskQueue
     listener: Listener
+    hub: Hub

@@ -14,9 +14,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
-from starlette.concurrency import run_in_threadpool
 
-from backend.events.store import events_after
 from backend.kit.deps import Ctx, CurrentPrincipal, CurrentUser
 from backend.kit.errors import invalid, not_found
 from backend.models import Run
@@ -33,7 +31,7 @@ from backend.runs.schemas import (
     RunOut,
 )
 from backend.runs.service import RunService, generation_out, run_out
-from backend.runs.state import TERMINAL, Action, RunState
+from backend.runs.state import Action, RunState
 
 router = APIRouter(tags=["runs"])
 
@@ -367,38 +365,11 @@ async def run_events(
     after = last_event_id or 0
     if last_event_id_header and last_event_id_header.strip().isdigit():
         after = max(after, int(last_event_id_header.strip()))
-    settings = ctx.settings
-
-    def fetch(after_seq: int) -> tuple[list[tuple[int, str, dict[str, Any]]], str | None]:
-        with ctx.db.read() as session:
-            # the state first: a terminal state read here has its event in the rows below
-            run = session.get(Run, run_id)
-            state = run.state if run is not None else None
-            rows = [(e.seq, e.kind, e.payload) for e in events_after(session, run_id, after_seq)]
-            return rows, state
-
     yield ServerSentEvent(comment="connected", retry=3000)
-    idle_s = 0.0
-    while True:
-        rows, state = await run_in_threadpool(fetch, after)
-        for seq, kind, payload in rows:
-            after = seq
-            yield ServerSentEvent(id=str(seq), event=kind, data=payload)
-            if kind == "state" and payload.get("state") in TERMINAL:
+    async for event in ctx.hub.watch(run_id, after):
+        if event is None:  # idle for the ping interval
+            if await request.is_disconnected():
                 return
-        if not rows:
-            if state is None:
-                return
-            if state in TERMINAL:
-                # everything up to the terminal state event was delivered before
-                return
-        if await request.is_disconnected():
-            return
-        if rows:
-            idle_s = 0.0
-            continue
-        await ctx.listener.wait(run_id, settings.sse_poll_interval_s)
-        idle_s += settings.sse_poll_interval_s
-        if idle_s >= settings.sse_ping_interval_s:
-            idle_s = 0.0
             yield ServerSentEvent(comment="ping")
+            continue
+        yield ServerSentEvent(id=str(event.seq), event=event.kind, raw_data=event.data)
