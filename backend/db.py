@@ -3,16 +3,22 @@
 SQLite (the embedded default) runs in WAL mode with a busy timeout, and every write transaction
 starts with `BEGIN IMMEDIATE`: a deferred transaction that reads and then writes fails at once
 when another writer committed in between, which concurrent workers would hit constantly.
-PostgreSQL needs none of this; both session factories share one engine there.
+PostgreSQL needs none of this. There the read sessions have an engine of their own, in
+autocommit: a read-only session then costs no BEGIN and no ROLLBACK round trip, and every
+statement still sees what was committed when it started (as under READ COMMITTED). Its pool
+keeps as many connections as the API has threads to use them, and pings a connection before
+use only when it sat idle for a while (a server restart is still noticed, a busy API does not
+pay a round trip per checkout).
 """
 
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from sqlalchemy import MetaData, create_engine, event
+from sqlalchemy import MetaData, create_engine, event, exc
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
 
@@ -52,6 +58,40 @@ def _sqlite_engine(url: str, begin: str) -> Engine:
     return engine
 
 
+# the API runs sync handlers on 40 threads (anyio's default); each holds one read connection
+READ_POOL_SIZE = 20
+READ_POOL_OVERFLOW = 24
+PING_IDLE_S = 2.0  # ping a pooled read connection before use when idle longer than this
+
+
+def _postgres_read_engine(url: str) -> Engine:
+    engine = create_engine(
+        url,
+        isolation_level="AUTOCOMMIT",
+        pool_size=READ_POOL_SIZE,
+        max_overflow=READ_POOL_OVERFLOW,
+        pool_recycle=1800,
+        pool_use_lifo=True,  # the warm connections are reused; the idle ones time out
+    )
+
+    @event.listens_for(engine, "checkin")
+    def _checkin(_dbapi_connection, record):  # type: ignore[no-untyped-def]
+        record.info["returned_at"] = time.monotonic()
+
+    @event.listens_for(engine, "checkout")
+    def _checkout(dbapi_connection, record, _proxy):  # type: ignore[no-untyped-def]
+        if time.monotonic() - record.info.get("returned_at", 0.0) < PING_IDLE_S:
+            return
+        try:
+            cursor = dbapi_connection.cursor()
+            cursor.execute("SELECT 1")
+            cursor.close()
+        except Exception as error:  # the pool reconnects and retries the checkout
+            raise exc.DisconnectionError(str(error)) from error
+
+    return engine
+
+
 class Database:
     """The engines and session factories for one database URL."""
 
@@ -62,9 +102,11 @@ class Database:
             self.engine = _sqlite_engine(url, "BEGIN")
             self.write_engine = _sqlite_engine(url, "BEGIN IMMEDIATE")
         else:
-            self.engine = create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
-            self.write_engine = self.engine
-        self._read = sessionmaker(self.engine, expire_on_commit=False)
+            self.write_engine = create_engine(
+                url, pool_pre_ping=True, pool_size=10, max_overflow=20
+            )
+            self.engine = _postgres_read_engine(url)
+        self._read = sessionmaker(self.engine, expire_on_commit=False, autoflush=False)
         self._write = sessionmaker(self.write_engine, expire_on_commit=False)
         self.on_commit = on_commit
 
