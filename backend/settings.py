@@ -42,6 +42,9 @@ class Settings(BaseSettings):
     recordings_kept: int = 3
     record_every_s: float = 30.0  # the best gait is re-recorded at most this often while running
     warm_up: bool = True  # compile the simulation in the worker's parent before forking
+    # the simulation is throughput work, the API latency work: on a machine both share, the
+    # workers yield the CPU to it (0 = the priority they were started with; 19 the lowest)
+    worker_nice: int = Field(default=10, ge=0, le=19)
 
     # watchdog
     watchdog_interval_s: float = 10.0

@@ -105,6 +105,23 @@ log = get_logger("gaitlab.worker")
 
 
 @worker_init.connect
+def _lower_priority(**_kwargs: object) -> None:
+    """Run the worker (and the pool it forks, which inherits it) at GAITLAB_WORKER_NICE.
+
+    Simulating is throughput work and answering the API latency work; where both share the
+    cores, the API's requests and event streams should not queue behind a rollout. A worker
+    alone on its machine loses nothing: niceness only matters when something else wants the
+    CPU. The priority is only ever lowered (raising it needs privileges)."""
+    target = get_settings().worker_nice
+    try:
+        current = os.getpriority(os.PRIO_PROCESS, 0)
+        if target > current:
+            os.setpriority(os.PRIO_PROCESS, 0, target)
+    except OSError as exc:
+        log.warning("could not lower the worker's priority: %s", exc)
+
+
+@worker_init.connect
 def _warm_up(**_kwargs: object) -> None:
     """Import the science and compile the simulation (numba, the models) once in the parent,
     before the pool forks: every pool process, and every recycled one, then starts warm."""
