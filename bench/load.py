@@ -73,6 +73,9 @@ class Watcher:
 class Poll:
     latencies: dict[str, list[float]] = field(default_factory=dict)
     failures: dict[str, int] = field(default_factory=dict)
+    slowest: list[tuple[float, float, str]] = field(default_factory=list)  # (s, at, endpoint)
+    measuring: bool = False  # False during the warm-up
+    warmup: list[float] = field(default_factory=list)
 
 
 async def watch(
@@ -161,9 +164,16 @@ async def poll(
             ok = response.status_code < 400
         except httpx.HTTPError:
             ok = False
-        out.latencies.setdefault(name, []).append(time.perf_counter() - start)
-        if not ok:
-            out.failures[name] = out.failures.get(name, 0) + 1
+        took = time.perf_counter() - start
+        if not out.measuring:
+            out.warmup.append(took)
+        else:
+            out.latencies.setdefault(name, []).append(took)
+            out.slowest.append((took, time.time(), name))
+            if len(out.slowest) > 200:
+                out.slowest = sorted(out.slowest, reverse=True)[:20]
+            if not ok:
+                out.failures[name] = out.failures.get(name, 0) + 1
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(stop.wait(), rng.uniform(0.5, 1.5) * interval_s)
 
@@ -280,6 +290,7 @@ def make_stack(args: argparse.Namespace) -> Stack:
 
 
 def persisted_events(url: str, run_ids: list[int]) -> dict[int, list[tuple[int, str, float]]]:
+    """Each run's events up to its terminal state event (what its stream delivers)."""
     from sqlalchemy import select
 
     from backend.db import Database
@@ -289,15 +300,20 @@ def persisted_events(url: str, run_ids: list[int]) -> dict[int, list[tuple[int, 
     try:
         with db.read() as session:
             rows = session.execute(
-                select(Event.run_id, Event.seq, Event.kind, Event.created_at)
+                select(Event.run_id, Event.seq, Event.kind, Event.created_at, Event.payload)
                 .where(Event.run_id.in_(run_ids))
                 .order_by(Event.run_id, Event.seq)
             ).all()
     finally:
         db.dispose()
     out: dict[int, list[tuple[int, str, float]]] = {rid: [] for rid in run_ids}
-    for run_id, seq, kind, created in rows:
+    ended: set[int] = set()
+    for run_id, seq, kind, created, payload in rows:
+        if run_id in ended:  # after the terminal state (a late recording): streams end before
+            continue
         out[run_id].append((seq, kind, created.timestamp()))
+        if kind == "state" and payload.get("state") in ("COMPLETED", "CANCELLED", "FAILED"):
+            ended.add(run_id)
     return out
 
 
@@ -373,6 +389,8 @@ async def scenario(args: argparse.Namespace, base: str, token: str, history_run:
             )
             for k in range(args.pollers)
         ]
+        await asyncio.sleep(args.warmup)  # streams opening, pools filling, caches empty
+        polls.measuring = True
         await asyncio.sleep(args.duration)
         stop_poll.set()
         await asyncio.gather(*poll_tasks)
@@ -487,8 +505,31 @@ def run_bench(args: argparse.Namespace) -> dict[str, Any]:
 
         thread = threading.Thread(target=sample_loop, daemon=True)
         thread.start()
-        started = time.perf_counter()
+        profiler = None
+        if args.profile:  # py-spy (pip install py-spy) samples the API during the load
+            profiler = subprocess.Popen(
+                [
+                    "py-spy",
+                    "record",
+                    "--pid",
+                    str(api.pid),
+                    "--subprocesses",
+                    "--rate",
+                    "50",
+                    "--duration",
+                    str(int(args.warmup + args.duration) + 2),
+                    "--format",
+                    "raw",
+                    "--output",
+                    str(args.profile),
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        started, load_clock = time.perf_counter(), time.time()
         outcome = asyncio.run(scenario(args, base, token, history_run))
+        if profiler is not None:
+            profiler.wait(60)
         elapsed = time.perf_counter() - started
         sampling = False
         thread.join()
@@ -523,6 +564,16 @@ def run_bench(args: argparse.Namespace) -> dict[str, Any]:
                 "max_ms": 1000 * max(values),
             }
             for name, values in polls.latencies.items()
+        },
+        "slowest": [
+            (round(1000 * took, 1), round(at - load_clock, 2), name)
+            for took, at, name in sorted(polls.slowest, reverse=True)[:20]
+        ],
+        "warmup_ms": {
+            "n": len(polls.warmup),
+            "p50": 1000 * percentile(polls.warmup, 0.5),
+            "p99": 1000 * percentile(polls.warmup, 0.99),
+            "max": 1000 * max(polls.warmup, default=float("nan")),
         },
         "all_reads_p99_ms": 1000
         * percentile([v for values in polls.latencies.values() for v in values], 0.99),
@@ -577,6 +628,11 @@ def report(r: dict[str, Any]) -> None:
             f"{e['max_ms']:.1f}",
         )
     console.print(table)
+    w = r["warmup_ms"]
+    console.print(
+        f"not in the table: the first {a['warmup']:g} s of polling (streams opening, pools "
+        f"filling), n={w['n']}, p50 {w['p50']:.1f} ms, p99 {w['p99']:.1f} ms, max {w['max']:.1f} ms"
+    )
     d = r["delivery"]
     ok = d["complete"] == r["watchers"] and r["unfinished_watchers"] == 0
     events = Table(title="event delivery")
@@ -616,7 +672,8 @@ def main() -> None:
     p.add_argument(
         "--poll-interval", type=float, default=1.0, help="seconds between a client's requests"
     )
-    p.add_argument("--duration", type=float, default=60.0, help="seconds of load")
+    p.add_argument("--duration", type=float, default=60.0, help="seconds of measured load")
+    p.add_argument("--warmup", type=float, default=5.0, help="seconds of load not measured")
     p.add_argument("--drain-timeout", type=float, default=60.0)
     p.add_argument("--workers", type=int, default=2, help="Celery worker processes")
     p.add_argument("--worker-nice", type=int, default=None, help="GAITLAB_WORKER_NICE for them")
@@ -630,6 +687,7 @@ def main() -> None:
     p.add_argument("--reconnect-fraction", type=float, default=0.1)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--json", type=Path, help="also write the results here")
+    p.add_argument("--profile", type=Path, help="py-spy's collapsed stacks of the API, here")
     args = p.parse_args()
     args.watchers = max(1, min(args.watchers, 2000))
     args.pollers = max(0, min(args.pollers, 500))
