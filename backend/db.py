@@ -5,10 +5,11 @@ starts with `BEGIN IMMEDIATE`: a deferred transaction that reads and then writes
 when another writer committed in between, which concurrent workers would hit constantly.
 PostgreSQL needs none of this. There the read sessions have an engine of their own, in
 autocommit: a read-only session then costs no BEGIN and no ROLLBACK round trip, and every
-statement still sees what was committed when it started (as under READ COMMITTED). Its pool
-keeps as many connections as the API has threads to use them, and pings a connection before
-use only when it sat idle for a while (a server restart is still noticed, a busy API does not
-pay a round trip per checkout).
+statement still sees what was committed when it started (as under READ COMMITTED); it pings a
+connection before use only when it sat idle for a while (a server restart is still noticed, a
+busy API does not pay a round trip per checkout). On both, the read pool keeps as many
+connections as the API has threads to use them, so a burst of requests neither waits for a
+connection nor opens and closes overflow ones.
 """
 
 from __future__ import annotations
@@ -35,11 +36,17 @@ class Base(DeclarativeBase):
     metadata = MetaData(naming_convention=NAMING_CONVENTION)
 
 
-def _sqlite_engine(url: str, begin: str) -> Engine:
+# the API runs sync handlers on 40 threads (anyio's default); each holds one read connection
+READ_POOL_SIZE = 20
+READ_POOL_OVERFLOW = 24
+PING_IDLE_S = 2.0  # ping a pooled read connection before use when idle longer than this
+
+
+def _sqlite_engine(url: str, begin: str, **pool: int) -> Engine:
     parsed = make_url(url)
     if parsed.database and parsed.database != ":memory:":
         Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
-    engine = create_engine(url, connect_args={"timeout": 60, "check_same_thread": False})
+    engine = create_engine(url, connect_args={"timeout": 60, "check_same_thread": False}, **pool)
 
     @event.listens_for(engine, "connect")
     def _connect(dbapi_connection, _record):  # type: ignore[no-untyped-def]
@@ -56,12 +63,6 @@ def _sqlite_engine(url: str, begin: str) -> Engine:
         conn.exec_driver_sql(begin)
 
     return engine
-
-
-# the API runs sync handlers on 40 threads (anyio's default); each holds one read connection
-READ_POOL_SIZE = 20
-READ_POOL_OVERFLOW = 24
-PING_IDLE_S = 2.0  # ping a pooled read connection before use when idle longer than this
 
 
 def _postgres_read_engine(url: str) -> Engine:
@@ -99,7 +100,9 @@ class Database:
         self.url = url
         self.is_sqlite = url.startswith("sqlite")
         if self.is_sqlite:
-            self.engine = _sqlite_engine(url, "BEGIN")
+            self.engine = _sqlite_engine(
+                url, "BEGIN", pool_size=READ_POOL_SIZE, max_overflow=READ_POOL_OVERFLOW
+            )
             self.write_engine = _sqlite_engine(url, "BEGIN IMMEDIATE")
         else:
             self.write_engine = create_engine(
