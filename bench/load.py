@@ -3,8 +3,8 @@
 Starts the whole stack on loopback: a throwaway PostgreSQL database on 127.0.0.1:5432 and the
 Redis broker on 127.0.0.1:6379 (or, with --embedded, SQLite and the filesystem broker), the API
 as a uvicorn subprocess and two Celery workers, each optimizing for real. The database is first
-filled with 200 finished runs, one of them with a 5,000-generation history. Then, for about a
-minute, `--watchers` clients follow the live runs' event streams (a tenth of them drop their
+filled with 200 finished runs, one of them with a 5,000-generation history. Then, for a minute
+(after `--warmup` seconds that are reported apart), `--watchers` clients follow the live runs' event streams (a tenth of them drop their
 connection once and resume with Last-Event-ID) and `--pollers` clients poll the read API as the
 dashboard does (each one request per `--poll-interval` seconds, on average). At the end the runs
 are cancelled, which ends every stream, and the bench reports:
