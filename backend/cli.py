@@ -4,6 +4,7 @@ gaitlab up                      API + worker + watchdog on the embedded default
 gaitlab api | worker | migrate  the pieces one at a time (docker-compose uses these)
 gaitlab submit / runs / watch / pause / resume / cancel / download   through the API
 gaitlab admin users | create-user NAME | token NAME
+gaitlab backup FILE | restore FILE   a consistent copy of the database, and back
 gaitlab simulate | model | optimize | report    the science (see their --help)
 """
 
@@ -223,6 +224,28 @@ def cmd_admin(args: argparse.Namespace) -> int:
         database.dispose()
 
 
+def cmd_backup(args: argparse.Namespace) -> int:
+    from backend import backup
+    from backend.settings import get_settings
+
+    try:
+        print(backup.backup(str(get_settings().database_url), Path(args.file), force=args.force))
+    except backup.BackupError as exc:
+        return fail(f"backup: {exc}", 1)
+    return 0
+
+
+def cmd_restore(args: argparse.Namespace) -> int:
+    from backend import backup
+    from backend.settings import get_settings
+
+    try:
+        print(backup.restore(Path(args.file), str(get_settings().database_url), force=args.force))
+    except backup.BackupError as exc:
+        return fail(f"restore: {exc}", 1)
+    return 0
+
+
 # ---------------------------------------------------------------------- through the API
 def api_client(args: argparse.Namespace) -> Any:
     from backend.client import Client
@@ -440,6 +463,22 @@ def build_parser() -> Parser:
     q.add_argument("name")
     q.add_argument("--label", default="created with gaitlab admin")
     p.set_defaults(func=cmd_admin)
+
+    p = sub.add_parser(
+        "backup", help="write a consistent copy of the database to FILE (while it runs)"
+    )
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    p.set_defaults(func=cmd_backup)
+
+    p = sub.add_parser(
+        "restore", help="replace the database by the backup FILE (API and workers stopped)"
+    )
+    p.add_argument("file", metavar="FILE")
+    p.add_argument(
+        "--force", action="store_true", help="replace a database that holds users or runs"
+    )
+    p.set_defaults(func=cmd_restore)
 
     p = sub.add_parser("presets", help="list the presets")
     p.set_defaults(func=cmd_presets)
