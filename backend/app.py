@@ -12,8 +12,10 @@ from backend import dashboard, meta
 from backend.auth.endpoints import router as auth_router
 from backend.db import Database, database_for
 from backend.events.bus import Listener
-from backend.kit import errors
+from backend.kit import errors, redact
 from backend.kit.context import AppContext
+from backend.kit.limits import BodyLimit
+from backend.kit.ratelimit import limiter_for
 from backend.queue import TaskQueue
 from backend.runs.endpoints import router as runs_router
 from backend.settings import Settings, get_settings
@@ -34,10 +36,12 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
         db=db,
         queue=TaskQueue(settings),
         listener=Listener(settings.redis_url, settings.sse_poll_interval_s),
+        run_limiter=limiter_for(settings.run_create_limit, settings.redis_url),
     )
 
     @contextlib.asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        redact.install(handlers=True)  # the server has configured its logging by now
         await ctx.listener.start()
         try:
             yield
@@ -52,10 +56,10 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
         docs_url="/docs",
         redoc_url=None,
         lifespan=lifespan,
-        max_body_size=settings.max_body_bytes,
     )
     app.state.ctx = ctx
     errors.install(app)
+    redact.install()
 
     api = APIRouter(prefix="/api")
     api.include_router(meta.router)
@@ -64,7 +68,9 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
     api.include_router(shares_router)
     app.include_router(api)
 
-    dashboard.install(app)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    # after the body limit, so that its security headers are on the limit's refusals too
+    dashboard.install(app, hsts=(settings.public_url or "").startswith("https://"))
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -25,6 +25,14 @@ PAGE_HEADERS = {
     "Referrer-Policy": "no-referrer",
     "Cache-Control": "no-cache",
 }
+# JSON and event streams: nothing in them is to be rendered, framed or cached on the way
+API_HEADERS = {
+    "Content-Security-Policy": "default-src 'none'; frame-ancestors 'none'",
+    "X-Frame-Options": "DENY",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+    "Cache-Control": "no-store",
+}
 # the interactive API docs load Swagger UI's own assets
 DOCS_PATHS = ("/docs", "/redoc")
 
@@ -37,7 +45,7 @@ def plotly_js() -> Path | None:
     return path if path.exists() else None
 
 
-def install(app: FastAPI) -> None:
+def install(app: FastAPI, *, hsts: bool = False) -> None:
     async def page(request: Request) -> Response:
         if not INDEX.exists():
             return PlainTextResponse("the dashboard is not installed (frontend/index.html)", 404)
@@ -63,7 +71,15 @@ def install(app: FastAPI) -> None:
         path = request.url.path
         response.headers.setdefault("X-Content-Type-Options", "nosniff")
         response.headers.setdefault("Referrer-Policy", "no-referrer")
-        if not path.startswith("/api/") and not path.startswith(DOCS_PATHS):
-            for key, value in PAGE_HEADERS.items():
-                response.headers.setdefault(key, value)
+        response.headers.setdefault("X-Frame-Options", "DENY")
+        if hsts:  # served over https (GAITLAB_PUBLIC_URL): browsers keep to https
+            response.headers.setdefault("Strict-Transport-Security", "max-age=31536000")
+        if path.startswith("/api/"):
+            extra = API_HEADERS
+        elif path.startswith(DOCS_PATHS):
+            extra = {}
+        else:
+            extra = PAGE_HEADERS
+        for key, value in extra.items():
+            response.headers.setdefault(key, value)
         return response

@@ -10,10 +10,11 @@ from typing import Any
 
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel
 from sqlalchemy import text
 
 from backend.kit.deps import Ctx
-from backend.kit.errors import not_found
+from backend.kit.errors import not_found, responses
 from backend.presets import PRESETS
 from backend.version import code_version
 
@@ -24,7 +25,17 @@ NOTICE = DATA / "reference" / "NOTICE.md"
 UNITS = {"grf_vertical_bw": "body weights"}
 
 
-@router.get("/health")
+class Health(BaseModel):
+    status: str
+    database: str
+    version: str
+
+
+@router.get(
+    "/health",
+    response_model=Health,
+    responses={503: {"model": Health, "description": "the database does not answer"}},
+)
 def health(ctx: Ctx) -> JSONResponse:
     status, database = "ok", "ok"
     try:
@@ -67,6 +78,6 @@ def _bands() -> dict[str, Any]:
     }
 
 
-@router.get("/reference/bands")
+@router.get("/reference/bands", responses=responses(404))
 def reference_bands() -> dict[str, Any]:
     return _bands()

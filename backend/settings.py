@@ -7,12 +7,31 @@ Production sets `GAITLAB_DATABASE_URL=postgresql+psycopg://…` and `GAITLAB_BRO
 from __future__ import annotations
 
 import functools
+import re
 from pathlib import Path
+from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1"}
+RATE = re.compile(r"^\s*(\d+)\s*/\s*(\d*\.?\d*)\s*(s|sec|second|m|min|minute|h|hour)s?\s*$")
+UNIT_S = {"s": 1, "sec": 1, "second": 1, "m": 60, "min": 60, "minute": 60, "h": 3600, "hour": 3600}
+
+
+def parse_rate(text: str) -> tuple[int, float] | None:
+    """`"30/minute"` → (30, 60.0): at most 30 in any 60 s; also `"5/10s"`, `"100/hour"`.
+    `"off"` (or `"0/minute"`) → None: no limit."""
+    if text.strip().lower() in ("off", "none", ""):
+        return None
+    match = RATE.match(text.lower())
+    if match is None:
+        raise ValueError(f"expected a rate like '30/minute' or '5/10s' or 'off', got {text!r}")
+    count, multiple, unit = match.groups()
+    window = float(multiple or 1) * UNIT_S[unit]
+    if window <= 0:
+        raise ValueError(f"the window of {text!r} is empty")
+    return (int(count), window) if int(count) > 0 else None
 
 
 class Settings(BaseSettings):
@@ -31,6 +50,12 @@ class Settings(BaseSettings):
     secret_key: str | None = None  # alternative proof that auth was configured on purpose
     cors_origins: list[str] = Field(default_factory=list)
     max_body_bytes: int = 1 << 20
+    # runs one API token may create (POST /api/runs and clones) in a sliding window; held in
+    # Redis when redis_url is set (so it holds across API processes), else in the process
+    run_create_rate: str = "30/minute"
+    # who may read a run: its owner (and admins, and its share links), or every signed-in
+    # user ("lab"); changing a run is always for its owner or an admin
+    run_visibility: Literal["owner", "lab"] = "owner"
 
     # worker
     queue: str = "gaitlab"  # the Celery queue runs are dispatched on
@@ -50,6 +75,16 @@ class Settings(BaseSettings):
     # events
     sse_poll_interval_s: float = 0.5  # database polling when no Redis wakes the listener
     sse_ping_interval_s: float = 15.0
+
+    @field_validator("run_create_rate")
+    @classmethod
+    def _rate(cls, value: str) -> str:
+        parse_rate(value)
+        return value
+
+    @property
+    def run_create_limit(self) -> tuple[int, float] | None:
+        return parse_rate(self.run_create_rate)
 
     @model_validator(mode="after")
     def _defaults(self) -> Settings:

@@ -14,7 +14,13 @@ import time
 import uuid
 
 from celery import Celery
-from celery.signals import worker_init, worker_ready, worker_shutdown
+from celery.signals import (
+    after_setup_logger,
+    after_setup_task_logger,
+    worker_init,
+    worker_ready,
+    worker_shutdown,
+)
 from celery.utils.log import get_logger
 from kombu.exceptions import ChannelError
 from kombu.transport import filesystem
@@ -143,3 +149,15 @@ def _start_watchdog(sender: object = None, **_kwargs: object) -> None:
 def _stop_watchdog(**_kwargs: object) -> None:
     for watchdog in _watchdogs:
         watchdog.stop()  # type: ignore[attr-defined]
+
+
+@after_setup_logger.connect
+@after_setup_task_logger.connect
+def _redact_logs(logger: object = None, **_kwargs: object) -> None:
+    """No token or URL password in the worker's log lines (backend.kit.redact)."""
+    from backend.kit import redact
+
+    redact.install(handlers=True)
+    for handler in getattr(logger, "handlers", []):
+        if redact.FILTER not in handler.filters:
+            handler.addFilter(redact.FILTER)

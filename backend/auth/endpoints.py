@@ -9,8 +9,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 
 from backend.auth import service
-from backend.kit.deps import AdminUser, Ctx, CurrentUser
-from backend.kit.errors import invalid, not_found
+from backend.kit.deps import AdminUser, Ctx, CurrentUser, ItemId
+from backend.kit.errors import USER, invalid, not_found, responses
 from backend.models import User
 
 router = APIRouter(tags=["users"])
@@ -61,12 +61,12 @@ class TokenList(BaseModel):
     items: list[TokenOut]
 
 
-@router.get("/me", response_model=UserOut)
+@router.get("/me", response_model=UserOut, responses=responses(401, 403))
 def me(user: CurrentUser) -> UserOut:
     return UserOut.model_validate(user, from_attributes=True)
 
 
-@router.post("/users", status_code=201, response_model=UserCreated)
+@router.post("/users", status_code=201, response_model=UserCreated, responses=USER)
 def create_user(body: UserCreate, ctx: Ctx, _admin: AdminUser) -> UserCreated:
     with ctx.db.write() as session:
         try:
@@ -78,29 +78,34 @@ def create_user(body: UserCreate, ctx: Ctx, _admin: AdminUser) -> UserCreated:
     return UserCreated(user=out, token=secret)
 
 
-@router.get("/users", response_model=UserList)
+@router.get("/users", response_model=UserList, responses=responses(401, 403))
 def list_users(ctx: Ctx, _admin: AdminUser) -> UserList:
     with ctx.db.read() as session:
         users = session.scalars(select(User).order_by(User.id)).all()
         return UserList(items=[UserOut.model_validate(u, from_attributes=True) for u in users])
 
 
-@router.post("/tokens", status_code=201, response_model=TokenCreated)
+@router.post("/tokens", status_code=201, response_model=TokenCreated, responses=USER)
 def create_token(ctx: Ctx, user: CurrentUser, body: TokenCreate | None = None) -> TokenCreated:
     with ctx.db.write() as session:
         row, secret = service.issue_token(session, user, (body or TokenCreate()).name)
         return TokenCreated(id=row.id, name=row.name, token=secret, created_at=row.created_at)
 
 
-@router.get("/tokens", response_model=TokenList)
+@router.get("/tokens", response_model=TokenList, responses=responses(401, 403))
 def list_tokens(ctx: Ctx, user: CurrentUser) -> TokenList:
     with ctx.db.read() as session:
         rows = service.list_tokens(session, user)
         return TokenList(items=[TokenOut.model_validate(r, from_attributes=True) for r in rows])
 
 
-@router.delete("/tokens/{token_id}", status_code=204, response_class=Response)
-def revoke_token(token_id: int, ctx: Ctx, user: CurrentUser) -> Response:
+@router.delete(
+    "/tokens/{token_id}",
+    status_code=204,
+    response_class=Response,
+    responses=responses(401, 403, 404, 422),
+)
+def revoke_token(token_id: ItemId, ctx: Ctx, user: CurrentUser) -> Response:
     with ctx.db.write() as session:
         if not service.revoke_token(session, user, token_id):
             raise not_found("token")

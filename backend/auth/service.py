@@ -9,7 +9,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.auth import tokens
-from backend.models import ApiToken, ShareLink, User, utcnow
+from backend.models import ApiToken, Run, ShareLink, User, utcnow
 
 LAST_USED_RESOLUTION = dt.timedelta(minutes=1)
 
@@ -33,13 +33,21 @@ class Principal:
     def is_admin(self) -> bool:
         return self.user is not None and self.user.is_admin
 
-    def can_read(self, run_id: int) -> bool:
+    def can_read(self, run: Run, visibility: str = "owner") -> bool:
+        """A share link reads its run; a user reads what `user_may_read` allows."""
         if self.user is not None:
-            return True
-        return self.share is not None and self.share.run_id == run_id
+            return user_may_read(self.user, run, visibility)
+        return self.share is not None and self.share.run_id == run.id
 
-    def can_change(self, owner_id: int) -> bool:
-        return self.user is not None and (self.user.is_admin or self.user.id == owner_id)
+
+def user_may_read(user: User, run: Run, visibility: str = "owner") -> bool:
+    """Owners are isolated from each other: a run is read by its owner and the admins, or by
+    every user when the service is configured for a lab that shares its runs ("lab")."""
+    return visibility == "lab" or user.is_admin or user.id == run.owner_id
+
+
+def user_may_change(user: User, run: Run) -> bool:
+    return user.is_admin or user.id == run.owner_id
 
 
 class NameTaken(Exception):

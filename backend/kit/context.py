@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from backend.db import Database
 from backend.events.bus import Listener
+from backend.kit.ratelimit import Limiter
 from backend.queue import TaskQueue
 from backend.settings import Settings
 
@@ -16,3 +17,4 @@ class AppContext:
     db: Database
     queue: TaskQueue
     listener: Listener
+    run_limiter: Limiter  # runs created per API token

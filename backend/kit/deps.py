@@ -4,14 +4,18 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, Path, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from backend.auth import service as auth
 from backend.auth.service import Principal
 from backend.kit.context import AppContext
-from backend.kit.errors import ApiError, forbidden
+from backend.kit.errors import MAX_ID, ApiError, forbidden, unauthorized
+from backend.kit.ratelimit import retry_after
 from backend.models import User
+
+RunId = Annotated[int, Path(ge=1, le=MAX_ID, description="the run's id")]
+ItemId = Annotated[int, Path(ge=1, le=MAX_ID)]
 
 bearer = HTTPBearer(auto_error=False, description="an API token (gla_…) or a share token (gls_…)")
 
@@ -38,11 +42,11 @@ def get_principal(
 ) -> Principal:
     secret = _secret(request, credentials)
     if not secret:
-        raise ApiError(401, "missing credential: send Authorization: Bearer <token>")
+        raise unauthorized("missing credential: send Authorization: Bearer <token>")
     with ctx.db.read() as session:
         principal = auth.authenticate(session, secret)
     if principal is None:
-        raise ApiError(401, "invalid or revoked token")
+        raise unauthorized("invalid or revoked token")
     if principal.needs_touch and principal.token_id is not None:
         with ctx.db.write() as session:
             auth.touch_token(session, principal.token_id)
@@ -68,3 +72,18 @@ def get_admin(user: CurrentUser) -> User:
 
 
 AdminUser = Annotated[User, Depends(get_admin)]
+
+
+def take_run_slot(ctx: AppContext, principal: Principal) -> None:
+    """Count a run created with this API token; 429 with Retry-After past the rate limit."""
+    wait_s = ctx.run_limiter.hit(f"runs:token:{principal.token_id}")
+    if wait_s is None:
+        return
+    limit = ctx.settings.run_create_limit
+    per = f" (at most {limit[0]} per {limit[1]:g} s)" if limit else ""
+    seconds = retry_after(wait_s)
+    raise ApiError(
+        429,
+        f"too many runs created with this token{per}; retry in {seconds} s",
+        headers={"Retry-After": seconds},
+    )

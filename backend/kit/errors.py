@@ -7,15 +7,88 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+MAX_ID = 2**31 - 1  # ids and indices are 32-bit INTEGER columns on every backend
+
+
+class FieldError(BaseModel):
+    field: str
+    reason: str
+
+
+class ErrorBody(BaseModel):
+    """Every error response: a sentence, and the fields it concerns (empty when none)."""
+
+    detail: str
+    errors: list[FieldError]
+
+
+DESCRIPTIONS = {
+    401: "missing, invalid or revoked credential",
+    403: "not allowed (a share token, or not the run's owner or an admin)",
+    404: "not found (also a run the credential may not read)",
+    409: "the run's state forbids the action",
+    422: "invalid input: a field, a query parameter, or a body over the size limit",
+    429: "too many runs created with this token; retry after Retry-After seconds",
+}
+
+
+def responses(*codes: int, as_json: bool = False) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI `responses=` entries for the error codes an endpoint can answer with.
+
+    `as_json` is for endpoints whose success is not JSON (the event stream): FastAPI would
+    document their errors under the success's media type, so they name ErrorBody's schema
+    under application/json themselves (some other endpoint puts ErrorBody in the components).
+    """
+    out: dict[int | str, dict[str, Any]] = {}
+    for code in codes:
+        entry: dict[str, Any] = {"description": DESCRIPTIONS[code]}
+        if as_json:
+            schema = {"$ref": "#/components/schemas/ErrorBody"}
+            entry["content"] = {"application/json": {"schema": schema}}
+        else:
+            entry["model"] = ErrorBody
+        if code == 429:
+            entry["headers"] = {
+                "Retry-After": {
+                    "description": "seconds until a run can be created again",
+                    "required": True,
+                    "schema": {"type": "integer", "minimum": 1},
+                }
+            }
+        if code == 401:
+            entry["headers"] = {
+                "WWW-Authenticate": {"required": True, "schema": {"type": "string"}}
+            }
+        out[code] = entry
+    return out
+
+
+# the error codes of the common kinds of endpoint
+READ = responses(401, 404, 422)  # a run's data: an API token or its share token
+USER = responses(401, 403, 422)  # an API token (a share token gets 403)
+OWNER = responses(401, 403, 404, 422)  # a run's owner or an admin
 
 
 class ApiError(Exception):
-    def __init__(self, status: int, detail: str, errors: list[dict[str, str]] | None = None):
+    def __init__(
+        self,
+        status: int,
+        detail: str,
+        errors: list[dict[str, str]] | None = None,
+        headers: dict[str, str] | None = None,
+    ):
         super().__init__(detail)
         self.status = status
         self.detail = detail
         self.errors = errors or []
+        self.headers = headers
+
+
+def unauthorized(detail: str) -> ApiError:
+    return ApiError(401, detail, headers={"WWW-Authenticate": "Bearer"})
 
 
 def not_found(what: str = "run") -> ApiError:
@@ -53,15 +126,31 @@ def body(detail: str, errors: list[dict[str, str]] | None = None) -> dict[str, A
 def install(app: FastAPI) -> None:
     @app.exception_handler(ApiError)
     async def _api_error(_request: Request, exc: ApiError) -> JSONResponse:
-        return JSONResponse(body(exc.detail, exc.errors), status_code=exc.status)
+        return JSONResponse(
+            body(exc.detail, exc.errors), status_code=exc.status, headers=exc.headers
+        )
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_request: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = [{"field": _field(e.get("loc", ())), "reason": _reason(e)} for e in exc.errors()]
+        errors = [
+            {
+                "field": "body" if e.get("type") == "json_invalid" else _field(e.get("loc", ())),
+                "reason": _reason(e),
+            }
+            for e in exc.errors()
+        ]
         detail = "; ".join(f"{e['field']}: {e['reason']}" for e in errors) or "invalid input"
         return JSONResponse(body(detail, errors), status_code=422)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        if exc.status_code == 400:  # only FastAPI's own "error parsing the body" (not UTF-8)
+            reason = "could not be read as a JSON document"
+            errors = [{"field": "body", "reason": reason}]
+            return JSONResponse(body(f"body: {reason}", errors), status_code=422)
         detail = exc.detail if isinstance(exc.detail, str) else "error"
-        return JSONResponse(body(detail), status_code=exc.status_code, headers=exc.headers)
+        return JSONResponse(
+            body(detail, getattr(exc, "errors", None)),
+            status_code=exc.status_code,
+            headers=exc.headers,
+        )

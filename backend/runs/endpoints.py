@@ -6,19 +6,20 @@ import csv
 import gzip
 import io
 import json
+import re
 import threading
 from collections import OrderedDict
 from collections.abc import AsyncIterator
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, Header, Query, Request, Response
+from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.responses import JSONResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from starlette.concurrency import run_in_threadpool
 
 from backend.events.store import events_after
-from backend.kit.deps import Ctx, CurrentPrincipal, CurrentUser
-from backend.kit.errors import invalid, not_found
+from backend.kit.deps import Ctx, CurrentPrincipal, CurrentUser, RunId, take_run_slot
+from backend.kit.errors import MAX_ID, READ, USER, invalid, not_found, responses
 from backend.models import Run
 from backend.runs import repository
 from backend.runs.schemas import (
@@ -37,28 +38,32 @@ from backend.runs.state import TERMINAL, Action, RunState
 
 router = APIRouter(tags=["runs"])
 
+DECIMAL = re.compile(r"[0-9]{1,10}")
+CREATE = responses(401, 403, 422, 429)
+ACT = responses(401, 403, 404, 409, 422)
+
 
 def _service(ctx: Ctx) -> RunService:
-    return RunService(ctx.db, ctx.queue)
+    return RunService(ctx.db, ctx.queue, visibility=ctx.settings.run_visibility)
 
 
 def readable_run(ctx: Ctx, principal: CurrentPrincipal, run_id: int) -> Run:
-    """The run if the principal may read it; 404 otherwise (a share link hides other runs)."""
-    if not principal.can_read(run_id):
-        raise not_found()
+    """The run if the principal may read it; 404 otherwise (a share link, and another owner,
+    cannot tell a run they may not read from one that does not exist)."""
     with ctx.db.read() as session:
         run = repository.get_run(session, run_id)
-    if run is None:
+    if run is None or not principal.can_read(run, ctx.settings.run_visibility):
         raise not_found()
     return run
 
 
-@router.post("/runs", status_code=201, response_model=RunOut)
-def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser) -> RunOut:
+@router.post("/runs", status_code=201, response_model=RunOut, responses=CREATE)
+def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser, principal: CurrentPrincipal) -> RunOut:
+    take_run_slot(ctx, principal)
     return run_out(_service(ctx).create(user, body))
 
 
-@router.get("/runs", response_model=RunList)
+@router.get("/runs", response_model=RunList, responses=USER)
 def list_runs(
     ctx: Ctx,
     user: CurrentUser,
@@ -84,7 +89,7 @@ def list_runs(
         "-target_speed",
     ] = "-created_at",
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_ID)] = 0,
 ) -> Response:
     from sqlalchemy import select
 
@@ -96,9 +101,12 @@ def list_runs(
             owner_id = user.id
         elif owner:
             owner_id = session.scalar(select(User.id).where(User.name == owner))
-            if owner_id is None:
-                empty = RunList(items=[], total=0, limit=limit, offset=offset)
-                return Response(empty.model_dump_json(), media_type="application/json")
+        sees_all = user.is_admin or ctx.settings.run_visibility == "lab"
+        if not sees_all and owner_id is None and not owner:
+            owner_id = user.id  # owners are isolated: a user lists their own runs
+        if (owner and owner_id is None) or (not sees_all and owner_id != user.id):
+            empty = RunList(items=[], total=0, limit=limit, offset=offset)
+            return Response(empty.model_dump_json(), media_type="application/json")
         runs, total = repository.list_runs(
             session,
             states=[s.value for s in state or []],
@@ -113,30 +121,40 @@ def list_runs(
     return Response(body.model_dump_json(), media_type="application/json")
 
 
-@router.get("/runs/{run_id}", response_model=RunOut)
-def read_run(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> RunOut:
+@router.get("/runs/{run_id}", response_model=RunOut, responses=READ)
+def read_run(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> RunOut:
     return run_out(readable_run(ctx, principal, run_id))
 
 
-@router.post("/runs/{run_id}/pause", response_model=RunOut)
-def pause_run(run_id: int, ctx: Ctx, user: CurrentUser) -> RunOut:
+@router.post("/runs/{run_id}/pause", response_model=RunOut, responses=ACT)
+def pause_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> RunOut:
     return run_out(_service(ctx).act(user, run_id, Action.PAUSE))
 
 
-@router.post("/runs/{run_id}/resume", response_model=RunOut)
-def resume_run(run_id: int, ctx: Ctx, user: CurrentUser) -> RunOut:
+@router.post("/runs/{run_id}/resume", response_model=RunOut, responses=ACT)
+def resume_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> RunOut:
     return run_out(_service(ctx).act(user, run_id, Action.RESUME))
 
 
-@router.post("/runs/{run_id}/cancel", response_model=RunOut)
-def cancel_run(run_id: int, ctx: Ctx, user: CurrentUser) -> RunOut:
+@router.post("/runs/{run_id}/cancel", response_model=RunOut, responses=ACT)
+def cancel_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> RunOut:
     return run_out(_service(ctx).act(user, run_id, Action.CANCEL))
 
 
-@router.post("/runs/{run_id}/clone", status_code=201, response_model=RunOut)
+@router.post(
+    "/runs/{run_id}/clone",
+    status_code=201,
+    response_model=RunOut,
+    responses=responses(401, 403, 404, 422, 429),
+)
 def clone_run(
-    run_id: int, ctx: Ctx, user: CurrentUser, changes: RunOptions | None = None
+    run_id: RunId,
+    ctx: Ctx,
+    user: CurrentUser,
+    principal: CurrentPrincipal,
+    changes: RunOptions | None = None,
 ) -> RunOut:
+    take_run_slot(ctx, principal)
     return run_out(_service(ctx).clone(user, run_id, changes or RunOptions()))
 
 
@@ -168,12 +186,12 @@ class _HistoryCache:
 _history = _HistoryCache()
 
 
-@router.get("/runs/{run_id}/generations", response_model=GenerationList)
+@router.get("/runs/{run_id}/generations", response_model=GenerationList, responses=READ)
 def list_generations(
-    run_id: int,
+    run_id: RunId,
     ctx: Ctx,
     principal: CurrentPrincipal,
-    since: Annotated[int, Query(ge=0)] = 0,
+    since: Annotated[int, Query(ge=0, le=MAX_ID)] = 0,
     max_points: Annotated[int | None, Query(ge=3, le=100_000)] = None,
 ) -> Response:
     run = readable_run(ctx, principal, run_id)
@@ -208,9 +226,14 @@ def list_generations(
     return Response(data, media_type="application/json")
 
 
-@router.get("/runs/{run_id}/generations/{index}/candidates", response_model=CandidateList)
+@router.get(
+    "/runs/{run_id}/generations/{index}/candidates", response_model=CandidateList, responses=READ
+)
 def list_candidates(
-    run_id: int, index: int, ctx: Ctx, principal: CurrentPrincipal
+    run_id: RunId,
+    index: Annotated[int, Path(ge=0, le=MAX_ID)],
+    ctx: Ctx,
+    principal: CurrentPrincipal,
 ) -> CandidateList:
     readable_run(ctx, principal, run_id)
     with ctx.db.read() as session:
@@ -221,8 +244,8 @@ def list_candidates(
     return CandidateList(run_id=run_id, generation=index, items=items)
 
 
-@router.get("/runs/{run_id}/best")
-def best_parameters(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> JSONResponse:
+@router.get("/runs/{run_id}/best", responses=READ)
+def best_parameters(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> JSONResponse:
     run = readable_run(ctx, principal, run_id)
     if not run.best_values:
         raise not_found("best parameters (no generation told yet)")
@@ -240,8 +263,8 @@ def best_parameters(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> JSONR
     )
 
 
-@router.get("/runs/{run_id}/recordings", response_model=RecordingList)
-def list_recordings(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> RecordingList:
+@router.get("/runs/{run_id}/recordings", response_model=RecordingList, responses=READ)
+def list_recordings(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> RecordingList:
     readable_run(ctx, principal, run_id)
     with ctx.db.read() as session:
         rows = repository.recordings(session, run_id)
@@ -251,11 +274,11 @@ def list_recordings(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> Recor
 
 @router.get(
     "/runs/{run_id}/recordings/{which}",
-    responses={200: {"content": {"application/json": {}}}},
+    responses={200: {"content": {"application/json": {}}}, **READ},
     response_class=Response,
 )
 def read_recording(
-    run_id: int,
+    run_id: RunId,
     which: str,
     ctx: Ctx,
     principal: CurrentPrincipal,
@@ -264,7 +287,7 @@ def read_recording(
     readable_run(ctx, principal, run_id)
     if which == "latest":
         generation = None
-    elif which.isdigit():
+    elif DECIMAL.fullmatch(which) and int(which) <= MAX_ID:
         generation = int(which)
     else:
         raise invalid("which", "expected a generation index or 'latest'")
@@ -290,9 +313,19 @@ def _flat_scalars(prefix: str, values: dict[str, Any] | None) -> dict[str, Any]:
     return out
 
 
-@router.get("/runs/{run_id}/export", response_class=Response)
+@router.get(
+    "/runs/{run_id}/export",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "the history, as CSV or as JSON",
+            "content": {"text/csv": {"schema": {"type": "string"}}, "application/json": {}},
+        },
+        **READ,
+    },
+)
 def export_history(
-    run_id: int,
+    run_id: RunId,
     ctx: Ctx,
     principal: CurrentPrincipal,
     format: Literal["csv", "json"] = "csv",  # noqa: A002 (the query parameter's name)
@@ -336,8 +369,18 @@ def export_history(
     return Response(buffer.getvalue(), media_type="text/csv", headers=headers)
 
 
-@router.get("/runs/{run_id}/model", response_class=Response)
-def compiled_model(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> Response:
+@router.get(
+    "/runs/{run_id}/model",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "the compiled model (MJCF)",
+            "content": {"application/xml": {"schema": {"type": "string"}}},
+        },
+        **READ,
+    },
+)
+def compiled_model(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> Response:
     readable_run(ctx, principal, run_id)
     with ctx.db.read() as session:
         run = repository.get_run(session, run_id)
@@ -351,22 +394,27 @@ def compiled_model(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> Respon
     )
 
 
-def _readable(run_id: int, ctx: Ctx, principal: CurrentPrincipal) -> Run:
+def _readable(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> Run:
     return readable_run(ctx, principal, run_id)
 
 
-@router.get("/runs/{run_id}/events", response_class=EventSourceResponse)
+@router.get(
+    "/runs/{run_id}/events",
+    response_class=EventSourceResponse,
+    responses=responses(401, 404, 422, as_json=True),
+)
 async def run_events(
-    run_id: int,
+    run_id: RunId,
     request: Request,
     ctx: Ctx,
     _run: Annotated[Run, Depends(_readable)],  # checked before the stream starts
     last_event_id_header: Annotated[str | None, Header(alias="Last-Event-ID")] = None,
-    last_event_id: Annotated[int | None, Query(ge=0)] = None,
+    last_event_id: Annotated[int | None, Query(ge=0, le=MAX_ID)] = None,
 ) -> AsyncIterator[ServerSentEvent]:
     after = last_event_id or 0
-    if last_event_id_header and last_event_id_header.strip().isdigit():
-        after = max(after, int(last_event_id_header.strip()))
+    header = (last_event_id_header or "").strip()
+    if DECIMAL.fullmatch(header) and int(header) <= MAX_ID:  # anything else: from the start
+        after = max(after, int(header))
     settings = ctx.settings
 
     def fetch(after_seq: int) -> tuple[list[tuple[int, str, dict[str, Any]]], str | None]:

@@ -15,11 +15,20 @@ PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
 SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
 
 
-class WarmStart(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+def _shown(value: str) -> str:
+    """A value for an error message, cut short (the message must not echo a huge input)."""
+    return repr(value if len(value) <= 40 else value[:40] + "…")
 
-    run_id: int | None = Field(default=None, ge=1, description="start from this run's best")
-    values: dict[str, float] | None = Field(default=None, description="start from these values")
+
+class WarmStart(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    run_id: int | None = Field(
+        default=None, ge=1, le=2**31 - 1, description="start from this run's best"
+    )
+    values: dict[str, float] | None = Field(
+        default=None, max_length=1000, description="start from these values"
+    )
 
     @model_validator(mode="after")
     def _exactly_one(self) -> WarmStart:
@@ -30,14 +39,15 @@ class WarmStart(BaseModel):
                 raise ValueError("values must name at least one parameter")
             for name in self.values:
                 if not PARAM_NAME.match(name):
-                    raise ValueError(f"not a parameter name: {name!r}")
+                    raise ValueError(f"not a parameter name: {_shown(name)}")
         return self
 
 
 class RunOptions(BaseModel):
-    """Everything a run can be configured with; all optional so that a clone can change a few."""
+    """Everything a run can be configured with; all optional so that a clone can change a few.
+    NaN and infinities are refused (JSON parsers accept them), so a stored config is JSON."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     name: str | None = Field(default=None, max_length=200)
     preset: str | None = None
@@ -60,7 +70,7 @@ class RunOptions(BaseModel):
     @classmethod
     def _known_preset(cls, value: str | None) -> str | None:
         if value is not None and value not in PRESETS:
-            raise ValueError(f"unknown preset {value!r}; known: {', '.join(PRESETS)}")
+            raise ValueError(f"unknown preset {_shown(value)}; known: {', '.join(PRESETS)}")
         return value
 
     @field_validator("free")
@@ -72,9 +82,9 @@ class RunOptions(BaseModel):
             raise ValueError("free must name at least one parameter (or be omitted)")
         for name in value:
             if not PARAM_NAME.match(name):
-                raise ValueError(f"not a parameter name: {name!r}")
+                raise ValueError(f"not a parameter name: {_shown(name)}")
             if name not in PARAMETER_NAMES:
-                raise ValueError(f"unknown parameter {name!r}")
+                raise ValueError(f"unknown parameter {_shown(name)}")
         if len(set(value)) != len(value):
             raise ValueError("free names a parameter twice")
         return value

@@ -7,6 +7,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from backend.auth.service import user_may_change, user_may_read
 from backend.db import Database
 from backend.kit.errors import ApiError, conflict, forbidden, invalid, not_found
 from backend.models import Run, User
@@ -79,15 +80,16 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
 
 
 class RunService:
-    def __init__(self, db: Database, queue: TaskQueue):
+    def __init__(self, db: Database, queue: TaskQueue, *, visibility: str = "owner"):
         self.db = db
         self.queue = queue
+        self.visibility = visibility
 
     # ------------------------------------------------------------------ creation
     def create(self, user: User, body: RunCreate, *, parent_id: int | None = None) -> Run:
         config = resolve_config(body.model_dump(exclude_unset=True))
         with self.db.write() as session:
-            start_values = self._start_values(session, config)
+            start_values = self._start_values(session, user, config)
             stored = config.model_dump(mode="json")
             stored["start_values"] = start_values
             run = Run(
@@ -108,14 +110,14 @@ class RunService:
         self.queue.send(START_RUN, run_id)
         return self.get(run_id)
 
-    def _start_values(self, session: Any, config: RunConfig) -> dict[str, float] | None:
+    def _start_values(self, session: Any, user: User, config: RunConfig) -> dict[str, float] | None:
         warm = config.warm_start
         if warm is None:
             return None
         if warm.values is not None:
             return dict(warm.values)
         source = repository.get_run(session, int(warm.run_id or 0))
-        if source is None:
+        if source is None or not user_may_read(user, source, self.visibility):
             raise invalid("warm_start.run_id", f"run {warm.run_id} does not exist")
         if not source.best_values:
             raise invalid("warm_start.run_id", f"run {warm.run_id} has no best parameters yet")
@@ -124,7 +126,7 @@ class RunService:
     def clone(self, user: User, run_id: int, changes: RunOptions) -> Run:
         with self.db.read() as session:
             source = repository.get_run(session, run_id)
-            if source is None:
+            if source is None or not user_may_read(user, source, self.visibility):
                 raise not_found()
             base = {k: v for k, v in source.config.items() if k != "start_values"}
         delta = changes.model_dump(exclude_unset=True)
@@ -156,9 +158,9 @@ class RunService:
     def act(self, user: User, run_id: int, action: Action) -> Run:
         with self.db.write() as session:
             run = repository.get_run(session, run_id)
-            if run is None:
+            if run is None or not user_may_read(user, run, self.visibility):
                 raise not_found()
-            if not (user.is_admin or user.id == run.owner_id):
+            if not user_may_change(user, run):
                 raise forbidden("only the run's owner or an admin can change it")
             try:
                 transition(session, run, action)

@@ -6,11 +6,12 @@ import datetime as dt
 
 from fastapi import APIRouter, Response
 from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy.orm import Session
 
 from backend.auth import service as auth
-from backend.kit.deps import Ctx, CurrentUser
-from backend.kit.errors import ApiError, forbidden, not_found
-from backend.models import Run, ShareLink
+from backend.kit.deps import Ctx, CurrentUser, ItemId, RunId
+from backend.kit.errors import OWNER, ApiError, forbidden, not_found, responses
+from backend.models import Run, ShareLink, User
 from backend.runs.schemas import RunOut
 from backend.runs.service import run_out
 from backend.shares import service
@@ -45,31 +46,31 @@ class SharedRun(BaseModel):
     run: RunOut
 
 
-def _owned_run(session, user, run_id: int) -> Run:  # type: ignore[no-untyped-def]
+def _owned_run(ctx: Ctx, session: Session, user: User, run_id: int) -> Run:
     run = session.get(Run, run_id)
-    if run is None:
+    if run is None or not auth.user_may_read(user, run, ctx.settings.run_visibility):
         raise not_found()
-    if not (user.is_admin or user.id == run.owner_id):
+    if not auth.user_may_change(user, run):
         raise forbidden("only the run's owner or an admin can share it")
     return run
 
 
-@router.post("/runs/{run_id}/shares", status_code=201, response_model=ShareCreated)
+@router.post("/runs/{run_id}/shares", status_code=201, response_model=ShareCreated, responses=OWNER)
 def create_share(
-    run_id: int, ctx: Ctx, user: CurrentUser, body: ShareCreate | None = None
+    run_id: RunId, ctx: Ctx, user: CurrentUser, body: ShareCreate | None = None
 ) -> ShareCreated:
     with ctx.db.write() as session:
-        _owned_run(session, user, run_id)
+        _owned_run(ctx, session, user, run_id)
         link, secret = service.create_share(session, run_id, user, (body or ShareCreate()).label)
         out = ShareOut.model_validate(link, from_attributes=True)
     base = (ctx.settings.public_url or "").rstrip("/")
     return ShareCreated(**out.model_dump(), token=secret, url=f"{base}/share/{secret}")
 
 
-@router.get("/runs/{run_id}/shares", response_model=ShareList)
-def list_shares(run_id: int, ctx: Ctx, user: CurrentUser) -> ShareList:
+@router.get("/runs/{run_id}/shares", response_model=ShareList, responses=OWNER)
+def list_shares(run_id: RunId, ctx: Ctx, user: CurrentUser) -> ShareList:
     with ctx.db.read() as session:
-        _owned_run(session, user, run_id)
+        _owned_run(ctx, session, user, run_id)
         items = [
             ShareOut.model_validate(s, from_attributes=True)
             for s in service.shares_of(session, run_id)
@@ -77,18 +78,23 @@ def list_shares(run_id: int, ctx: Ctx, user: CurrentUser) -> ShareList:
     return ShareList(items=items)
 
 
-@router.delete("/shares/{share_id}", status_code=204, response_class=Response)
-def revoke_share(share_id: int, ctx: Ctx, user: CurrentUser) -> Response:
+@router.delete("/shares/{share_id}", status_code=204, response_class=Response, responses=OWNER)
+def revoke_share(share_id: ItemId, ctx: Ctx, user: CurrentUser) -> Response:
     with ctx.db.write() as session:
         link = session.get(ShareLink, share_id)
-        if link is None:
+        run = session.get(Run, link.run_id) if link is not None else None
+        if (
+            link is None
+            or run is None
+            or not auth.user_may_read(user, run, ctx.settings.run_visibility)
+        ):
             raise not_found("share link")
-        _owned_run(session, user, link.run_id)
+        _owned_run(ctx, session, user, link.run_id)
         service.revoke(session, link)
     return Response(status_code=204)
 
 
-@router.get("/share/{token}", response_model=SharedRun)
+@router.get("/share/{token}", response_model=SharedRun, responses=responses(404, 422))
 def resolve_share(token: str, ctx: Ctx) -> SharedRun:
     with ctx.db.read() as session:
         principal = auth.authenticate(session, token) if token.startswith("gls_") else None

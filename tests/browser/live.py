@@ -69,6 +69,8 @@ def _env(var_dir: Path) -> dict[str, str]:
         GAITLAB_ADMIN_TOKEN=ADMIN_TOKEN,
         PYTHONPATH=str(ROOT) + os.pathsep + env.get("PYTHONPATH", ""),
         PYTHONUNBUFFERED="1",
+        # a lab that shares its runs: the second user opens the admin's run read-only
+        GAITLAB_RUN_VISIBILITY="lab",
     )
     env.pop("GAITLAB_DATABASE_URL", None)
     env.pop("GAITLAB_BROKER_URL", None)

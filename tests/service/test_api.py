@@ -38,23 +38,28 @@ def test_create_read_and_list(client, users) -> None:  # type: ignore[no-untyped
     assert run["state"] == "QUEUED" and run["owner"]["name"] == "ana"
     assert run["config"]["seed"] == 7 and run["sim"]["target_speed"] == 1.4
     assert run["sim"]["planar"] is True and run["config"]["popsize"] == 4
-    assert client.get(f"/api/runs/{run['id']}", headers=users.ben).json()["name"] == "first"
+    assert client.get(f"/api/runs/{run['id']}", headers=users.ana).json()["name"] == "first"
+    assert client.get(f"/api/runs/{run['id']}", headers=users.admin).json()["name"] == "first"
+    assert client.get(f"/api/runs/{run['id']}", headers=users.ben).status_code == 404
     create(client, users.ben, preset="walk-1.0")
     create(client, users.ana, preset="walk-1.0")
-    listing = client.get("/api/runs", headers=users.ana).json()
+    listing = client.get("/api/runs", headers=users.admin).json()
     assert listing["total"] == 3 and [r["id"] for r in listing["items"]] == [3, 2, 1]
+    own = client.get("/api/runs", headers=users.ana).json()  # owners see their own runs
+    assert own["total"] == 2 and [r["id"] for r in own["items"]] == [3, 1]
     mine = client.get("/api/runs?owner=me&sort=id", headers=users.ana).json()
     assert [r["id"] for r in mine["items"]] == [1, 3]
-    by_name = client.get("/api/runs?owner=ben", headers=users.ana).json()
+    by_name = client.get("/api/runs?owner=ben", headers=users.admin).json()
     assert [r["id"] for r in by_name["items"]] == [2]
-    preset = client.get("/api/runs?preset=walk-1.0&sort=id", headers=users.ana).json()
+    assert client.get("/api/runs?owner=ben", headers=users.ana).json()["total"] == 0
+    preset = client.get("/api/runs?preset=walk-1.0&sort=id", headers=users.admin).json()
     assert [r["id"] for r in preset["items"]] == [2, 3]
-    page = client.get("/api/runs?limit=1&offset=1&sort=id", headers=users.ana).json()
+    page = client.get("/api/runs?limit=1&offset=1&sort=id", headers=users.admin).json()
     assert page["total"] == 3 and [r["id"] for r in page["items"]] == [2]
     client.post("/api/runs/2/cancel", headers=users.ben)
-    cancelled = client.get("/api/runs?state=CANCELLED", headers=users.ana).json()
+    cancelled = client.get("/api/runs?state=CANCELLED", headers=users.admin).json()
     assert [r["id"] for r in cancelled["items"]] == [2]
-    both = client.get("/api/runs?state=CANCELLED&state=QUEUED", headers=users.ana).json()
+    both = client.get("/api/runs?state=CANCELLED&state=QUEUED", headers=users.admin).json()
     assert both["total"] == 3
 
 
@@ -138,7 +143,8 @@ def test_oversized_body_is_refused(client, users) -> None:  # type: ignore[no-un
     response = client.post(
         "/api/runs", content=body, headers={**users.ana, "content-type": "application/json"}
     )
-    assert response.status_code == 413
+    assert response.status_code == 422
+    assert response.json()["errors"][0]["field"] == "body"
 
 
 def test_authentication(client, users, db) -> None:  # type: ignore[no-untyped-def]
@@ -204,11 +210,11 @@ def test_pause_resume_cancel_rules(client, users, db) -> None:  # type: ignore[n
 def test_only_owner_or_admin_changes_a_run(client, users, db) -> None:  # type: ignore[no-untyped-def]
     rid = create(client, users.ana)["id"]
     grow_history(db, rid, 1)
-    for action in ("pause", "cancel"):
+    for action in ("pause", "cancel"):  # another owner cannot even see it
         response = client.post(f"/api/runs/{rid}/{action}", headers=users.ben)
-        assert response.status_code == 403
-    assert client.post(f"/api/runs/{rid}/shares", headers=users.ben).status_code == 403
-    assert client.get(f"/api/runs/{rid}", headers=users.ben).json()["state"] == "RUNNING"
+        assert response.status_code == 404
+    assert client.post(f"/api/runs/{rid}/shares", headers=users.ben).status_code == 404
+    assert client.get(f"/api/runs/{rid}", headers=users.ana).json()["state"] == "RUNNING"
     assert client.post(f"/api/runs/{rid}/pause", headers=users.admin).json()["state"] == "PAUSED"
 
 
@@ -242,7 +248,7 @@ def test_share_links(client, users, db) -> None:  # type: ignore[no-untyped-def]
     assert client.get(f"/api/runs/{rid}", headers=users.ana).json()["state"] == "RUNNING"
     listed = client.get(f"/api/runs/{rid}/shares", headers=users.ana).json()["items"]
     assert [s["label"] for s in listed] == ["for cleo"] and "token" not in listed[0]
-    assert client.delete(f"/api/shares/{share['id']}", headers=users.ben).status_code == 403
+    assert client.delete(f"/api/shares/{share['id']}", headers=users.ben).status_code == 404
     assert client.delete(f"/api/shares/{share['id']}", headers=users.ana).status_code == 204
     assert client.get(f"/api/runs/{rid}", headers=viewer).status_code == 401
     assert client.get(f"/api/share/{share['token']}").status_code == 404
@@ -250,10 +256,14 @@ def test_share_links(client, users, db) -> None:  # type: ignore[no-untyped-def]
 
 def test_clone_with_changes(client, users, db) -> None:  # type: ignore[no-untyped-def]
     source = create(client, users.ana, name="base", seed=5)
-    clone = client.post(f"/api/runs/{source['id']}/clone", json={"popsize": 6}, headers=users.ben)
+    hidden = client.post(f"/api/runs/{source['id']}/clone", json={}, headers=users.ben)
+    assert hidden.status_code == 404  # another owner's run
+    clone = client.post(
+        f"/api/runs/{source['id']}/clone", json={"popsize": 6}, headers=users.admin
+    )
     assert clone.status_code == 201
     body = clone.json()
-    assert body["parent_id"] == source["id"] and body["owner"]["name"] == "ben"
+    assert body["parent_id"] == source["id"] and body["owner"]["name"] == "admin"
     assert body["config"]["popsize"] == 6 and body["config"]["seed"] == 5
     assert body["name"] == "clone of base" and body["state"] == "QUEUED"
     moved = client.post(
