@@ -1,0 +1,344 @@
+"""Who may do what: hashed tokens, share links that read one run, owners isolated from each
+other, CORS closed by default, security headers, and the rate limit on creating runs."""
+
+from __future__ import annotations
+
+import hashlib
+import sqlite3
+import time
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy.engine import make_url
+
+from backend.app import create_app
+from backend.db import Database
+from backend.kit.ratelimit import MemoryLimiter
+from backend.runs import pipeline
+from backend.settings import Settings
+from tests.service.conftest import SMALL_RUN, Users
+from tests.service.factories import grow_history
+
+
+def create(client: TestClient, headers: dict[str, str], **changes: object) -> int:
+    response = client.post("/api/runs", json={**SMALL_RUN, **changes}, headers=headers)
+    assert response.status_code == 201, response.text
+    return int(response.json()["id"])
+
+
+def finished_run(client: TestClient, db: Database, headers: dict[str, str]) -> int:
+    """A run with two told generations, a recording, a model, and a terminal state."""
+    rid = create(client, headers)
+    grow_history(db, rid, 2, complete=True)
+    document = {"cost": 1.0, "trajectories": {"time": [0.0]}, "gait_cycle": {"strides": 0}}
+    with db.write() as session:
+        pipeline.store_recording(session, rid, 1, 1.0, document, kept=3)
+    return rid
+
+
+# ---------------------------------------------------------------------- tokens at rest
+def test_no_token_is_stored_in_plaintext(client, users, db, database_url) -> None:  # type: ignore[no-untyped-def]
+    rid = create(client, users.ana)
+    share = client.post(f"/api/runs/{rid}/shares", headers=users.ana).json()["token"]
+    laptop = client.post("/api/tokens", json={"name": "laptop"}, headers=users.ana).json()["token"]
+    secrets = [users.admin_token, users.ana_token, users.ben_token, share, laptop]
+    for secret in secrets[:3] + [laptop]:  # every one of them works...
+        assert client.get("/api/me", headers=users.bearer(secret)).status_code == 200
+    assert client.get(f"/api/runs/{rid}", headers=users.bearer(share)).status_code == 200
+    # ...and none of them, nor any part of them, is anywhere in the database
+    if database_url.startswith("sqlite"):
+        with sqlite3.connect(make_url(database_url).database) as connection:
+            dump = "\n".join(connection.iterdump())
+    else:
+        import subprocess
+
+        dump = subprocess.run(
+            ["pg_dump", "--data-only", make_url(database_url).set(drivername="postgresql")
+             .render_as_string(hide_password=False)],
+            capture_output=True, text=True, check=True,
+        ).stdout  # fmt: skip
+    assert "gla_" not in dump and "gls_" not in dump
+    for secret in secrets:
+        assert secret not in dump and secret[4:20] not in dump
+        assert hashlib.sha256(secret.encode()).hexdigest() in dump  # stored as its SHA-256
+    # a token that differs in its last character is refused
+    almost = users.ana_token[:-1] + ("A" if users.ana_token[-1] != "A" else "B")
+    assert client.get("/api/me", headers=users.bearer(almost)).status_code == 401
+
+
+def test_tokens_are_compared_in_constant_time() -> None:
+    from backend.auth import tokens
+
+    source = Path(tokens.__file__).read_text()
+    assert "hmac.compare_digest" in source  # the comparison of the full digest
+    digest = tokens.digest("gla_" + "a" * 40)
+    assert tokens.matches("gla_" + "a" * 40, digest)
+    assert not tokens.matches("gla_" + "a" * 39 + "b", digest)
+
+
+# ---------------------------------------------------------------------- share links
+def test_a_share_link_reads_exactly_one_run(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    rid = finished_run(client, db, users.ana)
+    other = finished_run(client, db, users.ana)
+    share = client.post(f"/api/runs/{rid}/shares", headers=users.ana).json()
+    viewer = users.bearer(share["token"])
+    reads = [
+        "",
+        "/generations",
+        "/generations/0/candidates",
+        "/best",
+        "/recordings",
+        "/recordings/latest",
+        "/export?format=json",
+        "/model",
+        "/events",
+    ]
+    for tail in reads:
+        assert client.get(f"/api/runs/{rid}{tail}", headers=viewer).status_code == 200, tail
+        # and the same of another run: as if it did not exist
+        response = client.get(f"/api/runs/{other}{tail}", headers=viewer)
+        assert response.status_code == 404, (tail, response.text)
+    # the event stream by query parameter (EventSource cannot send headers)
+    events = client.get(f"/api/runs/{rid}/events?access_token={share['token']}")
+    assert events.status_code == 200 and "event: generation" in events.text
+    assert client.get(f"/api/runs/{other}/events?access_token={share['token']}").status_code == 404
+    # no listing, no account, no change
+    for path in ("/api/runs", "/api/me", "/api/tokens", "/api/users", f"/api/runs/{rid}/shares"):
+        assert client.get(path, headers=viewer).status_code == 403, path
+    for action in ("pause", "resume", "cancel", "clone", "shares"):
+        assert client.post(f"/api/runs/{rid}/{action}", headers=viewer).status_code == 403
+    assert client.post("/api/runs", json=SMALL_RUN, headers=viewer).status_code == 403
+    assert client.post("/api/tokens", json={}, headers=viewer).status_code == 403
+    assert client.delete(f"/api/shares/{share['id']}", headers=viewer).status_code == 403
+    # a query credential is for reading only
+    assert client.post(f"/api/runs/{rid}/cancel?access_token={share['token']}").status_code == 401
+    assert client.get(f"/api/runs/{rid}", headers=users.ana).json()["state"] == "COMPLETED"
+    # revoked: nothing at all
+    assert client.delete(f"/api/shares/{share['id']}", headers=users.ana).status_code == 204
+    for tail in reads:
+        assert client.get(f"/api/runs/{rid}{tail}", headers=viewer).status_code == 401
+
+
+# ---------------------------------------------------------------------- owners
+def run_operations(client: TestClient) -> list[tuple[str, str]]:
+    """(method, path) of every operation on one run, from the OpenAPI schema."""
+    schema = client.get("/api/openapi.json").json()
+    return [
+        (method.upper(), path)
+        for path, item in schema["paths"].items()
+        if path.startswith("/api/runs/{run_id}")
+        for method in item
+    ]
+
+
+def test_owners_are_isolated_from_each_other(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    ana_run = finished_run(client, db, users.ana)
+    ben_run = finished_run(client, db, users.ben)
+    share = client.post(f"/api/runs/{ana_run}/shares", headers=users.ana).json()
+    operations = run_operations(client)
+    assert len(operations) >= 15
+    for method, path in operations:
+        url = path.format(run_id=ana_run, index=0, which="latest")
+        body = {} if method == "POST" else None
+        response = client.request(method, url, json=body, headers=users.ben)
+        assert response.status_code == 404, (method, url, response.text)
+        if method == "GET":  # the owner and an admin do read it
+            for reader in (users.ana, users.admin):
+                assert client.get(url, headers=reader).status_code == 200, url
+    # listing: each owner sees their own runs; an admin sees all
+    listed = {r["id"] for r in client.get("/api/runs", headers=users.ben).json()["items"]}
+    assert listed == {ben_run}
+    assert client.get("/api/runs?owner=ana", headers=users.ben).json()["items"] == []
+    everything = client.get("/api/runs", headers=users.admin).json()["items"]
+    assert {r["id"] for r in everything} == {ana_run, ben_run}
+    # another owner's share link cannot be revoked, nor their tokens
+    assert client.delete(f"/api/shares/{share['id']}", headers=users.ben).status_code == 404
+    ben_tokens = client.get("/api/tokens", headers=users.ben).json()["items"]
+    token_id = ben_tokens[0]["id"]
+    assert client.delete(f"/api/tokens/{token_id}", headers=users.ana).status_code == 404
+    assert client.get("/api/me", headers=users.ben).status_code == 200
+    # nor their best parameters reached through a warm start
+    response = client.post(
+        "/api/runs", json={**SMALL_RUN, "warm_start": {"run_id": ana_run}}, headers=users.ben
+    )
+    assert response.status_code == 422
+    assert response.json()["errors"][0]["field"] == "warm_start.run_id"
+    assert "does not exist" in response.json()["errors"][0]["reason"]
+    # nothing of ana's changed
+    run = client.get(f"/api/runs/{ana_run}", headers=users.ana).json()
+    assert run["state"] == "COMPLETED" and run["progress"]["generation"] == 2
+    shares = client.get(f"/api/runs/{ana_run}/shares", headers=users.ana).json()["items"]
+    assert [s["revoked_at"] for s in shares] == [None]
+    assert len(client.get("/api/runs", headers=users.admin).json()["items"]) == 2
+
+
+def test_a_lab_that_shares_its_runs_still_keeps_changes_to_the_owner(
+    tmp_path: Path, settings: Settings, db: Database
+) -> None:
+    lab = settings.model_copy(update={"run_visibility": "lab"})
+    users = Users(db)
+    with TestClient(create_app(lab, db)) as client:
+        rid = finished_run(client, db, users.ana)
+        assert client.get(f"/api/runs/{rid}", headers=users.ben).status_code == 200
+        assert client.get(f"/api/runs/{rid}/generations", headers=users.ben).status_code == 200
+        for action in ("pause", "resume", "cancel", "shares"):
+            assert client.post(f"/api/runs/{rid}/{action}", headers=users.ben).status_code == 403
+        clone = client.post(f"/api/runs/{rid}/clone", json={}, headers=users.ben)
+        assert clone.status_code == 201 and clone.json()["owner"]["name"] == "ben"
+
+
+# ---------------------------------------------------------------------- CORS and headers
+def test_cors_is_closed_by_default(client, users) -> None:  # type: ignore[no-untyped-def]
+    foreign = {"Origin": "https://evil.example"}
+    for response in (
+        client.get("/api/runs", headers={**users.ana, **foreign}),
+        client.get("/api/health", headers=foreign),
+        client.options(
+            "/api/runs",
+            headers={
+                **foreign,
+                "Access-Control-Request-Method": "POST",
+                "Access-Control-Request-Headers": "authorization",
+            },
+        ),
+    ):
+        assert "access-control-allow-origin" not in response.headers
+        assert "access-control-allow-credentials" not in response.headers
+
+
+def test_cors_opens_to_the_configured_origins_only(settings: Settings, db: Database) -> None:
+    users = Users(db)
+    opened = settings.model_copy(update={"cors_origins": ["https://lab.example"]})
+    with TestClient(create_app(opened, db)) as client:
+        ok = client.get("/api/runs", headers={**users.ana, "Origin": "https://lab.example"})
+        assert ok.headers["access-control-allow-origin"] == "https://lab.example"
+        evil = client.get("/api/runs", headers={**users.ana, "Origin": "https://evil.example"})
+        assert "access-control-allow-origin" not in evil.headers
+
+
+def test_security_headers_on_pages_and_the_api(client, users) -> None:  # type: ignore[no-untyped-def]
+    for path in ("/", "/new", "/runs/3", "/share/gls_abc", "/static/js/api.js"):
+        page = client.get(path)
+        csp = page.headers["content-security-policy"]
+        assert "default-src 'self'" in csp and "frame-ancestors 'none'" in csp, path
+        assert "script-src 'self'" in csp and "'unsafe-eval'" not in csp
+        assert page.headers["x-frame-options"] == "DENY"
+        assert page.headers["x-content-type-options"] == "nosniff"
+        assert page.headers["referrer-policy"] == "no-referrer"
+    big = b"{" + b" " * (2 << 20) + b"}"
+    for response in (
+        client.get("/api/runs", headers=users.ana),
+        client.get("/api/health"),
+        client.get("/api/runs"),  # a 401
+        client.post("/api/runs", content=big, headers=users.ana),  # the body limit's 422
+        client.post("/api/tokens", json={}, headers=users.ana),  # carries a new secret
+    ):
+        headers = response.headers
+        assert headers["content-security-policy"] == "default-src 'none'; frame-ancestors 'none'"
+        assert headers["x-frame-options"] == "DENY"
+        assert headers["x-content-type-options"] == "nosniff"
+        assert headers["referrer-policy"] == "no-referrer"
+        assert headers["cache-control"] == "no-store"
+    assert client.get("/api/runs").headers["www-authenticate"] == "Bearer"
+
+
+# ---------------------------------------------------------------------- rate limit
+def limited(settings: Settings, rate: str, **changes: object) -> Settings:
+    return settings.model_copy(update={"run_create_rate": rate, **changes})
+
+
+def test_creating_runs_is_rate_limited_per_token(settings: Settings, db: Database) -> None:
+    users = Users(db)
+    with TestClient(create_app(limited(settings, "3/minute"), db)) as client:
+        first = create(client, users.ana)
+        create(client, users.ana)
+        assert (
+            client.post(f"/api/runs/{first}/clone", json={}, headers=users.ana).status_code == 201
+        )
+        refused = client.post("/api/runs", json=SMALL_RUN, headers=users.ana)
+        assert refused.status_code == 429
+        assert 1 <= int(refused.headers["retry-after"]) <= 60
+        assert "retry in" in refused.json()["detail"] and refused.json()["errors"] == []
+        assert (
+            client.post(f"/api/runs/{first}/clone", json={}, headers=users.ana).status_code == 429
+        )
+        # another token, even of the same user, has its own allowance
+        create(client, users.ben)
+        laptop = client.post("/api/tokens", json={}, headers=users.ana).json()["token"]
+        create(client, users.bearer(laptop))
+        # invalid runs are refused for what they are, not counted, and not stored
+        bad = client.post("/api/runs", json={**SMALL_RUN, "popsize": 0}, headers=users.ben)
+        assert bad.status_code == 422
+        ana_runs = client.get("/api/runs?owner=me", headers=users.ana).json()["total"]
+        assert ana_runs == 4  # 3 with the first token, 1 with the laptop's
+
+
+def test_the_window_slides() -> None:
+    now = [0.0]
+    limiter = MemoryLimiter(2, 10.0, clock=lambda: now[0])
+    assert limiter.hit("t") is None
+    now[0] = 4.0
+    assert limiter.hit("t") is None
+    assert limiter.hit("t") == pytest.approx(6.0)  # the first hit leaves the window at 10 s
+    now[0] = 10.5
+    assert limiter.hit("t") is None
+    assert limiter.hit("t") == pytest.approx(3.5)
+    assert limiter.hit("other") is None
+
+
+@pytest.fixture
+def redis_url() -> Iterator[str]:
+    import redis
+
+    url = "redis://127.0.0.1:6379/14"
+    try:
+        redis.Redis.from_url(url).ping()
+    except redis.RedisError:
+        pytest.skip("Redis is not running on 127.0.0.1:6379")
+    yield url
+
+
+@pytest.mark.redis
+def test_the_rate_limit_holds_across_api_processes_on_redis(
+    settings: Settings, db: Database, redis_url: str
+) -> None:
+    """Two apps (two API processes) on one Redis share each token's window."""
+    import redis
+
+    users = Users(db)
+    shared = limited(settings, "3/minute", redis_url=redis_url)
+    try:
+        with (
+            TestClient(create_app(shared, db)) as one,
+            TestClient(create_app(shared, db)) as two,
+        ):
+            create(one, users.ana)
+            create(two, users.ana)
+            create(one, users.ana)
+            refused = two.post("/api/runs", json=SMALL_RUN, headers=users.ana)
+            assert refused.status_code == 429 and int(refused.headers["retry-after"]) >= 1
+            create(two, users.ben)
+    finally:
+        client = redis.Redis.from_url(redis_url)
+        for key in client.scan_iter("gaitlab:rate:*"):
+            client.delete(key)
+
+
+@pytest.mark.redis
+def test_a_short_window_lets_runs_through_again(
+    settings: Settings, db: Database, redis_url: str
+) -> None:
+    users = Users(db)
+    rate = limited(settings, "1/1s", redis_url=redis_url)
+    prefix = f"gaitlab:rate:{uuid.uuid4().hex}:"
+    with TestClient(create_app(rate, db)) as client:
+        client.app.state.ctx.run_limiter.prefix = prefix  # type: ignore[attr-defined]
+        create(client, users.ana)
+        assert client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 429
+        deadline = time.monotonic() + 30
+        while client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 429:
+            assert time.monotonic() < deadline, "the window never slid"
+            time.sleep(0.2)
