@@ -214,9 +214,10 @@ def cmd_admin(args: argparse.Namespace) -> int:
                 except auth.NameTaken:
                     return fail(f"a user named {args.name!r} exists", 1)
             else:
-                user = session.scalar(select(User).where(User.name == args.name))
-                if user is None:
+                found = session.scalar(select(User).where(User.name == args.name))
+                if found is None:
                     return fail(f"no user named {args.name!r}", 1)
+                user = found
             _, token = auth.issue_token(session, user, args.label)
             print(token)
             return 0
