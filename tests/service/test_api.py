@@ -258,9 +258,7 @@ def test_clone_with_changes(client, users, db) -> None:  # type: ignore[no-untyp
     source = create(client, users.ana, name="base", seed=5)
     hidden = client.post(f"/api/runs/{source['id']}/clone", json={}, headers=users.ben)
     assert hidden.status_code == 404  # another owner's run
-    clone = client.post(
-        f"/api/runs/{source['id']}/clone", json={"popsize": 6}, headers=users.admin
-    )
+    clone = client.post(f"/api/runs/{source['id']}/clone", json={"popsize": 6}, headers=users.admin)
     assert clone.status_code == 201
     body = clone.json()
     assert body["parent_id"] == source["id"] and body["owner"]["name"] == "admin"
