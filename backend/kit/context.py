@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from backend.db import Database
 from backend.events.bus import Listener
 from backend.events.hub import Hub
+from backend.kit.ratelimit import Limiter
 from backend.queue import TaskQueue
 from backend.settings import Settings
 
@@ -18,3 +19,4 @@ class AppContext:
     queue: TaskQueue
     listener: Listener
     hub: Hub
+    run_limiter: Limiter  # runs created per API token
