@@ -8,7 +8,7 @@ idempotency of the pipeline: a candidate is (run, generation, index), a told gen
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any
+from typing import Any, cast
 
 from sqlalchemy import (
     JSON,
@@ -121,7 +121,8 @@ class Run(Base):
     model_mjcf: Mapped[str | None] = mapped_column(Text, nullable=True, deferred=True)
 
     owner: Mapped[User] = relationship(lazy="joined", innerjoin=True)
-    has_model: Mapped[bool] = column_property(model_mjcf.column.isnot(None))
+    # in the class body model_mjcf is still the MappedColumn, not the attribute mypy sees
+    has_model: Mapped[bool] = column_property(cast(Any, model_mjcf).column.isnot(None))
 
 
 class Candidate(Base):

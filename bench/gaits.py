@@ -1,6 +1,6 @@
 """The gait library's criteria: replay every shipped controller for 20 s and judge it.
 
-    python -m bench.gaits [--duration 20] [NAME_OR_FILE ...]
+    python -m bench.gaits [--duration 20] [--markdown] [NAME_OR_FILE ...]
 
 Criteria (issue 3): the model does not fall; its mean speed over the last 10 s is within
 ±0.1 m/s of the target; running gaits also have a flight phase (no foot on the ground) in every
@@ -57,6 +57,9 @@ def flight_in_strides(result: Any) -> tuple[int, int]:
     return with_flight, max(len(strikes) - 1, 0)
 
 
+ROWS: list[str] = []  # the library table, one Markdown row per judged controller
+
+
 def judge(path: Path, duration: float) -> bool:
     from worker.sim import simulate
 
@@ -108,6 +111,19 @@ def judge(path: Path, duration: float) -> bool:
     print(f"  {optimized}")
     for text, passed in checks:
         print(f"  [{'PASS' if passed else 'FAIL'}] {text}")
+    made = f"{wall / 60:.0f} min" if isinstance(wall, int | float) else "–"
+    flight = ""
+    if config.gait == "run":
+        flights, strides = flight_in_strides(result)
+        flight = f", flight {flights}/{strides}"
+    ROWS.append(
+        f"| [{controller.name}](docs/gaits/{controller.name}.md) | "
+        f"{'planar' if controller.planar else '3D'} | {config.effort} | "
+        f"{'no fall' if fall is None else f'fell at {fall:.1f} s'}{flight}, "
+        f"{'PASS' if ok else 'FAIL'} | {speed:.2f} m/s (target {target:g}) | "
+        f"{metrics.get('stride_length_m', 0):.2f} m / {metrics.get('stride_frequency_hz', 0):.2f} Hz"
+        f" | {metrics.get('cost_of_transport', 0):.1f} | {made} |"
+    )
     return ok
 
 
@@ -115,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.gaits")
     parser.add_argument("controllers", nargs="*", help="names or files (default: the library)")
     parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument(
+        "--markdown", action="store_true", help="also print the library table in Markdown"
+    )
     args = parser.parse_args(argv)
     paths = [
         Path(c) if c.endswith(".json") else Path("data/controllers") / f"{c}.json"
@@ -125,6 +144,13 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     results = [judge(path, args.duration) for path in paths]
     print(f"{sum(results)}/{len(results)} controllers pass")
+    if args.markdown:
+        print(
+            "| controller | model | effort | 20 s check | speed, last 10 s | "
+            "stride length / frequency | cost of transport [J/(kg·m)] | made in |"
+        )
+        print("|---|---|---|---|---|---|---|---|")
+        print("\n".join(ROWS))
     return 0 if all(results) else 1
 
 

@@ -60,9 +60,11 @@ class Listener:
             self._task = None
 
     async def _subscribe(self) -> None:
+        url = self.redis_url
+        assert url is not None  # started only with Redis configured
         while True:
             try:
-                client = aioredis.Redis.from_url(self.redis_url)
+                client = aioredis.Redis.from_url(url)
                 async with client.pubsub() as pubsub:
                     await pubsub.subscribe(CHANNEL)
                     async for message in pubsub.listen():

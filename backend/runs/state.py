@@ -10,9 +10,9 @@ gets `TransitionError` with the state it lost to. Each transition appends a `sta
 from __future__ import annotations
 
 import enum
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import update
+from sqlalchemy import CursorResult, update
 from sqlalchemy.orm import Session
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -104,11 +104,14 @@ def transition(
         values["stop_reason"] = stop_reason
     if new is S.RUNNING:
         values["progress_at"] = now  # a resumed run is not stale
-    result = session.execute(
-        update(Run)
-        .where(Run.id == run.id, Run.state == old.value)
-        .values(**values)
-        .execution_options(synchronize_session=False)
+    result = cast(
+        CursorResult[Any],
+        session.execute(
+            update(Run)
+            .where(Run.id == run.id, Run.state == old.value)
+            .values(**values)
+            .execution_options(synchronize_session=False)
+        ),
     )
     if result.rowcount != 1:
         session.refresh(run)
