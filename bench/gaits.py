@@ -97,7 +97,7 @@ def judge(path: Path, duration: float) -> bool:
         )
     ok = all(passed for _, passed in checks)
     meta = controller.metadata
-    wall = meta.get("wall_time_s")
+    wall = meta.get("total_wall_time_s", meta.get("wall_time_s"))
     optimized = (
         f"optimized in {wall / 60:.1f} min ({meta.get('generations')} generations of "
         f"{meta.get('popsize')}, effort {meta.get('effort', config.effort)})"

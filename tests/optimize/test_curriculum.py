@@ -28,8 +28,8 @@ def test_a_stage_started_from_another_carries_its_chain(tmp_path: Path) -> None:
     assert len(m2["chain"]) == 2 and m2["chain"][0] == m1["command"]
     assert m2["command"] == " && ".join(m2["chain"])
     assert m2["generations"] == 4
-    assert m2["wall_time_s"] >= m1["wall_time_s"]
-    assert m2["wall_time_s"] == pytest.approx(m1["wall_time_s"] + m2["stage_wall_time_s"], abs=0.2)
+    assert m1["total_wall_time_s"] == pytest.approx(m1["wall_time_s"], abs=0.1)
+    assert m2["total_wall_time_s"] == pytest.approx(m1["wall_time_s"] + m2["wall_time_s"], abs=0.2)
     # the written values load as a parameter set
     assert load_params(tmp_path / "second.json")
 

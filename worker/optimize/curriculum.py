@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     if earlier.get("command"):
         # the start's own chain comes first: the file then says everything that made it
         chain = list(earlier.get("chain") or [earlier["command"]]) + chain
-        wall += float(earlier.get("wall_time_s") or 0.0)
+        wall += float(earlier.get("total_wall_time_s", earlier.get("wall_time_s")) or 0.0)
         generations += int(earlier.get("generations") or 0)
     meta = {
         "preset": a.preset,
@@ -216,8 +216,8 @@ def main(argv: list[str] | None = None) -> int:
         "generations": generations,
         "popsize": a.popsize,
         "stages": a.stages,
-        "wall_time_s": round(wall, 1),
-        "stage_wall_time_s": own_wall,
+        "wall_time_s": own_wall,  # this command's, as `gaitlab optimize` writes it
+        "total_wall_time_s": round(wall, 1),  # the whole chain's
         "command": " && ".join(chain),
         "chain": chain,
         "commit": _commit(),

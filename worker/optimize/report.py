@@ -373,7 +373,16 @@ def write_report(
         "| | |",
         "|---|---|",
     ]
-    for key in ("preset", "effort", "seed", "generations", "popsize", "wall_time_s", "commit"):
+    for key in (
+        "preset",
+        "effort",
+        "seed",
+        "generations",
+        "popsize",
+        "wall_time_s",
+        "total_wall_time_s",
+        "commit",
+    ):
         if key in meta:
             lines.append(f"| {key} | {meta[key]} |")
     if meta.get("command"):
