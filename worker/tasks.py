@@ -24,6 +24,7 @@ from typing import Any
 
 from celery import shared_task
 from celery.utils.log import get_logger
+from sqlalchemy.exc import InterfaceError, OperationalError
 
 from backend.db import Database, database_for
 from backend.models import Candidate, Run, utcnow
@@ -39,6 +40,20 @@ EVALUATE = "gaitlab.evaluate"
 TELL = "gaitlab.tell_generation"
 ADVANCE = "gaitlab.advance_run"
 RECORD = "gaitlab.record_best"
+
+# A task that meets an unavailable database (PostgreSQL restarting or failing over, SQLite
+# locked for too long) is retried from its start with a growing delay, jittered so that the
+# tasks of many runs do not all come back at once. Every task is idempotent: a retry redoes
+# only what was not committed. (Without this the failed task's message was acknowledged and
+# gone, and its run stood still until the watchdog found it stale.) After the last retry the
+# watchdog is still there.
+DB_RETRY: dict[str, Any] = {
+    "autoretry_for": (OperationalError, InterfaceError),
+    "retry_backoff": 1,
+    "retry_backoff_max": 30,
+    "retry_jitter": True,
+    "max_retries": 20,
+}
 
 _state: dict[str, Any] = {}
 
@@ -164,7 +179,7 @@ def dispatch(run_id: int, generation: int, indices: Sequence[int], popsize: int)
 
 
 # ---------------------------------------------------------------------- tasks
-@shared_task(name=START_RUN)
+@shared_task(name=START_RUN, **DB_RETRY)
 def start_run(run_id: int) -> str:
     with db().write() as session:
         run = pipeline.lock_run(session, run_id)
@@ -210,7 +225,7 @@ def start_run(run_id: int) -> str:
     return "started"
 
 
-@shared_task(name=EVALUATE)
+@shared_task(name=EVALUATE, **DB_RETRY)
 def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
     from worker.optimize import evaluate_candidate
     from worker.optimize.evaluators import warm_up
@@ -251,7 +266,7 @@ def _state_of(run_id: int) -> Any:
     return select(Run.state).where(Run.id == run_id)
 
 
-@shared_task(name=TELL)
+@shared_task(name=TELL, **DB_RETRY)
 def tell_generation(run_id: int, generation: int) -> str:
     from worker.optimize import Evaluation, Optimization
 
@@ -402,12 +417,12 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
     return "dispatched"
 
 
-@shared_task(name=ADVANCE)
+@shared_task(name=ADVANCE, **DB_RETRY)
 def advance_run(run_id: int) -> str:
     return advance(run_id)
 
 
-@shared_task(name=RECORD)
+@shared_task(name=RECORD, **DB_RETRY)
 def record_best(run_id: int, generation: int) -> str:
     from worker.sim import simulate
 
