@@ -516,5 +516,7 @@ class Watchdog:
         while not self._stop.wait(self.interval_s):
             try:
                 watchdog_pass()
+            except (OperationalError, InterfaceError) as exc:  # the database is away
+                log.warning("watchdog pass skipped: %s", str(exc.orig or exc).splitlines()[0])
             except Exception:  # the next pass tries again
                 log.exception("watchdog pass failed")
