@@ -10,6 +10,7 @@ with Client("http://127.0.0.1:8000", token) as api:
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -182,8 +183,51 @@ class Client:
     def share(self, run_id: int, label: str = "") -> dict[str, Any]:
         return self._json("POST", f"/api/runs/{run_id}/shares", json={"label": label})  # type: ignore[no-any-return]
 
-    def events(self, run_id: int, last_event_id: int = 0) -> Iterator[Event]:
-        """The run's event stream from `last_event_id` on; ends after a terminal state."""
+    def events(
+        self,
+        run_id: int,
+        last_event_id: int = 0,
+        *,
+        reconnect: bool = True,
+        retry_s: float = 1.0,
+        give_up_after_s: float = 300.0,
+    ) -> Iterator[Event]:
+        """The run's event stream from `last_event_id` on; ends after a terminal state.
+
+        With `reconnect`, a stream that breaks before the terminal state (the API restarted or
+        crashed, a proxy cut it, the database was away) is opened again with `Last-Event-ID`
+        set to the last event received, so every event is yielded exactly once and in order.
+        Attempts are `retry_s` apart, doubling up to 10 s; the last error is raised after
+        `give_up_after_s` without an event. A client error (4xx) is raised at once.
+        """
+        last = last_event_id
+        delay = retry_s
+        quiet_since = time.monotonic()
+        while True:
+            try:
+                for event in self._event_stream(run_id, last):
+                    if event.id is not None:
+                        if event.id <= last:
+                            continue  # already delivered (never yield an event twice)
+                        last = event.id
+                    delay, quiet_since = retry_s, time.monotonic()
+                    yield event
+                    if event.terminal:
+                        return
+                # the stream ended without a terminal state event: the server went away
+                # cleanly (restart), or the run ended before `last_event_id` was delivered
+                if not reconnect or self.run(run_id)["state"] in TERMINAL:
+                    return
+            except (httpx.TransportError, ApiError) as exc:
+                retryable = not isinstance(exc, ApiError) or exc.status >= 500
+                if not (reconnect and retryable):
+                    raise
+                if time.monotonic() - quiet_since > give_up_after_s:
+                    raise
+            time.sleep(delay)
+            delay = min(10.0, delay * 2)
+
+    def _event_stream(self, run_id: int, last_event_id: int) -> Iterator[Event]:
         headers = {**self._auth, "Last-Event-ID": str(last_event_id), "Accept": "text/event-stream"}
         with self.http.stream(
             "GET",
@@ -193,6 +237,9 @@ class Client:
         ) as response:
             if response.status_code >= 400:
                 response.read()
-                body = response.json()
+                try:
+                    body = response.json()
+                except ValueError:
+                    raise ApiError(response.status_code, response.text[:200]) from None
                 raise ApiError(response.status_code, body.get("detail", ""), body.get("errors"))
             yield from parse_sse(response.iter_lines())
