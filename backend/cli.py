@@ -127,7 +127,18 @@ def _uvicorn(settings: Any, host: str, port: int) -> None:
 
     from backend.app import create_app
 
-    uvicorn.run(create_app(settings), host=host, port=port, log_level="info", proxy_headers=True)
+    class Server(uvicorn.Server):
+        """uvicorn, ending the event streams first when it shuts down: a graceful shutdown
+        waits for every open response, and an event stream stays open while its run goes on,
+        so a restart would otherwise wait for the runs being watched to finish."""
+
+        async def shutdown(self, sockets: Any = None) -> None:
+            app.state.ctx.listener.close()
+            await super().shutdown(sockets)
+
+    app = create_app(settings)
+    config = uvicorn.Config(app, host=host, port=port, log_level="info", proxy_headers=True)
+    Server(config).run()
 
 
 def cmd_api(args: argparse.Namespace) -> int:

@@ -47,6 +47,15 @@ class Listener:
         self.poll_interval_s = poll_interval_s if not redis_url else max(poll_interval_s, 5.0)
         self._waiters: dict[int, set[asyncio.Event]] = defaultdict(set)
         self._task: asyncio.Task[None] | None = None
+        self.closing = False
+
+    def close(self) -> None:
+        """The server is shutting down: wake every stream, and let none wait again (a stream
+        that ends is reopened by its client with Last-Event-ID, on this server or another)."""
+        self.closing = True
+        for waiters in list(self._waiters.values()):
+            for waiter in list(waiters):
+                waiter.set()
 
     async def start(self) -> None:
         if self.redis_url and self._task is None:
@@ -81,7 +90,10 @@ class Listener:
             waiter.set()
 
     async def wait(self, run_id: int, timeout_s: float | None = None) -> None:
-        """Return when the run may have new events (woken, or the poll interval passed)."""
+        """Return when the run may have new events (woken, or the poll interval passed), or at
+        once when the server is closing."""
+        if self.closing:
+            return
         waiter = asyncio.Event()
         self._waiters[run_id].add(waiter)
         try:

@@ -392,8 +392,8 @@ async def run_events(
             if state in TERMINAL:
                 # everything up to the terminal state event was delivered before
                 return
-        if await request.is_disconnected():
-            return
+        if await request.is_disconnected() or ctx.listener.closing:
+            return  # closing: the server shuts down once its streams end; the client comes back
         if rows:
             idle_s = 0.0
             continue
