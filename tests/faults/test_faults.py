@@ -1,0 +1,228 @@
+"""The fault suite: real workers, API, Redis and PostgreSQL, and the faults a deployment meets.
+
+Each test breaks one part while small runs go on (a worker killed with SIGKILL, the broker
+restarted empty, the API restarted under streaming clients, the database stopped, a queue
+longer than the workers) and then checks what the database holds: every run finishes by
+itself, and each has generations 0..N-1 exactly once, every candidate evaluated and counted
+once. The runs are tiny (planar model, four candidates, a fraction of a second simulated); the
+waits are for conditions, with deadlines generous enough for a loaded machine.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import pytest
+from sqlalchemy import select
+
+from backend.client import Client, Event
+from backend.models import Candidate, utcnow
+
+from .conftest import SMALL, ServiceProcess, Stack, wait_for
+
+pytest.importorskip("worker.optimize")
+pytestmark = [pytest.mark.faults, pytest.mark.slow]
+
+
+class Watcher(threading.Thread):
+    """A client following a run's event stream (reconnecting) on a thread of its own."""
+
+    def __init__(self, client: Client, run_id: int):
+        super().__init__(daemon=True)
+        self.client = client
+        self.run_id = run_id
+        self.events: list[Event] = []
+        self.error: BaseException | None = None
+        self.start()
+
+    def run(self) -> None:
+        try:
+            for event in self.client.events(self.run_id):
+                self.events.append(event)
+        except BaseException as exc:  # reported by `result`
+            self.error = exc
+
+    def generations(self) -> list[int]:
+        return [e.data["generation"]["index"] for e in self.events if e.kind == "generation"]
+
+    def result(self, timeout_s: float = 240.0) -> list[Event]:
+        self.join(timeout_s)
+        assert not self.is_alive(), f"the stream of run {self.run_id} did not end"
+        assert self.error is None, f"the stream failed: {self.error!r}"
+        return self.events
+
+
+def check_stream(events: list[Event], generations: int) -> None:
+    """Every generation exactly once and in order, event ids strictly increasing, then the end."""
+    ids = [e.id for e in events]
+    assert all(isinstance(i, int) for i in ids)
+    assert ids == sorted(ids) and len(set(ids)) == len(ids), ids
+    indices = [e.data["generation"]["index"] for e in events if e.kind == "generation"]
+    assert indices == list(range(generations))
+    states = [e.data["state"] for e in events if e.kind == "state"]
+    assert states == ["RUNNING", "COMPLETED"]
+
+
+def mid_generation(stack: Stack, run_id: int, popsize: int, at_least: int) -> bool:
+    """A generation from `at_least` on is partly evaluated (some costs stored, not all)."""
+    run = stack.run_row(run_id)
+    assert run.state in {"QUEUED", "RUNNING"}, f"run {run_id} is {run.state} already"
+    return run.generation >= at_least and 0 < stack.evaluated(run_id, run.generation) < popsize
+
+
+def told_at_least(stack: Stack, run_id: int, count: int) -> bool:
+    return len(stack.told(run_id)) >= count
+
+
+def evaluators_since(stack: Stack, run_id: int, since: dt.datetime) -> set[int]:
+    """The pids of the processes that stored the run's costs after `since`."""
+    with stack.db.read() as session:
+        workers = session.scalars(
+            select(Candidate.worker).where(
+                Candidate.run_id == run_id, Candidate.evaluated_at > since
+            )
+        ).all()
+    return {int(str(w).rsplit(":", 1)[1]) for w in workers}
+
+
+def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack) -> None:
+    """kill -9 of a worker mid-generation: its run goes on on the other worker; then the killed
+    worker, restarted, carries a second run alone after the other one is killed in turn."""
+    generations, popsize = 8, 4
+    _, (first, second) = stack.up(workers=2)
+    client = stack.client()
+
+    def kill_mid_generation(victim: ServiceProcess, survivor: ServiceProcess, run_id: int) -> None:
+        wait_for(
+            lambda: mid_generation(stack, run_id, popsize, 1),
+            "a generation half evaluated",
+            120,
+            0.02,
+        )
+        killed = victim.pids()
+        victim.kill()
+        killed_at = utcnow()
+        assert stack.run_row(run_id).state == "RUNNING"
+        told = len(stack.told(run_id))
+        # what the killed worker held is re-driven; the run goes on on the survivor alone
+        wait_for(lambda: told_at_least(stack, run_id, told + 2), "progress after the kill")
+        after = evaluators_since(stack, run_id, killed_at)
+        assert after and not after & killed, (after, killed)
+        assert after <= survivor.pids(), (after, survivor.pids())
+
+    one = client.submit({**SMALL, "generations": generations, "duration": 0.5})["id"]
+    kill_mid_generation(first, second, one)
+    first.start(wait=False)  # restarted while the run goes on
+    stack.wait_finished([one])
+    stack.check_history(one, generations, popsize)
+
+    first.wait_ready()
+    two = client.submit({**SMALL, "generations": generations, "duration": 0.5})["id"]
+    kill_mid_generation(second, first, two)
+    stack.wait_finished([two])
+    stack.check_history(two, generations, popsize)
+
+
+def test_broker_restart_mid_run(stack: Stack) -> None:
+    """Redis restarts empty: queued and unacknowledged messages are gone."""
+    generations, popsize = 8, 4
+    stack.up(workers=1, concurrency=2)
+    run_id = stack.client().submit({**SMALL, "generations": generations})["id"]
+    watcher = Watcher(stack.client(), run_id)
+    wait_for(
+        lambda: mid_generation(stack, run_id, popsize, 1), "a generation half evaluated", 120, 0.02
+    )
+    stack.redis.restart()
+    stack.wait_finished([run_id])
+    stack.check_history(run_id, generations, popsize)
+    check_stream(watcher.result(), generations)
+    # the API and the worker are connected again: a new run goes through by its own messages
+    second = stack.client().submit({**SMALL, "generations": 2})["id"]
+    stack.wait_finished([second])
+    stack.check_history(second, 2, popsize)
+    assert not [line for line in stack.watchdog_actions() if f"run {second} " in line]
+
+
+def test_api_restart_under_streaming_clients(make_stack: Callable[..., Stack]) -> None:
+    """The API restarts (cleanly, then after kill -9) while clients stream a run's events; they
+    reconnect with Last-Event-ID and see every generation exactly once, in order, including
+    those told while the API was down. (The worker is frozen while the API starts again only
+    so that the run cannot end before the clients are back; it is never frozen while down.)"""
+    generations, popsize = 20, 4
+    stack = make_stack(stale_after_s=60)  # no lost work here: the freezes are not stalls
+    api, (worker,) = stack.up(workers=1)
+    run_id = stack.client().submit({**SMALL, "generations": generations})["id"]
+    watchers = [Watcher(stack.client(), run_id) for _ in range(3)]
+
+    def streamed(count: int) -> bool:
+        return all(len(w.generations()) >= count for w in watchers)
+
+    def down_while_the_run_goes_on(stop: Callable[[], None]) -> None:
+        stop()
+        # a clean shutdown must not wait for the streamed run to end
+        assert stack.run_row(run_id).state == "RUNNING", "the API stopped only when the run ended"
+        told = len(stack.told(run_id))
+        wait_for(
+            lambda: mid_generation(stack, run_id, popsize, told + 1),
+            "a generation told while the API is down",
+            interval_s=0.02,
+        )
+        worker.freeze()
+        try:
+            told = len(stack.told(run_id))
+            assert told < generations, "the run ended before the API came back"
+            api.start()
+            wait_for(lambda: streamed(told), "the clients to catch up after the restart")
+        finally:
+            worker.thaw()
+
+    wait_for(lambda: streamed(1), "the clients to see a generation")
+    down_while_the_run_goes_on(api.stop)  # SIGTERM: a clean shutdown with the streams open
+    down_while_the_run_goes_on(api.kill)  # a crash
+    for watcher in watchers:
+        check_stream(watcher.result(), generations)
+    stack.check_history(run_id, generations, popsize)
+
+
+def test_database_outage_mid_run(make_stack: Callable[..., Stack]) -> None:
+    """PostgreSQL stops for 10 s (clients disconnected); the run goes on by itself afterwards:
+    the tasks that met the outage are retried, and no work waits for the watchdog (it would
+    act only after a minute without progress)."""
+    generations, popsize = 8, 4
+    stack = make_stack(stale_after_s=60)
+    stack.up(workers=1, concurrency=2)
+    run_id = stack.client().submit({**SMALL, "generations": generations})["id"]
+    watcher = Watcher(stack.client(), run_id)
+    wait_for(
+        lambda: mid_generation(stack, run_id, popsize, 1), "a generation half evaluated", 120, 0.02
+    )
+    stack.db.dispose()
+    stack.postgres.stop()
+    time.sleep(10.0)  # the outage itself
+    stack.postgres.start()
+    stack.wait_finished([run_id])
+    stack.check_history(run_id, generations, popsize)
+    check_stream(watcher.result(), generations)
+    assert stack.watchdog_actions() == []
+
+
+def test_many_queued_runs_on_two_workers(stack: Stack) -> None:
+    """Twenty runs queued before any worker is up, then two workers: the backlog outlasts the
+    watchdog's staleness many times over (it re-drives waiting runs), and still every run
+    finishes with each generation exactly once."""
+    runs, generations, popsize = 20, 3, 4
+    stack.start_api()
+    client = stack.client()
+    run_ids = [
+        client.submit({**SMALL, "generations": generations, "seed": i})["id"] for i in range(runs)
+    ]
+    stack.start_workers(2)
+    stack.wait_finished(run_ids, timeout_s=300)
+    for run_id in run_ids:
+        stack.check_history(run_id, generations, popsize)
+    states: dict[str, Any] = {r["id"]: r["state"] for r in client.runs(limit=100)["items"]}
+    assert set(states) == set(run_ids) and set(states.values()) == {"COMPLETED"}
