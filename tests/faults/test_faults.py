@@ -128,7 +128,8 @@ def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack
 
 
 def test_broker_restart_mid_run(stack: Stack) -> None:
-    """Redis restarts empty: queued and unacknowledged messages are gone."""
+    """Redis goes down for 5 s and comes back empty: queued and unacknowledged messages are
+    gone, and what the workers publish meanwhile fails."""
     generations, popsize = 8, 4
     stack.up(workers=1, concurrency=2)
     run_id = stack.client().submit({**SMALL, "generations": generations})["id"]
@@ -136,7 +137,7 @@ def test_broker_restart_mid_run(stack: Stack) -> None:
     wait_for(
         lambda: mid_generation(stack, run_id, popsize, 1), "a generation half evaluated", 120, 0.02
     )
-    stack.redis.restart()
+    stack.redis.restart(down_s=5.0)  # down for a while: publishing fails meanwhile too
     stack.wait_finished([run_id])
     stack.check_history(run_id, generations, popsize)
     check_stream(watcher.result(), generations)
