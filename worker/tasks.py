@@ -55,6 +55,8 @@ DB_RETRY: dict[str, Any] = {
     "max_retries": 20,
 }
 
+NOT_SENT = "not sent"  # how an outcome of `advance` ends when the broker refused a message
+
 _state: dict[str, Any] = {}
 
 
@@ -171,11 +173,19 @@ def population(opt: Any) -> list[tuple[list[float], dict[str, float]]]:
     return [([float(x) for x in z], opt.to_values(z)) for z in opt.ask()]
 
 
-def dispatch(run_id: int, generation: int, indices: Sequence[int], popsize: int) -> None:
+def dispatch(run_id: int, generation: int, indices: Sequence[int], popsize: int) -> bool:
+    """Send the evaluations of `indices`; True if every message went out."""
     size = settings().eval_chunk_size or max(1, math.ceil(popsize / (2 * (os.cpu_count() or 1))))
     indices = list(indices)
-    for start in range(0, len(indices), size):
+    sent = [
         queue().send(EVALUATE, run_id, generation, indices[start : start + size])
+        for start in range(0, len(indices), size)
+    ]
+    return all(sent)
+
+
+def _sent(ok: bool, what: str) -> str:
+    return f"{what} sent" if ok else f"{what} {NOT_SENT}"
 
 
 # ---------------------------------------------------------------------- tasks
@@ -373,13 +383,11 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
         if run is None:
             return "no such run"
         if run.state == RunState.QUEUED.value:
-            queue().send(START_RUN, run_id)
-            return "start sent"
+            return _sent(queue().send(START_RUN, run_id), "start")
         if run.state != RunState.RUNNING.value:
             return f"run is {run.state}"
         if not pipeline.has_started(session, run_id):
-            queue().send(START_RUN, run_id)
-            return "start sent"
+            return _sent(queue().send(START_RUN, run_id), "start")
         generation = run.generation
         run_config = dict(run.config)
         prepared = pipeline.has_candidates(session, run_id, generation)
@@ -388,12 +396,12 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
     popsize = int(run_config["popsize"])
     if prepared and missing:
         if redispatch_missing:
-            dispatch(run_id, generation, missing, popsize)
-            return f"re-dispatched {len(missing)}"
+            if dispatch(run_id, generation, missing, popsize):
+                return f"re-dispatched {len(missing)}"
+            return f"re-dispatch of {len(missing)} {NOT_SENT}"
         return "in flight"
     if prepared:
-        queue().send(TELL, run_id, generation)
-        return "tell sent"
+        return _sent(queue().send(TELL, run_id, generation), "tell")
     if blob is None:
         with db().write() as session:
             pipeline.fail(session, run_id, f"checkpoint of generation {generation} is missing")
@@ -412,8 +420,8 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
         if run is None or run.state != RunState.RUNNING.value:
             return "not running"
         inserted = pipeline.insert_candidates(session, run_id, generation, nxt)
-    if inserted:
-        dispatch(run_id, generation, range(len(nxt)), len(nxt))
+    if inserted and not dispatch(run_id, generation, range(len(nxt)), len(nxt)):
+        return f"generation {generation} {NOT_SENT}"
     return "dispatched"
 
 
@@ -492,6 +500,11 @@ def watchdog_pass() -> list[tuple[int, str]]:
         if claimed:
             outcome = advance(run_id, redispatch_missing=True)
             log.warning("watchdog: run %s was stale: %s", run_id, outcome)
+            if outcome.endswith(NOT_SENT):
+                # the broker is away: give the claim back, so that the next pass tries again
+                # instead of waiting another `stale_after_s` once the broker is back
+                with db().write() as session:
+                    pipeline.release_claim(session, run_id)
             acted.append((run_id, outcome))
     return acted
 

@@ -350,6 +350,16 @@ def claim_stale(session: Session, run_id: int, threshold: dt.datetime) -> bool:
     return result.rowcount == 1
 
 
+def release_claim(session: Session, run_id: int) -> None:
+    """Undo `claim_stale` (the watchdog could not act): the next pass may claim the run again."""
+    session.execute(
+        update(Run)
+        .where(Run.id == run_id)
+        .values(watchdog_at=None)
+        .execution_options(synchronize_session=False)
+    )
+
+
 def generation_row(session: Session, run_id: int, generation: int) -> Generation | None:
     return session.scalar(
         select(Generation).where(Generation.run_id == run_id, Generation.index == generation)
