@@ -227,3 +227,41 @@ def test_many_queued_runs_on_two_workers(stack: Stack) -> None:
         stack.check_history(run_id, generations, popsize)
     states: dict[str, Any] = {r["id"]: r["state"] for r in client.runs(limit=100)["items"]}
     assert set(states) == set(run_ids) and set(states.values()) == {"COMPLETED"}
+
+
+def test_watchdog_gives_its_claim_back_while_the_broker_is_away(
+    make_stack: Callable[..., Stack],
+) -> None:
+    """A stale run met while Redis is down: the watchdog cannot send what the run needs, so it
+    gives its claim back and its next pass (not one a staleness period later) re-drives the run
+    once Redis is back. The watchdog runs here, in-process, on the stack's settings."""
+    from backend.settings import Settings
+    from worker import tasks
+
+    stack = make_stack(stale_after_s=5)
+    stack.start_api()
+    run_id = stack.client().submit({**SMALL, "generations": 2})["id"]  # no worker yet: QUEUED
+    tasks._state.clear()
+    tasks._state["settings"] = Settings(
+        _env_file=None,
+        var_dir=stack.tmp / "var",
+        database_url=stack.database_url,
+        broker_url=stack.redis.url,
+        queue=stack.queue,
+        stale_after_s=5,
+    )
+    try:
+        stack.redis.stop()
+        acted = wait_for(tasks.watchdog_pass, "the run to become stale", 60, 0.5)
+        assert acted == [(run_id, "start not sent")]
+        assert stack.run_row(run_id).watchdog_at is None  # the claim was given back
+        stack.redis.start()
+        assert tasks.watchdog_pass() == [(run_id, "start sent")]
+        assert stack.run_row(run_id).watchdog_at is not None
+    finally:
+        if "db" in tasks._state:
+            tasks._state["db"].dispose()
+        tasks._state.clear()
+    stack.worker()
+    stack.wait_finished([run_id])
+    stack.check_history(run_id, 2, 4)
