@@ -338,13 +338,22 @@ def _postgres_user() -> str | None:
     return "postgres"
 
 
+def _start_or_skip(server: ServiceProcess, directory: Path) -> None:
+    try:
+        server.start()
+    except (AssertionError, OSError) as exc:
+        server.kill()
+        shutil.rmtree(directory, ignore_errors=True)
+        pytest.skip(f"the private {server.name} server cannot start: {exc}"[:2000])
+
+
 @pytest.fixture(scope="session")
 def redis_server() -> Iterator[RedisServer]:
     if shutil.which("redis-server") is None:
         pytest.skip("redis-server is not installed")
     directory = Path(tempfile.mkdtemp(prefix="gaitlab-faults-redis-"))
     server = RedisServer(directory)
-    server.start()
+    _start_or_skip(server, directory)
     yield server
     server.kill()
     shutil.rmtree(directory, ignore_errors=True)
@@ -366,7 +375,7 @@ def postgres_server() -> Iterator[PostgresServer]:
     except subprocess.CalledProcessError as exc:
         shutil.rmtree(directory, ignore_errors=True)
         pytest.skip(f"initdb failed: {exc.stderr.decode(errors='replace')[-500:]}")
-    server.start()
+    _start_or_skip(server, directory)
     yield server
     server.kill()  # the cluster is thrown away: nothing to shut down cleanly
     shutil.rmtree(directory, ignore_errors=True)
@@ -406,7 +415,7 @@ class Stack:
         upgrade(self.database_url)
         self.queue = f"faults-{uuid.uuid4().hex[:8]}"
         self.env = {
-            **os.environ,
+            **{k: v for k, v in os.environ.items() if not k.startswith("GAITLAB_")},
             "GAITLAB_VAR_DIR": str(tmp / "var"),
             "GAITLAB_DATABASE_URL": self.database_url,
             "GAITLAB_BROKER_URL": redis.url,
