@@ -18,8 +18,9 @@ import contextlib
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any, cast
 
-from sqlalchemy import MetaData, create_engine, event, exc
+from sqlalchemy import CursorResult, MetaData, Result, create_engine, event, exc
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
 
@@ -177,3 +178,8 @@ def database_for(settings) -> Database:  # type: ignore[no-untyped-def]
 
     publisher = Publisher(settings.redis_url)
     return Database(settings.database_url, on_commit=publisher.publish)
+
+
+def rowcount(result: Result[Any]) -> int:
+    """Rows an UPDATE or DELETE matched (`Session.execute` is typed as returning any Result)."""
+    return cast(CursorResult[Any], result).rowcount

@@ -24,6 +24,7 @@ from typing import Any
 
 from celery import shared_task
 from celery.utils.log import get_logger
+from sqlalchemy.exc import InterfaceError, OperationalError
 
 from backend.db import Database, database_for
 from backend.models import Candidate, Run, utcnow
@@ -39,6 +40,22 @@ EVALUATE = "gaitlab.evaluate"
 TELL = "gaitlab.tell_generation"
 ADVANCE = "gaitlab.advance_run"
 RECORD = "gaitlab.record_best"
+
+# A task that meets an unavailable database (PostgreSQL restarting or failing over, SQLite
+# locked for too long) is retried from its start with a growing delay, jittered so that the
+# tasks of many runs do not all come back at once. Every task is idempotent: a retry redoes
+# only what was not committed. (Without this the failed task's message was acknowledged and
+# gone, and its run stood still until the watchdog found it stale.) After the last retry the
+# watchdog is still there.
+DB_RETRY: dict[str, Any] = {
+    "autoretry_for": (OperationalError, InterfaceError),
+    "retry_backoff": 1,
+    "retry_backoff_max": 30,
+    "retry_jitter": True,
+    "max_retries": 20,
+}
+
+NOT_SENT = "not sent"  # how an outcome of `advance` ends when the broker refused a message
 
 _state: dict[str, Any] = {}
 
@@ -156,15 +173,23 @@ def population(opt: Any) -> list[tuple[list[float], dict[str, float]]]:
     return [([float(x) for x in z], opt.to_values(z)) for z in opt.ask()]
 
 
-def dispatch(run_id: int, generation: int, indices: Sequence[int], popsize: int) -> None:
+def dispatch(run_id: int, generation: int, indices: Sequence[int], popsize: int) -> bool:
+    """Send the evaluations of `indices`; True if every message went out."""
     size = settings().eval_chunk_size or max(1, math.ceil(popsize / (2 * (os.cpu_count() or 1))))
     indices = list(indices)
-    for start in range(0, len(indices), size):
+    sent = [
         queue().send(EVALUATE, run_id, generation, indices[start : start + size])
+        for start in range(0, len(indices), size)
+    ]
+    return all(sent)
+
+
+def _sent(ok: bool, what: str) -> str:
+    return f"{what} sent" if ok else f"{what} {NOT_SENT}"
 
 
 # ---------------------------------------------------------------------- tasks
-@shared_task(name=START_RUN)
+@shared_task(name=START_RUN, **DB_RETRY)
 def start_run(run_id: int) -> str:
     with db().write() as session:
         run = pipeline.lock_run(session, run_id)
@@ -210,7 +235,7 @@ def start_run(run_id: int) -> str:
     return "started"
 
 
-@shared_task(name=EVALUATE)
+@shared_task(name=EVALUATE, **DB_RETRY)
 def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
     from worker.optimize import evaluate_candidate
     from worker.optimize.evaluators import warm_up
@@ -251,7 +276,7 @@ def _state_of(run_id: int) -> Any:
     return select(Run.state).where(Run.id == run_id)
 
 
-@shared_task(name=TELL)
+@shared_task(name=TELL, **DB_RETRY)
 def tell_generation(run_id: int, generation: int) -> str:
     from worker.optimize import Evaluation, Optimization
 
@@ -358,13 +383,11 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
         if run is None:
             return "no such run"
         if run.state == RunState.QUEUED.value:
-            queue().send(START_RUN, run_id)
-            return "start sent"
+            return _sent(queue().send(START_RUN, run_id), "start")
         if run.state != RunState.RUNNING.value:
             return f"run is {run.state}"
         if not pipeline.has_started(session, run_id):
-            queue().send(START_RUN, run_id)
-            return "start sent"
+            return _sent(queue().send(START_RUN, run_id), "start")
         generation = run.generation
         run_config = dict(run.config)
         prepared = pipeline.has_candidates(session, run_id, generation)
@@ -373,12 +396,12 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
     popsize = int(run_config["popsize"])
     if prepared and missing:
         if redispatch_missing:
-            dispatch(run_id, generation, missing, popsize)
-            return f"re-dispatched {len(missing)}"
+            if dispatch(run_id, generation, missing, popsize):
+                return f"re-dispatched {len(missing)}"
+            return f"re-dispatch of {len(missing)} {NOT_SENT}"
         return "in flight"
     if prepared:
-        queue().send(TELL, run_id, generation)
-        return "tell sent"
+        return _sent(queue().send(TELL, run_id, generation), "tell")
     if blob is None:
         with db().write() as session:
             pipeline.fail(session, run_id, f"checkpoint of generation {generation} is missing")
@@ -397,17 +420,17 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
         if run is None or run.state != RunState.RUNNING.value:
             return "not running"
         inserted = pipeline.insert_candidates(session, run_id, generation, nxt)
-    if inserted:
-        dispatch(run_id, generation, range(len(nxt)), len(nxt))
+    if inserted and not dispatch(run_id, generation, range(len(nxt)), len(nxt)):
+        return f"generation {generation} {NOT_SENT}"
     return "dispatched"
 
 
-@shared_task(name=ADVANCE)
+@shared_task(name=ADVANCE, **DB_RETRY)
 def advance_run(run_id: int) -> str:
     return advance(run_id)
 
 
-@shared_task(name=RECORD)
+@shared_task(name=RECORD, **DB_RETRY)
 def record_best(run_id: int, generation: int) -> str:
     from worker.sim import simulate
 
@@ -477,6 +500,11 @@ def watchdog_pass() -> list[tuple[int, str]]:
         if claimed:
             outcome = advance(run_id, redispatch_missing=True)
             log.warning("watchdog: run %s was stale: %s", run_id, outcome)
+            if outcome.endswith(NOT_SENT):
+                # the broker is away: give the claim back, so that the next pass tries again
+                # instead of waiting another `stale_after_s` once the broker is back
+                with db().write() as session:
+                    pipeline.release_claim(session, run_id)
             acted.append((run_id, outcome))
     return acted
 
@@ -501,5 +529,7 @@ class Watchdog:
         while not self._stop.wait(self.interval_s):
             try:
                 watchdog_pass()
+            except (OperationalError, InterfaceError) as exc:  # the database is away
+                log.warning("watchdog pass skipped: %s", str(exc.orig or exc).splitlines()[0])
             except Exception:  # the next pass tries again
                 log.exception("watchdog pass failed")

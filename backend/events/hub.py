@@ -199,6 +199,17 @@ class Hub:
         self.ping_interval_s = ping_interval_s
         self.window = max(1, window)
         self.feeds: dict[int, Feed] = {}
+        self.closing = False
+
+    def close(self) -> None:
+        """The server is shutting down: every watcher delivers what its feed holds and ends,
+        and new ones end once caught up (clients reconnect with Last-Event-ID, to this server
+        or another); a graceful shutdown waits for open responses, and a stream stays open
+        for as long as its run goes on."""
+        self.closing = True
+        for feed in list(self.feeds.values()):
+            feed.ready.set()
+            feed._publish()
 
     async def read(
         self, run_id: int, after: int | None, limit: int
@@ -251,8 +262,8 @@ class Hub:
                         if event.terminal:
                             return
                     continue
-                if feed.final:
-                    return  # terminal (or gone) and everything delivered
+                if feed.final or self.closing:
+                    return  # terminal (or gone) and everything delivered, or shutting down
                 if not await feed.changed(self.ping_interval_s):
                     yield PING
         finally:

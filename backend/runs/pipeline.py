@@ -23,6 +23,7 @@ from typing import Any
 from sqlalchemy import delete, func, select, update
 from sqlalchemy.orm import Session
 
+from backend.db import rowcount
 from backend.events.store import append_event
 from backend.models import Candidate, Checkpoint, Generation, Recording, Run, utcnow
 from backend.runs.state import EVALUATING, Action, RunState, transition
@@ -162,7 +163,7 @@ def record_evaluation(
         )
         .execution_options(synchronize_session=False)
     )
-    if result.rowcount != 1:
+    if rowcount(result) != 1:
         return False
     session.execute(
         update(Run)
@@ -347,7 +348,17 @@ def claim_stale(session: Session, run_id: int, threshold: dt.datetime) -> bool:
         .values(watchdog_at=utcnow())
         .execution_options(synchronize_session=False)
     )
-    return result.rowcount == 1
+    return rowcount(result) == 1
+
+
+def release_claim(session: Session, run_id: int) -> None:
+    """Undo `claim_stale` (the watchdog could not act): the next pass may claim the run again."""
+    session.execute(
+        update(Run)
+        .where(Run.id == run_id)
+        .values(watchdog_at=None)
+        .execution_options(synchronize_session=False)
+    )
 
 
 def generation_row(session: Session, run_id: int, generation: int) -> Generation | None:

@@ -10,12 +10,13 @@ gets `TransitionError` with the state it lost to. Each transition appends a `sta
 from __future__ import annotations
 
 import enum
-from typing import Any, cast
+from typing import Any
 
-from sqlalchemy import CursorResult, update
+from sqlalchemy import update
 from sqlalchemy.orm import Session
 from sqlalchemy.orm.attributes import set_committed_value
 
+from backend.db import rowcount
 from backend.events.store import append_event
 from backend.models import Run, utcnow
 
@@ -104,16 +105,13 @@ def transition(
         values["stop_reason"] = stop_reason
     if new is S.RUNNING:
         values["progress_at"] = now  # a resumed run is not stale
-    result = cast(
-        CursorResult[Any],
-        session.execute(
-            update(Run)
-            .where(Run.id == run.id, Run.state == old.value)
-            .values(**values)
-            .execution_options(synchronize_session=False)
-        ),
+    result = session.execute(
+        update(Run)
+        .where(Run.id == run.id, Run.state == old.value)
+        .values(**values)
+        .execution_options(synchronize_session=False)
     )
-    if result.rowcount != 1:
+    if rowcount(result) != 1:
         session.refresh(run)
         raise TransitionError(RunState(run.state), Action(action))
     for key, value in values.items():

@@ -187,3 +187,26 @@ def test_watchers_of_a_real_database_get_every_event_in_order(db, users) -> None
             last = session.get(Run, rid).event_seq
         assert last == 8  # RUNNING, six generations, CANCELLED
         assert all(seqs == list(range(1, last + 1)) for seqs in seen)
+
+
+def test_closing_the_hub_ends_every_stream_with_what_was_stored() -> None:
+    """A shutting-down server ends its streams (a graceful shutdown waits for them) after each
+    has delivered every stored event; a client resuming from its last id misses nothing."""
+    store = Store()
+    for g in range(5):
+        store.append("generation", {"generation": {"index": g}})
+
+    async def main() -> tuple[list[list[int]], list[int]]:
+        hub, _ = make_hub(store, ping_s=30.0)
+        watchers = [asyncio.create_task(collect(hub, 1)) for _ in range(20)]
+        await asyncio.sleep(0.1)
+        hub.close()
+        ended = await asyncio.wait_for(asyncio.gather(*watchers), 5)
+        store.append("generation", {"generation": {"index": 5}})
+        store.finish()
+        resumed = await asyncio.wait_for(collect(make_hub(store)[0], 1, after=ended[0][-1]), 5)
+        return ended, resumed
+
+    ended, resumed = asyncio.run(main())
+    assert all(seqs == [1, 2, 3, 4, 5] for seqs in ended)
+    assert resumed == [6, 7]
