@@ -1,4 +1,4 @@
-"""Health, the preset catalogue and the human reference bands."""
+"""Health, the preset catalogue, the gait library and the human reference bands."""
 
 from __future__ import annotations
 
@@ -6,15 +6,17 @@ import csv
 import functools
 import re
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from fastapi import APIRouter
+from fastapi import Path as PathParam
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from sqlalchemy import text
 
-from backend.kit.deps import Ctx
-from backend.kit.errors import not_found, responses
+from backend.kit.deps import Ctx, CurrentUser
+from backend.kit.errors import USER, not_found, responses
+from backend.library import LIBRARY, NAME_PATTERN, ControllerDetail, ControllerList
 from backend.presets import PRESETS
 from backend.version import code_version
 
@@ -50,6 +52,28 @@ def health(ctx: Ctx) -> JSONResponse:
 @router.get("/presets")
 def presets() -> dict[str, Any]:
     return {"items": [p.as_dict() for p in PRESETS.values()]}
+
+
+@router.get("/controllers", response_model=ControllerList, responses=USER)
+def list_controllers(_user: CurrentUser) -> ControllerList:
+    """The shipped gait library (data/controllers/*.json), sorted by name."""
+    return ControllerList(items=[c.summary() for c in LIBRARY.controllers().values()])
+
+
+ControllerName = Annotated[
+    str, PathParam(pattern=NAME_PATTERN, max_length=100, description="a name from the library")
+]
+
+
+@router.get(
+    "/controllers/{name}", response_model=ControllerDetail, responses=responses(401, 403, 404, 422)
+)
+def read_controller(name: ControllerName, _user: CurrentUser) -> ControllerDetail:
+    """A controller of the library with its parameter values."""
+    controller = LIBRARY.get(name)
+    if controller is None:
+        raise not_found("controller")
+    return controller.detail()
 
 
 @functools.cache

@@ -1,11 +1,17 @@
 """The preset catalogue as plain data, so the API can validate runs without importing MuJoCo.
 
-`tests/service/test_presets.py` checks that these names and fields match `worker.sim.PRESETS`.
+`tests/service/test_boundaries.py` checks that these names and fields match `worker.sim.PRESETS`,
+and the objectives `worker.sim.OBJECTIVES`.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Literal, get_args
+
+#: the objectives a run can optimize (worker.sim.config.OBJECTIVES; "paper" is the default)
+Objective = Literal["paper", "bootstrap", "paced"]
+OBJECTIVES: tuple[str, ...] = get_args(Objective)
 
 
 @dataclass(frozen=True)

@@ -122,6 +122,7 @@ def sim_config(run_config: dict[str, Any]) -> Any:
         duration=float(run_config["duration"]),
         effort=run_config["effort"],
         planar=bool(run_config["planar"]),
+        objective=run_config.get("objective") or "paper",  # runs stored before it was an option
     )
 
 

@@ -8,8 +8,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from backend.library import NAME_PATTERN
 from backend.parameters import PARAMETER_NAMES
-from backend.presets import PRESETS
+from backend.presets import PRESETS, Objective
 
 PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
 SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
@@ -29,11 +30,18 @@ class WarmStart(BaseModel):
     values: dict[str, float] | None = Field(
         default=None, max_length=1000, description="start from these values"
     )
+    controller: str | None = Field(
+        default=None,
+        pattern=NAME_PATTERN,
+        max_length=100,
+        description="start from this controller of the gait library (GET /api/controllers)",
+    )
 
     @model_validator(mode="after")
     def _exactly_one(self) -> WarmStart:
-        if (self.run_id is None) == (self.values is None):
-            raise ValueError("give exactly one of run_id or values")
+        given = [v for v in (self.run_id, self.values, self.controller) if v is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of run_id, values or controller")
         if self.values is not None:
             if not self.values:
                 raise ValueError("values must name at least one parameter")
@@ -56,6 +64,12 @@ class RunOptions(BaseModel):
     effort: Literal["metabolic", "activation", "torque"] | None = None
     duration: float | None = Field(default=None, ge=0.2, le=60.0)
     planar: bool | None = None
+    objective: Objective | None = Field(
+        default=None,
+        description="paper (the default): effort plus the paper's task terms; bootstrap: a "
+        "shaped cost for a controller that does not walk yet; paced: the paper's plus a "
+        "penalty for falling short of the target speed on average",
+    )
     popsize: int | None = Field(default=None, ge=2, le=512)
     sigma0: float | None = Field(default=None, gt=0.0, le=2.0)
     generations: int | None = Field(default=None, ge=1, le=100_000)
@@ -96,6 +110,7 @@ class RunCreate(RunOptions):
 
 DEFAULTS: dict[str, Any] = {
     "name": "",
+    "objective": "paper",
     "popsize": 16,
     "sigma0": 0.3,
     "generations": 100,
@@ -117,6 +132,7 @@ class RunConfig(BaseModel):
     effort: Literal["metabolic", "activation", "torque"]
     duration: float
     planar: bool
+    objective: Objective
     popsize: int
     sigma0: float
     generations: int
@@ -128,7 +144,7 @@ class RunConfig(BaseModel):
     warm_start: WarmStart | None
 
     def sim(self) -> dict[str, Any]:
-        return {key: getattr(self, key) for key in SIM_FIELDS}
+        return {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}
 
     def optimizer(self) -> dict[str, Any]:
         return {

@@ -10,6 +10,7 @@ from pydantic import ValidationError
 from backend.auth.service import user_may_change, user_may_read
 from backend.db import Database
 from backend.kit.errors import ApiError, conflict, forbidden, invalid, not_found
+from backend.library import LIBRARY, Library
 from backend.models import Run, User
 from backend.presets import PRESETS
 from backend.queue import TaskQueue
@@ -80,10 +81,18 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
 
 
 class RunService:
-    def __init__(self, db: Database, queue: TaskQueue, *, visibility: str = "owner"):
+    def __init__(
+        self,
+        db: Database,
+        queue: TaskQueue,
+        *,
+        visibility: str = "owner",
+        library: Library = LIBRARY,
+    ):
         self.db = db
         self.queue = queue
         self.visibility = visibility
+        self.library = library
 
     # ------------------------------------------------------------------ creation
     def create(self, user: User, body: RunCreate, *, parent_id: int | None = None) -> Run:
@@ -116,6 +125,13 @@ class RunService:
             return None
         if warm.values is not None:
             return dict(warm.values)
+        if warm.controller is not None:  # resolved now: the stored config needs no file later
+            controller = self.library.get(warm.controller)
+            if controller is None:
+                known = ", ".join(self.library.controllers()) or "none"
+                reason = f"no controller {warm.controller!r} in the library; known: {known}"
+                raise invalid("warm_start.controller", reason)
+            return dict(controller.values)
         source = repository.get_run(session, int(warm.run_id or 0))
         if source is None or not user_may_read(user, source, self.visibility):
             raise invalid("warm_start.run_id", f"run {warm.run_id} does not exist")
