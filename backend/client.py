@@ -14,6 +14,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Literal
+from urllib.parse import quote
 
 import httpx
 
@@ -116,6 +117,12 @@ class Client:
 
     def presets(self) -> list[dict[str, Any]]:
         return self._json("GET", "/api/presets")["items"]  # type: ignore[no-any-return]
+
+    def controllers(self) -> list[dict[str, Any]]:
+        return self._json("GET", "/api/controllers")["items"]  # type: ignore[no-any-return]
+
+    def controller(self, name: str) -> dict[str, Any]:
+        return self._json("GET", f"/api/controllers/{quote(name, safe='')}")  # type: ignore[no-any-return]
 
     def submit(self, config: dict[str, Any]) -> dict[str, Any]:
         return self._json("POST", "/api/runs", json=config)  # type: ignore[no-any-return]

@@ -134,6 +134,77 @@ def test_a_run_submitted_through_the_form_gains_points_live(admin_page, stack: L
     assert len(sigma) == 5
 
 
+def run_meta(page) -> dict[str, str]:  # type: ignore[no-untyped-def]
+    """The run page's header facts, {label: text}."""
+    return page.evaluate(
+        "() => Object.fromEntries([...document.querySelectorAll('dl.meta > div')]"
+        ".map(d => [d.querySelector('dt').textContent, d.querySelector('dd').textContent]))"
+    )
+
+
+def test_a_run_started_from_a_library_controller(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    with stack.client() as c:
+        controller = c.get("/api/controllers/planar-walk-1.25").json()
+    page.goto("/new")
+    page.wait_for_selector(
+        "#f-warm_start option[value='controller:planar-walk-1.25']", state="attached"
+    )
+    assert page.input_value("#f-preset") == "walk-1.25"  # the default, before a choice
+    # Choosing a controller fills its preset, model, speed and objective
+    page.select_option("#f-warm_start", "controller:planar-walk-1.25")
+    assert page.input_value("#f-preset") == "planar-walk-1.25"
+    assert page.is_checked("#f-planar-true")
+    assert float(page.input_value("#f-target_speed")) == controller["target_speed"]
+    assert page.input_value("#f-objective") == controller["objective"] == "paper"
+    # ... which stay editable; the objective from the keyboard, its help text follows
+    page.fill("#f-target_speed", "1.3")
+    page.focus("#f-objective")
+    page.keyboard.press("End")  # the last option: paced
+    assert page.input_value("#f-objective") == "paced"
+    assert "target speed" in page.locator("#f-objective-hint").inner_text()
+    assert page.get_attribute("#f-objective", "aria-describedby").startswith("f-objective-hint")
+    page.fill("#f-duration", "0.5")
+    page.fill("#f-popsize", "4")
+    page.fill("#f-generations", "1")
+    page.get_by_role("button", name="Start run").click()
+    page.wait_for_url(re.compile(r"/runs/\d+$"))
+    run_id = int(page.url.rsplit("/", 1)[1])
+    with stack.client() as c:
+        run = c.get(f"/api/runs/{run_id}").json()
+    assert run["config"]["warm_start"]["controller"] == "planar-walk-1.25"
+    assert run["config"]["start_values"] == controller["values"]
+    assert (run["preset"], run["sim"]["target_speed"], run["sim"]["objective"]) == (
+        "planar-walk-1.25",
+        1.3,
+        "paced",
+    )
+    page.wait_for_selector("dl.meta dt:text('Objective')")
+    meta = run_meta(page)
+    assert meta["Objective"] == "Paced"
+    assert meta["Warm start"] == "gait library: planar-walk-1.25"
+    page.wait_for_selector("#run-state .badge:text('completed')", timeout=SLOW * 1000)
+    page.goto("/")
+    row = page.locator(f"#runs-table tr[data-run-id='{run_id}']")
+    row.wait_for()
+    assert row.locator("[data-col='state']").inner_text() == "completed"
+
+
+def test_an_unknown_library_controller_is_shown_beside_the_field(
+    admin_page, stack: LiveApp
+) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    page.goto("/new?controller=walk-9.9")
+    page.wait_for_selector("#f-warm_start option[value='controller:walk-9.9']", state="attached")
+    assert page.input_value("#f-warm_start") == "controller:walk-9.9"
+    page.get_by_role("button", name="Start run").click()
+    page.wait_for_selector("#f-warm_start-error:not(:empty)")
+    assert "walk-9.9" in page.locator("#f-warm_start-error").inner_text()
+    assert page.get_attribute("#f-warm_start", "aria-invalid") == "true"
+    assert page.evaluate("() => document.activeElement.id") == "f-warm_start"
+    assert page.url.endswith("/new?controller=walk-9.9")
+
+
 def test_the_gait_plots_show_the_best_against_the_human_bands(
     admin_page, finished_run: dict
 ) -> None:  # type: ignore[no-untyped-def]

@@ -127,8 +127,14 @@ def test_every_operation_conforms_to_the_schema(api: Api) -> None:
         (result.ok() for result in schema.get_all_operations()),
         key=lambda op: (ORDER[op.method.upper()], "token" in op.path, op.path),
     )
-    assert len(operations) >= 28
-    fixed = {"run_id": api.run_id, "index": 0, "which": "latest", "share_id": api.share_id}
+    assert len(operations) >= 30
+    fixed = {
+        "run_id": api.run_id,
+        "index": 0,
+        "which": "latest",
+        "share_id": api.share_id,
+        "name": "walk-1.25",  # a controller of the library
+    }
     credentials = {"owner": {"Authorization": f"Bearer {api.owner_token}"}, "none": {}}
     failures = []
     explored = 0

@@ -205,6 +205,7 @@ def test_embedded_run_completes_and_streams_every_generation(embedded: Stack) ->
     embedded.check_complete_history(run["id"], 3, 4)
     history = embedded.api.generations(run["id"])["items"]
     assert [g["index"] for g in history] == [0, 1, 2]
+    assert not any("progress" in g["best_breakdown"] for g in history)  # the paper's objective
     assert final["best_cost"] == pytest.approx(min(g["best_cost"] for g in history))
     best = embedded.api.best(run["id"])
     assert best["cost"] == final["best_cost"] and best["values"]
@@ -282,3 +283,23 @@ def test_pause_resume_cancel(production: Stack) -> None:
     assert told == list(range(len(told)))
     states = [e.data["state"] for e in api.events(run_id) if e.kind == "state"]
     assert states == ["RUNNING", "PAUSED", "RUNNING", "CANCELLED"]
+
+
+def test_a_paced_run_from_a_library_controller_optimizes_the_paced_objective(
+    embedded: Stack,
+) -> None:
+    run = embedded.api.submit(
+        {
+            **RUN,
+            "generations": 1,
+            "objective": "paced",
+            "warm_start": {"controller": "planar-walk-1.25"},
+        }
+    )
+    wait_for(lambda: embedded.run_row(run["id"]).state == "COMPLETED", "the paced run to finish")
+    assert embedded.api.run(run["id"])["sim"]["objective"] == "paced"
+    with embedded.db.read() as session:
+        rows = session.scalars(select(Candidate).where(Candidate.run_id == run["id"])).all()
+    # the paced objective adds its progress term to the paper's; the paper's has none
+    assert len(rows) == 4 and all("progress" in (c.breakdown or {}) for c in rows), rows
+    assert all(c.cost == pytest.approx(sum(c.breakdown.values())) for c in rows)

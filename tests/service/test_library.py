@@ -4,11 +4,13 @@ and the objective of a run, from the request to the worker's SimConfig."""
 from __future__ import annotations
 
 import json
+import re
 import os
 from pathlib import Path
 
 import pytest
 
+from backend.client import Client
 from backend.library import CONTROLLERS_DIR, Library
 from backend.models import Run
 from backend.presets import OBJECTIVES
@@ -54,9 +56,9 @@ def test_the_list_is_the_library_without_its_stages(client, users) -> None:  # t
 
 
 def test_the_detail_adds_the_values(client, users) -> None:  # type: ignore[no-untyped-def]
-    res = client.get("/api/controllers/planar-walk-1.25", headers=users.ben)
-    assert res.status_code == 200, res.text
-    body = res.json()
+    api = Client("", users.ben_token, http=client)
+    assert [c["name"] for c in api.controllers()][:1] == ["planar-run-3.0"]
+    body = api.controller("planar-walk-1.25")
     assert body["values"] == shipped("planar-walk-1.25")["values"]
     assert body["preset"] == "planar-walk-1.25" and body["metrics"]["mean_speed"] > 1.0
 
@@ -185,3 +187,11 @@ def test_the_library_reads_a_file_again_only_when_it_changes(tmp_path: Path) -> 
     path.unlink()
     assert library.controllers() == {} and library.get("a") is None
     assert library.get("../a") is None
+
+
+def test_the_dashboard_offers_every_objective_with_its_help() -> None:
+    source = (CONTROLLERS_DIR.parents[1] / "frontend/static/js/format.js").read_text()
+    for table in ("OBJECTIVE_LABELS", "OBJECTIVE_HELP"):
+        body = re.search(table + r" = \{(.*?)\n\};", source, re.S)
+        assert body is not None, table
+        assert tuple(re.findall(r"^\s+(\w+):", body.group(1), re.M)) == OBJECTIVES, table

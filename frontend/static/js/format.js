@@ -63,3 +63,15 @@ export const EFFORT_LABELS = {
   activation: 'Minimum activation',
   torque: 'Minimum torque',
 };
+
+// The objectives a run can optimize (backend/presets.py OBJECTIVES), each with its one-line help.
+export const OBJECTIVE_LABELS = {
+  paper: 'Paper',
+  bootstrap: 'Bootstrap',
+  paced: 'Paced',
+};
+export const OBJECTIVE_HELP = {
+  paper: 'The paper’s objective: effort plus speed, head stability and a heavy cost for a fall.',
+  bootstrap: 'For a controller that does not walk yet: a fall costs 100 per second lost, slowness 100 per metre short.',
+  paced: 'The paper’s objective plus 100 per metre short of the target speed on average; holds the speed.',
+};

@@ -10,16 +10,17 @@ import { presetList } from './runs.js';
 export const SPEED_RANGES = { walk: [1.0, 1.75], run: [2.0, 5.0] };
 
 const DEFAULTS = {
-  preset: 'walk-1.25', gait: 'walk', planar: false, target_speed: 1.25, effort: 'metabolic',
+  preset: 'walk-1.25', gait: 'walk', planar: false, target_speed: 1.25, effort: 'metabolic', objective: 'paper',
   duration: 10, popsize: 16, generations: 100, seed: '', sigma0: 0.3, warm_start: '', name: '',
 };
 
 export async function newRunPage(main) {
   const params = new URLSearchParams(window.location.search);
   const cloneId = params.get('clone');
-  const [presets, source] = await Promise.all([
+  const [presets, source, controllers] = await Promise.all([
     api.presets().then(presetList).catch(() => []),
     cloneId ? api.run(cloneId).then(normalizeRun) : Promise.resolve(null),
+    api.controllers().catch(() => []),
   ]);
 
   const inputs = {};
@@ -69,12 +70,19 @@ export async function newRunPage(main) {
   const presetSelect = h('select', {}, presets.map((p) => h('option', { value: p.name, text: presetLabel(p) })));
   const speed = h('input', { type: 'number', step: '0.05', required: true, inputmode: 'decimal' });
   const effort = h('select', {}, Object.entries(fmt.EFFORT_LABELS).map(([v, t]) => h('option', { value: v, text: t })));
+  const objective = h('select', {}, Object.entries(fmt.OBJECTIVE_LABELS).map(([v, t]) => h('option', { value: v, text: t, title: fmt.OBJECTIVE_HELP[v] })));
   const durationIn = h('input', { type: 'number', min: '0.2', max: '60', step: '0.1', required: true, inputmode: 'decimal' });
   const popsize = h('input', { type: 'number', min: '2', max: '512', step: '1', required: true, inputmode: 'numeric' });
   const generations = h('input', { type: 'number', min: '1', max: '100000', step: '1', required: true, inputmode: 'numeric' });
   const seed = h('input', { type: 'number', min: '0', max: '2147483647', step: '1', inputmode: 'numeric', placeholder: 'random' });
   const sigma0 = h('input', { type: 'number', min: '0.001', max: '2', step: 'any', required: true, inputmode: 'decimal' });
-  const warm = h('select', {}, h('option', { value: '', text: 'None: start from the preset’s controller' }));
+  // Start from: nothing (the preset's initial values), a controller of the gait library, or
+  // another run's best. Values: '', 'controller:NAME', 'run:ID'.
+  const warm = h('select', {}, h('option', { value: '', text: 'Nothing: the preset’s initial values' }));
+  const libraryGroup = h('optgroup', { label: 'Gait library' },
+    controllers.map((c) => h('option', { value: `controller:${c.name}`, text: controllerLabel(c) })));
+  const runsGroup = h('optgroup', { label: 'Best of a run' });
+  if (controllers.length) warm.append(libraryGroup);
   const nameIn = h('input', { type: 'text', maxlength: '200', autocomplete: 'off' });
   const formError = h('div', { class: 'form-error', role: 'alert', id: 'form-error' });
   const submit = h('button', { type: 'submit', class: 'btn primary', text: source ? `Start clone of #${source.id}` : 'Start run' });
@@ -84,18 +92,19 @@ export async function newRunPage(main) {
     source ? h('p', { class: 'muted', text: `Starts a new run from run #${source.id}’s configuration with the changes made here.` }) : null,
     formError,
     h('fieldset', { class: 'group' }, h('legend', { text: 'Gait' }),
+      control('warm_start', 'Start from', warm, 'A controller of the gait library fills the preset and speed below (they can still be changed); or another run’s best.'),
       control('preset', 'Preset', presetSelect, 'Fills the fields below; any of them can then be changed.'),
       radios('gait', 'Gait', [['walk', 'Walk (1.0–1.75 m/s)'], ['run', 'Run (2–5 m/s)']]),
       radios('planar', 'Model', [['false', '3D'], ['true', 'Planar (sagittal plane)']]),
       control('target_speed', 'Target speed (m/s)', speed, 'Walk: 1.0–1.75 m/s.'),
       control('effort', 'Effort model', effort),
+      control('objective', 'Objective', objective, fmt.OBJECTIVE_HELP.paper),
       control('duration', 'Simulated duration per rollout (s)', durationIn)),
     h('fieldset', { class: 'group' }, h('legend', { text: 'Optimizer (CMA-ES)' }),
       control('popsize', 'Population size', popsize),
       control('generations', 'Generations (maximum)', generations),
       control('sigma0', 'Initial step size σ₀ (normalized)', sigma0),
       control('seed', 'Seed', seed, 'Leave empty for a random seed; the same seed gives the same run.'),
-      control('warm_start', 'Warm start', warm, 'Start CMA-ES from the best parameters of another run.'),
       control('name', 'Label (optional)', nameIn)),
     h('div', { class: 'actions' }, submit, h('a', { class: 'btn', href: '/', text: 'Cancel' })));
 
@@ -111,10 +120,59 @@ export async function newRunPage(main) {
       effort: source.effort, duration: source.duration, popsize: source.popsize ?? initial.popsize,
       generations: source.maxGenerations ?? initial.generations, seed: source.seed ?? '',
       sigma0: source.sigma0 ?? initial.sigma0, name: source.name ? `${source.name} (clone)` : '',
+      objective: source.objective || initial.objective,
     });
   }
   setValues(initial);
   applySpeedRange();
+  showObjectiveHelp();
+  const sourceWarm = source && source.warmStart ? warmValue(source.warmStart) : '';
+  const wanted = params.get('controller') ? `controller:${params.get('controller')}`
+    : params.get('warm_start') ? `run:${params.get('warm_start')}` : sourceWarm;
+  selectWarm(wanted);
+
+  function selectWarm(value) {
+    if (!value) return;
+    if (![...warm.options].some((o) => o.value === value)) {
+      // a run not among the listed ones (or not yet listed): offer it as it is
+      const [kind, key] = value.split(/:(.*)/s);
+      if (kind === 'keep') {
+        warm.append(h('option', { value, text: `As run #${source.id}: the parameter values it was given` }));
+        warm.value = value;
+        return;
+      }
+      if (kind !== 'run' && kind !== 'controller') return;
+      (kind === 'run' ? runsGroup : libraryGroup).append(h('option', { value, text: kind === 'run' ? `#${key}` : key }));
+      if (!libraryGroup.parentNode && kind === 'controller') warm.append(libraryGroup);
+      if (!runsGroup.parentNode && kind === 'run') warm.append(runsGroup);
+    }
+    warm.value = value;
+  }
+
+  function showObjectiveHelp() {
+    const hint = document.getElementById('f-objective-hint');
+    if (hint) hint.textContent = fmt.OBJECTIVE_HELP[objective.value] || '';
+  }
+
+  objective.addEventListener('change', showObjectiveHelp);
+
+  // A library controller fills the preset it was made for and its target speed, effort and
+  // objective; they stay editable.
+  warm.addEventListener('change', () => {
+    if (!warm.value.startsWith('controller:')) return;
+    const c = controllers.find((x) => `controller:${x.name}` === warm.value);
+    if (!c) return;
+    const p = presets.find((x) => x.name === c.preset);
+    if (p) setValues(fromPreset(p));
+    const values = {};
+    for (const k of ['gait', 'planar', 'target_speed', 'effort', 'objective']) {
+      if (c[k] !== null && c[k] !== undefined) values[k] = c[k];
+    }
+    setValues(values);
+    applySpeedRange();
+    showObjectiveHelp();
+    for (const k of ['preset', 'gait', 'planar', 'target_speed', 'effort', 'objective']) clearError(k);
+  });
 
   presetSelect.addEventListener('change', () => {
     const p = presets.find((x) => x.name === presetSelect.value);
@@ -131,11 +189,13 @@ export async function newRunPage(main) {
   // Runs with a best to warm-start from.
   api.listRuns({ sort: 'best_cost', limit: 100 }).then((data) => {
     const runs = (data.items || []).map(normalizeRun).filter((r) => r.bestCost !== null && r.bestCost !== undefined);
+    const chosen = warm.value;
     for (const r of runs) {
-      warm.append(h('option', { value: String(r.id), text: `#${r.id} ${r.preset}${r.name ? ` “${r.name}”` : ''} — best cost ${fmt.cost(r.bestCost)} (${r.state})` }));
+      if ([...runsGroup.children].some((o) => o.value === `run:${r.id}`)) continue;
+      runsGroup.append(h('option', { value: `run:${r.id}`, text: `#${r.id} ${r.preset}${r.name ? ` “${r.name}”` : ''} — best cost ${fmt.cost(r.bestCost)} (${r.state})` }));
     }
-    const fromUrl = params.get('warm_start');
-    if (fromUrl) warm.value = fromUrl;
+    if (runsGroup.children.length && !runsGroup.parentNode) warm.append(runsGroup);
+    warm.value = chosen;
   }).catch(() => {});
 
   function setValues(values) {
@@ -190,13 +250,17 @@ export async function newRunPage(main) {
       planar: inputs.planar.value === 'true',
       target_speed: numberOrNull(speed),
       effort: effort.value,
+      objective: objective.value,
       duration: numberOrNull(durationIn),
       popsize: numberOrNull(popsize),
       generations: numberOrNull(generations),
       sigma0: numberOrNull(sigma0),
     };
     if (seed.value !== '') out.seed = Number(seed.value);
-    if (warm.value) out.warm_start = { run_id: Number(warm.value) };
+    const [kind, key] = warm.value.split(/:(.*)/s);
+    if (kind === 'run') out.warm_start = { run_id: Number(key) };
+    else if (kind === 'controller') out.warm_start = { controller: key };
+    else if (source && kind !== 'keep') out.warm_start = null; // a clone otherwise keeps its source's warm start
     if (nameIn.value.trim()) out.name = nameIn.value.trim();
     return out;
   }
@@ -240,6 +304,22 @@ function fromPreset(p) {
   const out = { preset: p.name };
   for (const k of ['gait', 'target_speed', 'effort', 'duration', 'planar']) if (p[k] !== undefined) out[k] = p[k];
   return out;
+}
+
+/** The select's value for a stored warm start ({run_id} | {controller} | {values}). */
+function warmValue(w) {
+  if (w.controller) return `controller:${w.controller}`;
+  if (w.run_id) return `run:${w.run_id}`;
+  if (w.values) return 'keep:';
+  return '';
+}
+
+function controllerLabel(c) {
+  const parts = [`${c.gait || 'gait'}${c.planar ? ', planar' : ', 3D'}`];
+  const m = c.metrics || {};
+  if (m.mean_speed !== undefined) parts.push(`${fmt.num(m.mean_speed)} m/s`);
+  if (c.effort && c.effort !== 'metabolic') parts.push(fmt.EFFORT_LABELS[c.effort] || c.effort);
+  return `${c.name} (${parts.join(', ')})`;
 }
 
 function presetLabel(p) {

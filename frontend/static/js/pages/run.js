@@ -121,6 +121,8 @@ export async function runPage(main, { runId, shareToken }) {
       ['Gait', `${run.gait}, ${run.planar ? 'planar' : '3D'}`],
       ['Target speed', fmt.withUnit(run.targetSpeed, 'm/s')],
       ['Effort model', fmt.EFFORT_LABELS[run.effort] || run.effort || '–'],
+      ['Objective', fmt.OBJECTIVE_LABELS[run.objective] || run.objective || '–'],
+      ['Warm start', warmStartText(run.warmStart, readOnly)],
       ['Duration', fmt.withUnit(run.duration, 's', 1)],
       ['Population', run.popsize ?? '–'],
       ['Seed', run.seed ?? '–'],
@@ -442,4 +444,16 @@ export async function runPage(main, { runId, shareToken }) {
     costPlots.purge();
     if (window.Plotly) for (const div of main.querySelectorAll('.js-plotly-plot')) window.Plotly.purge(div);
   };
+}
+
+/** How a run's warm start reads on its page: a library controller, a run's best, or values. */
+function warmStartText(warm, readOnly) {
+  if (!warm) return 'none (the preset’s initial values)';
+  if (warm.controller) return `gait library: ${warm.controller}`;
+  if (warm.run_id) {
+    return readOnly ? `best of run #${warm.run_id}`
+      : h('span', {}, 'best of run ', h('a', { href: `/runs/${warm.run_id}`, text: `#${warm.run_id}` }));
+  }
+  if (warm.values) return `given values (${Object.keys(warm.values).length} parameters)`;
+  return '–';
 }
