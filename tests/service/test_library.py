@@ -4,8 +4,8 @@ and the objective of a run, from the request to the worker's SimConfig."""
 from __future__ import annotations
 
 import json
-import re
 import os
+import re
 from pathlib import Path
 
 import pytest
