@@ -194,6 +194,12 @@ def test_an_unknown_library_controller_is_shown_beside_the_field(
     admin_page, stack: LiveApp
 ) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
+    page.goto("/new?controller=planar-walk-1.25")  # a link to a controller fills the form too
+    page.wait_for_selector(
+        "#f-warm_start option[value='controller:planar-walk-1.25']", state="attached"
+    )
+    wait_for(lambda: page.input_value("#f-preset") == "planar-walk-1.25", 10, what="the preset")
+    assert page.is_checked("#f-planar-true")
     page.goto("/new?controller=walk-9.9")
     page.wait_for_selector("#f-warm_start option[value='controller:walk-9.9']", state="attached")
     assert page.input_value("#f-warm_start") == "controller:walk-9.9"

@@ -158,7 +158,10 @@ export async function newRunPage(main) {
 
   // A library controller fills the preset it was made for and its target speed, effort and
   // objective; they stay editable.
-  warm.addEventListener('change', () => {
+  warm.addEventListener('change', fillFromController);
+  if (params.get('controller')) fillFromController();
+
+  function fillFromController() {
     if (!warm.value.startsWith('controller:')) return;
     const c = controllers.find((x) => `controller:${x.name}` === warm.value);
     if (!c) return;
@@ -172,7 +175,7 @@ export async function newRunPage(main) {
     applySpeedRange();
     showObjectiveHelp();
     for (const k of ['preset', 'gait', 'planar', 'target_speed', 'effort', 'objective']) clearError(k);
-  });
+  }
 
   presetSelect.addEventListener('change', () => {
     const p = presets.find((x) => x.name === presetSelect.value);
