@@ -326,7 +326,7 @@ def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[n
             what="the generation in flight",
         )
         settled = c.get(f"/api/runs/{run['id']}/generations").json()["total"]
-    wait_for(lambda: len(cost_x(page)) == settled, 30, what="the page to show every generation")
+    wait_for(lambda: len(cost_x(page)) == settled, SLOW, what="the page to show every generation")
     page.locator("[data-action='resume']").click()
     page.wait_for_selector("#run-state .badge:text('running')")
     wait_for_points(page, stack, run["id"], settled)
