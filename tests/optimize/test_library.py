@@ -1,6 +1,7 @@
 """Every shipped controller loads and fits its parameter space; bad files are refused."""
 
 import json
+import re
 
 import pytest
 
@@ -33,6 +34,27 @@ def test_shipped_controller_loads_and_validates(path):
     ):
         assert key in controller.metadata, f"{path.name}: metadata.{key} missing"
     assert config.target_speed == controller.metadata["target_speed"]
+
+
+@pytest.mark.parametrize("path", list_controllers(), ids=lambda p: p.name)
+def test_shipped_controller_chain_is_in_the_repository(path):
+    """Every command of a controller's chain wrote a file that ships beside it, each stage starts
+    from the file the one before wrote, and the total wall time is the sum of the stages'."""
+    meta = load_controller(path).metadata
+    chain = meta.get("chain") or [meta["command"]]
+    assert meta["command"] == " && ".join(chain)
+    root = CONTROLLERS_DIR.parents[1]
+    total, previous = 0.0, None
+    for command in chain:
+        out = re.search(r"--out (\S+)", command)
+        assert out, f"{path.name}: a command without --out: {command}"
+        start = re.search(r"--from (\S+)", command)
+        assert (start.group(1) if start else None) == previous, f"{path.name}: {command}"
+        stage = json.loads((root / out.group(1)).read_text())["metadata"]
+        total += stage["wall_time_s"]
+        previous = out.group(1)
+    assert previous == path.relative_to(root).as_posix()
+    assert meta.get("total_wall_time_s", meta["wall_time_s"]) == pytest.approx(total, abs=1.0)
 
 
 def test_library_lists_json_files_only(tmp_path):
