@@ -4,6 +4,7 @@ watcher; a slow watcher delays nobody else; replays from before the window come 
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import json
 from typing import Any
 
@@ -14,6 +15,13 @@ from backend.runs.state import Action, transition
 
 from .conftest import SMALL_RUN
 from .factories import grow_history
+
+
+def run_async(coro: Any) -> Any:
+    """asyncio.run in a thread of its own: where the browser tests ran first, Playwright's sync
+    API keeps an event loop running in the main thread, and asyncio.run refuses to nest."""
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coro).result()
 
 
 class Store:
@@ -69,7 +77,7 @@ def test_many_watchers_get_every_event_once_in_order_from_one_reader() -> None:
         assert hub.feeds == {}  # the last watcher leaving drops the feed and its reader
         return results
 
-    results = asyncio.run(main())
+    results = run_async(main())
     expected = list(range(1, 32))
     assert all(seqs == expected for seqs in results)
     # one reader for the run, not one per watcher: far fewer reads than 200 watchers x events
@@ -106,7 +114,7 @@ def test_a_slow_watcher_does_not_hold_back_the_others() -> None:
         await asyncio.wait_for(slow_task, 30)
         return slow_seen, fast_results
 
-    slow_seen, fast_results = asyncio.run(main())
+    slow_seen, fast_results = run_async(main())
     expected = list(range(1, 22))
     assert all(seqs == expected for seqs in fast_results)
     assert slow_seen == expected  # caught up from the store, nothing lost or repeated
@@ -122,7 +130,7 @@ def test_resuming_after_an_event_id_replays_the_rest_even_before_the_window() ->
         hub, _ = make_hub(store, window=8)
         return await asyncio.gather(collect(hub, 1, 3), collect(hub, 1, 45), collect(hub, 1, 51))
 
-    from_3, from_45, from_end = asyncio.run(main())
+    from_3, from_45, from_end = run_async(main())
     assert from_3 == list(range(4, 52))
     assert from_45 == list(range(46, 52))
     assert from_end == []  # terminal and nothing new: the stream ends at once
@@ -142,7 +150,7 @@ def test_idle_streams_get_keep_alives_and_a_vanished_run_ends_them() -> None:
                 listener.wake(1)
         return seen
 
-    seen = asyncio.run(asyncio.wait_for(main(), 30))
+    seen = run_async(asyncio.wait_for(main(), 30))
     assert seen[0] is not None and seen[0].seq == 1
     assert seen[1:4] == [PING, PING, PING]
     assert json.loads(seen[0].data) == {"state": "RUNNING"}
@@ -181,7 +189,7 @@ def test_watchers_of_a_real_database_get_every_event_in_order(db, users) -> None
             for rid, tasks in watchers.items()
         }
 
-    results = asyncio.run(main())
+    results = run_async(main())
     for rid, seen in results.items():
         with db.read() as session:
             last = session.get(Run, rid).event_seq
@@ -207,6 +215,6 @@ def test_closing_the_hub_ends_every_stream_with_what_was_stored() -> None:
         resumed = await asyncio.wait_for(collect(make_hub(store)[0], 1, after=ended[0][-1]), 5)
         return ended, resumed
 
-    ended, resumed = asyncio.run(main())
+    ended, resumed = run_async(main())
     assert all(seqs == [1, 2, 3, 4, 5] for seqs in ended)
     assert resumed == [6, 7]
