@@ -9,7 +9,6 @@ from worker.optimize.evaluators import (
     Evaluator,
     InProcessEvaluator,
     ProcessPoolEvaluator,
-    evaluate_batch,
 )
 
 
@@ -40,7 +39,9 @@ def test_celery_evaluator_matches_in_process(planar_config, population):
 
     app = Celery("gaitlab-test", broker="memory://", backend="cache+memory://")
     app.conf.update(task_serializer="json", result_serializer="json", accept_content=["json"])
-    app.task(name=EVALUATE_BATCH_TASK)(evaluate_batch)
+    import worker.tasks  # noqa: F401  (its shared evaluate_batch task joins every app)
+
+    assert app.tasks[EVALUATE_BATCH_TASK].run.__module__ == "worker.tasks"
 
     serial = InProcessEvaluator().evaluate(planar_config, population)
     with start_worker(app, pool="solo", perform_ping_check=False):
