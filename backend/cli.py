@@ -22,6 +22,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from worker.argtypes import positive_int
+
 SCIENCE = {
     "simulate": ("worker.sim.cli", "simulate_main", "run one rollout of the simulation"),
     "model": ("worker.sim.cli", "model_main", "write the compiled model (MJCF)"),
@@ -437,22 +439,22 @@ def build_parser() -> Parser:
         )
 
     def run_id(p: argparse.ArgumentParser) -> None:
-        p.add_argument("run", type=_positive, help="the run's id")
+        p.add_argument("run", type=positive_int, help="the run's id")
 
     p = sub.add_parser("up", help="start the API, a worker and the watchdog (embedded default)")
     p.add_argument("--host", help="bind address (default 127.0.0.1)")
-    p.add_argument("--port", type=_positive, help="port (default 8000)")
-    p.add_argument("--workers", type=_positive, help="worker processes (default: all cores)")
+    p.add_argument("--port", type=positive_int, help="port (default 8000)")
+    p.add_argument("--workers", type=positive_int, help="worker processes (default: all cores)")
     p.add_argument("--no-browser", action="store_true", help="do not open the dashboard")
     p.set_defaults(func=cmd_up)
 
     p = sub.add_parser("api", help="serve the API and dashboard only")
     p.add_argument("--host")
-    p.add_argument("--port", type=_positive)
+    p.add_argument("--port", type=positive_int)
     p.set_defaults(func=cmd_api)
 
     p = sub.add_parser("worker", help="run a Celery worker (with its watchdog)")
-    p.add_argument("--concurrency", type=_positive)
+    p.add_argument("--concurrency", type=positive_int)
     p.add_argument("--pool", default="prefork", choices=["prefork", "solo", "threads"])
     p.add_argument(
         "--name", default="gaitlab@%h", help="the Celery node name (default gaitlab@%%h)"
@@ -512,7 +514,7 @@ def build_parser() -> Parser:
     )
     p.add_argument("--preset")
     p.add_argument("--owner")
-    p.add_argument("--limit", type=_positive, default=20)
+    p.add_argument("--limit", type=positive_int, default=20)
     client_options(p)
     p.set_defaults(func=cmd_runs)
 
@@ -540,16 +542,6 @@ def build_parser() -> Parser:
     for name, (_module, _function, text) in SCIENCE.items():
         sub.add_parser(name, help=text, add_help=False)
     return parser
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:

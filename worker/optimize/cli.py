@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from worker.argtypes import nonnegative_int, positive_float, positive_int
 from worker.optimize.engine import CheckpointError, Optimization
 from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
@@ -60,36 +61,6 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
-
-
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     defaults = OptimizerSettings()
     parser = _Parser(
@@ -99,14 +70,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--preset", help="a worker.sim preset, e.g. walk-1.25 (default)")
     parser.add_argument(
         "--generations",
-        type=_positive_int,
+        type=positive_int,
         help=f"stop after this many generations in all (default {defaults.max_generations})",
     )
     parser.add_argument(
-        "--popsize", type=_positive_int, help=f"population size (default {defaults.popsize})"
+        "--popsize", type=positive_int, help=f"population size (default {defaults.popsize})"
     )
     parser.add_argument(
-        "--workers", type=_positive_int, help="rollout processes (default: all cores)"
+        "--workers", type=positive_int, help="rollout processes (default: all cores)"
     )
     parser.add_argument("--out", type=Path, help="run directory (default: the --resume one)")
     parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR")
@@ -117,13 +88,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="start from a parameter set: a preset, a JSON file or a run directory",
     )
     parser.add_argument(
-        "--sigma", type=_positive_float, help=f"initial step size (default {defaults.sigma0})"
+        "--sigma", type=positive_float, help=f"initial step size (default {defaults.sigma0})"
     )
     parser.add_argument(
-        "--seed", type=_nonnegative_int, help=f"random seed (default {defaults.seed})"
+        "--seed", type=nonnegative_int, help=f"random seed (default {defaults.seed})"
     )
-    parser.add_argument("--duration", type=_positive_float, help="simulated seconds a rollout")
-    parser.add_argument("--target-speed", type=_positive_float, help="target speed in m/s")
+    parser.add_argument("--duration", type=positive_float, help="simulated seconds a rollout")
+    parser.add_argument("--target-speed", type=positive_float, help="target speed in m/s")
     parser.add_argument("--effort", choices=EFFORTS, help="effort model of the cost")
     parser.add_argument(
         "--objective",
@@ -133,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--planar", action="store_true", help="the planar (sagittal) model")
     parser.add_argument(
-        "--time-budget", type=_positive_float, metavar="S", help="stop after S s of generations"
+        "--time-budget", type=positive_float, metavar="S", help="stop after S s of generations"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
     return parser
