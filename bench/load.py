@@ -31,7 +31,6 @@ import os
 import random
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 import uuid
@@ -41,7 +40,7 @@ from typing import Any
 
 import httpx
 
-from bench.service_api import fill, free_port
+from bench.service_api import fill, free_port, uvicorn_command
 
 ROOT = Path(__file__).resolve().parent.parent
 PG_ADMIN = "host=127.0.0.1 user=postgres dbname=postgres"
@@ -450,23 +449,7 @@ def run_bench(args: argparse.Namespace) -> dict[str, Any]:
         token, history_run = fill(stack.url, args.background_runs, args.history)
         fill_s = time.perf_counter() - t0
         port = free_port()
-        uvicorn = [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "--factory",
-            "backend.app:create_app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-            "--no-access-log",
-        ]
-        if args.api_workers > 1:
-            uvicorn += ["--workers", str(args.api_workers)]
-        api = stack.spawn(uvicorn, "api.log")
+        api = stack.spawn(uvicorn_command(port, args.api_workers), "api.log")
         from backend.settings import Settings
 
         settings = Settings(

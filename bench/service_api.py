@@ -127,6 +127,14 @@ async def hammer(
     return latencies
 
 
+def uvicorn_command(port: int, workers: int = 1) -> list[str]:
+    """The API as the benchmarks run it: uvicorn on loopback, quiet, `workers` processes."""
+    command = [sys.executable, "-m", "uvicorn", "--factory", "backend.app:create_app"]
+    command += ["--host", "127.0.0.1", "--port", str(port)]
+    command += ["--log-level", "warning", "--no-access-log"]
+    return command + (["--workers", str(workers)] if workers > 1 else [])
+
+
 def percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
@@ -155,20 +163,7 @@ def main() -> None:
     port = free_port()
     env = {**os.environ, "GAITLAB_DATABASE_URL": url, "GAITLAB_VAR_DIR": str(tmp)}
     server = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "--factory",
-            "backend.app:create_app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-            "--no-access-log",
-        ],
+        uvicorn_command(port),
         cwd=ROOT,
         env=env,
     )
