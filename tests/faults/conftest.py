@@ -32,7 +32,8 @@ from backend.auth import service as auth
 from backend.cli import worker_command
 from backend.client import Client
 from backend.db import Database, upgrade
-from backend.models import Candidate, Generation, Run
+from backend.models import Candidate, Run
+from tests.history import assert_complete_history, told
 
 ROOT = Path(__file__).resolve().parents[2]
 PG_BIN = Path("/usr/local/bin")
@@ -511,14 +512,7 @@ class Stack:
 
     def told(self, run_id: int) -> list[int]:
         """The generation numbers persisted for the run, with any repeats."""
-        with self.db.read() as session:
-            return list(
-                session.scalars(
-                    select(Generation.index)
-                    .where(Generation.run_id == run_id)
-                    .order_by(Generation.index)
-                )
-            )
+        return told(self.db, run_id)
 
     def evaluated(self, run_id: int, generation: int) -> int:
         with self.db.read() as session:
@@ -550,17 +544,8 @@ class Stack:
         run = self.run_row(run_id)
         assert run.state == "COMPLETED", (run.state, run.error, run.stop_reason)
         assert run.stop_reason == "max_generations"
-        assert self.told(run_id) == list(range(generations))
-        with self.db.read() as session:
-            rows = session.execute(
-                select(Candidate.generation, func.count(), func.count(Candidate.cost))
-                .where(Candidate.run_id == run_id)
-                .group_by(Candidate.generation)
-                .order_by(Candidate.generation)
-            ).all()
-        assert [tuple(r) for r in rows] == [(g, popsize, popsize) for g in range(generations)]
         assert run.generation == generations
-        assert run.evaluations == generations * popsize  # no cost was counted twice
+        assert_complete_history(self.db, run_id, generations, popsize)
 
 
 @pytest.fixture

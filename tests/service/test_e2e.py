@@ -26,8 +26,9 @@ from backend.auth import service as auth
 from backend.cli import worker_command
 from backend.client import Client
 from backend.db import Database, database_for, upgrade
-from backend.models import Candidate, Generation, Run
+from backend.models import Candidate, Run
 from backend.settings import Settings
+from tests.history import assert_complete_history, told
 
 from .conftest import PG_SERVER, create_pg_database, drop_pg_database, postgres_available
 
@@ -121,14 +122,7 @@ class Stack:
             return session.get(Run, run_id)
 
     def told(self, run_id: int) -> list[int]:
-        with self.db.read() as session:
-            return list(
-                session.scalars(
-                    select(Generation.index)
-                    .where(Generation.run_id == run_id)
-                    .order_by(Generation.index)
-                )
-            )
+        return told(self.db, run_id)
 
     def settled(self, run_id: int) -> bool:
         """Every stored candidate is evaluated and every generation of them told."""
@@ -144,16 +138,7 @@ class Stack:
         return unevaluated == 0 and generations == len(self.told(run_id))
 
     def check_complete_history(self, run_id: int, generations: int, popsize: int) -> None:
-        assert self.told(run_id) == list(range(generations))
-        with self.db.read() as session:
-            costs = session.execute(
-                select(Candidate.generation, func.count(), func.count(Candidate.cost))
-                .where(Candidate.run_id == run_id)
-                .group_by(Candidate.generation)
-                .order_by(Candidate.generation)
-            ).all()
-        assert [tuple(row) for row in costs] == [(g, popsize, popsize) for g in range(generations)]
-        assert self.run_row(run_id).evaluations == generations * popsize
+        assert_complete_history(self.db, run_id, generations, popsize)
 
 
 def check_stream(events: list[Any], generations: int) -> None:
