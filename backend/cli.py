@@ -136,7 +136,6 @@ def _uvicorn(settings: Any, host: str, port: int) -> None:
         so a restart would otherwise wait for the runs being watched to finish."""
 
         async def shutdown(self, sockets: Any = None) -> None:
-            app.state.ctx.listener.close()
             app.state.ctx.hub.close()
             await super().shutdown(sockets)
 

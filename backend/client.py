@@ -44,31 +44,49 @@ class Event:
         return self.kind == "state" and self.data.get("state") in TERMINAL
 
 
-def parse_sse(lines: Iterator[str]) -> Iterator[Event]:
-    """Events from the lines of a text/event-stream (comments and pings are skipped)."""
-    event_id: str | None = None
-    kind = "message"
-    data: list[str] = []
-    for line in lines:
+class SseParser:
+    """A text/event-stream read a line at a time: `feed` returns the Event a blank line ends,
+    else None. Comments (keep-alives) are skipped."""
+
+    def __init__(self) -> None:
+        self._reset()
+
+    def _reset(self) -> None:
+        self._id: str | None = None
+        self._kind = "message"
+        self._data: list[str] = []
+
+    def feed(self, line: str) -> Event | None:
         if line == "":
-            if data:
-                yield Event(
-                    id=int(event_id) if event_id and event_id.isdigit() else None,
-                    kind=kind,
-                    data=json.loads("\n".join(data)),
+            event = None
+            if self._data:
+                event = Event(
+                    id=int(self._id) if self._id and self._id.isdigit() else None,
+                    kind=self._kind,
+                    data=json.loads("\n".join(self._data)),
                 )
-            event_id, kind, data = None, "message", []
-            continue
+            self._reset()
+            return event
         if line.startswith(":"):
-            continue
+            return None
         field, _, value = line.partition(":")
         value = value.removeprefix(" ")
         if field == "id":
-            event_id = value
+            self._id = value
         elif field == "event":
-            kind = value
+            self._kind = value
         elif field == "data":
-            data.append(value)
+            self._data.append(value)
+        return None
+
+
+def parse_sse(lines: Iterator[str]) -> Iterator[Event]:
+    """Events from the lines of a text/event-stream (comments and pings are skipped)."""
+    parser = SseParser()
+    for line in lines:
+        event = parser.feed(line)
+        if event is not None:
+            yield event
 
 
 class Client:

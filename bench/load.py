@@ -40,6 +40,7 @@ from typing import Any
 
 import httpx
 
+from backend.client import SseParser
 from bench.service_api import fill, free_port, uvicorn_command
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,7 +64,6 @@ class Watcher:
     received_at: dict[int, float] = field(default_factory=dict)  # seq -> wall clock
     connected_at: float = 0.0
     connections: int = 0
-    pings: int = 0
     error: str | None = None
     ended: bool = False
 
@@ -98,45 +98,21 @@ async def watch(
                 if response.status_code != 200:
                     w.error = f"HTTP {response.status_code}"
                     return
-                event_id, kind, data = None, "message", []
+                parser = SseParser()
                 async for line in response.aiter_lines():
-                    if line == "":
-                        if data and event_id is not None:
-                            seq = int(event_id)
-                            w.seqs.append(seq)
-                            w.received_at[seq] = time.time()
-                            last = seq
-                            payload = json.loads("\n".join(data))
-                            if kind == "generation":
-                                index = payload["generation"]["index"]
-                                live_generation[w.run_id] = max(
-                                    live_generation.get(w.run_id, 0), index
-                                )
-                            if kind == "state" and payload.get("state") in (
-                                "COMPLETED",
-                                "CANCELLED",
-                                "FAILED",
-                            ):
-                                w.ended = True
-                        event_id, kind, data = None, "message", []
-                        if drop_at is not None and time.monotonic() >= drop_at:
-                            break  # drop the connection; resume with Last-Event-ID
-                        continue
-                    if line.startswith(":"):
-                        if "ping" in line:
-                            w.pings += 1
-                        continue
-                    name, _, value = line.partition(":")
-                    value = value.removeprefix(" ")
-                    if name == "id":
-                        event_id = value
-                    elif name == "event":
-                        kind = value
-                    elif name == "data":
-                        data.append(value)
-                else:
-                    if not w.ended:  # the server ended the stream without a terminal event
-                        w.ended = True
+                    event = parser.feed(line)
+                    if event is not None and event.id is not None:
+                        w.seqs.append(event.id)
+                        w.received_at[event.id] = time.time()
+                        last = event.id
+                        if event.kind == "generation":
+                            index = event.data["generation"]["index"]
+                            live_generation[w.run_id] = max(live_generation.get(w.run_id, 0), index)
+                        w.ended = w.ended or event.terminal
+                    if line == "" and drop_at is not None and time.monotonic() >= drop_at:
+                        break  # drop the connection; resume with Last-Event-ID
+                else:  # the server ended the stream (a terminal event, or none will come)
+                    w.ended = True
         except (httpx.HTTPError, OSError) as exc:
             w.error = f"{type(exc).__name__}: {exc}"
             await asyncio.sleep(0.5)

@@ -39,6 +39,14 @@ class Publisher:
             self._client = None
 
 
+async def cancel(task: asyncio.Task[None] | None) -> None:
+    """Cancel a background task and wait for it to end, whatever it raises."""
+    if task is not None:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await task
+
+
 class Listener:
     """One per API process: maps wake-ups from Redis to the streams waiting on a run."""
 
@@ -47,26 +55,14 @@ class Listener:
         self.poll_interval_s = poll_interval_s if not redis_url else max(poll_interval_s, 5.0)
         self._waiters: dict[int, set[asyncio.Event]] = defaultdict(set)
         self._task: asyncio.Task[None] | None = None
-        self.closing = False
-
-    def close(self) -> None:
-        """The server is shutting down: wake every stream, and let none wait again (a stream
-        that ends is reopened by its client with Last-Event-ID, on this server or another)."""
-        self.closing = True
-        for waiters in list(self._waiters.values()):
-            for waiter in list(waiters):
-                waiter.set()
 
     async def start(self) -> None:
         if self.redis_url and self._task is None:
             self._task = asyncio.create_task(self._subscribe())
 
     async def stop(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await self._task
-            self._task = None
+        await cancel(self._task)
+        self._task = None
 
     async def _subscribe(self) -> None:
         url = self.redis_url
@@ -92,10 +88,7 @@ class Listener:
             waiter.set()
 
     async def wait(self, run_id: int, timeout_s: float | None = None) -> None:
-        """Return when the run may have new events (woken, or the poll interval passed), or at
-        once when the server is closing."""
-        if self.closing:
-            return
+        """Return when the run may have new events (woken, or the poll interval passed)."""
         waiter = asyncio.Event()
         self._waiters[run_id].add(waiter)
         try:

@@ -31,6 +31,7 @@ from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 
 from backend.db import Database
+from backend.events.bus import cancel
 from backend.events.store import events_after
 from backend.models import Run
 
@@ -118,11 +119,8 @@ class Feed:
         self._task = asyncio.create_task(self._read_forever(), name=f"feed-{self.run_id}")
 
     async def stop(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await self._task
-            self._task = None
+        await cancel(self._task)
+        self._task = None
 
     def _publish(self) -> None:
         changed, self._changed = self._changed, asyncio.Event()

@@ -29,7 +29,9 @@ from pathlib import Path
 import cma
 import numpy as np
 
+from worker.argtypes import positive_int
 from worker.sim import (
+    EFFORTS,
     OBJECTIVES,
     PRESETS,
     ConfigError,
@@ -118,11 +120,11 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=VALUE",
         help="change one starting value (repeatable)",
     )
-    p.add_argument("--popsize", type=int, default=16)
+    p.add_argument("--popsize", type=positive_int, default=16)
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=positive_int, default=2)
     p.add_argument("--target-speed", type=float)
-    p.add_argument("--effort", choices=["metabolic", "activation", "torque"], default="metabolic")
+    p.add_argument("--effort", choices=EFFORTS, default="metabolic")
     p.add_argument("--w-effort", type=float, default=1.0, help="weight of the effort term")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
@@ -139,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
             name, _, value = item.partition("=")
             base[name] = float(value)
         base = space.validate(base)
+        # read with the values: the start file may be rewritten while the stages run
+        earlier = _start_metadata(a.start)
     except KeyError:
         sys.stderr.write(f"curriculum: --preset: unknown preset {a.preset!r}\n")
         return 2
@@ -197,7 +201,6 @@ def main(argv: list[str] | None = None) -> int:
     own_command = "python -m worker.optimize.curriculum " + shlex.join(argv or sys.argv[1:])
     own_wall = round(time.time() - t0, 1)
     chain, wall, generations = [own_command], own_wall, sum(s[2] for s in stages)
-    earlier = _start_metadata(a.start)
     if earlier.get("command"):
         # the start's own chain comes first: the file then says everything that made it
         chain = list(earlier.get("chain") or [earlier["command"]]) + chain
