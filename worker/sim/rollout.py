@@ -22,20 +22,12 @@ from .body import SIDES, anthropometry, build_model
 from .config import SimConfig
 from .gaitcycle import gait_cycle_averages
 from .metabolics import basal_rate
+from .objective import EVAL_INTERVAL_S, evaluate
 from .params import ParamError, param_space
 from .result import Result
 
-#: Scale of the "min. activation" effort, ∫Σa² dt per metre, and of the "min. torque" effort,
-#: ∫Στ² dt per kg and metre: chosen so that a human-like walk at 1.25 m/s gives about the same
-#: effort value as its metabolic cost of transport (a few units), so one w_effort fits all three.
-ACTIVATION_EFFORT_SCALE = 2.0
-TORQUE_EFFORT_SCALE = 1e-3
-EVAL_INTERVAL_S = 0.01  # supplement §4: every 20 physics steps of 0.5 ms
 RECORD_INTERVAL_S = 0.01  # trajectories at 100 Hz
 MAX_EVENTS = 4096
-BOOTSTRAP_SPEED_FRACTION = 0.9  # the bootstrap objective's distance goal, of target speed × T
-PACED_SPEED_MARGIN = 0.05  # m/s: the paced objective's distance goal is (target − this) × T,
-# the edge of K_vel's dead zone
 
 
 @dataclass
@@ -298,37 +290,19 @@ class Rollout:
         c, S, A = self.config, self.S, self.A
         x0 = S[K.S_X0] * math.cos(c.heading) + S[K.S_Y0] * math.sin(c.heading)
         distance = self._along() - x0
-        d_eff = max(distance, 1.0)
-        if c.effort == "metabolic":
-            effort = A[K.A_METAB] / (c.mass * d_eff)
-        elif c.effort == "activation":
-            effort = ACTIVATION_EFFORT_SCALE * A[K.A_ACT2] / d_eff
-        else:
-            effort = TORQUE_EFFORT_SCALE * A[K.A_TAU2] / (c.mass * d_eff)
-        breakdown = {
-            "effort": c.w_effort * effort,
-            "fall": A[K.A_FALL],
-            "vel": A[K.A_VEL],
-            "head": A[K.A_HEAD],
-            "headv": A[K.A_HEADV],
-            "torso": A[K.A_TORSO],
-            "foot": A[K.A_FOOT],
-        }
         t_end = S[K.S_T]
         fell = S[K.S_FELL] != 0.0
-        if c.objective == "bootstrap":
-            lived = S[K.S_FALL_T] if fell else t_end
-            shortfall = max(0.0, BOOTSTRAP_SPEED_FRACTION * c.target_speed * c.duration - distance)
-            breakdown = {
-                "effort": breakdown["effort"],
-                "fall": 100.0 * (c.duration - lived),
-                "vel": breakdown["vel"],
-                "progress": 100.0 * shortfall,
-            }
-        elif c.objective == "paced":
-            goal = max(0.0, c.target_speed - PACED_SPEED_MARGIN) * c.duration
-            breakdown["progress"] = 100.0 * max(0.0, goal - distance)
-        cost = float(sum(breakdown.values()))
+        cost, breakdown = evaluate(
+            c.objective,
+            c.effort,
+            c.w_effort,
+            A,
+            mass=c.mass,
+            distance=distance,
+            duration=c.duration,
+            target_speed=c.target_speed,
+            lived=S[K.S_FALL_T] if fell else t_end,
+        )
         nev = int(S[K.S_NEV])
         ev = self.ev[:nev]
         hs = {
@@ -362,11 +336,9 @@ class Rollout:
             "peak_grf_bw": float(S[K.S_PEAK_GRF]),
             "flight_fraction": flight,
         }
-        if not all(math.isfinite(x) for x in breakdown.values()):
-            raise FloatingPointError("simulation produced a non-finite cost")
         result = Result(
             cost=cost,
-            breakdown={k: float(v) for k, v in breakdown.items()},
+            breakdown=breakdown,
             metrics=metrics,
             events={"heel_strikes": hs, "toe_offs": to},
         )

@@ -1,0 +1,132 @@
+"""The PD-servoed joints: spine and neck, arms, toes, and the legs' non-sagittal DOFs with
+SIMBICON-style foot placement and heading control (main article §4; Yin et al. 2007).
+
+Each servo's proportional part is an explicit torque, τ = k_p (θ_target − θ), added to the
+joint's generalized force here; its derivative part k_d is written as the joint's damping, which
+MuJoCo integrates implicitly (stable at any gain). Every function returns the running sum of
+squared servo torques (the min. torque effort's servo share), adding its own to `tau2`.
+
+The sagittal SIMBICON target of the swing thigh (`thigh_target`) is read by the reflex
+controller, which servos the thigh with muscles in stance preparation.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from .layout import (
+    ANKLE_INV,
+    EL_FLEX,
+    EL_PRON,
+    HIP_ADD,
+    HIP_FLEX,
+    HIP_ROT,
+    N_CENTRE_JOINTS,
+    N_SIDE_JOINTS,
+    SH_ABD,
+    SH_FLEX,
+    SH_ROT,
+    TOE,
+)
+from .params import PIdx as P
+
+#: The toe servo is a spring (kd = 0 in Table 2); this passive damping [ours] keeps the light toe
+#: segment from ringing at its spring's ~9 Hz.
+TOE_DAMPING = 0.5
+
+
+@njit(cache=True)
+def thigh_target(par, d_off, v_along):
+    """SIMBICON's swing-thigh target θ_d = θ_d0 + c_d d + c_v v (rad from vertical, + forward):
+    d the COM's offset ahead of the stance ankle, v the COM's velocity along the heading."""
+    return par[P.hip_target_sp] + par[P.c_d_sp] * d_off + par[P.c_v_sp] * v_along
+
+
+@njit(cache=True)
+def spine(par, qpos, qfrc, damping, qadr, dadr, tau2):
+    """Back (3 DOFs) and neck (3 DOFs) held upright: target 0."""
+    for j in range(N_CENTRE_JOINTS):
+        a = qadr[j]
+        if a < 0:
+            continue
+        kp = par[P.kp_back] if j < 3 else par[P.kp_neck]
+        kd = par[P.kd_back] if j < 3 else par[P.kd_neck]
+        tq = -kp * qpos[a]
+        qfrc[dadr[j]] += tq
+        damping[dadr[j]] = kd
+        tau2 += tq * tq
+    return tau2
+
+
+@njit(cache=True)
+def arms_and_toe(par, s, qpos, qfrc, damping, qadr, dadr, tau2):
+    """Side s's arm and toe: the shoulder's flexion follows the opposite hip's (arm swing), the
+    elbow holds its flexion target, the other arm DOFs and the toe hold 0."""
+    o = 1 - s
+    base = N_CENTRE_JOINTS + s * N_SIDE_JOINTS
+    tgt = par[P.arm_coupling] * qpos[qadr[N_CENTRE_JOINTS + o * N_SIDE_JOINTS + HIP_FLEX]]
+    for jj, target, kp, kd in (
+        (SH_FLEX, tgt, par[P.kp_shoulder], par[P.kd_shoulder]),
+        (SH_ABD, 0.0, par[P.kp_shoulder], par[P.kd_shoulder]),
+        (SH_ROT, 0.0, par[P.kp_shoulder], par[P.kd_shoulder]),
+        (EL_FLEX, par[P.elbow_target], par[P.kp_elbow], par[P.kd_elbow]),
+        (EL_PRON, 0.0, par[P.kp_elbow], par[P.kd_elbow]),
+        (TOE, 0.0, par[P.kp_toe], TOE_DAMPING),
+    ):
+        a = qadr[base + jj]
+        if a < 0:
+            continue
+        tq = kp * (target - qpos[a])
+        qfrc[dadr[base + jj]] += tq
+        damping[dadr[base + jj]] = kd
+        tau2 += tq * tq
+    return tau2
+
+
+@njit(cache=True)
+def hip_frontal_and_heading(
+    par, s, stance_side, p_roll, p_yaw, d_lat, v_across, qpos, qfrc, damping, qadr, dadr, tau2
+):
+    """Side s's hip adduction and rotation and ankle inversion (the 3D model only).
+
+    Stance: the hip's adduction levels the pelvis (its world roll p_roll), its rotation turns
+    the pelvis toward the heading (p_yaw, the pelvis' yaw from the target direction, with the
+    hip-turning gain a_hip). Swing: the adduction places the foot by SIMBICON's lateral feedback
+    on d_lat, the COM's offset across the heading from the stance foot, and v_across, the COM's
+    velocity across it; the rotation points the swing foot along the heading. The ankle's
+    inversion holds 0 with the state's gains.
+    """
+    sgn = 1.0 if s == 0 else -1.0
+    base = N_CENTRE_JOINTS + s * N_SIDE_JOINTS
+    a_add = qadr[base + HIP_ADD]
+    d_add = dadr[base + HIP_ADD]
+    a_rot = qadr[base + HIP_ROT]
+    d_rot = dadr[base + HIP_ROT]
+    a_inv = qadr[base + ANKLE_INV]
+    d_inv = dadr[base + ANKLE_INV]
+    if stance_side:
+        # explicit on the pelvis' world roll; the joint's damping (implicit) damps it
+        tq = -sgn * par[P.kp_hip_adduction_stance] * p_roll
+        qfrc[d_add] += tq
+        damping[d_add] = par[P.kd_hip_adduction_stance]
+        tr = -sgn * par[P.a_hip] * par[P.kp_hip_rotation_stance] * p_yaw
+        qfrc[d_rot] += tr
+        damping[d_rot] = par[P.kd_hip_rotation_stance]
+        ti = -par[P.kp_ankle_inversion_stance] * qpos[a_inv]
+        qfrc[d_inv] += ti
+        damping[d_inv] = par[P.kd_ankle_inversion_stance]
+    else:
+        alpha_d = par[P.c_d_cor] * d_lat + par[P.c_v_cor] * v_across
+        target = sgn * (p_roll - alpha_d)
+        tq = par[P.kp_hip_adduction_swing] * (target - qpos[a_add])
+        qfrc[d_add] += tq
+        damping[d_add] = par[P.kd_hip_adduction_swing]
+        target_r = sgn * p_yaw  # the swing foot points along the heading
+        tr = par[P.kp_hip_rotation_swing] * (target_r - qpos[a_rot])
+        qfrc[d_rot] += tr
+        damping[d_rot] = par[P.kd_hip_rotation_swing]
+        ti = -par[P.kp_ankle_inversion_swing] * qpos[a_inv]
+        qfrc[d_inv] += ti
+        damping[d_inv] = par[P.kd_ankle_inversion_swing]
+    tau2 += tq * tq + tr * tr + ti * ti
+    return tau2
