@@ -32,6 +32,7 @@ import numpy as np
 from worker.argtypes import positive_int
 from worker.sim import (
     EFFORTS,
+    MODELS,
     OBJECTIVES,
     PRESETS,
     ConfigError,
@@ -48,11 +49,15 @@ _TARGET = 1.25
 _GAIT = "walk"
 _EFFORT = "metabolic"
 _W_EFFORT = 1.0
+_MODEL = 1
 
 
-def _init(planar: bool, gait: str, target: float, effort: str, w_effort: float) -> None:
-    global _SPACE, _PLANAR, _TARGET, _GAIT, _EFFORT, _W_EFFORT
+def _init(
+    planar: bool, gait: str, target: float, effort: str, w_effort: float, model: int = 1
+) -> None:
+    global _SPACE, _PLANAR, _TARGET, _GAIT, _EFFORT, _W_EFFORT, _MODEL
     _PLANAR, _TARGET, _GAIT, _EFFORT, _W_EFFORT = planar, target, gait, effort, w_effort
+    _MODEL = model
     _SPACE = param_space(SimConfig(gait=gait, planar=planar))
 
 
@@ -66,6 +71,7 @@ def _evaluate(args):
         effort=_EFFORT,
         objective=objective,
         w_effort=_W_EFFORT,
+        model=_MODEL,
     )
     try:
         r = simulate(_SPACE.from_normalized(z), cfg)
@@ -126,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--target-speed", type=float)
     p.add_argument("--effort", choices=EFFORTS, default="metabolic")
     p.add_argument("--w-effort", type=float, default=1.0, help="weight of the effort term")
+    p.add_argument(
+        "--model", type=int, choices=MODELS, default=1, help="model revision (docs/model.md)"
+    )
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     try:
@@ -157,7 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     best_values, best_cost, best_metrics = base, None, None
     ctx = mp.get_context("forkserver")
     with ctx.Pool(
-        a.workers, initializer=_init, initargs=(cfg.planar, cfg.gait, target, a.effort, a.w_effort)
+        a.workers,
+        initializer=_init,
+        initargs=(cfg.planar, cfg.gait, target, a.effort, a.w_effort, a.model),
     ) as pool:
         for si, (objective, duration, gens, sigma) in enumerate(stages):
             es = cma.CMAEvolutionStrategy(
@@ -214,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         "w_effort": a.w_effort,
         "planar": cfg.planar,
         "gait": cfg.gait,
+        "model": a.model,
         "objective": stages[-1][0],
         "seed": a.seed,
         "generations": generations,

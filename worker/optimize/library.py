@@ -33,7 +33,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 CONTROLLERS_DIR = REPO_ROOT / "data" / "controllers"
 
 #: metadata keys that override the preset's configuration, and the SimConfig field they set
-CONFIG_KEYS = ("target_speed", "duration", "effort", "planar", "objective", "w_effort")
+CONFIG_KEYS = ("target_speed", "duration", "effort", "planar", "objective", "w_effort", "model")
 
 
 class ControllerError(ValueError):

@@ -10,7 +10,17 @@ from . import compiled
 compiled.configure()  # before any compiled module is imported: see compiled.py
 
 from .body import build_model, build_spec, export_mjcf
-from .config import EFFORTS, GAITS, OBJECTIVES, PRESETS, ConfigError, Preset, SimConfig, preset
+from .config import (
+    EFFORTS,
+    GAITS,
+    MODELS,
+    OBJECTIVES,
+    PRESETS,
+    ConfigError,
+    Preset,
+    SimConfig,
+    preset,
+)
 from .params import ParamError, ParamSpace, load_params, param_space, save_params
 from .result import Result
 from .rollout import simulate
@@ -18,6 +28,7 @@ from .rollout import simulate
 __all__ = [
     "EFFORTS",
     "GAITS",
+    "MODELS",
     "OBJECTIVES",
     "PRESETS",
     "ConfigError",

@@ -20,6 +20,14 @@ GAITS = ("walk", "run")
 #: paced objective keeps the paper's terms and holds the target speed.
 OBJECTIVES = ("paper", "bootstrap", "paced")
 EFFORTS = ("metabolic", "activation", "torque")
+#: Model revisions (docs/model.md, "Model revisions"). 1: the model as first built (the gait
+#: library's controllers were made on it). 2: Geyer & Herr's velocity-dependent soft joint stops
+#: at their angles, with the hard ranges only as a last guard; SIMBICON's swing-thigh target as
+#: a balance feedback on the speed error, capped to a physiological range; joint torques from
+#: the same moment arms as the MTU length change (ρ·r), so the joints get the work the fibres are
+#: charged for; the PD servos' positive work charged to the metabolic effort and their full
+#: torque (kp and kd parts) to the torque effort.
+MODELS = (1, 2)
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of
@@ -47,6 +55,7 @@ class SimConfig:
     timestep: float = 0.001
     heading: float = 0.0  # target direction in the ground plane (rad from +x)
     objective: str = "paper"
+    model: int = 1
 
     def __post_init__(self):
         def num(name, lo, hi):
@@ -63,6 +72,10 @@ class SimConfig:
         if self.objective not in OBJECTIVES:
             raise ConfigError(
                 f"objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}"
+            )
+        if isinstance(self.model, bool) or self.model not in MODELS:
+            raise ConfigError(
+                f"model: expected one of {', '.join(map(str, MODELS))}, got {self.model!r}"
             )
         num("target_speed", 0.0, 8.0)
         num("duration", 0.05, 120.0)

@@ -61,7 +61,7 @@ from .layout import (  # noqa: F401  (re-exported: the rollout reads the layout 
     TOE,
     joint_names,
 )
-from .metabolics import muscle_rate
+from .metabolics import SERVO_WORK_EFFICIENCY, muscle_rate
 from .objective import (  # noqa: F401  (re-exported)
     A_ACT2,
     A_FALL,
@@ -70,6 +70,7 @@ from .objective import (  # noqa: F401  (re-exported)
     A_HEADV,
     A_METAB,
     A_NEVAL,
+    A_SERVO_W,
     A_TAU2,
     A_TORSO,
     A_VEL,
@@ -79,7 +80,7 @@ from .objective import (  # noqa: F401  (re-exported)
 )
 from .params import PIdx as P
 from .reflexes import STANCE, STANCE_PREP, STATE_NAMES, SWING, SWING_INIT  # noqa: F401
-from .stops import SOFT_LIMIT_D, SOFT_LIMIT_K, SOFT_LIMITS, stop_torque  # noqa: F401
+from .stops import SOFT_LIMIT_D, SOFT_LIMIT_K, SOFT_LIMITS, joint_stop  # noqa: F401
 
 _LIB = ctypes.CDLL(
     os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
@@ -152,8 +153,9 @@ N_S = 40
     C_DELAY_ANKLE,
     C_NEV_MAX,
     C_STOP_ON_FALL,
-) = range(8)
-N_C = 8
+    C_MODEL,
+) = range(9)
+N_C = 9
 
 # Floats in the constant vector `F`.
 (F_DT, F_BW, F_MASS, F_LEG, F_TARGET_V, F_HEADING, F_DURATION, F_BASAL, F_ALPHA_ACT) = range(9)
@@ -279,6 +281,8 @@ def run_steps(
     """
     dt = F[F_DT]
     bw = F[F_BW]
+    model = C[C_MODEL]
+    full_servo = model >= 2
     planar = C[C_PLANAR] == 1
     nbuf = C[C_NBUF]
     n_eval = C[C_NSTEPS_EVAL]
@@ -291,6 +295,7 @@ def run_steps(
     fs = np.empty(nm)
     ls = np.empty(nm)
     u = np.empty(nm)
+    pw = np.zeros(1)  # the servos' positive power this step
     # each muscle's feedback delay in steps, looked up once per call rather than every step
     mdelay = np.empty(nm, dtype=np.int64)
     for i in range(nm):
@@ -432,7 +437,11 @@ def run_steps(
                 pitch_d,
                 buf_sig[SIG_THIGH_L + 2 * s, r_hip],
                 buf_sig[SIG_DTHIGH_L + 2 * s, r_hip],
-                servos.thigh_target(par, comx * ch + comy * sh - ox, v_along),
+                servos.thigh_target(par, comx * ch + comy * sh - ox, v_along)
+                if model < 2
+                else servos.thigh_target_capped(
+                    par, comx * ch + comy * sh - ox, v_along, F[F_TARGET_V]
+                ),
             )
             for i in range(nm):
                 exc[k0 + i] = _clip(u[i], mu.U_MIN, mu.U_MAX)
@@ -469,27 +478,38 @@ def run_steps(
                 )
                 buf_f[k, w] = fse / f0
                 buf_l[k, w] = new_l / lopt
-                th -= mg[k, 0, 0] * mu.moment_arm(mg[k], 0, qh) * fse
-                tk -= mg[k, 1, 0] * mu.moment_arm(mg[k], 1, qk) * fse
-                ta -= mg[k, 2, 0] * mu.moment_arm(mg[k], 2, qa) * fse
+                if model < 2:
+                    th -= mg[k, 0, 0] * mu.moment_arm(mg[k], 0, qh) * fse
+                    tk -= mg[k, 1, 0] * mu.moment_arm(mg[k], 1, qk) * fse
+                    ta -= mg[k, 2, 0] * mu.moment_arm(mg[k], 2, qa) * fse
+                else:
+                    # the moment arm of the length change, dl_MTU/dθ = ρ r(θ): the joint gets
+                    # the work the fibres are charged for
+                    rho = mp[k, mu.P_RHO]
+                    th -= mg[k, 0, 0] * rho * mu.moment_arm(mg[k], 0, qh) * fse
+                    tk -= mg[k, 1, 0] * rho * mu.moment_arm(mg[k], 1, qk) * fse
+                    ta -= mg[k, 2, 0] * rho * mu.moment_arm(mg[k], 2, qa) * fse
             tau_m[3 * s + 0] = th
             tau_m[3 * s + 1] = tk
             tau_m[3 * s + 2] = ta
             d_h = dadr[base + HIP_FLEX]
             d_k = dadr[base + KNEE]
             d_a = dadr[base + ANKLE]
-            qfrc[d_h] += th + stop_torque(0, qh, qvel[d_h])
-            qfrc[d_k] += tk + stop_torque(1, qk, qvel[d_k])
-            qfrc[d_a] += ta + stop_torque(2, qa, qvel[d_a])
+            qfrc[d_h] += th + joint_stop(model, 0, qh, qvel[d_h])
+            qfrc[d_k] += tk + joint_stop(model, 1, qk, qvel[d_k])
+            qfrc[d_a] += ta + joint_stop(model, 2, qa, qvel[d_a])
 
         # --- servos (kp explicit here; kd as the joints' implicit damping) --------------------
-        tau2 = servos.spine(par, qpos, qfrc, damping, qadr, dadr, 0.0)
+        pw[0] = 0.0
+        tau2 = servos.spine(par, qpos, qvel, qfrc, damping, qadr, dadr, full_servo, pw, 0.0)
         pel = bid[B_PELVIS]
         p_roll = _roll_of(xmat, pel)
         p_yaw = _wrap(_yaw_of(xmat, pel) - heading)
         for s in range(2):
             o = 1 - s
-            tau2 = servos.arms_and_toe(par, s, qpos, qfrc, damping, qadr, dadr, tau2)
+            tau2 = servos.arms_and_toe(
+                par, s, qpos, qvel, qfrc, damping, qadr, dadr, full_servo, pw, tau2
+            )
             if planar:
                 continue
             ox = xpos[bid[B_FOOT_L + o], 0]
@@ -503,10 +523,13 @@ def run_steps(
                 -(comx - ox) * sh + (comy - oy) * ch,
                 v_across,
                 qpos,
+                qvel,
                 qfrc,
                 damping,
                 qadr,
                 dadr,
+                full_servo,
+                pw,
                 tau2,
             )
         for j in range(6):
@@ -518,6 +541,11 @@ def run_steps(
         for k in range(mu.N_MUSCLES):
             e += metab[k]
             a2 += act[k] * act[k]
+        if model >= 2:
+            # the servos stand for muscles the model lacks: their positive work at a muscle's
+            # efficiency
+            e += pw[0] / SERVO_WORK_EFFICIENCY
+        A[A_SERVO_W] += pw[0] * dt
         A[A_METAB] += e * dt
         A[A_ACT2] += a2 * dt
         A[A_TAU2] += tau2 * dt

@@ -16,6 +16,10 @@ from numba import njit
 
 BASAL_W_PER_KG = 1.51
 SHORTENING_COEFF = 0.25
+#: Model 2 charges the PD servos' positive work at this efficiency [ours]: they stand for
+#: muscles the model lacks (arms, trunk, the hips' coronal and transverse muscles), and muscle
+#: does positive work at about 25 % efficiency (Margaria 1968).
+SERVO_WORK_EFFICIENCY = 0.25
 
 
 @njit(cache=True)

@@ -18,7 +18,19 @@ from dataclasses import dataclass
 from numba import njit
 
 # Accumulators the loop fills (the vector `A`).
-(A_METAB, A_ACT2, A_TAU2, A_FALL, A_VEL, A_HEAD, A_HEADV, A_TORSO, A_FOOT, A_NEVAL) = range(10)
+(
+    A_METAB,
+    A_ACT2,
+    A_TAU2,
+    A_FALL,
+    A_VEL,
+    A_HEAD,
+    A_HEADV,
+    A_TORSO,
+    A_FOOT,
+    A_NEVAL,
+    A_SERVO_W,  # the PD servos' positive work (J)
+) = range(11)
 N_A = 12
 
 EVAL_INTERVAL_S = 0.01  # supplement §4: every 20 physics steps of 0.5 ms

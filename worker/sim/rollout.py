@@ -25,6 +25,7 @@ from .metabolics import basal_rate
 from .objective import EVAL_INTERVAL_S, evaluate
 from .params import ParamError, param_space
 from .result import Result
+from .stops import GUARD_RANGES_DEG
 
 RECORD_INTERVAL_S = 0.01  # trajectories at 100 Hz
 MAX_EVENTS = 4096
@@ -76,6 +77,11 @@ def _tables(stature: float, mass: float, planar: bool) -> _Tables:
 def _model(config: SimConfig) -> mujoco.MjModel:
     m = copy.copy(build_model(config.stature, config.mass, config.planar))
     m.opt.timestep = config.timestep
+    if config.model >= 2:
+        # the hard ranges of the muscle-driven joints only as a last guard (stops.py)
+        for side in SIDES:
+            for joint, (lo, hi) in GUARD_RANGES_DEG.items():
+                m.joint(f"{joint}_{side}").range[:] = (math.radians(lo), math.radians(hi))
     return m
 
 
@@ -203,6 +209,7 @@ class Rollout:
         self.C[K.C_DELAY_ANKLE] = int(round(0.020 / dt))
         self.C[K.C_NEV_MAX] = MAX_EVENTS
         self.C[K.C_STOP_ON_FALL] = int(c.stop_on_fall)
+        self.C[K.C_MODEL] = c.model
         self.F = np.zeros(K.N_F)
         self.F[K.F_DT] = dt
         self.F[K.F_BW] = c.mass * 9.81

@@ -4,7 +4,10 @@ SIMBICON-style foot placement and heading control (main article §4; Yin et al. 
 Each servo's proportional part is an explicit torque, τ = k_p (θ_target − θ), added to the
 joint's generalized force here; its derivative part k_d is written as the joint's damping, which
 MuJoCo integrates implicitly (stable at any gain). Every function returns the running sum of
-squared servo torques (the min. torque effort's servo share), adding its own to `tau2`.
+squared servo torques (the min. torque effort's servo share), adding its own to `tau2`: the
+proportional part alone in model 1, the whole servo torque k_p (θ_target − θ) − k_d θ̇ when
+`full` (model 2). Each also adds the servo's positive mechanical power, max(0, τ θ̇) with the
+whole torque, to `pw[0]`, which model 2 charges to the metabolic effort.
 
 The sagittal SIMBICON target of the swing thigh (`thigh_target`) is read by the reflex
 controller, which servos the thigh with muscles in stance preparation.
@@ -35,6 +38,13 @@ from .params import PIdx as P
 TOE_DAMPING = 0.5
 
 
+#: Model 2's range of the swing-thigh target (rad from vertical, + forward) [ours]: a human
+#: thigh reaches about 25–35° of flexion before heel strike (Bovi et al. 2011's hip band peaks
+#: at about 35°); a target far outside it saturates the hip flexors for the whole phase.
+THIGH_TARGET_MIN = -0.35
+THIGH_TARGET_MAX = 0.6
+
+
 @njit(cache=True)
 def thigh_target(par, d_off, v_along):
     """SIMBICON's swing-thigh target θ_d = θ_d0 + c_d d + c_v v (rad from vertical, + forward):
@@ -43,7 +53,27 @@ def thigh_target(par, d_off, v_along):
 
 
 @njit(cache=True)
-def spine(par, qpos, qfrc, damping, qadr, dadr, tau2):
+def thigh_target_capped(par, d_off, v_along, target_speed):
+    """Model 2: θ_d = θ_d0 + c_d d + c_v (v − ṽ), within [THIGH_TARGET_MIN, THIGH_TARGET_MAX].
+
+    Fed back on the speed error, c_v is a balance gain (a step longer when too fast) rather than
+    an offset that grows with the speed itself."""
+    x = par[P.hip_target_sp] + par[P.c_d_sp] * d_off + par[P.c_v_sp] * (v_along - target_speed)
+    return min(max(x, THIGH_TARGET_MIN), THIGH_TARGET_MAX)
+
+
+@njit(cache=True)
+def _counted(tq, kd, dq, full, pw):
+    """The torque counted in the torque effort; adds the servo's positive power to pw[0]."""
+    whole = tq - kd * dq
+    p = whole * dq
+    if p > 0.0:
+        pw[0] += p
+    return whole if full else tq
+
+
+@njit(cache=True)
+def spine(par, qpos, qvel, qfrc, damping, qadr, dadr, full, pw, tau2):
     """Back (3 DOFs) and neck (3 DOFs) held upright: target 0."""
     for j in range(N_CENTRE_JOINTS):
         a = qadr[j]
@@ -54,12 +84,13 @@ def spine(par, qpos, qfrc, damping, qadr, dadr, tau2):
         tq = -kp * qpos[a]
         qfrc[dadr[j]] += tq
         damping[dadr[j]] = kd
-        tau2 += tq * tq
+        c = _counted(tq, kd, qvel[dadr[j]], full, pw)
+        tau2 += c * c
     return tau2
 
 
 @njit(cache=True)
-def arms_and_toe(par, s, qpos, qfrc, damping, qadr, dadr, tau2):
+def arms_and_toe(par, s, qpos, qvel, qfrc, damping, qadr, dadr, full, pw, tau2):
     """Side s's arm and toe: the shoulder's flexion follows the opposite hip's (arm swing), the
     elbow holds its flexion target, the other arm DOFs and the toe hold 0."""
     o = 1 - s
@@ -79,13 +110,29 @@ def arms_and_toe(par, s, qpos, qfrc, damping, qadr, dadr, tau2):
         tq = kp * (target - qpos[a])
         qfrc[dadr[base + jj]] += tq
         damping[dadr[base + jj]] = kd
-        tau2 += tq * tq
+        c = _counted(tq, kd, qvel[dadr[base + jj]], full, pw)
+        tau2 += c * c
     return tau2
 
 
 @njit(cache=True)
 def hip_frontal_and_heading(
-    par, s, stance_side, p_roll, p_yaw, d_lat, v_across, qpos, qfrc, damping, qadr, dadr, tau2
+    par,
+    s,
+    stance_side,
+    p_roll,
+    p_yaw,
+    d_lat,
+    v_across,
+    qpos,
+    qvel,
+    qfrc,
+    damping,
+    qadr,
+    dadr,
+    full,
+    pw,
+    tau2,
 ):
     """Side s's hip adduction and rotation and ankle inversion (the 3D model only).
 
@@ -115,6 +162,9 @@ def hip_frontal_and_heading(
         ti = -par[P.kp_ankle_inversion_stance] * qpos[a_inv]
         qfrc[d_inv] += ti
         damping[d_inv] = par[P.kd_ankle_inversion_stance]
+        kd_add = par[P.kd_hip_adduction_stance]
+        kd_rot = par[P.kd_hip_rotation_stance]
+        kd_inv = par[P.kd_ankle_inversion_stance]
     else:
         alpha_d = par[P.c_d_cor] * d_lat + par[P.c_v_cor] * v_across
         target = sgn * (p_roll - alpha_d)
@@ -128,5 +178,11 @@ def hip_frontal_and_heading(
         ti = -par[P.kp_ankle_inversion_swing] * qpos[a_inv]
         qfrc[d_inv] += ti
         damping[d_inv] = par[P.kd_ankle_inversion_swing]
-    tau2 += tq * tq + tr * tr + ti * ti
+        kd_add = par[P.kd_hip_adduction_swing]
+        kd_rot = par[P.kd_hip_rotation_swing]
+        kd_inv = par[P.kd_ankle_inversion_swing]
+    ca = _counted(tq, kd_add, qvel[d_add], full, pw)
+    cr = _counted(tr, kd_rot, qvel[d_rot], full, pw)
+    ci = _counted(ti, kd_inv, qvel[d_inv], full, pw)
+    tau2 += ca * ca + cr * cr + ci * ci
     return tau2
