@@ -18,6 +18,10 @@ import numpy as np
 from worker.optimize.library import list_controllers, load_controller
 
 GOLDEN = Path(__file__).parent / "data" / "golden.json"
+#: Recorded signals added after the numbers were held: left out of the digests, so that a new
+#: signal does not hide a change of the old ones (tests of their own cover the new ones).
+NEW_TRAJECTORY_KEYS = {"com", "joint_moments_nm", "stop_torques_nm"}
+NEW_CYCLE_SIGNALS = {"hip_moment_nm_kg", "knee_moment_nm_kg", "ankle_moment_nm_kg", "com_z_m"}
 
 
 def cases() -> list[tuple[str, str, dict]]:
@@ -66,9 +70,14 @@ def run_case(controller: str, changes: dict) -> dict:
         "events": _digest(_exact(r.events)),
     }
     if r.trajectories is not None:
-        out["trajectories"] = _digest(r.trajectories)
+        traj = {k: v for k, v in r.trajectories.items() if k not in NEW_TRAJECTORY_KEYS}
+        out["trajectories"] = _digest(traj)
+        cycle = {
+            side: {k: v for k, v in entry.items() if k not in NEW_CYCLE_SIGNALS}
+            for side, entry in r.gait_cycle.items()
+        }
         out["gait_cycle"] = _digest(
-            json.loads(json.dumps(r.gait_cycle, default=lambda a: np.asarray(a).tolist()))
+            json.loads(json.dumps(cycle, default=lambda a: np.asarray(a).tolist()))
         )
     return out
 

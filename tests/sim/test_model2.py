@@ -83,3 +83,14 @@ def test_model_2_changes_the_rollout_and_moves_the_hard_ranges_out():
     assert math.degrees(knee2[0]) == pytest.approx(-20.0)
     # the per-process model itself is untouched
     assert math.degrees(Rollout(v, c1).m.joint("knee_flexion_r").range[0]) == pytest.approx(-10.0)
+
+
+def test_model_2_charges_the_work_the_joint_receives():
+    from worker.sim import metabolics as me
+
+    # heats as in model 1 (33.6195347 + 33.9348196); shortening heat and work (25 + 100) / ρ
+    rate = me.muscle_rate_delivered(0.5, 0.5, 0.8, 1000.0, -0.1, 1.0, 0.5, 0.5)
+    assert rate == pytest.approx(33.6195346748 + 33.9348196384 + 125.0 / 0.5, rel=1e-9)
+    assert me.muscle_rate_delivered(0.5, 0.5, 0.8, 1000.0, -0.1, 1.0, 0.5, 1.0) == pytest.approx(
+        me.muscle_rate(0.5, 0.5, 0.8, 1000.0, -0.1, 1.0, 0.5)
+    )

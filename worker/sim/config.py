@@ -23,10 +23,10 @@ EFFORTS = ("metabolic", "activation", "torque")
 #: Model revisions (docs/model.md, "Model revisions"). 1: the model as first built (the gait
 #: library's controllers were made on it). 2: Geyer & Herr's velocity-dependent soft joint stops
 #: at their angles, with the hard ranges only as a last guard; SIMBICON's swing-thigh target as
-#: a balance feedback on the speed error, capped to a physiological range; joint torques from
-#: the same moment arms as the MTU length change (ρ·r), so the joints get the work the fibres are
-#: charged for; the PD servos' positive work charged to the metabolic effort and their full
-#: torque (kp and kd parts) to the torque effort.
+#: a balance feedback on the speed error, capped to a physiological range; the fibres' work
+#: terms of the metabolic rate charged for the work the joints receive (1/ρ times the fibre's,
+#: Geyer & Herr's geometry); the PD servos' positive work charged to the metabolic effort and
+#: their full torque (kp and kd parts) to the torque effort.
 MODELS = (1, 2)
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)

@@ -10,7 +10,7 @@ from .muscles import MUSCLES
 N_SAMPLES = 101
 
 
-def _side_signals(traj: dict, side: str) -> dict[str, np.ndarray]:
+def _side_signals(traj: dict, side: str, mass: float | None) -> dict[str, np.ndarray]:
     s = side[0]
     j = traj["joint_angles_deg"]
     sign = 1.0 if side == "right" else -1.0  # pelvis list/rotation: + toward the leg shown
@@ -23,6 +23,17 @@ def _side_signals(traj: dict, side: str) -> dict[str, np.ndarray]:
         "pelvis_rotation_deg": sign * np.asarray(j["pelvis_rotation"]),
         "grf_vertical_bw": np.asarray(traj["grf_bw"][f"{side}_vertical"]),
     }
+    moments = traj.get("joint_moments_nm")
+    if moments is not None and mass:
+        # extension (hip, knee) and plantarflexion (ankle) positive, per kg, as in gait labs
+        for joint, key in (
+            ("hip", "hip_flexion"),
+            ("knee", "knee_flexion"),
+            ("ankle", "ankle_dorsiflexion"),
+        ):
+            out[f"{joint}_moment_nm_kg"] = -np.asarray(moments[f"{key}_{s}"]) / mass
+    if "com" in traj:
+        out["com_z_m"] = np.asarray(traj["com"]["z"])
     mus = traj["muscles"]
     for m in MUSCLES:
         out[f"activation_{m}"] = np.asarray(mus["activation"][f"{m}_{s}"])
@@ -30,7 +41,9 @@ def _side_signals(traj: dict, side: str) -> dict[str, np.ndarray]:
     return out
 
 
-def gait_cycle_averages(traj: dict, heel_strikes: dict[str, list[float]]) -> dict:
+def gait_cycle_averages(
+    traj: dict, heel_strikes: dict[str, list[float]], mass: float | None = None
+) -> dict:
     """{"left"|"right": {signal: {"mean": [...], "sd": [...]}, "strides": n}}.
 
     The first stride of each leg is left out when there are three or more (the start's
@@ -46,7 +59,7 @@ def gait_cycle_averages(traj: dict, heel_strikes: dict[str, list[float]]) -> dic
             strides = strides[1:]
         entry: dict = {"strides": len(strides)}
         if strides:
-            sig = _side_signals(traj, side)
+            sig = _side_signals(traj, side, mass)
             for name, y in sig.items():
                 curves = np.array([np.interp(a + phase * (b - a), t, y) for a, b in strides])
                 entry[name] = {

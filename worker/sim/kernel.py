@@ -61,7 +61,7 @@ from .layout import (  # noqa: F401  (re-exported: the rollout reads the layout 
     TOE,
     joint_names,
 )
-from .metabolics import SERVO_WORK_EFFICIENCY, muscle_rate
+from .metabolics import SERVO_WORK_EFFICIENCY, muscle_rate, muscle_rate_delivered
 from .objective import (  # noqa: F401  (re-exported)
     A_ACT2,
     A_FALL,
@@ -473,22 +473,26 @@ def run_steps(
                 fse, fc = mu.mtu_forces(new_l, lmtu, act[k], f0, lopt, lsl, v)
                 fmtu[k] = fse
                 fce[k] = fc
-                metab[k] = muscle_rate(
-                    exc[k], act[k], new_l / lopt, fc, v, mp[k, mu.P_MASS], mp[k, mu.P_LAMBDA]
-                )
+                if model < 2:
+                    metab[k] = muscle_rate(
+                        exc[k], act[k], new_l / lopt, fc, v, mp[k, mu.P_MASS], mp[k, mu.P_LAMBDA]
+                    )
+                else:
+                    metab[k] = muscle_rate_delivered(
+                        exc[k],
+                        act[k],
+                        new_l / lopt,
+                        fc,
+                        v,
+                        mp[k, mu.P_MASS],
+                        mp[k, mu.P_LAMBDA],
+                        mp[k, mu.P_RHO],
+                    )
                 buf_f[k, w] = fse / f0
                 buf_l[k, w] = new_l / lopt
-                if model < 2:
-                    th -= mg[k, 0, 0] * mu.moment_arm(mg[k], 0, qh) * fse
-                    tk -= mg[k, 1, 0] * mu.moment_arm(mg[k], 1, qk) * fse
-                    ta -= mg[k, 2, 0] * mu.moment_arm(mg[k], 2, qa) * fse
-                else:
-                    # the moment arm of the length change, dl_MTU/dθ = ρ r(θ): the joint gets
-                    # the work the fibres are charged for
-                    rho = mp[k, mu.P_RHO]
-                    th -= mg[k, 0, 0] * rho * mu.moment_arm(mg[k], 0, qh) * fse
-                    tk -= mg[k, 1, 0] * rho * mu.moment_arm(mg[k], 1, qk) * fse
-                    ta -= mg[k, 2, 0] * rho * mu.moment_arm(mg[k], 2, qa) * fse
+                th -= mg[k, 0, 0] * mu.moment_arm(mg[k], 0, qh) * fse
+                tk -= mg[k, 1, 0] * mu.moment_arm(mg[k], 1, qk) * fse
+                ta -= mg[k, 2, 0] * mu.moment_arm(mg[k], 2, qa) * fse
             tau_m[3 * s + 0] = th
             tau_m[3 * s + 1] = tk
             tau_m[3 * s + 2] = ta

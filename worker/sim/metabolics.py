@@ -82,5 +82,18 @@ def muscle_rate(u, a, l_ce_norm, f_ce, v_ce, mass, lam):
     )
 
 
+@njit(cache=True)
+def muscle_rate_delivered(u, a, l_ce_norm, f_ce, v_ce, mass, lam, rho):
+    """Model 2: the rate with the shortening heat and positive work charged for the work the
+    joint receives. The MTU's length changes by ρ·r per radian while its torque is r·F (Geyer &
+    Herr's geometry, kept), so the joint receives 1/ρ times the work the fibre does; both
+    work-related terms are scaled by 1/ρ (an explicit correction [ours], docs/model.md)."""
+    return (
+        activation_heat(u, mass, lam)
+        + maintenance_heat(a, l_ce_norm, mass, lam)
+        + (shortening_heat(f_ce, v_ce) + positive_work(f_ce, v_ce)) / rho
+    )
+
+
 def basal_rate(body_mass: float) -> float:
     return BASAL_W_PER_KG * body_mass

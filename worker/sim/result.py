@@ -14,6 +14,8 @@ class Result:
     events: dict[str, dict[str, list[float]]]
     trajectories: dict[str, Any] | None = None
     gait_cycle: dict[str, Any] | None = field(default=None)
+    #: human-likeness figures (worker/sim/humanlike.py), with the recording only
+    human: dict[str, Any] | None = field(default=None)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe (plain floats, ints, lists, None)."""

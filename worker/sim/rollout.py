@@ -16,6 +16,7 @@ from functools import cache
 import mujoco
 import numpy as np
 
+from . import humanlike
 from . import kernel as K
 from . import muscles as mu
 from .body import SIDES, anthropometry, build_model
@@ -25,7 +26,7 @@ from .metabolics import basal_rate
 from .objective import EVAL_INTERVAL_S, evaluate
 from .params import ParamError, param_space
 from .result import Result
-from .stops import GUARD_RANGES_DEG
+from .stops import GUARD_RANGES_DEG, joint_stop
 
 RECORD_INTERVAL_S = 0.01  # trajectories at 100 Hz
 MAX_EVENTS = 4096
@@ -351,7 +352,16 @@ class Rollout:
         )
         if recorder is not None:
             result.trajectories = recorder.finish()
-            result.gait_cycle = gait_cycle_averages(result.trajectories, hs)
+            result.gait_cycle = gait_cycle_averages(result.trajectories, hs, c.mass)
+            result.human = humanlike.figures(
+                result.trajectories,
+                result.gait_cycle,
+                result.events,
+                result.metrics,
+                gait=c.gait,
+                target_speed=c.target_speed,
+                mass=c.mass,
+            )
         return result
 
 
@@ -396,8 +406,26 @@ class _Recorder:
                 "pos",
                 "quat",
                 "pelvis",
+                "com",
+                "moments",
+                "soft_stops",
+                "hard_stops",
             )
         }
+        # the muscle-driven joints: (name, joint table index, stops.py's index), per side
+        self.sagittal = [
+            (f"{joint}_{s}", K.N_CENTRE_JOINTS + si * K.N_SIDE_JOINTS + jt, j)
+            for si, s in enumerate(SIDES)
+            for j, (joint, jt) in enumerate(
+                (
+                    ("hip_flexion", K.HIP_FLEX),
+                    ("knee_flexion", K.KNEE),
+                    ("ankle_dorsiflexion", K.ANKLE),
+                )
+            )
+        ]
+        m = ro.m
+        self.joint_ids = [m.joint(n).id for n, _, _ in self.sagittal]
 
     def sample(self) -> None:
         ro, d, m = self.ro, self.ro.d, self.ro.m
@@ -439,6 +467,31 @@ class _Recorder:
         roll = math.atan2(-R[5], R[8])
         yaw = math.atan2(R[3], R[0]) - c.heading
         r["pelvis"].append((pitch, roll, yaw))
+        r["com"].append(d.subtree_com[1].copy())
+        # net joint moments of the muscle-driven joints: muscles + soft stop + hard range +
+        # passive damping (what inverse dynamics of the recorded motion would give)
+        moments, soft, hard = [], [], []
+        limit = {}
+        for i in range(d.nefc):
+            if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT:
+                limit[int(d.efc_id[i])] = limit.get(int(d.efc_id[i]), 0.0) + d.efc_force[i]
+        for k, (_, jt, j) in enumerate(self.sagittal):
+            qa, da = ro.tab.qadr[jt], ro.tab.dadr[jt]
+            q, dq = d.qpos[qa], d.qvel[da]
+            tau_soft = float(joint_stop(c.model, j, q, dq))
+            jid = self.joint_ids[k]
+            f = limit.get(jid, 0.0)
+            lo, hi = m.jnt_range[jid]
+            tau_hard = float(f if q < 0.5 * (lo + hi) else -f)  # a limit pushes into the range
+            soft.append(tau_soft)
+            hard.append(tau_hard)
+            side, which = divmod(k, 3)
+            moments.append(
+                ro.tau_m[3 * side + which] + tau_soft + tau_hard - m.dof_damping[da] * dq
+            )
+        r["moments"].append(moments)
+        r["soft_stops"].append(soft)
+        r["hard_stops"].append(hard)
 
     def finish(self) -> dict:
         r = self.rows
@@ -451,6 +504,11 @@ class _Recorder:
             a = np.array(arr)
             return {n: a[:, i].round(6).tolist() for i, n in enumerate(names)}
 
+        def sagittal(arr):
+            a = np.array(arr)
+            return {n: a[:, i].round(4).tolist() for i, (n, _, _) in enumerate(self.sagittal)}
+
+        com = np.array(r["com"])
         joints = {n: q[:, i].round(4).tolist() for i, n in enumerate(self.names)}
         joints["pelvis_tilt"] = (-pel[:, 0]).round(4).tolist()  # + posterior tilt
         joints["pelvis_list"] = pel[:, 1].round(4).tolist()  # + left side up
@@ -475,6 +533,16 @@ class _Recorder:
                 "fiber_length": cols(r["lce"]),
                 "force": cols(r["force"]),
                 "metabolic_power": cols(r["power"]),
+            },
+            "com": {
+                "x": com[:, 0].round(5).tolist(),
+                "y": com[:, 1].round(5).tolist(),
+                "z": com[:, 2].round(5).tolist(),
+            },
+            "joint_moments_nm": sagittal(r["moments"]),
+            "stop_torques_nm": {
+                "soft": sagittal(r["soft_stops"]),
+                "hard": sagittal(r["hard_stops"]),
             },
             "bodies": {
                 "names": self.ro.tab.body_names,

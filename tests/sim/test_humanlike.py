@@ -1,0 +1,126 @@
+"""The human-likeness figures on hand-made recordings, where each figure is known."""
+
+import numpy as np
+import pytest
+
+from worker.sim import SimConfig, param_space, simulate
+from worker.sim import humanlike as hl
+
+BANDS = hl.load_bands()
+
+
+def _cycle(signal_curves):
+    return {
+        side: {
+            "strides": 2,
+            **{k: {"mean": list(v), "sd": [0.0] * len(v)} for k, v in signal_curves.items()},
+        }
+        for side in ("left", "right")
+    }
+
+
+def test_band_coverage_counts_the_samples_inside_the_band():
+    hip = BANDS["hip_flexion_deg"]
+    inside = hip["mean"]
+    # the band's mean is inside everywhere; 100° off is inside nowhere
+    cov = hl.band_coverage(
+        _cycle({"hip_flexion_deg": inside, "knee_flexion_deg": inside + 100}), BANDS
+    )
+    assert cov["hip"] == 1.0
+    assert cov["knee"] == 0.0
+    assert cov["ankle"] is None  # no curve, no figure
+    # inside for the first 40 of 101 samples only
+    half = np.where(np.arange(101) < 40, inside, inside + 100)
+    assert hl.band_coverage(_cycle({"hip_flexion_deg": half}), BANDS)["hip"] == pytest.approx(
+        40 / 101
+    )
+
+
+def test_closeness():
+    assert hl.closeness(1.2, 1.0, 1.3) == 1.0
+    # 0.26 above 1.3, tolerance 0.65: 1 − 0.4
+    assert hl.closeness(1.56, 1.0, 1.3) == pytest.approx(0.6)
+    assert hl.closeness(2.0, 1.0, 1.3) == 0.0
+    assert hl.closeness(None, 1.0, 1.3) == 0.0
+
+
+def test_low_pass_keeps_slow_signals_and_removes_fast_ones():
+    t = np.arange(0, 4, 0.01)
+    slow = np.sin(2 * np.pi * 1.0 * t)
+    fast = 0.5 * np.sin(2 * np.pi * 40.0 * t)
+    y = hl.low_pass(slow + fast, 100.0)
+    assert np.max(np.abs(y[50:-50] - slow[50:-50])) < 0.02
+
+
+def _recording():
+    """4 s at 100 Hz; left heel strikes at 1, 2, 3 s, toe-offs 0.6 s later; the knee at
+    5 + 15 sin(π (t − hs)/0.6) in stance; vertical GRF a 1.2 BW half-sine in stance; the COM
+    4 cm up and down once a second."""
+    t = np.round(np.arange(0, 4.001, 0.01), 6)
+    knee = np.full_like(t, 40.0)
+    grf = np.zeros_like(t)
+    for hs in (1.0, 2.0, 3.0):
+        w = (t >= hs) & (t <= hs + 0.6)
+        phase = (t[w] - hs) / 0.6
+        knee[w] = 5.0 + 15.0 * np.sin(np.pi * phase)
+        grf[w] = 1.2 * np.sin(np.pi * phase)
+    zeros = np.zeros_like(t).tolist()
+    traj = {
+        "time": t.tolist(),
+        "joint_angles_deg": {"knee_flexion_l": knee.tolist(), "knee_flexion_r": knee.tolist()},
+        "grf_bw": {"left_vertical": grf.tolist(), "right_vertical": zeros},
+        "com": {
+            "x": (1.3 * t).tolist(),
+            "y": zeros,
+            "z": (0.95 + 0.02 * np.cos(2 * np.pi * t)).tolist(),
+        },
+    }
+    events = {
+        "heel_strikes": {"left": [1.0, 2.0, 3.0], "right": []},
+        "toe_offs": {"left": [1.6, 2.6, 3.6], "right": []},
+    }
+    metrics = {"stride_frequency_hz": 1.0, "stride_length_m": 1.3, "cost_of_transport": 3.2}
+    return traj, events, metrics
+
+
+def test_figures_of_a_hand_made_recording():
+    traj, events, metrics = _recording()
+    f = hl.figures(traj, {}, events, metrics, gait="walk", target_speed=1.3, mass=70.0, bands=BANDS)
+    assert f["cadence_steps_per_min"] == pytest.approx(120.0)
+    assert f["stance_knee_flexion_peak_deg"] == pytest.approx(20.0, abs=0.05)
+    assert f["stance_knee_flexion_min_deg"] == pytest.approx(5.0)
+    assert f["peak_grf_raw_bw"] == pytest.approx(1.2, abs=1e-3)
+    # a 0.6 s half-sine passes a 15 Hz low-pass nearly unchanged
+    assert f["peak_grf_filtered_bw"] == pytest.approx(1.2, abs=0.02)
+    assert f["com_vertical_excursion_m"] == pytest.approx(0.04, abs=1e-3)
+    assert f["cost_of_transport"] == 3.2
+    # human ranges at 1.3 m/s: stride 0.9 + 0.4 × 1.3 = 1.42 m ± 8 %, cadence 120 × 1.3 / 1.42
+    # = 109.86 ± 8 % (up to 118.65): 120 is 1.35 above, of a tolerance of 59.32
+    parts = f["score_parts"]
+    assert parts["stride_length_m"] == pytest.approx(1 - (1.42 * 0.92 - 1.3) / (0.5 * 1.42 * 0.92))
+    hi = 1.08 * 120 * 1.3 / 1.42
+    assert parts["cadence_steps_per_min"] == pytest.approx(1 - (120 - hi) / (0.5 * hi))
+    assert parts["peak_grf_filtered_bw"] == 1.0
+    assert f["score"] == pytest.approx(100 * np.mean(list(parts.values())))
+
+
+def test_a_hyperextended_stance_knee_scores_nothing():
+    traj, events, metrics = _recording()
+    knee = np.asarray(traj["joint_angles_deg"]["knee_flexion_l"]) - 10.0  # dips to −5°
+    traj["joint_angles_deg"]["knee_flexion_l"] = knee.tolist()
+    f = hl.figures(traj, {}, events, metrics, gait="walk", target_speed=1.3, mass=70.0, bands=BANDS)
+    assert f["stance_knee_flexion_min_deg"] == pytest.approx(-5.0)
+    assert f["score_parts"]["stance_knee_flexion_min_deg"] == 0.0
+
+
+def test_a_recorded_rollout_carries_its_figures():
+    c = SimConfig(planar=True, duration=1.5, record=True)
+    r = simulate(param_space(c).initial, c)
+    assert r.human is not None and 0.0 <= r.human["score"] <= 100.0
+    # joint moments: muscles + stops + passive damping; the recorded signals line up in time
+    n = len(r.trajectories["time"])
+    assert len(r.trajectories["joint_moments_nm"]["knee_flexion_l"]) == n
+    assert len(r.trajectories["com"]["z"]) == n
+    no_record = simulate(param_space(c).initial, c.replace(record=False))
+    assert no_record.human is None
+    assert no_record.cost == r.cost  # recording changes nothing

@@ -1,0 +1,279 @@
+"""How human a recorded gait is: the figures gait labs report, against human data.
+
+From a recorded rollout (`Result.trajectories`, `Result.gait_cycle`, its events and metrics):
+per-joint band coverage (hip, knee, ankle, pelvis tilt against the Bovi et al. 2011 walking
+bands), cadence, stride length, the stance knee's flexion peak and minimum, peak vertical GRF
+(the 100 Hz samples, and low-passed at 15 Hz as the human data were), the COM's vertical
+excursion, net joint moments and their peaks, cost of transport, the torque each joint stop
+carries in stance, and one human-likeness score (docs/model.md, "Human-likeness"). Nothing here
+simulates: the numbers are read off the recording.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.signal import butter, filtfilt
+
+BANDS_CSV = (
+    Path(__file__).resolve().parents[2] / "data" / "reference" / "walking_normative_bands.csv"
+)
+BANDS_CITATION = "Bovi et al. 2011, Gait & Posture 33(1):6-13"
+#: the joints whose band coverage is reported: (figure name, gait-cycle signal)
+BAND_JOINTS = (
+    ("hip", "hip_flexion_deg"),
+    ("knee", "knee_flexion_deg"),
+    ("ankle", "ankle_dorsiflexion_deg"),
+    ("pelvis_tilt", "pelvis_tilt_deg"),
+)
+GRF_CUTOFF_HZ = 15.0  # the human GRF data's low-pass (Bovi et al. 2011 filter their force plates)
+#: samples before this (s) are the start's transient and not judged [ours]
+SETTLE_S = 1.0
+SIDES = ("left", "right")
+
+Bands = dict[str, dict[str, np.ndarray]]
+
+
+class BandError(ValueError):
+    """A band file that cannot be read."""
+
+
+def load_bands(path: Path = BANDS_CSV) -> Bands:
+    """A band file: ``{variable: {"percent", "min", "mean", "max"}}`` (columns ``<var>_min`` ...)."""
+    try:
+        with path.open(newline="") as handle:
+            rows = list(csv.DictReader(handle))
+    except OSError as exc:
+        raise BandError(f"{path}: {exc.strerror}") from exc
+    if not rows or "gait_cycle_percent" not in rows[0]:
+        raise BandError(f"{path}: expected a gait_cycle_percent column")
+    percent = np.array([float(r["gait_cycle_percent"]) for r in rows])
+    bands: Bands = {}
+    for column in rows[0]:
+        if column.endswith("_mean"):
+            variable = column[: -len("_mean")]
+            if f"{variable}_min" in rows[0] and f"{variable}_max" in rows[0]:
+                bands[variable] = {
+                    "percent": percent,
+                    **{
+                        edge: np.array([float(r[f"{variable}_{edge}"]) for r in rows])
+                        for edge in ("min", "mean", "max")
+                    },
+                }
+    return bands
+
+
+# --- human reference ranges by gait and speed [ours, from BENCHMARKS.md and the literature] ---
+def human_ranges(gait: str, speed: float) -> dict[str, tuple[float, float]]:
+    """The human range of each scored figure at this gait and speed (m/s).
+
+    Walking: stride length ≈ 0.9 + 0.4 v m (1.4 m at 1.25 m/s, Umberger & Martin 2007's 0.9 Hz),
+    cadence = 120 v / stride, both ±8 %; peak vertical GRF 1.0–1.3 BW (the bands' peaks are 1.05
+    and 1.15); gross cost of transport 2.8–4.0 J/(kg·m) (3.0–3.5 at 1.25 m/s, Roberts et al.
+    2016); stance knee flexion peak 10–25°; COM vertical excursion 3–6 cm. Running: cadence
+    ≈ 150 + 7 v steps/min ±8 % (≈ 170 at 3 m/s); peak GRF 2.0–3.0 BW (Keller et al. 1996);
+    gross cost of transport 4.2–5.5 (net ≈ 4.2, Margaria et al. 1963, plus basal); stance knee
+    flexion peak 30–50°; COM excursion 6–10 cm. The stance knee's minimum: −2° to 10° walking,
+    to 20° running (a knee that hyperextends onto its stop scores 0 beyond −3°).
+    """
+    if gait == "run":
+        cadence = 150.0 + 7.0 * speed
+        stride = 120.0 * speed / cadence
+        return {
+            "cadence_steps_per_min": (0.92 * cadence, 1.08 * cadence),
+            "stride_length_m": (0.92 * stride, 1.08 * stride),
+            "peak_grf_filtered_bw": (2.0, 3.0),
+            "cost_of_transport": (4.2, 5.5),
+            "stance_knee_flexion_peak_deg": (30.0, 50.0),
+            "stance_knee_flexion_min_deg": (-2.0, 20.0),
+            "com_vertical_excursion_m": (0.06, 0.10),
+        }
+    stride = 0.9 + 0.4 * speed
+    cadence = 120.0 * speed / stride
+    return {
+        "cadence_steps_per_min": (0.92 * cadence, 1.08 * cadence),
+        "stride_length_m": (0.92 * stride, 1.08 * stride),
+        "peak_grf_filtered_bw": (1.0, 1.3),
+        "cost_of_transport": (2.8, 4.0),
+        "stance_knee_flexion_peak_deg": (10.0, 25.0),
+        "stance_knee_flexion_min_deg": (-2.0, 10.0),
+        "com_vertical_excursion_m": (0.03, 0.06),
+    }
+
+
+def closeness(x: float | None, lo: float, hi: float) -> float:
+    """1 inside [lo, hi], falling linearly to 0 at 50 % of the nearer edge outside it."""
+    if x is None or not np.isfinite(x):
+        return 0.0
+    if lo <= x <= hi:
+        return 1.0
+    edge = lo if x < lo else hi
+    return float(max(0.0, 1.0 - abs(x - edge) / (0.5 * abs(edge))))
+
+
+# --- the figures ----------------------------------------------------------------------------
+def band_coverage(gait_cycle: Mapping[str, Any], bands: Bands) -> dict[str, float | None]:
+    """Per joint, the fraction of the cycle's 101 samples where the mean curve lies inside the
+    band (mean over the legs with strides)."""
+    out: dict[str, float | None] = {}
+    for name, signal in BAND_JOINTS:
+        band = bands.get(signal)
+        fractions = []
+        for side in SIDES:
+            data = (gait_cycle.get(side) or {}).get(signal)
+            if band is None or not data or not data.get("mean"):
+                continue
+            y = np.asarray(data["mean"], dtype=float)
+            pct = np.linspace(0.0, 100.0, len(y))
+            lo = np.interp(pct, band["percent"], band["min"])
+            hi = np.interp(pct, band["percent"], band["max"])
+            fractions.append(float(np.mean((y >= lo) & (y <= hi))))
+        out[name] = float(np.mean(fractions)) if fractions else None
+    return out
+
+
+def _intervals(starts: list[float], ends: list[float]) -> list[tuple[float, float]]:
+    """Each start paired with the first end after it."""
+    out = []
+    ends = sorted(ends)
+    for a in sorted(starts):
+        later = [b for b in ends if b > a]
+        if later:
+            out.append((a, later[0]))
+    return out
+
+
+def low_pass(y: np.ndarray, fs: float, cutoff: float = GRF_CUTOFF_HZ) -> np.ndarray:
+    """Zero-lag 2nd-order Butterworth, forward and backward (4th order in effect)."""
+    if len(y) <= 9 or cutoff >= 0.5 * fs:
+        return np.asarray(y, dtype=float)
+    b, a = butter(2, cutoff, fs=fs)
+    return filtfilt(b, a, np.asarray(y, dtype=float))
+
+
+def figures(
+    trajectories: Mapping[str, Any],
+    gait_cycle: Mapping[str, Any],
+    events: Mapping[str, Any],
+    metrics: Mapping[str, Any],
+    *,
+    gait: str,
+    target_speed: float,
+    mass: float,
+    bands: Bands | None = None,
+) -> dict[str, Any]:
+    """Every human-likeness figure of one recorded rollout, and its score."""
+    t = np.asarray(trajectories["time"], dtype=float)
+    fs = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 100.0
+    judged = t >= min(SETTLE_S, t[-1] / 2)
+    hs = events.get("heel_strikes", {})
+    to = events.get("toe_offs", {})
+    out: dict[str, Any] = {}
+
+    if bands is None:
+        bands = load_bands()
+    out["band_coverage"] = band_coverage(gait_cycle, bands) if gait == "walk" else None
+
+    freq = metrics.get("stride_frequency_hz")
+    out["cadence_steps_per_min"] = None if freq is None else 120.0 * float(freq)
+    out["stride_length_m"] = metrics.get("stride_length_m")
+
+    # stance phases of each leg: heel strike to its toe-off
+    joints = trajectories["joint_angles_deg"]
+    peaks, stance_min = [], None
+    stance_masks = {}
+    for side in SIDES:
+        knee = np.asarray(joints[f"knee_flexion_{side[0]}"], dtype=float)
+        mask = np.zeros(len(t), dtype=bool)
+        for a, b in _intervals(hs.get(side, []), to.get(side, [])):
+            if a < SETTLE_S:
+                continue
+            w = (t >= a) & (t <= b)
+            mask |= w
+            if w.any():
+                peaks.append(float(knee[w].max()))
+                low = float(knee[w].min())
+                stance_min = low if stance_min is None else min(stance_min, low)
+        stance_masks[side] = mask
+    out["stance_knee_flexion_peak_deg"] = float(np.mean(peaks)) if peaks else None
+    out["stance_knee_flexion_min_deg"] = stance_min
+
+    grf = trajectories["grf_bw"]
+    raw = max(float(np.max(np.asarray(grf[f"{s}_vertical"])[judged])) for s in SIDES)
+    filtered = max(
+        float(np.max(low_pass(np.asarray(grf[f"{s}_vertical"], dtype=float), fs)[judged]))
+        for s in SIDES
+    )
+    out["peak_grf_raw_bw"] = raw
+    out["peak_grf_filtered_bw"] = filtered
+
+    excursion = None
+    if "com" in trajectories:
+        z = np.asarray(trajectories["com"]["z"], dtype=float)
+        swings = []
+        strikes = sorted(h for h in hs.get("left", []) if h >= SETTLE_S)
+        for a, b in zip(strikes, strikes[1:], strict=False):
+            w = (t >= a) & (t <= b)
+            if w.sum() > 2:
+                swings.append(float(z[w].max() - z[w].min()))
+        excursion = float(np.mean(swings)) if swings else None
+    out["com_vertical_excursion_m"] = excursion
+
+    out["peak_moments_nm_kg"] = _moment_peaks(gait_cycle)
+    out["stops_in_stance_nm"] = _stop_load(trajectories, stance_masks)
+    out["cost_of_transport"] = metrics.get("cost_of_transport")
+
+    ranges = human_ranges(gait, target_speed)
+    parts = {name: closeness(out.get(name), lo, hi) for name, (lo, hi) in ranges.items()}
+    if out["band_coverage"] is not None:
+        for name, value in out["band_coverage"].items():
+            parts[f"band_{name}"] = 0.0 if value is None else float(value)
+    out["score_parts"] = parts
+    out["score"] = 100.0 * float(np.mean(list(parts.values())))
+    return out
+
+
+def _moment_peaks(gait_cycle: Mapping[str, Any]) -> dict[str, float | None]:
+    """Peaks of the legs' mean net joint moments over the cycle (N·m/kg, extension +)."""
+    out: dict[str, float | None] = {}
+    for joint, positive, negative in (
+        ("hip", "hip_extension", "hip_flexion"),
+        ("knee", "knee_extension", "knee_flexion"),
+        ("ankle", "ankle_plantarflexion", "ankle_dorsiflexion"),
+    ):
+        curves = [
+            np.asarray(gait_cycle[s][f"{joint}_moment_nm_kg"]["mean"], dtype=float)
+            for s in SIDES
+            if (gait_cycle.get(s) or {}).get(f"{joint}_moment_nm_kg")
+        ]
+        if not curves:
+            out[positive] = out[negative] = None
+            continue
+        mean = np.mean(curves, axis=0)
+        out[positive] = float(max(0.0, mean.max()))
+        out[negative] = float(max(0.0, -mean.min()))
+    return out
+
+
+def _stop_load(trajectories: Mapping[str, Any], stance: Mapping[str, np.ndarray]) -> dict:
+    """Mean |torque| each joint stop carries in stance (N·m), soft and hard, over both legs."""
+    stops = trajectories.get("stop_torques_nm")
+    if not stops:
+        return {}
+    out: dict[str, dict[str, float]] = {}
+    for joint in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
+        entry = {}
+        for kind in ("soft", "hard"):
+            values = []
+            for side in SIDES:
+                y = np.abs(np.asarray(stops[kind][f"{joint}_{side[0]}"], dtype=float))
+                mask = stance[side]
+                if mask.any():
+                    values.append(y[mask])
+            entry[kind] = float(np.mean(np.concatenate(values))) if values else 0.0
+        out[joint.split("_")[0]] = entry
+    return out
