@@ -1,10 +1,14 @@
 """The gait library's criteria: replay every shipped controller for 20 s and judge it.
 
-    python -m bench.gaits [--duration 20] [--markdown] [NAME_OR_FILE ...]
+    python -m bench.gaits [--duration 20] [--markdown] [--human] [NAME_OR_FILE ...]
 
-Criteria (issue 3): the model does not fall; its mean speed over the last 10 s is within
+Criteria: the model does not fall; its mean speed over the last 10 s is within
 ±0.1 m/s of the target; running gaits also have a flight phase (no foot on the ground) in every
-stride. Prints each criterion with its number and PASS/FAIL; exits 1 if any controller fails.
+stride. Then the human-likeness figures (worker/sim/humanlike.py) and the human-like criteria
+(bands, cadence and stride, the stance knee, filtered GRF, energy, COM excursion, no free
+parameter on a bound), and the torque each joint stop carries in stance. Prints each criterion
+with its number and PASS/FAIL; exits 1 if any controller fails (with --human, also the
+human-like criteria).
 """
 
 from __future__ import annotations
@@ -58,6 +62,12 @@ def flight_in_strides(result: Any) -> tuple[int, int]:
 
 
 ROWS: list[str] = []  # the library table, one Markdown row per judged controller
+HUMAN_ROWS: list[str] = []  # the human-likeness table
+HUMAN_STRICT = [False]  # --human: the human-like criteria count toward PASS
+
+
+def _f(x: Any, spec: str = ".2f") -> str:
+    return "–" if x is None else format(x, spec)
 
 
 def judge(path: Path, duration: float) -> bool:
@@ -96,6 +106,15 @@ def judge(path: Path, duration: float) -> bool:
             (f"flight phase in {flights}/{strides} strides", strides > 0 and flights == strides)
         )
     ok = all(passed for _, passed in checks)
+    from worker.sim import humanlike, param_space
+
+    human = result.human or {}
+    human_checks = humanlike.criteria(human, config.gait, target)
+    bounds = humanlike.gains_on_bounds(controller.values, param_space(config))
+    human_checks.append(
+        (f"free parameters on a bound: {', '.join(bounds) if bounds else 'none'}", not bounds)
+    )
+    human_ok = all(passed for _, passed in human_checks)
     meta = controller.metadata
     wall = meta.get("total_wall_time_s", meta.get("wall_time_s"))
     optimized = (
@@ -111,6 +130,33 @@ def judge(path: Path, duration: float) -> bool:
     print(f"  {optimized}")
     for text, passed in checks:
         print(f"  [{'PASS' if passed else 'FAIL'}] {text}")
+    print(
+        f"  human-likeness score {human.get('score', 0):.0f}/100, model revision {config.model}; "
+        f"criteria: {'PASS' if human_ok else 'FAIL'}"
+    )
+    for text, passed in human_checks:
+        print(f"  [{'PASS' if passed else 'FAIL'}] {text}")
+    stops = human.get("stops_in_stance_nm") or {}
+    if stops:
+        print(
+            "  stops in stance (mean |torque|, soft / hard): "
+            + ", ".join(f"{j} {v['soft']:.1f} / {v['hard']:.1f} N·m" for j, v in stops.items())
+        )
+    cov = human.get("band_coverage") or {}
+    HUMAN_ROWS.append(
+        f"| {controller.name} | {config.model} | {human.get('score', 0):.0f} | "
+        + " / ".join(
+            "–" if cov.get(j) is None else f"{100 * cov[j]:.0f}" for j in ("hip", "knee", "ankle")
+        )
+        + f" | {_f(human.get('cadence_steps_per_min'), '.0f')} | {_f(human.get('stride_length_m'))} m"
+        f" | {_f(human.get('stance_knee_flexion_min_deg'), '.1f')}° / "
+        f"{_f(human.get('stance_knee_flexion_peak_deg'), '.1f')}° | "
+        f"{_f(human.get('peak_grf_filtered_bw'))} BW | "
+        f"{_f(None if human.get('com_vertical_excursion_m') is None else 100 * human['com_vertical_excursion_m'], '.1f')} cm | "
+        f"{_f(human.get('cost_of_transport'), '.1f')} | {len(bounds)} | {'PASS' if human_ok else 'FAIL'} |"
+    )
+    if HUMAN_STRICT[0]:
+        ok = ok and human_ok
     made = f"{wall / 60:.0f} min" if isinstance(wall, int | float) else "–"
     flight = ""
     if config.gait == "run":
@@ -134,7 +180,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--markdown", action="store_true", help="also print the library table in Markdown"
     )
+    parser.add_argument(
+        "--human",
+        action="store_true",
+        help="the human-like criteria (bands, cadence, stride, knee, GRF, energy, bounds) count",
+    )
     args = parser.parse_args(argv)
+    HUMAN_STRICT[0] = args.human
     paths = [
         Path(c) if c.endswith(".json") else Path("data/controllers") / f"{c}.json"
         for c in args.controllers
@@ -151,6 +203,14 @@ def main(argv: list[str] | None = None) -> int:
         )
         print("|---|---|---|---|---|---|---|---|")
         print("\n".join(ROWS))
+        print()
+        print(
+            "| controller | model | human-likeness | hip / knee / ankle in band [%] | cadence "
+            "[steps/min] | stride | stance knee min / peak | peak GRF, 15 Hz | COM excursion | "
+            "CoT | free parameters on a bound | human-like criteria |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        print("\n".join(HUMAN_ROWS))
     return 0 if all(results) else 1
 
 

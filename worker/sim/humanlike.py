@@ -277,3 +277,88 @@ def _stop_load(trajectories: Mapping[str, Any], stance: Mapping[str, np.ndarray]
             entry[kind] = float(np.mean(np.concatenate(values))) if values else 0.0
         out[joint.split("_")[0]] = entry
     return out
+
+
+def criteria(human: Mapping[str, Any], gait: str, target_speed: float) -> list[tuple[str, bool]]:
+    """The human-like gait criteria (the library's bar), each as (what was measured, passed):
+    hip, knee and ankle inside the band ≥ 70 % of the cycle at 1.25 m/s and ≥ 60 % at other
+    walking speeds; cadence and stride length in the human range for the speed; the stance knee
+    never below −2° and its flexion peak 10–25° (walking); filtered peak GRF ≤ 1.5 BW walking,
+    ≤ 3 BW running; cost of transport ≤ 4.5 J/(kg·m) at 1.25 m/s; COM excursion 3–6 cm walking.
+    """
+
+    def fmt(x: Any, spec: str = ".2f") -> str:
+        return "–" if x is None else format(x, spec)
+
+    out: list[tuple[str, bool]] = []
+    ranges = human_ranges(gait, target_speed)
+    if gait == "walk":
+        need = 0.7 if abs(target_speed - 1.25) < 1e-6 else 0.6
+        cov = human.get("band_coverage") or {}
+        for joint in ("hip", "knee", "ankle"):
+            v = cov.get(joint)
+            out.append(
+                (
+                    f"{joint} inside the band {fmt(None if v is None else 100 * v, '.0f')} % of the "
+                    f"cycle (≥ {100 * need:.0f} %)",
+                    v is not None and v >= need,
+                )
+            )
+    for key, label, spec in (
+        ("cadence_steps_per_min", "cadence", ".0f"),
+        ("stride_length_m", "stride length", ".2f"),
+    ):
+        lo, hi = ranges[key]
+        v = human.get(key)
+        out.append(
+            (
+                f"{label} {fmt(v, spec)} (human {lo:{spec}}–{hi:{spec}})",
+                v is not None and lo <= v <= hi,
+            )
+        )
+    knee_min = human.get("stance_knee_flexion_min_deg")
+    out.append(
+        (
+            f"stance knee never below −2°: minimum {fmt(knee_min, '.1f')}°",
+            knee_min is not None and knee_min >= -2.0,
+        )
+    )
+    if gait == "walk":
+        peak = human.get("stance_knee_flexion_peak_deg")
+        out.append(
+            (
+                f"stance knee flexion peak {fmt(peak, '.1f')}° (10–25°)",
+                peak is not None and 10.0 <= peak <= 25.0,
+            )
+        )
+    grf = human.get("peak_grf_filtered_bw")
+    bound = 1.5 if gait == "walk" else 3.0
+    out.append(
+        (f"peak vertical GRF, 15 Hz: {fmt(grf)} BW (≤ {bound:g})", grf is not None and grf <= bound)
+    )
+    if gait == "walk" and abs(target_speed - 1.25) < 1e-6:
+        cot = human.get("cost_of_transport")
+        out.append(
+            (f"cost of transport {fmt(cot)} J/(kg·m) (≤ 4.5)", cot is not None and cot <= 4.5)
+        )
+    if gait == "walk":
+        com = human.get("com_vertical_excursion_m")
+        out.append(
+            (
+                f"COM vertical excursion {fmt(None if com is None else 100 * com, '.1f')} cm (3–6)",
+                com is not None and 0.03 <= com <= 0.06,
+            )
+        )
+    return out
+
+
+def gains_on_bounds(values: Mapping[str, float], space: Any, margin: float = 0.01) -> list[str]:
+    """The free parameters within `margin` of their range's width from a bound: a gain that the
+    optimizer drove to its bound is a sign that the model lacks something (docs/model.md)."""
+    out = []
+    for name in space.free:
+        lo, hi = space.lower[name], space.upper[name]
+        x = values[name]
+        if x <= lo + margin * (hi - lo) or x >= hi - margin * (hi - lo):
+            out.append(name)
+    return out
