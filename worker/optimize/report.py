@@ -13,7 +13,6 @@ heel strike to heel strike of the same leg).
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -61,27 +60,13 @@ Bands = dict[str, dict[str, np.ndarray]]
 
 def load_bands(path: Path = BANDS_CSV) -> Bands:
     """A band file: ``{variable: {"percent", "min", "mean", "max"}}`` (columns ``<var>_min`` ...)."""
+    from worker.sim.humanlike import BandError
+    from worker.sim.humanlike import load_bands as read
+
     try:
-        with path.open(newline="") as handle:
-            rows = list(csv.DictReader(handle))
-    except OSError as exc:
-        raise ReportError(f"{path}: {exc.strerror}") from exc
-    if not rows or "gait_cycle_percent" not in rows[0]:
-        raise ReportError(f"{path}: expected a gait_cycle_percent column")
-    percent = np.array([float(r["gait_cycle_percent"]) for r in rows])
-    bands: Bands = {}
-    for column in rows[0]:
-        if column.endswith("_mean"):
-            variable = column[: -len("_mean")]
-            if f"{variable}_min" in rows[0] and f"{variable}_max" in rows[0]:
-                bands[variable] = {
-                    "percent": percent,
-                    **{
-                        edge: np.array([float(r[f"{variable}_{edge}"]) for r in rows])
-                        for edge in ("min", "mean", "max")
-                    },
-                }
-    return bands
+        return read(path)
+    except BandError as exc:
+        raise ReportError(str(exc)) from exc
 
 
 def _cycle_signal(gait_cycle: Mapping[str, Any], side: str, signal: str) -> tuple[Any, Any] | None:
@@ -168,6 +153,65 @@ def plot_grf(gait_cycle: Mapping[str, Any], bands: Bands | None, path: Path, tit
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
+
+
+def plot_moments(gait_cycle: Mapping[str, Any], path: Path, title: str) -> Path:
+    """Net hip, knee and ankle moments over the gait cycle (N·m/kg, extension +)."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), sharex=True)
+    for ax, (signal, label) in zip(
+        axes,
+        (
+            ("hip_moment_nm_kg", "hip extension moment [N·m/kg]"),
+            ("knee_moment_nm_kg", "knee extension moment [N·m/kg]"),
+            ("ankle_moment_nm_kg", "ankle plantarflexion moment [N·m/kg]"),
+        ),
+        strict=True,
+    ):
+        _plot_sides(ax, gait_cycle, signal)
+        ax.axhline(0.0, color="0.7", lw=0.8)
+        ax.set_title(label, fontsize=10)
+        ax.set_xlabel("gait cycle [%]")
+    axes[0].legend(fontsize=8, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def human_table(human: Mapping[str, Any], gait: str, target_speed: float) -> str:
+    """Markdown: the human-likeness figures and the human-like criteria."""
+    from worker.sim.humanlike import criteria
+
+    lines = [
+        f"Human-likeness score: **{human.get('score', 0):.0f}/100** (docs/model.md).",
+        "",
+        "| criterion | result |",
+        "|---|---|",
+    ]
+    for text, passed in criteria(human, gait, target_speed):
+        lines.append(f"| {text} | {'PASS' if passed else 'FAIL'} |")
+    peaks = human.get("peak_moments_nm_kg") or {}
+    if peaks:
+        lines += [
+            "",
+            "Peak net joint moments (N·m/kg): "
+            + ", ".join(f"{k.replace('_', ' ')} {_number(v)}" for k, v in peaks.items())
+            + f". Peak vertical GRF: {_number(human.get('peak_grf_raw_bw'))} BW at 100 Hz, "
+            f"{_number(human.get('peak_grf_filtered_bw'))} BW after a 15 Hz low-pass.",
+        ]
+    stops = human.get("stops_in_stance_nm") or {}
+    if stops:
+        lines += [
+            "",
+            "Mean |torque| the joint stops carry in stance (soft stop / hard range): "
+            + ", ".join(
+                f"{j} {_number(v['soft'], 1)} / {_number(v['hard'], 1)} N·m"
+                for j, v in stops.items()
+            )
+            + ".",
+        ]
+    return "\n".join(lines)
 
 
 def plot_activations(gait_cycle: Mapping[str, Any], path: Path, title: str) -> Path:
@@ -320,6 +364,8 @@ def write_report(
     activations = plot_activations(
         gait_cycle, figures_dir / "activations.png", f"{label}: muscle activations"
     )
+    moments = plot_moments(gait_cycle, figures_dir / "joint_moments.png", f"{label}: joint moments")
+    human = getattr(result, "human", None) or {}
     metrics = dict(result.metrics)
     meta = controller.metadata
     band_note = (
@@ -348,6 +394,12 @@ def write_report(
         "Simulation figures: mean over the rollout (speed, cost of transport: the model's "
         "metabolic energy including basal, per kg and metre) or over its strides.",
         "",
+        "## Human-likeness",
+        "",
+        human_table(human, gait, float(getattr(config, "target_speed", 0.0)))
+        if human
+        else "No human-likeness figures (the recording lacks them).",
+        "",
         "## Joint angles",
         "",
         f"![sagittal joint angles]({(rel / angles.name).as_posix()})",
@@ -368,6 +420,16 @@ def write_report(
         "",
         "Activation (0–1) of the eight muscle-tendon units of each leg over the gait cycle.",
         "",
+        "## Joint moments",
+        "",
+        f"![joint moments]({(rel / moments.name).as_posix()})",
+        "",
+        "Net joint moments (muscles, stops and passive damping; what inverse dynamics of the "
+        "motion gives), per kg, extension and plantarflexion positive. No human moment band "
+        "ships with gaitlab (none found under a licence that allows it); typical walking peaks "
+        "are about 1.0 (hip extension), 0.5–0.8 (knee extension) and 1.4–1.6 N·m/kg (ankle "
+        "plantarflexion; Winter 2009, Biomechanics and Motor Control of Human Movement).",
+        "",
         "## Provenance",
         "",
         "| | |",
@@ -375,6 +437,7 @@ def write_report(
     ]
     for key in (
         "preset",
+        "model",
         "effort",
         "seed",
         "generations",
