@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.signal import butter, filtfilt
 
 BANDS_CSV = (
     Path(__file__).resolve().parents[2] / "data" / "reference" / "walking_normative_bands.csv"
@@ -151,6 +150,8 @@ def low_pass(y: np.ndarray, fs: float, cutoff: float = GRF_CUTOFF_HZ) -> np.ndar
     """Zero-lag 2nd-order Butterworth, forward and backward (4th order in effect)."""
     if len(y) <= 9 or cutoff >= 0.5 * fs:
         return np.asarray(y, dtype=float)
+    from scipy.signal import butter, filtfilt  # imported here: scipy.signal takes seconds
+
     b, a = butter(2, cutoff, fs=fs)
     return filtfilt(b, a, np.asarray(y, dtype=float))
 
