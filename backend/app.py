@@ -8,8 +8,9 @@ from collections.abc import AsyncIterator
 from fastapi import APIRouter, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
-from backend import dashboard, meta
+from backend import dashboard, health
 from backend.auth.endpoints import router as auth_router
+from backend.catalogue.endpoints import router as catalogue_router
 from backend.db import Database, database_for
 from backend.events.bus import Listener
 from backend.events.hub import Hub, database_fetch
@@ -72,7 +73,8 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
     redact.install()
 
     api = APIRouter(prefix="/api")
-    api.include_router(meta.router)
+    api.include_router(health.router)
+    api.include_router(catalogue_router)
     api.include_router(auth_router)
     api.include_router(runs_router)
     api.include_router(shares_router)

@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from catalogue.runs import RUN_STATES
 from worker.argtypes import positive_int
 
 SCIENCE = {
@@ -309,7 +310,7 @@ def cmd_submit(args: argparse.Namespace) -> int:
 
 
 def cmd_presets(args: argparse.Namespace) -> int:
-    from backend.presets import PRESETS
+    from catalogue import PRESETS
 
     for preset in PRESETS.values():
         print(f"{preset.name}\t{preset.description}")
@@ -509,7 +510,7 @@ def build_parser() -> Parser:
     p.add_argument(
         "--state",
         action="append",
-        choices=["QUEUED", "RUNNING", "PAUSED", "COMPLETED", "CANCELLED", "FAILED"],
+        choices=RUN_STATES,
     )
     p.add_argument("--preset")
     p.add_argument("--owner")

@@ -18,7 +18,7 @@ from urllib.parse import quote
 
 import httpx
 
-TERMINAL = {"COMPLETED", "CANCELLED", "FAILED"}
+from catalogue.runs import TERMINAL_STATES as TERMINAL
 
 
 class ApiError(Exception):

@@ -42,6 +42,7 @@ import httpx
 
 from backend.client import SseParser
 from bench.service_api import fill, free_port, uvicorn_command
+from catalogue import is_terminal
 
 ROOT = Path(__file__).resolve().parent.parent
 PG_ADMIN = "host=127.0.0.1 user=postgres dbname=postgres"
@@ -287,7 +288,7 @@ def persisted_events(url: str, run_ids: list[int]) -> dict[int, list[tuple[int, 
         if run_id in ended:  # after the terminal state (a late recording): streams end before
             continue
         out[run_id].append((seq, kind, created.timestamp()))
-        if kind == "state" and payload.get("state") in ("COMPLETED", "CANCELLED", "FAILED"):
+        if kind == "state" and is_terminal(payload.get("state")):
             ended.add(run_id)
     return out
 

@@ -21,6 +21,8 @@ from pathlib import Path
 
 from sqlalchemy import select
 
+from catalogue import is_terminal
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -110,7 +112,7 @@ def celery_rate(args: argparse.Namespace) -> float:
                         .order_by(Generation.index)
                     )
                 )
-            if state in ("COMPLETED", "FAILED", "CANCELLED"):
+            if is_terminal(state):
                 break
             time.sleep(0.2)
         if state != "COMPLETED" or len(times) != args.generations:

@@ -34,10 +34,10 @@ from backend.db import Database
 from backend.events.bus import cancel
 from backend.events.store import events_after
 from backend.models import Run
+from catalogue.runs import TERMINAL_STATES
 
 log = logging.getLogger(__name__)
 
-TERMINAL_STATES = frozenset({"COMPLETED", "CANCELLED", "FAILED"})
 PAGE = 500  # events per database read
 
 

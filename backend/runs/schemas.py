@@ -4,13 +4,20 @@ from __future__ import annotations
 
 import datetime as dt
 import re
-from typing import Any, Literal
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic.json_schema import WithJsonSchema
 
-from backend.library import NAME_PATTERN
-from backend.parameters import PARAMETER_NAMES
-from backend.presets import PRESETS, Objective
+from catalogue import (
+    EFFORTS,
+    GAITS,
+    NAME_PATTERN,
+    OBJECTIVES,
+    PARAMETER_NAMES,
+    PRESETS,
+    RUN_OPTIONS,
+)
 
 PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
 SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
@@ -19,6 +26,46 @@ SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
 def _shown(value: str) -> str:
     """A value for an error message, cut short (the message must not echo a huge input)."""
     return repr(value if len(value) <= 40 else value[:40] + "…")
+
+
+def _member(names: tuple[str, ...]) -> AfterValidator:
+    """Checks that a string is one of the catalogue's `names`."""
+
+    def check(value: str) -> str:
+        if value not in names:
+            raise ValueError(f"expected one of {', '.join(names)}, got {_shown(value)}")
+        return value
+
+    return AfterValidator(check)
+
+
+def _enum(names: tuple[str, ...], description: str | None = None) -> WithJsonSchema:
+    schema: dict[str, Any] = {"type": "string", "enum": list(names)}
+    if description:
+        schema["description"] = description
+    return WithJsonSchema(schema)
+
+
+Gait = Annotated[str, _member(GAITS), _enum(GAITS)]
+Effort = Annotated[str, _member(EFFORTS), _enum(EFFORTS)]
+Objective = Annotated[
+    str,
+    _member(OBJECTIVES),
+    _enum(
+        OBJECTIVES,
+        "paper (the default): effort plus the paper's task terms; bootstrap: a shaped cost for "
+        "a controller that does not walk yet; paced: the paper's plus a penalty for falling "
+        "short of the target speed on average (GET /api/catalogue describes each)",
+    ),
+]
+
+
+def _ranged(name: str, description: str | None = None) -> Any:
+    """An optional field with the range of the catalogue's run option `name`."""
+    option = RUN_OPTIONS[name]
+    kind = int if option.integer else float
+    low = {"gt" if option.exclusive_minimum else "ge": kind(option.minimum)}
+    return Field(default=None, le=kind(option.maximum), description=description, **low)
 
 
 class WarmStart(BaseModel):
@@ -59,24 +106,22 @@ class RunOptions(BaseModel):
 
     name: str | None = Field(default=None, max_length=200)
     preset: str | None = None
-    target_speed: float | None = Field(default=None, ge=0.3, le=8.0)
-    gait: Literal["walk", "run"] | None = None
-    effort: Literal["metabolic", "activation", "torque"] | None = None
-    duration: float | None = Field(default=None, ge=0.2, le=60.0)
-    planar: bool | None = None
-    objective: Objective | None = Field(
-        default=None,
-        description="paper (the default): effort plus the paper's task terms; bootstrap: a "
-        "shaped cost for a controller that does not walk yet; paced: the paper's plus a "
-        "penalty for falling short of the target speed on average",
+    # the ranges are the catalogue's (GET /api/catalogue serves them to the dashboard's form)
+    target_speed: float | None = _ranged(
+        "target_speed", "m/s; each gait takes its own range (GET /api/catalogue)"
     )
-    popsize: int | None = Field(default=None, ge=2, le=512)
-    sigma0: float | None = Field(default=None, gt=0.0, le=2.0)
-    generations: int | None = Field(default=None, ge=1, le=100_000)
-    seed: int | None = Field(default=None, ge=0, le=2**31 - 1)
-    time_budget_s: float | None = Field(default=None, gt=0.0, le=30 * 86400)
-    tolfun: float | None = Field(default=None, ge=0.0, le=1e6)
-    stagnation_generations: int | None = Field(default=None, ge=1, le=100_000)
+    gait: Gait | None = None
+    effort: Effort | None = None
+    duration: float | None = _ranged("duration", "s of simulated time per rollout")
+    planar: bool | None = None
+    objective: Objective | None = None
+    popsize: int | None = _ranged("popsize")
+    sigma0: float | None = _ranged("sigma0")
+    generations: int | None = _ranged("generations")
+    seed: int | None = _ranged("seed")
+    time_budget_s: float | None = _ranged("time_budget_s")
+    tolfun: float | None = _ranged("tolfun")
+    stagnation_generations: int | None = _ranged("stagnation_generations")
     free: list[str] | None = Field(default=None, max_length=1000)
     warm_start: WarmStart | None = None
 
@@ -108,28 +153,14 @@ class RunCreate(RunOptions):
     preset: str = Field(description="a name from GET /api/presets")  # type: ignore[assignment]
 
 
-DEFAULTS: dict[str, Any] = {
-    "name": "",
-    "objective": "paper",
-    "popsize": 16,
-    "sigma0": 0.3,
-    "generations": 100,
-    "time_budget_s": None,
-    "tolfun": 1e-6,
-    "stagnation_generations": 30,
-    "free": None,
-    "warm_start": None,
-}
-
-
 class RunConfig(BaseModel):
     """A run's complete configuration, as stored: defaults filled in, seed chosen."""
 
     name: str
     preset: str
     target_speed: float
-    gait: Literal["walk", "run"]
-    effort: Literal["metabolic", "activation", "torque"]
+    gait: Gait
+    effort: Effort
     duration: float
     planar: bool
     objective: Objective

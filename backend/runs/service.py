@@ -8,15 +8,13 @@ from typing import Any
 from pydantic import ValidationError
 
 from backend.auth.service import user_may_change, user_may_read
+from backend.catalogue.library import LIBRARY, Library
 from backend.db import Database
 from backend.kit.errors import ApiError, conflict, forbidden, invalid, not_found
-from backend.library import LIBRARY, Library
 from backend.models import Run, User
-from backend.presets import PRESETS
 from backend.queue import TaskQueue
 from backend.runs import repository
 from backend.runs.schemas import (
-    DEFAULTS,
     SIM_FIELDS,
     GenerationOut,
     Owner,
@@ -28,6 +26,7 @@ from backend.runs.schemas import (
 )
 from backend.runs.state import Action, RunState, TransitionError, transition
 from backend.version import code_version
+from catalogue import PRESETS, RUN_DEFAULTS, gait
 
 START_RUN = "gaitlab.start_run"
 ADVANCE_RUN = "gaitlab.advance_run"
@@ -70,14 +69,23 @@ def generation_out(g: Any) -> GenerationOut:
 
 
 def resolve_config(fields: dict[str, Any]) -> RunConfig:
-    """The complete configuration: defaults, then the preset, then the given fields."""
+    """The complete configuration: defaults, then the preset, then the given fields; the target
+    speed must be in its gait's range (the catalogue's, which the dashboard's form checks too)."""
     preset = PRESETS[fields["preset"]]
-    data: dict[str, Any] = dict(DEFAULTS)
+    data: dict[str, Any] = dict(RUN_DEFAULTS)
     data.update({key: getattr(preset, key) for key in SIM_FIELDS})
     data.update({key: value for key, value in fields.items() if value is not None})
     if data.get("seed") is None:
         data["seed"] = secrets.randbelow(2**31)
-    return RunConfig.model_validate(data)
+    config = RunConfig.model_validate(data)
+    walk_or_run = gait(config.gait)
+    if not walk_or_run.speed_min <= config.target_speed <= walk_or_run.speed_max:
+        raise invalid(
+            "target_speed",
+            f"a {config.gait} run takes a target speed from {walk_or_run.speed_min:g} to "
+            f"{walk_or_run.speed_max:g} m/s, got {config.target_speed:g}",
+        )
+    return config
 
 
 class RunService:

@@ -5,6 +5,7 @@
 A transition is a compare-and-set on the stored state (`UPDATE … WHERE state = :old`), so
 concurrent writers (the API pausing, a worker completing) never overwrite each other: the loser
 gets `TransitionError` with the state it lost to. Each transition appends a `state` event.
+The states themselves, and which are terminal, are the catalogue's (`catalogue/runs.py`).
 """
 
 from __future__ import annotations
@@ -19,15 +20,7 @@ from sqlalchemy.orm.attributes import set_committed_value
 from backend.db import rowcount
 from backend.events.store import append_event
 from backend.models import Run, utcnow
-
-
-class RunState(enum.StrEnum):
-    QUEUED = "QUEUED"
-    RUNNING = "RUNNING"
-    PAUSED = "PAUSED"
-    COMPLETED = "COMPLETED"
-    CANCELLED = "CANCELLED"
-    FAILED = "FAILED"
+from catalogue.runs import TERMINAL_STATES, RunState
 
 
 class Action(enum.StrEnum):
@@ -56,7 +49,8 @@ TRANSITIONS: dict[tuple[RunState, Action], RunState] = {
     (S.PAUSED, A.FAIL): S.FAILED,
 }
 
-TERMINAL = frozenset({S.COMPLETED, S.CANCELLED, S.FAILED})
+#: the catalogue's terminal states (a run never leaves one)
+TERMINAL = TERMINAL_STATES
 # states in which the evaluations of a generation already dispatched still run
 EVALUATING = frozenset({S.RUNNING, S.PAUSED})
 

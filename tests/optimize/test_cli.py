@@ -119,11 +119,3 @@ def test_report_bad_input(tmp_path, capsys):
     assert report_main([str(tmp_path / "absent.json")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("gaitlab report: error: ") and err.count("\n") == 1
-
-
-def test_choices_follow_the_simulation():
-    from worker.optimize import cli
-    from worker.sim import config
-
-    assert cli.EFFORTS == config.EFFORTS
-    assert cli.OBJECTIVES == config.OBJECTIVES

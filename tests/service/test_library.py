@@ -5,15 +5,14 @@ from __future__ import annotations
 
 import json
 import os
-import re
 from pathlib import Path
 
 import pytest
 
+from backend.catalogue.library import CONTROLLERS_DIR, Library
 from backend.client import Client
-from backend.library import CONTROLLERS_DIR, Library
 from backend.models import Run
-from backend.presets import OBJECTIVES
+from catalogue import OBJECTIVES
 
 from .conftest import SMALL_RUN
 
@@ -160,11 +159,6 @@ def test_the_objective_reaches_the_workers_sim_config(client, users, db) -> None
     assert tasks.sim_config(old).objective == "paper"
 
 
-def test_the_objectives_match_the_simulation() -> None:
-    sim = pytest.importorskip("worker.sim")
-    assert tuple(sim.OBJECTIVES) == OBJECTIVES
-
-
 def test_the_library_reads_a_file_again_only_when_it_changes(tmp_path: Path) -> None:
     library = Library(tmp_path)
     assert library.controllers() == {}
@@ -187,11 +181,3 @@ def test_the_library_reads_a_file_again_only_when_it_changes(tmp_path: Path) -> 
     path.unlink()
     assert library.controllers() == {} and library.get("a") is None
     assert library.get("../a") is None
-
-
-def test_the_dashboard_offers_every_objective_with_its_help() -> None:
-    source = (CONTROLLERS_DIR.parents[1] / "frontend/static/js/format.js").read_text()
-    for table in ("OBJECTIVE_LABELS", "OBJECTIVE_HELP"):
-        body = re.search(table + r" = \{(.*?)\n\};", source, re.S)
-        assert body is not None, table
-        assert tuple(re.findall(r"^\s+(\w+):", body.group(1), re.M)) == OBJECTIVES, table

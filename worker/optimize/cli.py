@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from catalogue.choices import EFFORTS, OBJECTIVES
 from worker.argtypes import nonnegative_int, positive_float, positive_int
 from worker.optimize.engine import CheckpointError, Optimization
 from worker.optimize.evaluate import Evaluation
@@ -32,12 +33,10 @@ from worker.optimize.library import REPO_ROOT, write_bytes_atomic, write_json_at
 from worker.optimize.settings import OptimizerSettings, SettingsError
 from worker.optimize.simconfig import config_to_dict, replace_config
 from worker.optimize.warmstart import WarmStartError, adapt_values, load_parameter_set
-from worker.sim import OBJECTIVES
 
 CHECKPOINT_FILE = "checkpoint.bin"
 HISTORY_FILE = "history.json"
 BEST_FILE = "best.json"
-EFFORTS = ("metabolic", "activation", "torque")
 #: options that define a run; a resumed run keeps its own
 DEFINING = (
     "preset",

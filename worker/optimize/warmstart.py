@@ -10,13 +10,12 @@ planar set) keep the target space's initial values.
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from catalogue.controllers import ControllerError, parameter_values, read_json
 from worker.optimize.engine import SpaceLike, _as_mapping
 
 
@@ -41,19 +40,6 @@ class WarmStart:
     defaulted: list[str]
 
 
-def _numbers(data: Mapping[str, Any], source: str) -> dict[str, float]:
-    values: dict[str, float] = {}
-    for key, value in data.items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise WarmStartError(f"{source}: {key}: not a number")
-        if not math.isfinite(float(value)):
-            raise WarmStartError(f"{source}: {key}: not finite")
-        values[str(key)] = float(value)
-    if not values:
-        raise WarmStartError(f"{source}: no parameter values")
-    return values
-
-
 def load_parameter_set(source: str) -> ParameterSet:
     """Read a parameter set from a preset name, a JSON file or a run directory."""
     from worker.sim import PRESETS, param_space
@@ -67,15 +53,10 @@ def load_parameter_set(source: str) -> ParameterSet:
     if not path.is_file():
         raise WarmStartError(f"{source}: no preset, JSON file or run directory of that name")
     try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise WarmStartError(f"{path}: not readable JSON ({exc})") from exc
-    if not isinstance(data, Mapping):
-        raise WarmStartError(f"{path}: expected a JSON object")
-    if "values" in data and isinstance(data["values"], Mapping):
-        metadata = data.get("metadata") if isinstance(data.get("metadata"), Mapping) else {}
-        return ParameterSet(_numbers(data["values"], str(path)), str(path), dict(metadata or {}))
-    return ParameterSet(_numbers(data, str(path)), str(path), {})
+        values, metadata = parameter_values(read_json(path), str(path))
+    except ControllerError as exc:
+        raise WarmStartError(str(exc)) from exc
+    return ParameterSet(values, str(path), metadata)
 
 
 def adapt_values(values: Mapping[str, float], space: SpaceLike) -> WarmStart:

@@ -25,13 +25,13 @@ def _fail(cmd: str, message: str) -> int:
 
 
 def simulate_main(argv: list[str]) -> int:
-    from . import PRESETS, ConfigError, ParamError, load_params, param_space, simulate
+    from . import EFFORTS, PRESETS, ConfigError, ParamError, load_params, param_space, simulate
 
     p = _Parser(prog="gaitlab simulate", description="Run one rollout and print its cost.")
     p.add_argument("--preset", default="walk-1.25", help=f"one of: {', '.join(PRESETS)}")
     p.add_argument("--params", type=Path, help="parameter set (JSON); default: the preset's")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds")
-    p.add_argument("--effort", choices=["metabolic", "activation", "torque"])
+    p.add_argument("--effort", choices=EFFORTS)
     p.add_argument("--target-speed", type=float)
     p.add_argument("--record", type=Path, help="write the recorded trajectories (JSON) here")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -6,20 +6,11 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-GAITS = ("walk", "run")
-#: "paper": the supplement's objective (effort + K terms). "bootstrap": a shaped objective for
-#: a controller that does not walk yet, e.g. the supplement's initial values in this body, which
-#: fall within 2 s: under the paper's objective CMA-ES first learns to stop and stand (a fall
-#: costs far more than any slowness), a deep local optimum. The bootstrap cost charges a fall
-#: 100 per second lost instead of 100 per 10 ms, and 100 per metre short of 90 % of the target
-#: speed, so walking on until a late fall beats standing; its result seeds a run with the paper's
-#: objective. "paced": the paper's objective plus 100 per metre short of (target − 0.05 m/s) × T,
-#: i.e. the average speed must meet the same bar K_vel sets each step. Under the paper's
-#: objective alone a gait that already walks trades speed for posture and effort (K_vel is
-#: evaluated once a step, K_head and K_torso every 10 ms), drifting well below its target; the
-#: paced objective keeps the paper's terms and holds the target speed.
-OBJECTIVES = ("paper", "bootstrap", "paced")
-EFFORTS = ("metabolic", "activation", "torque")
+from catalogue.choices import DEFAULT_EFFORT, DEFAULT_OBJECTIVE, EFFORTS, GAITS, OBJECTIVES
+from catalogue.presets import PRESETS as PRESET_CATALOGUE
+
+# The names a configuration takes (and what each means, in a line) are the catalogue's; the
+# objectives' reasons are written there (catalogue/choices.py).
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of
@@ -37,7 +28,7 @@ class SimConfig:
     gait: str = "walk"
     target_speed: float = 1.25
     duration: float = 10.0
-    effort: str = "metabolic"
+    effort: str = DEFAULT_EFFORT
     planar: bool = False
     w_effort: float = DEFAULT_W_EFFORT
     stature: float = 1.75
@@ -46,7 +37,7 @@ class SimConfig:
     stop_on_fall: bool = True
     timestep: float = 0.001
     heading: float = 0.0  # target direction in the ground plane (rad from +x)
-    objective: str = "paper"
+    objective: str = DEFAULT_OBJECTIVE
 
     def __post_init__(self):
         def num(name, lo, hi):
@@ -95,20 +86,11 @@ class Preset:
 
 
 def _presets() -> dict[str, Preset]:
-    out: dict[str, Preset] = {}
-    for gait, speeds in (("walk", (1.0, 1.25, 1.5, 1.75)), ("run", (2.0, 3.0, 4.0, 5.0))):
-        for v in speeds:
-            for planar in (False, True):
-                name = f"{'planar-' if planar else ''}{gait}-{v:g}"
-                if v == int(v):
-                    name = f"{'planar-' if planar else ''}{gait}-{v:.1f}"
-                verb = "walking" if gait == "walk" else "running"
-                out[name] = Preset(
-                    name,
-                    SimConfig(gait=gait, target_speed=v, planar=planar),
-                    f"{verb} at {v:g} m/s, {'planar (sagittal)' if planar else '3D'} model",
-                )
-    return out
+    """The catalogue's presets, each with its SimConfig."""
+    return {
+        name: Preset(name, SimConfig(**p.sim_fields()), p.description)
+        for name, p in PRESET_CATALOGUE.items()
+    }
 
 
 PRESETS: dict[str, Preset] = _presets()

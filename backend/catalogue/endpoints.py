@@ -1,57 +1,47 @@
-"""Health, the preset catalogue, the gait library and the human reference bands."""
+"""The API's read-only catalogue: what a run can be (`/catalogue`, `/presets`), the gait library
+(`/controllers`) and the human reference bands. Everything here is served from the catalogue
+(`catalogue/`) and from files shipped in `data/`; nothing is written."""
 
 from __future__ import annotations
 
 import csv
 import functools
 import re
-from pathlib import Path
 from typing import Annotated, Any
 
 from fastapi import APIRouter
 from fastapi import Path as PathParam
-from fastapi.responses import JSONResponse
-from pydantic import BaseModel
-from sqlalchemy import text
 
-from backend.kit.deps import Ctx, CurrentUser
+from backend.catalogue import schemas
+from backend.catalogue.library import LIBRARY, NAME_PATTERN, ControllerDetail, ControllerList
+from backend.catalogue.schemas import Catalogue, PresetList
+from backend.kit.deps import CurrentUser
 from backend.kit.errors import USER, not_found, responses
-from backend.library import LIBRARY, NAME_PATTERN, ControllerDetail, ControllerList
-from backend.presets import PRESETS
-from backend.version import code_version
+from catalogue.controllers import REPO_ROOT
 
-router = APIRouter(tags=["meta"])
-DATA = Path(__file__).resolve().parent.parent / "data"
+router = APIRouter(tags=["catalogue"])
+DATA = REPO_ROOT / "data"
 BANDS = DATA / "reference" / "walking_normative_bands.csv"
 NOTICE = DATA / "reference" / "NOTICE.md"
 UNITS = {"grf_vertical_bw": "body weights"}
 
 
-class Health(BaseModel):
-    status: str
-    database: str
-    version: str
+@functools.cache
+def _catalogue() -> Catalogue:
+    return schemas.build()
 
 
-@router.get(
-    "/health",
-    response_model=Health,
-    responses={503: {"model": Health, "description": "the database does not answer"}},
-)
-def health(ctx: Ctx) -> JSONResponse:
-    status, database = "ok", "ok"
-    try:
-        with ctx.db.read() as session:
-            session.execute(text("SELECT 1"))
-    except Exception as exc:
-        status, database = "error", f"error: {type(exc).__name__}"
-    body = {"status": status, "database": database, "version": code_version()}
-    return JSONResponse(body, status_code=200 if status == "ok" else 503)
+@router.get("/catalogue", response_model=Catalogue)
+def read_catalogue() -> Catalogue:
+    """The presets, gaits (with the target speeds each takes), effort models and objectives
+    with their descriptions, every numeric run option with its range and default, and the run
+    states. No credential: the share page reads it too."""
+    return _catalogue()
 
 
-@router.get("/presets")
-def presets() -> dict[str, Any]:
-    return {"items": [p.as_dict() for p in PRESETS.values()]}
+@router.get("/presets", response_model=PresetList)
+def presets() -> PresetList:
+    return PresetList(items=schemas.presets())
 
 
 @router.get("/controllers", response_model=ControllerList, responses=USER)

@@ -1,32 +1,28 @@
-"""The shipped gait library (`data/controllers/*.json`) as plain data, for the API.
+"""The shipped gait library (`data/controllers/*.json`) as the API lists it.
 
-A controller file is `{"name", "values", "metadata"}` (see `worker/optimize/library.py`); the
-API reads the JSON itself so that it needs no MuJoCo. Each file is parsed once and read again
-only when its modification time or size changes; files that do not parse are left out (and
-logged), so that one bad file does not take the catalogue down. The intermediate stages in
-`data/controllers/stages/` are not part of the library.
+The files are read by the catalogue's one reader of controller files
+(`catalogue/controllers.py`, which describes the format). Each file is parsed once and read again
+only when its modification time or size changes; files that do not parse, or whose name is not a
+plain name the API can serve, are left out (and logged), so that one bad file does not take the
+list down. The intermediate stages in `data/controllers/stages/` are not part of the library.
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import math
-import re
 import threading
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, Field, ValidationError
 
-log = logging.getLogger("gaitlab.library")
+from catalogue import controllers as files
+from catalogue.controllers import CONTROLLERS_DIR, NAME_PATTERN, ControllerError, is_plain_name
 
-CONTROLLERS_DIR = Path(__file__).resolve().parent.parent / "data" / "controllers"
-#: a controller's name: what the API accepts in paths and in warm_start.controller
-NAME_PATTERN = r"^[A-Za-z0-9._-]{1,100}$"
-NAME = re.compile(NAME_PATTERN)
+__all__ = ["CONTROLLERS_DIR", "LIBRARY", "NAME_PATTERN", "Controller", "Library", "LibraryError"]
+
+log = logging.getLogger("gaitlab.library")
 #: the headline metrics of a controller's metadata that the catalogue shows
 METRICS: tuple[str, ...] = (
     "mean_speed",
@@ -40,7 +36,7 @@ METRICS: tuple[str, ...] = (
 )
 
 
-class LibraryError(ValueError):
+class LibraryError(ControllerError):
     """A controller file that cannot be part of the library."""
 
 
@@ -77,11 +73,8 @@ class ControllerDetail(ControllerSummary):
     values: dict[str, float] = Field(description="the controller's parameter values")
 
 
-@dataclass(frozen=True)
-class Controller:
-    name: str
-    values: dict[str, float]
-    metadata: dict[str, Any] = field(default_factory=dict)
+class Controller(files.Controller):
+    """A controller of the library with the API's views of it."""
 
     def summary(self) -> ControllerSummary:
         return ControllerSummary.model_validate(self.summary_dict())
@@ -121,26 +114,11 @@ class Controller:
 
 
 def parse(data: Any, default_name: str) -> Controller:
-    """A Controller from a decoded controller file; LibraryError if it has not that shape."""
-    if not isinstance(data, Mapping):
-        raise LibraryError("expected a JSON object")
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not NAME.match(name):
-        raise LibraryError(f"name {name!r} is not a plain name ([A-Za-z0-9._-])")
-    values = data.get("values")
-    if not isinstance(values, Mapping) or not values:
-        raise LibraryError("'values' must be a non-empty object")
-    clean: dict[str, float] = {}
-    for key, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise LibraryError(f"values.{key} must be a number")
-        if not math.isfinite(float(value)):
-            raise LibraryError(f"values.{key} is not finite")
-        clean[str(key)] = float(value)
-    metadata = data.get("metadata", {})
-    if not isinstance(metadata, Mapping):
-        raise LibraryError("'metadata' must be an object")
-    controller = Controller(name=name, values=clean, metadata=dict(metadata))
+    """A Controller from a decoded controller file; ControllerError if it has not that shape."""
+    parsed = files.parse_controller(data, source=default_name, default_name=default_name)
+    if not is_plain_name(parsed.name):
+        raise LibraryError(f"name {parsed.name!r} is not a plain name ([A-Za-z0-9._-])")
+    controller = Controller(name=parsed.name, values=parsed.values, metadata=parsed.metadata)
     try:
         controller.summary()
     except ValidationError as exc:
@@ -167,8 +145,8 @@ class Library:
         if cached is not None and cached[0] == stamp:
             return cached[1]
         try:
-            controller: Controller | None = parse(json.loads(path.read_text()), path.stem)
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, LibraryError) as exc:
+            controller: Controller | None = parse(files.read_json(path), path.stem)
+        except ControllerError as exc:
             log.warning("controller file %s left out of the library: %s", path.name, exc)
             controller = None
         with self._lock:
@@ -191,7 +169,7 @@ class Library:
     def get(self, name: str) -> Controller | None:
         """The controller of that name; None for an unknown or malformed name. The name is
         looked up among the loaded files, never turned into a path."""
-        if not isinstance(name, str) or not NAME.match(name):
+        if not is_plain_name(name):
             return None
         return self.controllers().get(name)
 

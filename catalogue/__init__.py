@@ -1,0 +1,83 @@
+"""The catalogue: what a run can be, as plain data that the API, the worker, the command lines and
+the dashboard (through `GET /api/catalogue`) all read.
+
+- `choices`: the gaits (with the target speeds each takes), effort models and objectives, each
+  with its label and one-line description;
+- `presets`: the presets (a gait at a speed, planar or 3D);
+- `parameters`: the controller's parameter definitions (names, bounds, initial values, the free
+  set, the 3D-only ones);
+- `runs`: a run's numeric options with their ranges and defaults, and the run states;
+- `controllers`: the one reader of controller files (the gait library's format).
+
+It imports the standard library only: no MuJoCo, numba or numpy, nothing of `backend` or `worker`
+(`tests/service/test_boundaries.py`).
+"""
+
+from catalogue.choices import (
+    DEFAULT_EFFORT,
+    DEFAULT_OBJECTIVE,
+    EFFORT_CHOICES,
+    EFFORTS,
+    GAIT_CHOICES,
+    GAITS,
+    OBJECTIVE_CHOICES,
+    OBJECTIVES,
+    Choice,
+    Gait,
+    gait,
+)
+from catalogue.controllers import (
+    CONTROLLERS_DIR,
+    NAME_PATTERN,
+    Controller,
+    ControllerError,
+    list_controllers,
+    load_controller,
+    parse_controller,
+)
+from catalogue.parameters import DEFINITIONS, PARAMETER_NAMES, THREE_D_ONLY, ParamDef
+from catalogue.presets import DEFAULT_PRESET, PRESETS, Preset
+from catalogue.runs import (
+    RUN_DEFAULTS,
+    RUN_OPTIONS,
+    RUN_STATES,
+    TERMINAL_STATES,
+    RunOption,
+    RunState,
+    is_terminal,
+)
+
+__all__ = [
+    "CONTROLLERS_DIR",
+    "DEFAULT_EFFORT",
+    "DEFAULT_OBJECTIVE",
+    "DEFAULT_PRESET",
+    "DEFINITIONS",
+    "EFFORTS",
+    "EFFORT_CHOICES",
+    "GAITS",
+    "GAIT_CHOICES",
+    "NAME_PATTERN",
+    "OBJECTIVES",
+    "OBJECTIVE_CHOICES",
+    "PARAMETER_NAMES",
+    "PRESETS",
+    "RUN_DEFAULTS",
+    "RUN_OPTIONS",
+    "RUN_STATES",
+    "TERMINAL_STATES",
+    "THREE_D_ONLY",
+    "Choice",
+    "Controller",
+    "ControllerError",
+    "Gait",
+    "ParamDef",
+    "Preset",
+    "RunOption",
+    "RunState",
+    "gait",
+    "is_terminal",
+    "list_controllers",
+    "load_controller",
+    "parse_controller",
+]
