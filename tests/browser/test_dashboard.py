@@ -89,6 +89,99 @@ def test_invalid_input_shows_the_error_beside_the_field(admin_page, stack: LiveA
         assert c.get("/api/runs").json()["total"] == before
 
 
+FORM_RANGED = ("duration", "popsize", "generations", "sigma0", "seed")
+
+
+def form_takes(page, field: str, value: float) -> bool:  # type: ignore[no-untyped-def]
+    """Whether the new-run form finds `value` valid in `field` (the browser's own check of the
+    input's limits, which the form sets from the catalogue)."""
+    page.fill(f"#f-{field}", repr(value) if isinstance(value, float) else str(value))
+    return bool(page.eval_on_selector(f"#f-{field}", "el => el.checkValidity()"))
+
+
+def api_takes(stack: LiveApp, preset: str, field: str, value: float, gait: str) -> bool:
+    """Whether the API takes `value` for `field`, without creating a run: the body names a
+    controller that does not exist, refused only after the whole configuration passed."""
+    body = {
+        "preset": preset,
+        "gait": gait,
+        field: value,
+        "warm_start": {"controller": "no-such-controller"},
+    }
+    with stack.client(stack.other_token) as c:
+        res = c.post("/api/runs", json=body)
+    assert res.status_code == 422, res.text
+    fields = [e["field"] for e in res.json()["errors"]]
+    assert fields in (["warm_start.controller"], [field]), fields
+    return fields == ["warm_start.controller"]
+
+
+def test_the_form_and_the_api_take_the_same_ranges_and_defaults(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    """The form's limits and defaults are the catalogue the API serves; at each end of every
+    range and just past it, the form and the API agree on what is valid."""
+    page = admin_page
+    with stack.client() as c:
+        served = c.get("/api/catalogue").json()
+    page.goto("/new")
+    page.wait_for_selector("#f-target_speed")
+    options = served["run_options"]
+    assert page.input_value("#f-preset") == served["default_preset"]
+    assert page.input_value("#f-objective") == served["default_objective"]
+    select_values = "el => [...el.options].map(o => o.value)"
+    assert page.eval_on_selector("#f-effort", select_values) == [
+        e["name"] for e in served["efforts"]
+    ]
+    assert page.eval_on_selector("#f-objective", select_values) == [
+        o["name"] for o in served["objectives"]
+    ]
+    assert page.eval_on_selector("#f-preset", select_values) == [
+        p["name"] for p in served["presets"]
+    ]
+    for name in ("popsize", "generations", "sigma0"):
+        assert float(page.input_value(f"#f-{name}")) == options[name]["default"], name
+    preset = next(p for p in served["presets"] if p["name"] == served["default_preset"])
+    assert float(page.input_value("#f-duration")) == preset["duration"]
+    assert float(page.input_value("#f-target_speed")) == preset["target_speed"]
+
+    def ends(lo: float, hi: float, integer: bool) -> list[float]:
+        step = 1 if integer else round(max(1e-3, 1e-3 * (hi - lo)), 6)
+        out = [lo, hi, lo - step, hi + step]
+        if integer:
+            out.append(lo + 0.5)
+        return [int(v) if integer and v == int(v) else v for v in out]
+
+    checked = 0
+    for name in FORM_RANGED:
+        o = options[name]
+        el = page.locator(f"#f-{name}")
+        assert (float(el.get_attribute("min")), float(el.get_attribute("max"))) == (
+            o["minimum"],
+            o["maximum"],
+        ), name
+        for value in ends(o["minimum"], o["maximum"], o["integer"]):
+            form = form_takes(page, name, value)
+            assert form == api_takes(stack, "walk-1.25", name, value, "walk"), (name, value, form)
+            checked += 1
+        page.fill(f"#f-{name}", str(o["default"] if o["default"] is not None else ""))
+    for gait in served["gaits"]:
+        page.check(f"#f-gait-{gait['name']}")
+        lo, hi = gait["target_speed"]["minimum"], gait["target_speed"]["maximum"]
+        el = page.locator("#f-target_speed")
+        assert (float(el.get_attribute("min")), float(el.get_attribute("max"))) == (lo, hi)
+        for value in (lo, hi, round(lo - 0.01, 6), round(hi + 0.01, 6)):
+            form = form_takes(page, "target_speed", value)
+            api = api_takes(stack, "walk-1.25", "target_speed", value, gait["name"])
+            assert form == api, (gait["name"], value, form)
+            checked += 1
+    assert checked >= 30
+    # the issue's case: walk at 3.0 m/s is refused by both, with the same range in the message
+    page.check("#f-gait-walk")
+    assert not form_takes(page, "target_speed", 3.0)
+    assert not api_takes(stack, "walk-1.25", "target_speed", 3.0, "walk")
+    page.get_by_role("button", name="Start run").click()
+    assert "from 1.0 to 1.75 m/s" in page.locator("#f-target_speed-error").inner_text()
+
+
 def test_a_run_submitted_through_the_form_gains_points_live(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
     page.goto("/new")

@@ -1,5 +1,6 @@
 // The single-page app: routes, navigation and the account box.
 import { adoptTokenFromUrl, api, auth, session, setToken } from './api.js';
+import { loadCatalogue } from './catalogue.js';
 import { navigate } from './router.js';
 import { h, replace } from './dom.js';
 import { runsPage } from './pages/runs.js';
@@ -145,7 +146,9 @@ function start() {
   window.addEventListener('popstate', render);
   window.addEventListener('gaitlab:navigate', () => { moved = true; render(); });
   renderAccount();
-  render();
+  // The pages read the catalogue's labels and states; a page that needs more (the new-run form)
+  // waits for it itself, so a catalogue that does not load yet shows on that page.
+  loadCatalogue().catch((err) => console.warn('catalogue not loaded:', err.message)).finally(render);
 }
 
 start();

@@ -1,5 +1,8 @@
 // Formatting of numbers, times and units shown across the dashboard.
 
+// The labels and states are the API's catalogue (catalogue.js fills them before a page is drawn).
+export { EFFORT_LABELS, OBJECTIVE_HELP, OBJECTIVE_LABELS, STATES, TERMINAL } from './catalogue.js';
+
 export function num(value, digits = 2) {
   if (value === null || value === undefined || Number.isNaN(Number(value))) return '–';
   return Number(value).toFixed(digits);
@@ -51,27 +54,7 @@ export function duration(seconds) {
   return `${m} min ${Math.round(s - 60 * m)} s`;
 }
 
-export const STATES = ['queued', 'running', 'paused', 'completed', 'cancelled', 'failed'];
-export const TERMINAL = new Set(['completed', 'cancelled', 'failed']);
-
 export function stateName(state) {
   return String(state || '').toLowerCase();
 }
 
-export const EFFORT_LABELS = {
-  metabolic: 'Metabolic energy',
-  activation: 'Minimum activation',
-  torque: 'Minimum torque',
-};
-
-// The objectives a run can optimize (backend/presets.py OBJECTIVES), each with its one-line help.
-export const OBJECTIVE_LABELS = {
-  paper: 'Paper',
-  bootstrap: 'Bootstrap',
-  paced: 'Paced',
-};
-export const OBJECTIVE_HELP = {
-  paper: 'The paper’s objective: effort plus speed, head stability and a heavy cost for a fall.',
-  bootstrap: 'For a controller that does not walk yet: a fall costs 100 per second lost, slowness 100 per metre short.',
-  paced: 'The paper’s objective plus 100 per metre short of the target speed on average; holds the speed.',
-};

@@ -3,8 +3,7 @@
 // after a back-off. Generations are handed over in index order exactly once: duplicates (a replay
 // overlapping what the page has) are dropped and a gap is filled from the REST history first.
 import { api, eventsUrl, normalizeGeneration } from './api.js';
-
-const TERMINAL = new Set(['COMPLETED', 'CANCELLED', 'FAILED']);
+import { TERMINAL } from './catalogue.js';
 
 export class RunStream {
   /**
@@ -45,7 +44,7 @@ export class RunStream {
     es.addEventListener('recording', (ev) => this.enqueue(ev, (data) => this.handlers.onRecording?.(data)));
     es.addEventListener('state', (ev) => this.enqueue(ev, (data) => {
       this.handlers.onState?.(data);
-      if (TERMINAL.has(String(data.state).toUpperCase())) this.close();
+      if (TERMINAL.has(String(data.state).toLowerCase())) this.close();
     }));
   }
 

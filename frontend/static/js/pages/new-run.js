@@ -1,27 +1,28 @@
 // The new run form (also the clone form, /new?clone=ID): validated in the browser, then by the
-// server, whose 422 errors are shown beside the fields they name.
+// server, whose 422 errors are shown beside the fields they name. Its choices, ranges and
+// defaults are the API's catalogue (GET /api/catalogue), the same the server validates with.
 import { api, messageFor, normalizeRun } from '../api.js';
+import { catalogue, gaitOf, loadCatalogue, option, speedText } from '../catalogue.js';
 import { h, replace, toast } from '../dom.js';
 import * as fmt from '../format.js';
 import { navigate } from '../router.js';
-import { presetList } from './runs.js';
 
-// Target speed ranges of the presets (m/s).
-export const SPEED_RANGES = { walk: [1.0, 1.75], run: [2.0, 5.0] };
-
-const DEFAULTS = {
-  preset: 'walk-1.25', gait: 'walk', planar: false, target_speed: 1.25, effort: 'metabolic', objective: 'paper',
-  duration: 10, popsize: 16, generations: 100, seed: '', sigma0: 0.3, warm_start: '', name: '',
-};
+// The numeric fields of the form, each with the catalogue's run option of the same name.
+const RANGED = ['target_speed', 'duration', 'popsize', 'generations', 'sigma0', 'seed'];
 
 export async function newRunPage(main) {
   const params = new URLSearchParams(window.location.search);
   const cloneId = params.get('clone');
-  const [presets, source, controllers] = await Promise.all([
-    api.presets().then(presetList).catch(() => []),
+  const [, source, controllers] = await Promise.all([
+    loadCatalogue(),
     cloneId ? api.run(cloneId).then(normalizeRun) : Promise.resolve(null),
     api.controllers().catch(() => []),
   ]);
+  const presets = catalogue.presets;
+  const DEFAULTS = {
+    preset: catalogue.default_preset, objective: catalogue.default_objective, seed: '', warm_start: '', name: '',
+    popsize: option('popsize').default, generations: option('generations').default, sigma0: option('sigma0').default,
+  };
 
   const inputs = {};
   const errors = {};
@@ -67,15 +68,26 @@ export async function newRunPage(main) {
     return group;
   }
 
+  /** A number input with the catalogue's range of run option `name` (the target speed's is
+   * its gait's, set by applySpeedRange). Any value the API takes is valid here: a float input
+   * takes any step, an integer one whole numbers. */
+  function ranged(name, attrs = {}) {
+    const o = option(name);
+    return h('input', {
+      type: 'number', min: String(o.minimum), max: String(o.maximum), step: o.integer ? '1' : 'any',
+      inputmode: o.integer ? 'numeric' : 'decimal', required: true, ...attrs,
+    });
+  }
+
   const presetSelect = h('select', {}, presets.map((p) => h('option', { value: p.name, text: presetLabel(p) })));
-  const speed = h('input', { type: 'number', step: '0.05', required: true, inputmode: 'decimal' });
-  const effort = h('select', {}, Object.entries(fmt.EFFORT_LABELS).map(([v, t]) => h('option', { value: v, text: t })));
-  const objective = h('select', {}, Object.entries(fmt.OBJECTIVE_LABELS).map(([v, t]) => h('option', { value: v, text: t, title: fmt.OBJECTIVE_HELP[v] })));
-  const durationIn = h('input', { type: 'number', min: '0.2', max: '60', step: '0.1', required: true, inputmode: 'decimal' });
-  const popsize = h('input', { type: 'number', min: '2', max: '512', step: '1', required: true, inputmode: 'numeric' });
-  const generations = h('input', { type: 'number', min: '1', max: '100000', step: '1', required: true, inputmode: 'numeric' });
-  const seed = h('input', { type: 'number', min: '0', max: '2147483647', step: '1', inputmode: 'numeric', placeholder: 'random' });
-  const sigma0 = h('input', { type: 'number', min: '0.001', max: '2', step: 'any', required: true, inputmode: 'decimal' });
+  const speed = ranged('target_speed');
+  const effort = h('select', {}, catalogue.efforts.map((e) => h('option', { value: e.name, text: e.label, title: e.description })));
+  const objective = h('select', {}, catalogue.objectives.map((o) => h('option', { value: o.name, text: o.label, title: o.description })));
+  const durationIn = ranged('duration');
+  const popsize = ranged('popsize');
+  const generations = ranged('generations');
+  const seed = ranged('seed', { required: false, placeholder: 'random' });
+  const sigma0 = ranged('sigma0');
   // Start from: nothing (the preset's initial values), a controller of the gait library, or
   // another run's best. Values: '', 'controller:NAME', 'run:ID'.
   const warm = h('select', {}, h('option', { value: '', text: 'Nothing: the preset’s initial values' }));
@@ -94,17 +106,17 @@ export async function newRunPage(main) {
     h('fieldset', { class: 'group' }, h('legend', { text: 'Gait' }),
       control('warm_start', 'Start from', warm, 'A controller of the gait library fills the preset and speed below (they can still be changed); or another run’s best.'),
       control('preset', 'Preset', presetSelect, 'Fills the fields below; any of them can then be changed.'),
-      radios('gait', 'Gait', [['walk', 'Walk (1.0–1.75 m/s)'], ['run', 'Run (2–5 m/s)']]),
+      radios('gait', 'Gait', catalogue.gaits.map((g) => [g.name, `${g.label} (${speedText(g.target_speed.minimum)}–${speedText(g.target_speed.maximum)} m/s)`])),
       radios('planar', 'Model', [['false', '3D'], ['true', 'Planar (sagittal plane)']]),
-      control('target_speed', 'Target speed (m/s)', speed, 'Walk: 1.0–1.75 m/s.'),
+      control('target_speed', labelOf('target_speed'), speed, ' '),
       control('effort', 'Effort model', effort),
-      control('objective', 'Objective', objective, fmt.OBJECTIVE_HELP.paper),
-      control('duration', 'Simulated duration per rollout (s)', durationIn)),
+      control('objective', 'Objective', objective, ' '),
+      control('duration', labelOf('duration'), durationIn)),
     h('fieldset', { class: 'group' }, h('legend', { text: 'Optimizer (CMA-ES)' }),
-      control('popsize', 'Population size', popsize),
-      control('generations', 'Generations (maximum)', generations),
-      control('sigma0', 'Initial step size σ₀ (normalized)', sigma0),
-      control('seed', 'Seed', seed, 'Leave empty for a random seed; the same seed gives the same run.'),
+      control('popsize', labelOf('popsize'), popsize),
+      control('generations', labelOf('generations'), generations),
+      control('sigma0', labelOf('sigma0'), sigma0),
+      control('seed', labelOf('seed'), seed, 'Leave empty for a random seed; the same seed gives the same run.'),
       control('name', 'Label (optional)', nameIn)),
     h('div', { class: 'actions' }, submit, h('a', { class: 'btn', href: '/', text: 'Cancel' })));
 
@@ -185,7 +197,8 @@ export async function newRunPage(main) {
   });
   inputs.gait.addEventListener('change', () => { applySpeedRange(); validateField('target_speed'); });
   for (const [name, el] of Object.entries(inputs)) {
-    el.addEventListener('input', () => clearError(name));
+    // an edited value is checked again from scratch (on submit, or on change once it was wrong)
+    el.addEventListener('input', () => { el.setCustomValidity(''); clearError(name); });
     el.addEventListener('change', () => { if (errors[name].textContent) validateField(name); });
   }
 
@@ -208,12 +221,17 @@ export async function newRunPage(main) {
     }
   }
 
+  function speedRange() {
+    const g = gaitOf(inputs.gait.value);
+    return { gait: g, lo: g.target_speed.minimum, hi: g.target_speed.maximum };
+  }
+
   function applySpeedRange() {
-    const [lo, hi] = SPEED_RANGES[inputs.gait.value] || SPEED_RANGES.walk;
+    const { gait, lo, hi } = speedRange();
     speed.min = String(lo);
     speed.max = String(hi);
     const hint = document.getElementById('f-target_speed-hint');
-    if (hint) hint.textContent = `${inputs.gait.value === 'run' ? 'Run' : 'Walk'}: ${lo}–${hi} m/s.`;
+    if (hint) hint.textContent = `${gait.label}: ${speedText(lo)}–${speedText(hi)} m/s.`;
   }
 
   function showError(name, message) {
@@ -235,10 +253,15 @@ export async function newRunPage(main) {
   function validateField(name) {
     const el = inputs[name];
     if (name === 'target_speed') {
-      const [lo, hi] = SPEED_RANGES[inputs.gait.value] || SPEED_RANGES.walk;
+      const { gait, lo, hi } = speedRange();
       const v = Number(speed.value);
       speed.setCustomValidity(speed.value !== '' && (v < lo || v > hi)
-        ? `A ${inputs.gait.value} preset takes a target speed from ${lo} to ${hi} m/s.` : '');
+        ? `A ${gait.name} run takes a target speed from ${speedText(lo)} to ${speedText(hi)} m/s.` : '');
+    }
+    const o = RANGED.includes(name) && name !== 'target_speed' ? option(name) : null;
+    if (o) {
+      const low = o.exclusive_minimum && el.value !== '' && Number(el.value) <= o.minimum;
+      el.setCustomValidity(low ? `Must be greater than ${o.minimum}.` : '');
     }
     if (el.checkValidity()) { clearError(name); return true; }
     showError(name, el.validationMessage || 'Invalid value.');
@@ -301,6 +324,12 @@ export async function newRunPage(main) {
   });
 
   return null;
+}
+
+/** A numeric field's label: the catalogue's, with its unit. */
+function labelOf(name) {
+  const o = option(name);
+  return o.unit ? `${o.label} (${o.unit})` : o.label;
 }
 
 function fromPreset(p) {
