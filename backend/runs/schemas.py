@@ -64,8 +64,10 @@ def _ranged(name: str, description: str | None = None) -> Any:
     """An optional field with the range of the catalogue's run option `name`."""
     option = RUN_OPTIONS[name]
     kind = int if option.integer else float
-    low = {"gt" if option.exclusive_minimum else "ge": kind(option.minimum)}
-    return Field(default=None, le=kind(option.maximum), description=description, **low)
+    low, high = kind(option.minimum), kind(option.maximum)
+    if option.exclusive_minimum:
+        return Field(default=None, gt=low, le=high, description=description)
+    return Field(default=None, ge=low, le=high, description=description)
 
 
 class WarmStart(BaseModel):
