@@ -120,7 +120,7 @@ def parameter_values(data: Any, source: str) -> tuple[dict[str, float], dict[str
     (``{"values": {...}, "metadata": {...}}``, its metadata optional) or ``{name: number}``."""
     if not isinstance(data, Mapping):
         raise ControllerError(f"{source}: expected a JSON object of parameter values")
-    if isinstance(data.get("values"), Mapping):
+    if "values" in data:  # no parameter is called "values": this is a controller file
         metadata = data.get("metadata")
         return parse_values(data["values"], source), dict(
             metadata if isinstance(metadata, Mapping) else {}

@@ -60,6 +60,7 @@ class Catalogue(BaseModel):
     default_preset: str
     gaits: list[GaitOut]
     efforts: list[ChoiceOut]
+    default_effort: str
     objectives: list[ChoiceOut]
     default_objective: str
     run_options: dict[str, RunOptionOut] = Field(
@@ -93,6 +94,7 @@ def build() -> Catalogue:
         default_preset=catalogue.DEFAULT_PRESET,
         gaits=gaits,
         efforts=[_choice(c) for c in catalogue.EFFORT_CHOICES],
+        default_effort=catalogue.DEFAULT_EFFORT,
         objectives=[_choice(c) for c in catalogue.OBJECTIVE_CHOICES],
         default_objective=catalogue.DEFAULT_OBJECTIVE,
         run_options=options,

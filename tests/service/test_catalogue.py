@@ -54,7 +54,7 @@ def test_the_catalogue_is_served_as_the_package_holds_it(client, served) -> None
     assert [e["name"] for e in served["efforts"]] == list(catalogue.EFFORTS)
     assert [o["name"] for o in served["objectives"]] == list(catalogue.OBJECTIVES)
     assert all(c["label"] and c["description"] for c in served["efforts"] + served["objectives"])
-    assert served["default_objective"] == "paper"
+    assert served["default_objective"] == "paper" and served["default_effort"] == "metabolic"
     assert set(served["run_options"]) == set(catalogue.RUN_OPTIONS)
     assert served["terminal_states"] == ["COMPLETED", "CANCELLED", "FAILED"]
     assert served["run_states"][0] == "QUEUED"

@@ -10,6 +10,7 @@ export const catalogue = {
   default_preset: null,
   gaits: [],
   efforts: [],
+  default_effort: null,
   objectives: [],
   default_objective: null,
   run_options: {},

@@ -350,7 +350,7 @@ function controllerLabel(c) {
   const parts = [`${c.gait || 'gait'}${c.planar ? ', planar' : ', 3D'}`];
   const m = c.metrics || {};
   if (m.mean_speed !== undefined) parts.push(`${fmt.num(m.mean_speed)} m/s`);
-  if (c.effort && c.effort !== 'metabolic') parts.push(fmt.EFFORT_LABELS[c.effort] || c.effort);
+  if (c.effort && c.effort !== catalogue.default_effort) parts.push(fmt.EFFORT_LABELS[c.effort] || c.effort);
   return `${c.name} (${parts.join(', ')})`;
 }
 
