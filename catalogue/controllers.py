@@ -39,7 +39,7 @@ CONTROLLERS_DIR = REPO_ROOT / "data" / "controllers"
 NAME_PATTERN = r"^[A-Za-z0-9._-]{1,100}$"
 NAME = re.compile(NAME_PATTERN)
 #: metadata keys that override the preset's configuration, and the SimConfig field they set
-CONFIG_KEYS = ("target_speed", "duration", "effort", "planar", "objective", "w_effort")
+CONFIG_KEYS = ("target_speed", "duration", "effort", "planar", "objective", "w_effort", "model")
 
 
 class ControllerError(ValueError):

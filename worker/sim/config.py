@@ -12,6 +12,15 @@ from catalogue.presets import PRESETS as PRESET_CATALOGUE
 # The names a configuration takes (and what each means, in a line) are the catalogue's; the
 # objectives' reasons are written there (catalogue/choices.py).
 
+#: Model revisions (docs/model.md, "Model revisions"). 1: the model as first built (the gait
+#: library's controllers were made on it). 2: Geyer & Herr's velocity-dependent soft joint stops
+#: at their angles, with the hard ranges only as a last guard; SIMBICON's swing-thigh target as
+#: a balance feedback on the speed error, capped to a physiological range; the fibres' work
+#: terms of the metabolic rate charged for the work the joints receive (1/ρ times the fibre's,
+#: Geyer & Herr's geometry); the PD servos' positive work charged to the metabolic effort and
+#: their full torque (kp and kd parts) to the torque effort.
+MODELS = (1, 2)
+
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of
 #: a few missed velocity targets, so it shapes the gait without outweighing not falling or the
@@ -38,6 +47,7 @@ class SimConfig:
     timestep: float = 0.001
     heading: float = 0.0  # target direction in the ground plane (rad from +x)
     objective: str = DEFAULT_OBJECTIVE
+    model: int = 1
 
     def __post_init__(self):
         def num(name, lo, hi):
@@ -54,6 +64,10 @@ class SimConfig:
         if self.objective not in OBJECTIVES:
             raise ConfigError(
                 f"objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}"
+            )
+        if isinstance(self.model, bool) or self.model not in MODELS:
+            raise ConfigError(
+                f"model: expected one of {', '.join(map(str, MODELS))}, got {self.model!r}"
             )
         num("target_speed", 0.0, 8.0)
         num("duration", 0.05, 120.0)
