@@ -41,7 +41,30 @@ def tree(tmp_path):
     )
     (dst / "optimize").mkdir()
     (dst / "optimize" / "__init__.py").write_text("")
+    # the parameter definitions the loop compiles in live in the catalogue
+    shutil.copytree(
+        ROOT / "catalogue", tmp_path / "catalogue", ignore=shutil.ignore_patterns("__pycache__")
+    )
     return tmp_path
+
+
+def test_the_digest_covers_the_parameter_definitions(tmp_path):
+    """Their order is the index the loop reads each parameter at (PIdx): reordering them must
+    recompile the loop, though no file of worker/sim changed."""
+    from worker.sim.compiled import COMPILED_IN, SIM_DIR, sources_digest
+
+    definitions = tmp_path / "parameters.py"
+    definitions.write_bytes(COMPILED_IN[0].read_bytes())
+    before = sources_digest(SIM_DIR, (definitions,))
+    assert before == sources_digest()  # the same contents as the catalogue's
+    text = definitions.read_text()
+    first, second = '    _p("p_SOL", 0.01, 0.01, 0.5),\n', '    _p("p_TA", 0.01, 0.01, 0.5),\n'
+    assert first + second in text
+    # the same name in another folder: the digest is cached by its arguments and hashes names
+    (tmp_path / "reordered").mkdir()
+    reordered = tmp_path / "reordered" / "parameters.py"
+    reordered.write_text(text.replace(first + second, second + first))
+    assert sources_digest(SIM_DIR, (reordered,)) != before
 
 
 @pytest.mark.slow

@@ -4,7 +4,8 @@ numba keys a cached function on the file that defines it. The loop in `kernel.py
 functions of `muscles.py`, `metabolics.py`, `reflexes.py`, `servos.py`, `stops.py` and
 `objective.py` into itself, so after an edit of one of those a cache keyed on `kernel.py` alone
 would go on running the old machine code. The locators here stamp every cached function of
-`worker/sim` with one digest of all its modules' sources: an edit of any of them recompiles all.
+`worker/sim` with one digest of all its modules' sources and of the catalogue's parameter
+definitions (whose order the loop reads as constants): an edit of any of them recompiles all.
 
 `configure()` registers them through numba's `NUMBA_CACHE_LOCATOR_CLASSES` setting, ahead of
 numba's own locators (which keep serving every other package's functions); it must run before
@@ -20,14 +21,21 @@ from pathlib import Path
 
 from numba.core import caching, config
 
+import catalogue.parameters
+
 SIM_DIR = Path(__file__).resolve().parent
+#: modules outside worker/sim whose contents the compiled code holds as constants: the
+#: catalogue's parameter definitions, whose order is the index at which the loop reads each
+#: parameter (`PIdx` in params.py)
+COMPILED_IN: tuple[Path, ...] = (Path(catalogue.parameters.__file__).resolve(),)
 
 
 @cache
-def sources_digest(directory: Path = SIM_DIR) -> str:
-    """sha256 over the names and contents of every module in `directory`, in name order."""
+def sources_digest(directory: Path = SIM_DIR, also: tuple[Path, ...] = COMPILED_IN) -> str:
+    """sha256 over the names and contents of every module in `directory`, in name order, then
+    of the modules `also`."""
     h = hashlib.sha256()
-    for path in sorted(directory.glob("*.py")):
+    for path in [*sorted(directory.glob("*.py")), *also]:
         h.update(path.name.encode())
         h.update(b"\0")
         h.update(path.read_bytes())
