@@ -27,8 +27,8 @@ class Gait(Choice):
 
 
 GAIT_CHOICES: tuple[Gait, ...] = (
-    Gait("walk", "Walk", "walking: one foot on the ground at all times", 1.0, 1.75),
-    Gait("run", "Run", "running: a flight phase in every stride", 2.0, 5.0),
+    Gait("walk", "Walk", "walking: one foot on the ground at all times", 0.5, 2.2),
+    Gait("run", "Run", "running: a flight phase in every stride", 1.8, 6.0),
 )
 
 EFFORT_CHOICES: tuple[Choice, ...] = (

@@ -69,7 +69,7 @@ def test_invalid_input_shows_the_error_beside_the_field(admin_page, stack: LiveA
         before = c.get("/api/runs").json()["total"]
     page.goto("/new")
     page.wait_for_selector("#f-target_speed")
-    # In the browser: a walk preset takes 1.0–1.75 m/s.
+    # In the browser: a walk preset takes 0.5–2.2 m/s.
     page.check("#f-gait-walk")
     page.fill("#f-target_speed", "3.2")
     page.get_by_role("button", name="Start run").click()
@@ -179,7 +179,7 @@ def test_the_form_and_the_api_take_the_same_ranges_and_defaults(admin_page, stac
     assert not form_takes(page, "target_speed", 3.0)
     assert not api_takes(stack, "walk-1.25", "target_speed", 3.0, "walk")
     page.get_by_role("button", name="Start run").click()
-    assert "from 1.0 to 1.75 m/s" in page.locator("#f-target_speed-error").inner_text()
+    assert "from 0.5 to 2.2 m/s" in page.locator("#f-target_speed-error").inner_text()
 
 
 def test_a_run_submitted_through_the_form_gains_points_live(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]

@@ -94,7 +94,7 @@ def test_each_gait_takes_its_own_target_speeds(client, users, served) -> None:  
     ]
     res = post(client, users.ana, preset="walk-1.25", target_speed=3.0)
     assert res.json()["errors"][0]["reason"] == (
-        "a walk run takes a target speed from 1 to 1.75 m/s, got 3"
+        "a walk run takes a target speed from 0.5 to 2.2 m/s, got 3"
     )
     assert refused_field(post(client, users.ana, preset="run-3.0", gait="walk")) == ["target_speed"]
     assert post(
