@@ -19,11 +19,33 @@ const HUMAN = {
   },
 };
 
+const pct = (x) => (x === null || x === undefined ? '–' : `${Math.round(100 * x)} %`);
+
+/** Rows of the recording's human-likeness figures (Result.human; docs/model.md). */
+function humanRows(hl, gait) {
+  if (!hl) return [];
+  const cov = hl.band_coverage || {};
+  const rows = [
+    ['Human-likeness', hl.score === undefined ? '–' : `${Math.round(hl.score)} / 100`, 'score, docs/model.md', ['100', '']],
+  ];
+  if (gait !== 'run') {
+    rows.push(['Inside the human band', `hip ${pct(cov.hip)}, knee ${pct(cov.knee)}, ankle ${pct(cov.ankle)}`, 'of the gait cycle', ['≥ 70 % at 1.25 m/s', 'Bovi et al. 2011']]);
+  }
+  rows.push(
+    ['Cadence', fmt.withUnit(hl.cadence_steps_per_min, 'steps/min', 0), '', gait === 'run' ? ['≈ 170 at 3 m/s', ''] : ['≈ 100–120 at 1.25 m/s', 'Umberger & Martin 2007']],
+    ['Stance knee', `min ${fmt.withUnit(hl.stance_knee_flexion_min_deg, '°', 1)}, peak ${fmt.withUnit(hl.stance_knee_flexion_peak_deg, '°', 1)}`, 'flexion', gait === 'run' ? ['peak ≈ 30–50°', ''] : ['never below −2°, peak 10–25°', 'Bovi et al. 2011']],
+    ['Peak vertical GRF, 15 Hz', fmt.withUnit(hl.peak_grf_filtered_bw, 'BW'), `${fmt.withUnit(hl.peak_grf_raw_bw, 'BW')} unfiltered`, gait === 'run' ? ['≈ 2.2–2.6 BW at 3 m/s', 'Keller et al. 1996'] : ['≈ 1.1–1.2 BW', 'Bovi et al. 2011']],
+    ['COM vertical excursion', hl.com_vertical_excursion_m === null || hl.com_vertical_excursion_m === undefined ? '–' : fmt.withUnit(100 * hl.com_vertical_excursion_m, 'cm', 1), '', gait === 'run' ? ['≈ 6–10 cm', ''] : ['≈ 3–6 cm', '']],
+  );
+  return rows;
+}
+
 /**
  * metrics: the best's summary metrics (Result.metrics). gait: 'walk' | 'run'.
- * source: a line saying which evaluation these come from.
+ * source: a line saying which evaluation these come from. human: the recording's
+ * human-likeness figures (Result.human), when a recording exists.
  */
-export function renderSummary(container, metrics, { gait = 'walk', targetSpeed, source } = {}) {
+export function renderSummary(container, metrics, { gait = 'walk', targetSpeed, source, human: hl } = {}) {
   const human = HUMAN[gait] || HUMAN.walk;
   if (!metrics) {
     replace(container, h('p', { class: 'muted', text: 'No generation has been evaluated yet.' }));
@@ -39,6 +61,10 @@ export function renderSummary(container, metrics, { gait = 'walk', targetSpeed, 
     ['Steps', metrics.steps ?? '–', '', ['', '']],
     ['Fall', metrics.fall_time === null || metrics.fall_time === undefined ? 'none' : `at ${fmt.withUnit(metrics.fall_time, 's')}`, '', ['', '']],
   ];
+  if (gait === 'run' && metrics.flight_fraction !== undefined && metrics.flight_fraction !== null) {
+    rows.push(['Flight phase', pct(metrics.flight_fraction), 'of strides', ['every stride', '']]);
+  }
+  rows.push(...humanRows(hl, gait));
   replace(container,
     h('table', { class: 'summary-table' },
       h('caption', { text: source || 'Best gait' }),
