@@ -9,7 +9,9 @@ statement still sees what was committed when it started (as under READ COMMITTED
 connection before use only when it sat idle for a while (a server restart is still noticed, a
 busy API does not pay a round trip per checkout). On both, the read pool keeps as many
 connections as the API has threads to use them, so a burst of requests neither waits for a
-connection nor opens and closes overflow ones.
+connection nor opens and closes overflow ones. No engine puts a statement's bound values in
+its error messages (`hide_parameters`): they include token lookups and digests, and error logs
+print those messages.
 """
 
 from __future__ import annotations
@@ -47,7 +49,12 @@ def _sqlite_engine(url: str, begin: str, **pool: int) -> Engine:
     parsed = make_url(url)
     if parsed.database and parsed.database != ":memory:":
         Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
-    engine = create_engine(url, connect_args={"timeout": 60, "check_same_thread": False}, **pool)
+    engine = create_engine(
+        url,
+        connect_args={"timeout": 60, "check_same_thread": False},
+        hide_parameters=True,
+        **pool,
+    )
 
     @event.listens_for(engine, "connect")
     def _connect(dbapi_connection, _record):  # type: ignore[no-untyped-def]
@@ -70,6 +77,7 @@ def _postgres_read_engine(url: str) -> Engine:
     engine = create_engine(
         url,
         isolation_level="AUTOCOMMIT",
+        hide_parameters=True,
         pool_size=READ_POOL_SIZE,
         max_overflow=READ_POOL_OVERFLOW,
         pool_recycle=1800,
@@ -107,7 +115,7 @@ class Database:
             self.write_engine = _sqlite_engine(url, "BEGIN IMMEDIATE")
         else:
             self.write_engine = create_engine(
-                url, pool_pre_ping=True, pool_size=10, max_overflow=20
+                url, pool_pre_ping=True, pool_size=10, max_overflow=20, hide_parameters=True
             )
             self.engine = _postgres_read_engine(url)
         self._read = sessionmaker(self.engine, expire_on_commit=False, autoflush=False)

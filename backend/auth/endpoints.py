@@ -11,6 +11,7 @@ from sqlalchemy import select
 from backend.auth import service
 from backend.kit.deps import AdminUser, Ctx, CurrentUser, ItemId
 from backend.kit.errors import USER, invalid, not_found, responses
+from backend.kit.text import Text
 from backend.models import User
 
 router = APIRouter(tags=["users"])
@@ -39,7 +40,7 @@ class UserList(BaseModel):
 
 class TokenCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    name: str = Field(default="", max_length=100)
+    name: Text = Field(default="", max_length=100)
 
 
 class TokenOut(BaseModel):

@@ -124,6 +124,17 @@ def body(detail: str, errors: list[dict[str, str]] | None = None) -> dict[str, A
 
 
 def install(app: FastAPI) -> None:
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, _exc: Exception) -> JSONResponse:
+        """A failure no handler expected: still the JSON error body and the security headers
+        (this answer is made outside the middleware that adds them), never the exception's
+        text; the server logs the traceback."""
+        from backend.dashboard import API_HEADERS, PAGE_HEADERS
+
+        api = request.url.path.startswith("/api/")
+        headers = dict(API_HEADERS if api else PAGE_HEADERS)
+        return JSONResponse(body("internal server error"), status_code=500, headers=headers)
+
     @app.exception_handler(ApiError)
     async def _api_error(_request: Request, exc: ApiError) -> JSONResponse:
         return JSONResponse(

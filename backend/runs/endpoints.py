@@ -18,6 +18,7 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 
 from backend.kit.deps import Ctx, CurrentPrincipal, CurrentUser, RunId, take_run_slot
 from backend.kit.errors import MAX_ID, READ, USER, invalid, not_found, responses
+from backend.kit.text import Text
 from backend.models import Run
 from backend.runs import repository
 from backend.runs.schemas import (
@@ -66,8 +67,8 @@ def list_runs(
     ctx: Ctx,
     user: CurrentUser,
     state: Annotated[list[RunState] | None, Query()] = None,
-    preset: str | None = None,
-    owner: Annotated[str | None, Query(description="a user name, or 'me'")] = None,
+    preset: Annotated[Text | None, Query(max_length=200)] = None,
+    owner: Annotated[Text | None, Query(max_length=200, description="a user name, or 'me'")] = None,
     sort: Literal[
         "created_at",
         "-created_at",

@@ -8,6 +8,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from backend.kit.text import Text
 from backend.library import NAME_PATTERN
 from backend.parameters import PARAMETER_NAMES
 from backend.presets import PRESETS, Objective
@@ -57,8 +58,8 @@ class RunOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    name: str | None = Field(default=None, max_length=200)
-    preset: str | None = None
+    name: Text | None = Field(default=None, max_length=200)
+    preset: Text | None = None
     target_speed: float | None = Field(default=None, ge=0.3, le=8.0)
     gait: Literal["walk", "run"] | None = None
     effort: Literal["metabolic", "activation", "torque"] | None = None

@@ -11,6 +11,7 @@ from sqlalchemy.orm import Session
 from backend.auth import service as auth
 from backend.kit.deps import Ctx, CurrentUser, ItemId, RunId
 from backend.kit.errors import OWNER, ApiError, forbidden, not_found, responses
+from backend.kit.text import Text
 from backend.models import Run, ShareLink, User
 from backend.runs.schemas import RunOut
 from backend.runs.service import run_out
@@ -21,7 +22,7 @@ router = APIRouter(tags=["shares"])
 
 class ShareCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    label: str = Field(default="", max_length=200)
+    label: Text = Field(default="", max_length=200)
 
 
 class ShareOut(BaseModel):

@@ -255,3 +255,72 @@ def test_users_tokens_and_shares_refuse_bad_bodies(client, users, db) -> None:  
     rid = client.post("/api/runs", json=SMALL_RUN, headers=users.ana).json()["id"]
     response = client.post(f"/api/runs/{rid}/shares", json={"label": "l" * 201}, headers=users.ana)
     assert response.status_code == 422 and response.json()["errors"][0]["field"] == "label"
+
+
+# ---------------------------------------------------------------------- NUL bytes
+NUL = "a\x00b"
+
+
+def test_a_nul_byte_gets_a_422_naming_the_field(client, users, db, settings) -> None:  # type: ignore[no-untyped-def]
+    """PostgreSQL refuses NUL in text and JSON: every text field and filter that reaches the
+    database refuses it first, with a 422 naming it (SQLite stores it, which is no better)."""
+    rid = client.post("/api/runs", json=SMALL_RUN, headers=users.ana).json()["id"]
+    before = runs(db)
+    for method, path, body, field in [
+        ("post", "/api/runs", {**SMALL_RUN, "name": NUL}, "name"),
+        ("post", f"/api/runs/{rid}/clone", {"name": NUL}, "name"),
+        ("post", f"/api/runs/{rid}/shares", {"label": NUL}, "label"),
+        ("post", "/api/tokens", {"name": NUL}, "name"),
+        ("get", "/api/runs?preset=a%00b", None, "preset"),
+        ("get", "/api/runs?owner=a%00b", None, "owner"),
+    ]:
+        response = client.request(method, path, json=body, headers=users.ana)
+        assert response.status_code == 422, (path, response.status_code, response.text)
+        assert [e["field"] for e in response.json()["errors"]] == [field], response.text
+    assert runs(db) == before
+    assert client.get(f"/api/runs/{rid}/shares", headers=users.ana).json()["items"] == []
+    names = [t["name"] for t in client.get("/api/tokens", headers=users.ana).json()["items"]]
+    assert names == ["test"]
+
+
+def test_a_refused_nul_name_takes_no_rate_limit_slot(settings, db, users) -> None:  # type: ignore[no-untyped-def]
+    one = settings.model_copy(update={"run_create_rate": "1/minute"})
+    with TestClient(create_app(one, db), raise_server_exceptions=False) as client:
+        for _ in range(3):
+            bad = client.post("/api/runs", json={**SMALL_RUN, "name": NUL}, headers=users.ana)
+            assert bad.status_code == 422
+        assert client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 201
+
+
+def test_a_500_is_json_with_the_security_headers(settings, db) -> None:  # type: ignore[no-untyped-def]
+    app = create_app(settings, db)
+
+    def boom() -> None:
+        raise RuntimeError("an unexpected failure")
+
+    app.add_api_route("/api/boom", boom, methods=["GET"])
+    with TestClient(app, raise_server_exceptions=False) as client:
+        response = client.get("/api/boom")
+    assert response.status_code == 500
+    assert response.headers["content-type"] == "application/json"
+    assert response.json() == {"detail": "internal server error", "errors": []}
+    assert "an unexpected failure" not in response.text
+    assert response.headers["content-security-policy"].startswith("default-src 'none'")
+    assert response.headers["x-content-type-options"] == "nosniff"
+    assert response.headers["x-frame-options"] == "DENY"
+    assert response.headers["cache-control"] == "no-store"
+
+
+def test_database_errors_do_not_carry_sql_parameters(db) -> None:  # type: ignore[no-untyped-def]
+    """A failed statement's message (what an error log prints) names no bound value: the
+    token lookups and digests of authentication are bound values."""
+    from sqlalchemy import text
+
+    for session_of in (db.read, db.write):
+        with pytest.raises(Exception) as caught, session_of() as session:
+            session.execute(
+                text("SELECT no_such_column FROM api_tokens WHERE lookup = :lookup"),
+                {"lookup": "0123456789abcdef-secret"},
+            )
+        assert "0123456789abcdef-secret" not in str(caught.value)
+        assert "no_such_column" in str(caught.value)
