@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import logging
 from dataclasses import dataclass
 
 from sqlalchemy import select
@@ -11,6 +12,7 @@ from sqlalchemy.orm import Session
 from backend.auth import tokens
 from backend.models import ApiToken, Run, ShareLink, User, utcnow
 
+log = logging.getLogger(__name__)
 LAST_USED_RESOLUTION = dt.timedelta(minutes=1)
 
 
@@ -81,7 +83,9 @@ def issue_token(
 def ensure_admin(session: Session, name: str = "admin", token: str | None = None) -> str | None:
     """Make sure an admin exists; returns a new token for it, or None when nothing was needed.
 
-    With `token` (GAITLAB_ADMIN_TOKEN) that exact token is made valid for the admin.
+    With `token` (GAITLAB_ADMIN_TOKEN) that exact token is made valid for the admin, unless it
+    was revoked: a revoked token stays revoked (`gaitlab migrate` runs on every start, and must
+    not bring back a token an admin revoked); the operator sets a new value instead.
     """
     admin = session.scalar(select(User).where(User.name == name))
     if admin is None:
@@ -93,7 +97,8 @@ def ensure_admin(session: Session, name: str = "admin", token: str | None = None
             select(ApiToken).where(ApiToken.lookup == tokens.lookup_key(token))
         )
         if existing is not None and tokens.matches(token, existing.digest):
-            existing.revoked_at = None
+            if existing.revoked_at is not None:
+                log.warning("GAITLAB_ADMIN_TOKEN was revoked and stays revoked: set a new value")
             return None
         issue_token(session, admin, "GAITLAB_ADMIN_TOKEN", token=token)
         return token

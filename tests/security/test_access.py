@@ -342,3 +342,47 @@ def test_a_short_window_lets_runs_through_again(
         while client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 429:
             assert time.monotonic() < deadline, "the window never slid"
             time.sleep(0.2)
+
+
+# ---------------------------------------------------------------------- the fixed admin token
+def test_a_revoked_admin_token_stays_revoked_across_migrations(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """compose runs `gaitlab migrate` on every start with GAITLAB_ADMIN_TOKEN set: a token an
+    admin revoked must not come back, and a new value of the setting must work."""
+    from backend import cli
+    from backend.settings import get_settings
+
+    url = f"sqlite:///{tmp_path / 'admin.sqlite'}"
+    first = "gla_" + uuid.uuid4().hex + "first"
+    monkeypatch.setenv("GAITLAB_DATABASE_URL", url)
+    monkeypatch.setenv("GAITLAB_VAR_DIR", str(tmp_path / "var"))
+    monkeypatch.setenv("GAITLAB_ADMIN_TOKEN", first)
+
+    def migrate() -> Settings:
+        get_settings.cache_clear()
+        assert cli.main(["migrate"]) == 0
+        return get_settings()
+
+    try:
+        settings = migrate()
+        database = Database(url)
+        with TestClient(create_app(settings, database)) as client:
+            admin = {"Authorization": f"Bearer {first}"}
+            assert client.get("/api/me", headers=admin).status_code == 200
+            mine = client.get("/api/tokens", headers=admin).json()["items"]
+            assert client.delete(f"/api/tokens/{mine[0]['id']}", headers=admin).status_code == 204
+            assert client.get("/api/me", headers=admin).status_code == 401
+        migrate()  # the next start
+        with TestClient(create_app(settings, database)) as client:
+            assert client.get("/api/me", headers=admin).status_code == 401
+        second = "gla_" + uuid.uuid4().hex + "second"
+        monkeypatch.setenv("GAITLAB_ADMIN_TOKEN", second)
+        settings = migrate()  # the operator chose a new value
+        with TestClient(create_app(settings, database)) as client:
+            assert client.get("/api/me", headers=admin).status_code == 401
+            me = client.get("/api/me", headers={"Authorization": f"Bearer {second}"})
+            assert me.status_code == 200 and me.json()["is_admin"]
+        database.dispose()
+    finally:
+        get_settings.cache_clear()
