@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import gzip
 import io
 import json
@@ -58,8 +59,8 @@ def readable_run(ctx: Ctx, principal: CurrentPrincipal, run_id: int) -> Run:
 
 @router.post("/runs", status_code=201, response_model=RunOut, responses=CREATE)
 def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser, principal: CurrentPrincipal) -> RunOut:
-    take_run_slot(ctx, principal)
-    return run_out(_service(ctx).create(user, body))
+    admit = functools.partial(take_run_slot, ctx, principal)
+    return run_out(_service(ctx).create(user, body, admit=admit))
 
 
 @router.get("/runs", response_model=RunList, responses=USER)
@@ -153,8 +154,8 @@ def clone_run(
     principal: CurrentPrincipal,
     changes: RunOptions | None = None,
 ) -> RunOut:
-    take_run_slot(ctx, principal)
-    return run_out(_service(ctx).clone(user, run_id, changes or RunOptions()))
+    admit = functools.partial(take_run_slot, ctx, principal)
+    return run_out(_service(ctx).clone(user, run_id, changes or RunOptions(), admit=admit))
 
 
 class _HistoryCache:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import secrets
+from collections.abc import Callable
 from typing import Any
 
 from pydantic import ValidationError
@@ -95,10 +96,22 @@ class RunService:
         self.library = library
 
     # ------------------------------------------------------------------ creation
-    def create(self, user: User, body: RunCreate, *, parent_id: int | None = None) -> Run:
+    def create(
+        self,
+        user: User,
+        body: RunCreate,
+        *,
+        parent_id: int | None = None,
+        admit: Callable[[], None] | None = None,
+    ) -> Run:
+        """Validate the run completely, then `admit` it (the rate limit: it raises to refuse),
+        then store and queue it: a request refused for its input takes no slot."""
         config = resolve_config(body.model_dump(exclude_unset=True))
-        with self.db.write() as session:
+        with self.db.read() as session:
             start_values = self._start_values(session, user, config)
+        if admit is not None:
+            admit()
+        with self.db.write() as session:
             stored = config.model_dump(mode="json")
             stored["start_values"] = start_values
             run = Run(
@@ -139,7 +152,14 @@ class RunService:
             raise invalid("warm_start.run_id", f"run {warm.run_id} has no best parameters yet")
         return dict(source.best_values)
 
-    def clone(self, user: User, run_id: int, changes: RunOptions) -> Run:
+    def clone(
+        self,
+        user: User,
+        run_id: int,
+        changes: RunOptions,
+        *,
+        admit: Callable[[], None] | None = None,
+    ) -> Run:
         with self.db.read() as session:
             source = repository.get_run(session, run_id)
             if source is None or not user_may_read(user, source, self.visibility):
@@ -160,7 +180,7 @@ class RunService:
                 for e in exc.errors()
             ]
             raise ApiError(422, "invalid clone", errors) from exc
-        return self.create(user, body, parent_id=source.id)
+        return self.create(user, body, parent_id=source.id, admit=admit)
 
     # ------------------------------------------------------------------ reading
     def get(self, run_id: int) -> Run:

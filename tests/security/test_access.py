@@ -386,3 +386,32 @@ def test_a_revoked_admin_token_stays_revoked_across_migrations(
         database.dispose()
     finally:
         get_settings.cache_clear()
+
+
+def test_only_runs_created_count_against_the_rate_limit(settings: Settings, db: Database) -> None:
+    """Requests the service refuses (an unknown controller, a run to start from that does not
+    exist or has no best yet, a clone of a run that does not exist) take no slot."""
+    users = Users(db)
+    with TestClient(create_app(limited(settings, "2/minute"), db)) as client:
+        first = create(client, users.ana)
+        for body in [
+            {**SMALL_RUN, "warm_start": {"controller": "no-such-controller"}},
+            {**SMALL_RUN, "warm_start": {"run_id": 999_999}},
+            {**SMALL_RUN, "warm_start": {"run_id": first}},  # no best parameters yet
+        ]:
+            for _ in range(3):
+                refused = client.post("/api/runs", json=body, headers=users.ana)
+                assert refused.status_code == 422, refused.text
+        for _ in range(3):
+            missing = client.post("/api/runs/999999/clone", json={}, headers=users.ana)
+            assert missing.status_code == 404
+            bad = client.post(
+                f"/api/runs/{first}/clone",
+                json={"warm_start": {"controller": "no-such-controller"}},
+                headers=users.ana,
+            )
+            assert bad.status_code == 422
+        assert (
+            client.post(f"/api/runs/{first}/clone", json={}, headers=users.ana).status_code == 201
+        )
+        assert client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 429
