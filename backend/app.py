@@ -45,7 +45,12 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
             poll_interval_s=listener.poll_interval_s,
             ping_interval_s=settings.sse_ping_interval_s,
         ),
-        run_limiter=limiter_for(settings.run_create_limit, settings.redis_url),
+        run_limiter=limiter_for(
+            settings.run_create_limit, settings.redis_url, "runs", settings.deployment
+        ),
+        token_limiter=limiter_for(
+            settings.token_create_limit, settings.redis_url, "tokens", settings.deployment
+        ),
     )
 
     @contextlib.asynccontextmanager

@@ -29,8 +29,8 @@ def parse_rate(text: str) -> tuple[int, float] | None:
         raise ValueError(f"expected a rate like '30/minute' or '5/10s' or 'off', got {text!r}")
     count, multiple, unit = match.groups()
     window = float(multiple or 1) * UNIT_S[unit]
-    if window <= 0:
-        raise ValueError(f"the window of {text!r} is empty")
+    if window < 1 or window != int(window):
+        raise ValueError(f"the window of {text!r} is not a whole number of seconds")
     return (int(count), window) if int(count) > 0 else None
 
 
@@ -50,9 +50,17 @@ class Settings(BaseSettings):
     secret_key: str | None = None  # alternative proof that auth was configured on purpose
     cors_origins: list[str] = Field(default_factory=list)
     max_body_bytes: int = 1 << 20
-    # runs one API token may create (POST /api/runs and clones) in a sliding window; held in
-    # Redis when redis_url is set (so it holds across API processes), else in the process
+    # what one user may create, in a moving window (whatever the number of their tokens);
+    # held in Redis when redis_url is set (so it holds across API processes), else in the
+    # process: runs (POST /api/runs and clones) and API tokens (POST /api/tokens)
     run_create_rate: str = "30/minute"
+    token_create_rate: str = "10/hour"
+    # runs one user may have QUEUED or RUNNING at once (0 = no cap); past it a 409
+    max_active_runs: int = Field(default=20, ge=0)
+    # API tokens one user may hold unrevoked (0 = no cap); past it a 409
+    max_tokens_per_user: int = Field(default=50, ge=0)
+    # names this deployment's keys and channels in a Redis it may share with others
+    deployment: str = Field(default="gaitlab", pattern=r"^[A-Za-z0-9_.-]{1,64}$")
     # who may read a run: its owner (and admins, and its share links), or every signed-in
     # user ("lab"); changing a run is always for its owner or an admin
     run_visibility: Literal["owner", "lab"] = "owner"
@@ -79,7 +87,7 @@ class Settings(BaseSettings):
     sse_poll_interval_s: float = 0.5  # database polling when no Redis wakes the listener
     sse_ping_interval_s: float = 15.0
 
-    @field_validator("run_create_rate")
+    @field_validator("run_create_rate", "token_create_rate")
     @classmethod
     def _rate(cls, value: str) -> str:
         parse_rate(value)
@@ -88,6 +96,10 @@ class Settings(BaseSettings):
     @property
     def run_create_limit(self) -> tuple[int, float] | None:
         return parse_rate(self.run_create_rate)
+
+    @property
+    def token_create_limit(self) -> tuple[int, float] | None:
+        return parse_rate(self.token_create_rate)
 
     @model_validator(mode="after")
     def _defaults(self) -> Settings:

@@ -9,8 +9,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 
 from backend.auth import service
-from backend.kit.deps import AdminUser, Ctx, CurrentUser, ItemId
-from backend.kit.errors import USER, invalid, not_found, responses
+from backend.kit.deps import AdminUser, Ctx, CurrentUser, ItemId, take_token_slot
+from backend.kit.errors import USER, conflict, invalid, not_found, responses
 from backend.kit.text import Text
 from backend.models import User
 
@@ -86,9 +86,22 @@ def list_users(ctx: Ctx, _admin: AdminUser) -> UserList:
         return UserList(items=[UserOut.model_validate(u, from_attributes=True) for u in users])
 
 
-@router.post("/tokens", status_code=201, response_model=TokenCreated, responses=USER)
+@router.post(
+    "/tokens",
+    status_code=201,
+    response_model=TokenCreated,
+    responses=responses(401, 403, 409, 422, 429),
+)
 def create_token(ctx: Ctx, user: CurrentUser, body: TokenCreate | None = None) -> TokenCreated:
+    cap = ctx.settings.max_tokens_per_user
     with ctx.db.write() as session:
+        held = service.count_active_tokens(session, user)  # locks the user's row
+        if cap and held >= cap:
+            raise conflict(
+                f"this user holds {held} tokens, the most allowed "
+                f"(GAITLAB_MAX_TOKENS_PER_USER={cap}); revoke one first"
+            )
+        take_token_slot(ctx, user)
         row, secret = service.issue_token(session, user, (body or TokenCreate()).name)
         return TokenCreated(id=row.id, name=row.name, token=secret, created_at=row.created_at)
 

@@ -6,7 +6,7 @@ import datetime as dt
 import logging
 from dataclasses import dataclass
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.auth import tokens
@@ -127,6 +127,20 @@ def touch_token(session: Session, token_id: int) -> None:
     row = session.get(ApiToken, token_id)
     if row is not None:
         row.last_used_at = utcnow()
+
+
+def count_active_tokens(session: Session, user: User) -> int:
+    """The user's tokens that are not revoked, counted with the user's row locked (PostgreSQL;
+    SQLite serializes writers), so that concurrent creations see each other."""
+    session.execute(select(User.id).where(User.id == user.id).with_for_update())
+    return int(
+        session.scalar(
+            select(func.count())
+            .select_from(ApiToken)
+            .where(ApiToken.user_id == user.id, ApiToken.revoked_at.is_(None))
+        )
+        or 0
+    )
 
 
 def list_tokens(session: Session, user: User) -> list[ApiToken]:

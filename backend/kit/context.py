@@ -19,4 +19,5 @@ class AppContext:
     queue: TaskQueue
     listener: Listener
     hub: Hub
-    run_limiter: Limiter  # runs created per API token
+    run_limiter: Limiter  # runs created per user
+    token_limiter: Limiter  # API tokens created per user

@@ -11,7 +11,7 @@ from backend.auth import service as auth
 from backend.auth.service import Principal
 from backend.kit.context import AppContext
 from backend.kit.errors import MAX_ID, ApiError, forbidden, unauthorized
-from backend.kit.ratelimit import retry_after
+from backend.kit.ratelimit import Limiter, retry_after
 from backend.models import User
 
 RunId = Annotated[int, Path(ge=1, le=MAX_ID, description="the run's id")]
@@ -74,16 +74,25 @@ def get_admin(user: CurrentUser) -> User:
 AdminUser = Annotated[User, Depends(get_admin)]
 
 
-def take_run_slot(ctx: AppContext, principal: Principal) -> None:
-    """Count a run created with this API token; 429 with Retry-After past the rate limit."""
-    wait_s = ctx.run_limiter.hit(f"runs:token:{principal.token_id}")
+def _take(limiter: Limiter, key: str, what: str, setting: str, rate: str) -> None:
+    wait_s = limiter.hit(key)
     if wait_s is None:
         return
-    limit = ctx.settings.run_create_limit
-    per = f" (at most {limit[0]} per {limit[1]:g} s)" if limit else ""
     seconds = retry_after(wait_s)
     raise ApiError(
         429,
-        f"too many runs created with this token{per}; retry in {seconds} s",
+        f"too many {what} created by this user (at most {rate}, {setting}); retry in {seconds} s",
         headers={"Retry-After": seconds},
     )
+
+
+def take_run_slot(ctx: AppContext, user: User) -> None:
+    """Count a run created by this user (whatever the token); 429 with Retry-After past the
+    rate limit."""
+    rate = ctx.settings.run_create_rate
+    _take(ctx.run_limiter, f"user:{user.id}", "runs", "GAITLAB_RUN_CREATE_RATE", rate)
+
+
+def take_token_slot(ctx: AppContext, user: User) -> None:
+    rate = ctx.settings.token_create_rate
+    _take(ctx.token_limiter, f"user:{user.id}", "tokens", "GAITLAB_TOKEN_CREATE_RATE", rate)

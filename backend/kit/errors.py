@@ -29,9 +29,10 @@ DESCRIPTIONS = {
     401: "missing, invalid or revoked credential",
     403: "not allowed (a share token, or not the run's owner or an admin)",
     404: "not found (also a run the credential may not read)",
-    409: "the run's state forbids the action",
+    409: "the run's state forbids the action, or a cap is reached (runs queued or running, "
+    "tokens held)",
     422: "invalid input: a field, a query parameter, or a body over the size limit",
-    429: "too many runs created with this token; retry after Retry-After seconds",
+    429: "too many created by this user (runs, tokens); retry after Retry-After seconds",
 }
 
 
@@ -53,7 +54,7 @@ def responses(*codes: int, as_json: bool = False) -> dict[int | str, dict[str, A
         if code == 429:
             entry["headers"] = {
                 "Retry-After": {
-                    "description": "seconds until a run can be created again",
+                    "description": "seconds until one can be created again",
                     "required": True,
                     "schema": {"type": "integer", "minimum": 1},
                 }

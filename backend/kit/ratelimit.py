@@ -1,20 +1,23 @@
-"""A sliding-window rate limit per key (an API token): at most `limit` hits in any `window_s`.
+"""Rate limits on what users create, built on the `limits` package: a moving window (at most
+`limit` hits in any `window_s`), per user.
 
-`RedisLimiter` keeps each key's window in a Redis sorted set, updated by one Lua script, so
-that every API process shares it; `MemoryLimiter` keeps it in the process (the embedded
-default runs one API process). A Redis that does not answer does not block run creation:
-the limiter falls back to the in-process window until Redis answers again.
+On the production stack the windows are kept in Redis (`GAITLAB_REDIS_URL`), so that every API
+process shares them; embedded, in the process (it runs one API process). A Redis that does not
+answer does not block creation: the limit falls back to an in-process window until Redis
+answers again.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-import threading
 import time
-import uuid
-from collections import deque
 from typing import Protocol
+
+from limits import RateLimitItemPerSecond
+from limits.errors import StorageError
+from limits.storage import MemoryStorage, storage_from_string
+from limits.strategies import MovingWindowRateLimiter
 
 log = logging.getLogger(__name__)
 
@@ -30,84 +33,57 @@ class NoLimit:
         return None
 
 
-class MemoryLimiter:
-    def __init__(self, limit: int, window_s: float, clock=time.monotonic):  # type: ignore[no-untyped-def]
-        self.limit = limit
-        self.window_s = window_s
-        self.clock = clock
-        self._hits: dict[str, deque[float]] = {}
-        self._lock = threading.Lock()
+class RateLimit:
+    """`limit` hits per `window_s` and key, in Redis at `redis_url` or in the process."""
 
-    def hit(self, key: str) -> float | None:
-        now = self.clock()
-        with self._lock:
-            hits = self._hits.setdefault(key, deque())
-            while hits and hits[0] <= now - self.window_s:
-                hits.popleft()
-            if len(hits) >= self.limit:
-                return hits[0] + self.window_s - now
-            hits.append(now)
-            if len(self._hits) > 10_000:  # forget idle keys
-                for stale in [
-                    k for k, v in self._hits.items() if not v or v[-1] <= now - self.window_s
-                ]:
-                    del self._hits[stale]
-            return None
-
-
-# KEYS[1] the window; ARGV: now (ms), window (ms), limit, a unique member.
-# Returns 0 when the hit is counted, else the milliseconds until the oldest hit leaves.
-_SCRIPT = """
-local key = KEYS[1]
-local now = tonumber(ARGV[1])
-local window = tonumber(ARGV[2])
-local limit = tonumber(ARGV[3])
-redis.call('ZREMRANGEBYSCORE', key, '-inf', now - window)
-if redis.call('ZCARD', key) >= limit then
-  local oldest = redis.call('ZRANGE', key, 0, 0, 'WITHSCORES')
-  return math.max(1, tonumber(oldest[2]) + window - now)
-end
-redis.call('ZADD', key, now, ARGV[4])
-redis.call('PEXPIRE', key, window)
-return 0
-"""
-
-
-class RedisLimiter:
-    def __init__(self, url: str, limit: int, window_s: float, prefix: str = "gaitlab:rate:"):
-        import redis
-
-        self.client = redis.Redis.from_url(url, socket_timeout=2, socket_connect_timeout=2)
-        self.script = self.client.register_script(_SCRIPT)
-        self.limit = limit
-        self.window_s = window_s
-        self.prefix = prefix
-        self.fallback = MemoryLimiter(limit, window_s)
-
-    def hit(self, key: str) -> float | None:
-        now_ms = int(time.time() * 1000)
-        try:
-            wait_ms = self.script(
-                keys=[self.prefix + key],
-                args=[
-                    now_ms,
-                    int(self.window_s * 1000),
-                    self.limit,
-                    f"{now_ms}-{uuid.uuid4().hex}",
-                ],
+    def __init__(
+        self,
+        limit: tuple[int, float],
+        redis_url: str | None,
+        namespace: str,
+        *,
+        prefix: str = "gaitlab",
+    ):
+        count, window_s = limit
+        self.limit, self.window_s = count, window_s
+        self.item = RateLimitItemPerSecond(count, max(1, round(window_s)), namespace=namespace)
+        self.redis_url = redis_url
+        if redis_url:
+            storage = storage_from_string(
+                redis_url,
+                key_prefix=f"{prefix}:rate",
+                wrap_exceptions=True,
+                socket_timeout=2,
+                socket_connect_timeout=2,
             )
-        except Exception as exc:
+        else:
+            storage = MemoryStorage()
+        self.strategy = MovingWindowRateLimiter(storage)
+        self.fallback = MovingWindowRateLimiter(MemoryStorage())
+
+    def _hit(self, strategy: MovingWindowRateLimiter, key: str) -> float | None:
+        if strategy.hit(self.item, key):
+            return None
+        reset = strategy.get_window_stats(self.item, key).reset_time
+        return max(0.001, reset - time.time())
+
+    def hit(self, key: str) -> float | None:
+        try:
+            return self._hit(self.strategy, key)
+        except StorageError as exc:
             log.warning("rate limit: Redis does not answer (%s); limiting in this process", exc)
-            return self.fallback.hit(key)
-        return None if not wait_ms else int(wait_ms) / 1000.0
+            return self._hit(self.fallback, key)
+
+    def describe(self) -> str:
+        return f"at most {self.limit} per {self.window_s:g} s"
 
 
-def limiter_for(limit: tuple[int, float] | None, redis_url: str | None) -> Limiter:
+def limiter_for(
+    limit: tuple[int, float] | None, redis_url: str | None, namespace: str, prefix: str
+) -> Limiter:
     if limit is None:
         return NoLimit()
-    if redis_url:
-        return RedisLimiter(redis_url, *limit)
-    return MemoryLimiter(*limit)
+    return RateLimit(limit, redis_url, namespace, prefix=prefix)
 
 
 def retry_after(wait_s: float) -> str:

@@ -39,12 +39,17 @@ from backend.runs.state import Action, RunState
 router = APIRouter(tags=["runs"])
 
 DECIMAL = re.compile(r"[0-9]{1,10}")
-CREATE = responses(401, 403, 422, 429)
+CREATE = responses(401, 403, 404, 409, 422, 429)
 ACT = responses(401, 403, 404, 409, 422)
 
 
 def _service(ctx: Ctx) -> RunService:
-    return RunService(ctx.db, ctx.queue, visibility=ctx.settings.run_visibility)
+    return RunService(
+        ctx.db,
+        ctx.queue,
+        visibility=ctx.settings.run_visibility,
+        max_active_runs=ctx.settings.max_active_runs,
+    )
 
 
 def readable_run(ctx: Ctx, principal: CurrentPrincipal, run_id: int) -> Run:
@@ -58,8 +63,8 @@ def readable_run(ctx: Ctx, principal: CurrentPrincipal, run_id: int) -> Run:
 
 
 @router.post("/runs", status_code=201, response_model=RunOut, responses=CREATE)
-def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser, principal: CurrentPrincipal) -> RunOut:
-    admit = functools.partial(take_run_slot, ctx, principal)
+def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser) -> RunOut:
+    admit = functools.partial(take_run_slot, ctx, user)
     return run_out(_service(ctx).create(user, body, admit=admit))
 
 
@@ -145,16 +150,15 @@ def cancel_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> RunOut:
     "/runs/{run_id}/clone",
     status_code=201,
     response_model=RunOut,
-    responses=responses(401, 403, 404, 422, 429),
+    responses=responses(401, 403, 404, 409, 422, 429),
 )
 def clone_run(
     run_id: RunId,
     ctx: Ctx,
     user: CurrentUser,
-    principal: CurrentPrincipal,
     changes: RunOptions | None = None,
 ) -> RunOut:
-    admit = functools.partial(take_run_slot, ctx, principal)
+    admit = functools.partial(take_run_slot, ctx, user)
     return run_out(_service(ctx).clone(user, run_id, changes or RunOptions(), admit=admit))
 
 

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 from pydantic import ValidationError
+from sqlalchemy import func, select
 
 from backend.auth.service import user_may_change, user_may_read
 from backend.db import Database
@@ -89,7 +90,9 @@ class RunService:
         *,
         visibility: str = "owner",
         library: Library = LIBRARY,
+        max_active_runs: int = 0,
     ):
+        self.max_active_runs = max_active_runs  # QUEUED or RUNNING per user; 0 = no cap
         self.db = db
         self.queue = queue
         self.visibility = visibility
@@ -112,6 +115,7 @@ class RunService:
         if admit is not None:
             admit()
         with self.db.write() as session:
+            self._check_active_runs(session, user)
             stored = config.model_dump(mode="json")
             stored["start_values"] = start_values
             run = Run(
@@ -131,6 +135,28 @@ class RunService:
             run_id = run.id
         self.queue.send(START_RUN, run_id)
         return self.get(run_id)
+
+    def _check_active_runs(self, session: Any, user: User) -> None:
+        """409 when the user has `max_active_runs` runs QUEUED or RUNNING. The user's row is
+        locked first (PostgreSQL; SQLite's writers are serialized), so that two concurrent
+        requests cannot both take the last place."""
+        cap = self.max_active_runs
+        if not cap:
+            return
+        session.execute(select(User.id).where(User.id == user.id).with_for_update())
+        active = session.scalar(
+            select(func.count())
+            .select_from(Run)
+            .where(
+                Run.owner_id == user.id,
+                Run.state.in_([RunState.QUEUED.value, RunState.RUNNING.value]),
+            )
+        )
+        if (active or 0) >= cap:
+            raise conflict(
+                f"{active} runs of this user are queued or running, the most allowed "
+                f"(GAITLAB_MAX_ACTIVE_RUNS={cap}); wait for one to finish, or pause or cancel one"
+            )
 
     def _start_values(self, session: Any, user: User, config: RunConfig) -> dict[str, float] | None:
         warm = config.warm_start

@@ -422,6 +422,7 @@ class Stack:
             "GAITLAB_BROKER_URL": redis.url,
             "GAITLAB_QUEUE": self.queue,
             "GAITLAB_WATCHDOG_INTERVAL_S": "1",
+            "GAITLAB_MAX_ACTIVE_RUNS": "100",  # the queue scenario submits 20 runs at once
             "GAITLAB_STALE_AFTER_S": str(stale_after_s),
             "GAITLAB_EVAL_CHUNK_SIZE": "1",
             "GAITLAB_SSE_POLL_INTERVAL_S": "0.2",

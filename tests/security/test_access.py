@@ -16,9 +16,9 @@ from sqlalchemy.engine import make_url
 
 from backend.app import create_app
 from backend.db import Database
-from backend.kit.ratelimit import MemoryLimiter
+from backend.kit.ratelimit import RateLimit
 from backend.runs import pipeline
-from backend.settings import Settings
+from backend.settings import Settings, parse_rate
 from tests.service.conftest import SMALL_RUN, Users
 from tests.service.factories import grow_history
 
@@ -250,7 +250,7 @@ def limited(settings: Settings, rate: str, **changes: object) -> Settings:
     return settings.model_copy(update={"run_create_rate": rate, **changes})
 
 
-def test_creating_runs_is_rate_limited_per_token(settings: Settings, db: Database) -> None:
+def test_creating_runs_is_rate_limited_per_user(settings: Settings, db: Database) -> None:
     users = Users(db)
     with TestClient(create_app(limited(settings, "3/minute"), db)) as client:
         first = create(client, users.ana)
@@ -261,32 +261,84 @@ def test_creating_runs_is_rate_limited_per_token(settings: Settings, db: Databas
         refused = client.post("/api/runs", json=SMALL_RUN, headers=users.ana)
         assert refused.status_code == 429
         assert 1 <= int(refused.headers["retry-after"]) <= 60
-        assert "retry in" in refused.json()["detail"] and refused.json()["errors"] == []
+        detail = refused.json()["detail"]
+        assert "retry in" in detail and "GAITLAB_RUN_CREATE_RATE" in detail
+        assert refused.json()["errors"] == []
         assert (
             client.post(f"/api/runs/{first}/clone", json={}, headers=users.ana).status_code == 429
         )
-        # another token, even of the same user, has its own allowance
-        create(client, users.ben)
+        # a fresh token of the same user shares the user's allowance...
         laptop = client.post("/api/tokens", json={}, headers=users.ana).json()["token"]
-        create(client, users.bearer(laptop))
+        again = client.post("/api/runs", json=SMALL_RUN, headers=users.bearer(laptop))
+        assert again.status_code == 429
+        # ...and another user has their own
+        create(client, users.ben)
         # invalid runs are refused for what they are, not counted, and not stored
         bad = client.post("/api/runs", json={**SMALL_RUN, "popsize": 0}, headers=users.ben)
         assert bad.status_code == 422
-        ana_runs = client.get("/api/runs?owner=me", headers=users.ana).json()["total"]
-        assert ana_runs == 4  # 3 with the first token, 1 with the laptop's
+        assert client.get("/api/runs?owner=me", headers=users.ana).json()["total"] == 3
 
 
-def test_the_window_slides() -> None:
-    now = [0.0]
-    limiter = MemoryLimiter(2, 10.0, clock=lambda: now[0])
+def test_the_window_moves(settings: Settings) -> None:
+    """A moving window: a hit leaves it exactly `window` after it was counted."""
+    limiter = RateLimit(parse_rate("2/2s"), None, "test")  # type: ignore[arg-type]
     assert limiter.hit("t") is None
-    now[0] = 4.0
+    time.sleep(0.5)
     assert limiter.hit("t") is None
-    assert limiter.hit("t") == pytest.approx(6.0)  # the first hit leaves the window at 10 s
-    now[0] = 10.5
-    assert limiter.hit("t") is None
-    assert limiter.hit("t") == pytest.approx(3.5)
+    wait = limiter.hit("t")
+    assert wait is not None and 1.0 <= wait <= 1.6  # the first hit leaves at 2 s
     assert limiter.hit("other") is None
+    time.sleep(wait + 0.1)
+    assert limiter.hit("t") is None
+    assert limiter.hit("t") is not None  # the second hit is still in
+
+
+def test_creating_tokens_is_capped(settings: Settings, db: Database) -> None:
+    """Sixty tokens in one burst were all granted: token creation has a rate per user, and a
+    user holds a bounded number of tokens that are not revoked."""
+    users = Users(db)
+    capped = settings.model_copy(
+        update={"token_create_rate": "3/minute", "max_tokens_per_user": 50}
+    )
+    with TestClient(create_app(capped, db)) as client:
+        for _ in range(3):
+            assert client.post("/api/tokens", json={}, headers=users.ana).status_code == 201
+        refused = client.post("/api/tokens", json={}, headers=users.ana)
+        assert refused.status_code == 429 and int(refused.headers["retry-after"]) >= 1
+        assert "GAITLAB_TOKEN_CREATE_RATE" in refused.json()["detail"]
+        assert client.post("/api/tokens", json={}, headers=users.ben).status_code == 201
+        assert len(client.get("/api/tokens", headers=users.ana).json()["items"]) == 4
+    few = settings.model_copy(update={"max_tokens_per_user": 3})
+    with TestClient(create_app(few, db)) as client:
+        # ben holds 2 (the fixture's and one above): one more, then 409 naming the limit
+        assert client.post("/api/tokens", json={}, headers=users.ben).status_code == 201
+        refused = client.post("/api/tokens", json={}, headers=users.ben)
+        assert refused.status_code == 409
+        assert "GAITLAB_MAX_TOKENS_PER_USER" in refused.json()["detail"]
+        items = client.get("/api/tokens", headers=users.ben).json()["items"]
+        assert len(items) == 3
+        assert client.delete(f"/api/tokens/{items[-1]['id']}", headers=users.ben).status_code == 204
+        assert client.post("/api/tokens", json={}, headers=users.ben).status_code == 201
+
+
+def test_runs_queued_or_running_are_capped_per_user(settings: Settings, db: Database) -> None:
+    users = Users(db)
+    capped = limited(settings, "off", max_active_runs=2)
+    with TestClient(create_app(capped, db)) as client:
+        first = create(client, users.ana)
+        create(client, users.ana)
+        for refused in (
+            client.post("/api/runs", json=SMALL_RUN, headers=users.ana),
+            client.post(f"/api/runs/{first}/clone", json={}, headers=users.ana),
+        ):
+            assert refused.status_code == 409, refused.text
+            detail = refused.json()["detail"]
+            assert "GAITLAB_MAX_ACTIVE_RUNS" in detail and "2" in detail
+        create(client, users.ben)  # another user's runs are theirs
+        assert client.get("/api/runs?owner=me", headers=users.ana).json()["total"] == 2
+        cancel = client.post(f"/api/runs/{first}/cancel", headers=users.ana)
+        assert cancel.status_code == 200
+        create(client, users.ana)  # a finished run frees its place
 
 
 @pytest.fixture
@@ -305,7 +357,7 @@ def redis_url() -> Iterator[str]:
 def test_the_rate_limit_holds_across_api_processes_on_redis(
     settings: Settings, db: Database, redis_url: str
 ) -> None:
-    """Two apps (two API processes) on one Redis share each token's window."""
+    """Two apps (two API processes) on one Redis share each user's window."""
     import redis
 
     users = Users(db)
@@ -323,7 +375,7 @@ def test_the_rate_limit_holds_across_api_processes_on_redis(
             create(two, users.ben)
     finally:
         client = redis.Redis.from_url(redis_url)
-        for key in client.scan_iter("gaitlab:rate:*"):
+        for key in client.scan_iter("gaitlab:rate*"):
             client.delete(key)
 
 
@@ -333,9 +385,8 @@ def test_a_short_window_lets_runs_through_again(
 ) -> None:
     users = Users(db)
     rate = limited(settings, "1/1s", redis_url=redis_url)
-    prefix = f"gaitlab:rate:{uuid.uuid4().hex}:"
+    rate = rate.model_copy(update={"deployment": uuid.uuid4().hex})  # a window of its own
     with TestClient(create_app(rate, db)) as client:
-        client.app.state.ctx.run_limiter.prefix = prefix  # type: ignore[attr-defined]
         create(client, users.ana)
         assert client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 429
         deadline = time.monotonic() + 30
