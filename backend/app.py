@@ -11,8 +11,9 @@ from fastapi.middleware.cors import CORSMiddleware
 from backend import dashboard, meta
 from backend.auth.endpoints import router as auth_router
 from backend.db import Database, database_for
-from backend.events.bus import Listener
+from backend.events.bus import Listener, Publisher
 from backend.events.hub import Hub, database_fetch
+from backend.events.revocations import Credentials, database_check
 from backend.kit import errors, redact
 from backend.kit.context import AppContext
 from backend.kit.limits import BodyLimit
@@ -32,7 +33,10 @@ run, a share token (`gls_…`). Errors are `{"detail": …, "errors": [{"field",
 def create_app(settings: Settings | None = None, db: Database | None = None) -> FastAPI:
     settings = settings or get_settings()
     db = db or database_for(settings)
-    listener = Listener(settings.redis_url, settings.sse_poll_interval_s)
+    credentials = Credentials(database_check(db), settings.sse_credential_check_s)
+    listener = Listener(
+        settings.redis_url, settings.sse_poll_interval_s, on_revoked=credentials.announce
+    )
     ctx = AppContext(
         settings=settings,
         db=db,
@@ -51,16 +55,20 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
         token_limiter=limiter_for(
             settings.token_create_limit, settings.redis_url, "tokens", settings.deployment
         ),
+        credentials=credentials,
+        publisher=Publisher(settings.redis_url),
     )
 
     @contextlib.asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         redact.install(handlers=True)  # the server has configured its logging by now
         await ctx.listener.start()
+        await ctx.credentials.start()
         try:
             yield
         finally:
             await ctx.hub.stop()
+            await ctx.credentials.stop()
             await ctx.listener.stop()
 
     app = FastAPI(

@@ -86,6 +86,8 @@ class Settings(BaseSettings):
     # events
     sse_poll_interval_s: float = 0.5  # database polling when no Redis wakes the listener
     sse_ping_interval_s: float = 15.0
+    # open streams re-check their credential this often (and at once on a revocation notice)
+    sse_credential_check_s: float = Field(default=2.0, gt=0, le=60)
 
     @field_validator("run_create_rate", "token_create_rate")
     @classmethod

@@ -123,4 +123,5 @@ def revoke_token(token_id: ItemId, ctx: Ctx, user: CurrentUser) -> Response:
     with ctx.db.write() as session:
         if not service.revoke_token(session, user, token_id):
             raise not_found("token")
+    ctx.revoked()  # the streams open with it end
     return Response(status_code=204)

@@ -12,12 +12,13 @@ import asyncio
 import contextlib
 import logging
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import redis
 import redis.asyncio as aioredis
 
 CHANNEL = "gaitlab:events"
+REVOKED = "revoked"  # the message that announces a revoked credential
 log = logging.getLogger(__name__)
 
 
@@ -38,6 +39,18 @@ class Publisher:
             log.warning("could not publish event wake-up: %s", exc)
             self._client = None
 
+    def publish_revocation(self) -> None:
+        """A credential was revoked: every API process re-checks its open streams now."""
+        if not self.redis_url:
+            return
+        try:
+            if self._client is None:
+                self._client = redis.Redis.from_url(self.redis_url, socket_timeout=2)
+            self._client.publish(CHANNEL, REVOKED)
+        except redis.RedisError as exc:  # the processes' periodic checks still find it
+            log.warning("could not publish a revocation: %s", exc)
+            self._client = None
+
 
 async def cancel(task: asyncio.Task[None] | None) -> None:
     """Cancel a background task and wait for it to end, whatever it raises."""
@@ -50,8 +63,14 @@ async def cancel(task: asyncio.Task[None] | None) -> None:
 class Listener:
     """One per API process: maps wake-ups from Redis to the streams waiting on a run."""
 
-    def __init__(self, redis_url: str | None, poll_interval_s: float):
+    def __init__(
+        self,
+        redis_url: str | None,
+        poll_interval_s: float,
+        on_revoked: Callable[[], None] | None = None,
+    ):
         self.redis_url = redis_url
+        self.on_revoked = on_revoked
         self.poll_interval_s = poll_interval_s if not redis_url else max(poll_interval_s, 5.0)
         self._waiters: dict[int, set[asyncio.Event]] = defaultdict(set)
         self._task: asyncio.Task[None] | None = None
@@ -75,8 +94,13 @@ class Listener:
                     async for message in pubsub.listen():
                         if message.get("type") != "message":
                             continue
+                        data = message["data"]
+                        if data in (REVOKED, REVOKED.encode()):
+                            if self.on_revoked is not None:
+                                self.on_revoked()
+                            continue
                         with contextlib.suppress(ValueError):
-                            self.wake(int(message["data"]))
+                            self.wake(int(data))
             except asyncio.CancelledError:
                 raise
             except Exception as exc:  # keep serving by polling; retry the subscription

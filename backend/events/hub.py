@@ -12,7 +12,7 @@ Delivery is gap-free and in order because sequence numbers are: a run's events c
 order (`append_event` row-locks the run on PostgreSQL; SQLite serializes writers), so reading
 `seq > cursor` never skips an event that commits later. Every watcher yields exactly the
 events after its cursor, once, and stops after a terminal state event (or when the run is
-gone, or terminal with nothing left to deliver).
+gone, or terminal with nothing left to deliver, or its credential was revoked).
 """
 
 from __future__ import annotations
@@ -160,12 +160,10 @@ class Feed:
             await hub.waker.wait(self.run_id, hub.poll_interval_s)
 
     # ------------------------------------------------------------------ the watchers
-    async def changed(self, timeout_s: float) -> bool:
-        """Wait until the feed read something new (True) or `timeout_s` passed (False)."""
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(self._changed.wait(), timeout_s)
-            return True
-        return False
+    async def changed(self, timeout_s: float, stop: asyncio.Event | None = None) -> bool:
+        """Wait until the feed read something new or `stop` is set (True), or `timeout_s`
+        passed (False)."""
+        return await _either(self._changed, stop, timeout_s)
 
     def after(self, cursor: int) -> list[StreamEvent] | None:
         """The window's events after `cursor`, or None when the window starts past it."""
@@ -174,6 +172,22 @@ class Feed:
         if self.window[0].seq > cursor + 1:
             return None
         return [e for e in self.window if e.seq > cursor]
+
+
+async def _either(event: asyncio.Event, stop: asyncio.Event | None, timeout_s: float) -> bool:
+    """Wait until `event` or `stop` is set (True), or `timeout_s` passed (False)."""
+    if stop is None:
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(event.wait(), timeout_s)
+            return True
+        return False
+    waits = [asyncio.ensure_future(event.wait()), asyncio.ensure_future(stop.wait())]
+    try:
+        done, _ = await asyncio.wait(waits, timeout=timeout_s, return_when="FIRST_COMPLETED")
+    finally:
+        for wait in waits:
+            wait.cancel()
+    return bool(done)
 
 
 PING = None  # what `Hub.watch` yields when it is time for a keep-alive
@@ -233,18 +247,25 @@ class Hub:
             del self.feeds[feed.run_id]
             await feed.stop()
 
-    async def watch(self, run_id: int, after: int) -> AsyncIterator[StreamEvent | None]:
+    async def watch(
+        self, run_id: int, after: int, stop: asyncio.Event | None = None
+    ) -> AsyncIterator[StreamEvent | None]:
         """Every event of the run after `after`, in order and once; None now and then for a
-        keep-alive. Ends after a terminal state event, or when nothing more will come."""
+        keep-alive. Ends after a terminal state event, when nothing more will come, or as
+        soon as `stop` is set (the stream's credential was revoked)."""
         feed = self._join(run_id)
         cursor = after
+        stopped = stop.is_set if stop is not None else lambda: False
         try:
             while not feed.ready.is_set():
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(feed.ready.wait(), self.ping_interval_s)
+                await _either(feed.ready, stop, self.ping_interval_s)
+                if stopped():
+                    return
                 if not feed.ready.is_set():
                     yield PING
             while True:
+                if stopped():
+                    return
                 batch = feed.after(cursor)
                 if batch is None:
                     # behind the window: this watcher reads the stretch it missed itself
@@ -255,6 +276,8 @@ class Hub:
                     for event in batch:
                         if event.seq <= cursor:
                             continue
+                        if stopped():
+                            return
                         cursor = event.seq
                         yield event
                         if event.terminal:
@@ -262,7 +285,7 @@ class Hub:
                     continue
                 if feed.final or self.closing:
                     return  # terminal (or gone) and everything delivered, or shutting down
-                if not await feed.changed(self.ping_interval_s):
+                if not await feed.changed(self.ping_interval_s, stop):
                     yield PING
         finally:
             await self._leave(feed)

@@ -412,6 +412,7 @@ async def run_events(
     request: Request,
     ctx: Ctx,
     _run: Annotated[Run, Depends(_readable)],  # checked before the stream starts
+    principal: CurrentPrincipal,
     last_event_id_header: Annotated[str | None, Header(alias="Last-Event-ID")] = None,
     last_event_id: Annotated[int | None, Query(ge=0, le=MAX_ID)] = None,
 ) -> AsyncIterator[ServerSentEvent]:
@@ -420,10 +421,16 @@ async def run_events(
     if DECIMAL.fullmatch(header) and int(header) <= MAX_ID:  # anything else: from the start
         after = max(after, int(header))
     yield ServerSentEvent(comment="connected", retry=3000)
-    async for event in ctx.hub.watch(run_id, after):
-        if event is None:  # idle for the ping interval
-            if await request.is_disconnected():
-                return
-            yield ServerSentEvent(comment="ping")
-            continue
-        yield ServerSentEvent(id=str(event.seq), event=event.kind, raw_data=event.data)
+    share_id = principal.share.id if principal.share is not None else None
+    # the credential is re-checked while the stream is open: revoked, the stream ends (and a
+    # reconnection gets 401)
+    with ctx.credentials.watch(principal.token_id, share_id) as revoked:
+        async for event in ctx.hub.watch(run_id, after, stop=revoked):
+            if event is None:  # idle for the ping interval
+                if await request.is_disconnected():
+                    return
+                yield ServerSentEvent(comment="ping")
+                continue
+            yield ServerSentEvent(id=str(event.seq), event=event.kind, raw_data=event.data)
+        if revoked.is_set():
+            yield ServerSentEvent(comment="credential revoked")

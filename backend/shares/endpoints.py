@@ -92,6 +92,7 @@ def revoke_share(share_id: ItemId, ctx: Ctx, user: CurrentUser) -> Response:
             raise not_found("share link")
         _owned_run(ctx, session, user, link.run_id)
         service.revoke(session, link)
+    ctx.revoked()  # the streams open with it end
     return Response(status_code=204)
 
 
