@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import datetime as dt
+from typing import Annotated
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Path, Response
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy.orm import Session
 
@@ -96,10 +97,15 @@ def revoke_share(share_id: ItemId, ctx: Ctx, user: CurrentUser) -> Response:
     return Response(status_code=204)
 
 
+ShareToken = Annotated[
+    str, Path(pattern=r"^gls_[A-Za-z0-9_-]{20,200}$", description="a share token (gls_…)")
+]
+
+
 @router.get("/share/{token}", response_model=SharedRun, responses=responses(404, 422))
-def resolve_share(token: str, ctx: Ctx) -> SharedRun:
+def resolve_share(token: ShareToken, ctx: Ctx) -> SharedRun:
     with ctx.db.read() as session:
-        principal = auth.authenticate(session, token) if token.startswith("gls_") else None
+        principal = auth.authenticate(session, token)
         if principal is None or principal.share is None:
             raise ApiError(404, "share link not found or revoked")
         run = session.get(Run, principal.share.run_id)

@@ -40,7 +40,33 @@ def finished_run(client: TestClient, db: Database, headers: dict[str, str]) -> i
 
 
 # ---------------------------------------------------------------------- tokens at rest
-def test_no_token_is_stored_in_plaintext(client, users, db, database_url) -> None:  # type: ignore[no-untyped-def]
+RUN_LENGTH = 8  # no run of this many characters of a secret may be stored
+
+
+def database_dump(database_url: str) -> str:
+    """Every stored value, as text: sqlite3's dump, or pg_dump's."""
+    if database_url.startswith("sqlite"):
+        with sqlite3.connect(make_url(database_url).database) as connection:
+            return "\n".join(connection.iterdump())
+    import subprocess
+
+    target = make_url(database_url).set(drivername="postgresql")
+    return subprocess.run(
+        ["pg_dump", "--data-only", target.render_as_string(hide_password=False)],
+        capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+
+
+def stored_runs_of(secret: str, dump: str, length: int = RUN_LENGTH) -> list[str]:
+    """The runs of `length` characters of `secret` that appear in `dump`."""
+    return [
+        secret[i : i + length]
+        for i in range(len(secret) - length + 1)
+        if secret[i : i + length] in dump
+    ]
+
+
+def test_no_part_of_a_token_is_stored(client, users, db, database_url) -> None:  # type: ignore[no-untyped-def]
     rid = create(client, users.ana)
     share = client.post(f"/api/runs/{rid}/shares", headers=users.ana).json()["token"]
     laptop = client.post("/api/tokens", json={"name": "laptop"}, headers=users.ana).json()["token"]
@@ -48,38 +74,46 @@ def test_no_token_is_stored_in_plaintext(client, users, db, database_url) -> Non
     for secret in secrets[:3] + [laptop]:  # every one of them works...
         assert client.get("/api/me", headers=users.bearer(secret)).status_code == 200
     assert client.get(f"/api/runs/{rid}", headers=users.bearer(share)).status_code == 200
-    # ...and none of them, nor any part of them, is anywhere in the database
-    if database_url.startswith("sqlite"):
-        with sqlite3.connect(make_url(database_url).database) as connection:
-            dump = "\n".join(connection.iterdump())
-    else:
-        import subprocess
-
-        dump = subprocess.run(
-            ["pg_dump", "--data-only", make_url(database_url).set(drivername="postgresql")
-             .render_as_string(hide_password=False)],
-            capture_output=True, text=True, check=True,
-        ).stdout  # fmt: skip
-    assert "gla_" not in dump and "gls_" not in dump
+    # ...and no 8 consecutive characters of any of them are anywhere in the database
+    dump = database_dump(database_url)
     for secret in secrets:
-        assert secret not in dump and secret[4:20] not in dump
+        assert stored_runs_of(secret, dump) == [], "a part of a secret is stored"
         assert hashlib.sha256(secret.encode()).hexdigest() in dump  # stored as its SHA-256
+    # the probe sees what it looks for: a stored secret's runs are all found
+    assert len(stored_runs_of(dump[1000:1040], dump)) == 40 - RUN_LENGTH + 1
     # a token that differs in its last character is refused
     almost = users.ana_token[:-1] + ("A" if users.ana_token[-1] != "A" else "B")
     assert client.get("/api/me", headers=users.bearer(almost)).status_code == 401
 
 
-def test_tokens_are_compared_in_constant_time() -> None:
-    from backend.auth import tokens
+def test_tokens_are_compared_in_constant_time(client, users, db, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Every authentication's decision is hmac.compare_digest's, on the full digests: with
+    compare_digest answering no, a valid token is refused; with it answering as itself, each
+    request compares once, the SHA-256 of the sent secret against the stored digest."""
+    import hmac
 
-    source = Path(tokens.__file__).read_text()
-    assert "hmac.compare_digest" in source  # the comparison of the full digest
-    digest = tokens.digest("gla_" + "a" * 40)
-    assert tokens.matches("gla_" + "a" * 40, digest)
-    assert not tokens.matches("gla_" + "a" * 39 + "b", digest)
+    rid = create(client, users.ana)
+    share = client.post(f"/api/runs/{rid}/shares", headers=users.ana).json()["token"]
+    real = hmac.compare_digest
+    calls: list[tuple[bytes, bytes]] = []
+
+    def recording(a, b):  # type: ignore[no-untyped-def]
+        calls.append((bytes(a), bytes(b)))
+        return real(a, b)
+
+    monkeypatch.setattr(hmac, "compare_digest", recording)
+    for secret, path in [(users.ana_token, "/api/me"), (share, f"/api/runs/{rid}")]:
+        calls.clear()
+        assert client.get(path, headers=users.bearer(secret)).status_code == 200
+        expected = hashlib.sha256(secret.encode()).hexdigest().encode()
+        assert calls == [(expected, expected)]
+    monkeypatch.setattr(hmac, "compare_digest", lambda a, b: False)
+    assert client.get("/api/me", headers=users.bearer(users.ana_token)).status_code == 401
+    assert client.get(f"/api/runs/{rid}", headers=users.bearer(share)).status_code == 401
+    monkeypatch.setattr(hmac, "compare_digest", real)
+    assert client.get("/api/me", headers=users.bearer(users.ana_token)).status_code == 200
 
 
-# ---------------------------------------------------------------------- share links
 def test_a_share_link_reads_exactly_one_run(client, users, db) -> None:  # type: ignore[no-untyped-def]
     rid = finished_run(client, db, users.ana)
     other = finished_run(client, db, users.ana)

@@ -1,6 +1,9 @@
-"""schemathesis against the OpenAPI schema, in process on a throwaway SQLite database: every
-operation, with the owner's token and with none, positive and negative inputs; no 500 and no
-status code, content type, header or body the schema does not document.
+"""schemathesis against the OpenAPI schema, in process on a throwaway database, SQLite and
+PostgreSQL (which refuses inputs SQLite takes, such as NUL characters): every operation, with
+the owner's token and with none, positive and negative inputs; no 500 and no status code,
+content type, header or body the schema does not document. No operation is skipped silently:
+each runs its positive examples, and only an operation with no input at all may have no
+negative ones.
 
 Bounded and deterministic: a fixed number of examples per operation, derandomized Hypothesis,
 no shrinking. The read-only operations go first on finished runs (an event stream of a live
@@ -24,6 +27,12 @@ from backend.auth import service as auth
 from backend.db import Database, database_for, upgrade
 from backend.runs import pipeline
 from backend.settings import Settings
+from tests.service.conftest import (
+    PG_SERVER,
+    create_pg_database,
+    drop_pg_database,
+    postgres_available,
+)
 from tests.service.factories import grow_history
 
 schemathesis = pytest.importorskip("schemathesis")
@@ -45,14 +54,13 @@ CHECKS = [
     response_schema_conformance,
     negative_data_rejection,
 ]
-EXAMPLES = 12  # per operation, generation mode and credential
+EXAMPLES = 20  # per operation, generation mode and credential
 RUN = {"preset": "planar-walk-1.25", "popsize": 4, "generations": 2, "duration": 0.3}
 ORDER = {"GET": 0, "POST": 1, "DELETE": 2}
 
 
 class Api:
-    def __init__(self, tmp: Path):
-        url = f"sqlite:///{tmp / 'gaitlab.sqlite'}"
+    def __init__(self, tmp: Path, url: str):
         upgrade(url)
         self.settings = Settings(
             _env_file=None,
@@ -85,15 +93,42 @@ class Api:
             pipeline.store_recording(session, self.run_id, 1, 1.0, document, kept=3)
 
 
-@pytest.fixture(scope="module")
-def api(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Api]:
-    served = Api(tmp_path_factory.mktemp("schemathesis"))
-    yield served
-    served.db.dispose()
+@pytest.fixture(
+    scope="module", params=["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)]
+)
+def api(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Api]:
+    tmp = tmp_path_factory.mktemp("schemathesis")
+    if request.param == "sqlite":
+        served = Api(tmp, f"sqlite:///{tmp / 'gaitlab.sqlite'}")
+        yield served
+        served.db.dispose()
+        return
+    if not postgres_available():
+        pytest.skip("PostgreSQL is not running on 127.0.0.1:5432")
+    name = create_pg_database()
+    try:
+        served = Api(tmp, PG_SERVER + name)
+        yield served
+        served.db.dispose()
+    finally:
+        drop_pg_database(name)
 
 
-def _explore(operation: Any, strategy: Any, headers: dict[str, str]) -> str | None:
-    """Run the examples; the first failure's report, or None."""
+def _has_input(operation: Any) -> bool:
+    return any(
+        len(list(group))
+        for group in (
+            operation.path_parameters,
+            operation.query,
+            operation.headers,
+            operation.body,
+        )
+    )
+
+
+def _explore(operation: Any, strategy: Any, headers: dict[str, str]) -> tuple[str | None, int]:
+    """Run the examples; the first failure's report (or None), and how many were sent."""
+    sent_count = 0
 
     @settings(
         max_examples=EXAMPLES,
@@ -105,22 +140,24 @@ def _explore(operation: Any, strategy: Any, headers: dict[str, str]) -> str | No
     )
     @given(case=strategy)
     def check(case: Any) -> None:
+        nonlocal sent_count
         sent = {k: v for k, v in (case.headers or {}).items() if k.lower() != "authorization"}
         case.headers = {**sent, **headers}
+        sent_count += 1
         case.call_and_validate(checks=CHECKS)
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             check()
-    except Unsatisfiable:  # no negative input exists for an operation without parameters
-        return None
+    except Unsatisfiable:  # no negative input exists: counted, and checked by the caller
+        return None, sent_count
     except (Exception, BaseExceptionGroup) as exc:  # a schemathesis failure report
-        return f"{operation.label}: {exc}"
-    return None
+        return f"{operation.label}: {exc}", sent_count
+    return None, sent_count
 
 
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(900)
 def test_every_operation_conforms_to_the_schema(api: Api) -> None:
     schema = schemathesis.openapi.from_asgi("/api/openapi.json", api.app)
     operations = sorted(
@@ -137,19 +174,32 @@ def test_every_operation_conforms_to_the_schema(api: Api) -> None:
     }
     credentials = {"owner": {"Authorization": f"Bearer {api.owner_token}"}, "none": {}}
     failures = []
-    explored = 0
+    sent: dict[tuple[str, str], int] = {}
     for operation in operations:
         names = {p.name for p in operation.path_parameters}
         for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
             for headers in credentials.values():
                 strategy = operation.as_strategy(generation_mode=mode)
-                failures.append(_explore(operation, strategy, headers))
-                explored += 1
+                failure, count = _explore(operation, strategy, headers)
+                failures.append(failure)
+                key = (operation.label, mode.value)
+                sent[key] = sent.get(key, 0) + count
         if names and names <= set(fixed):  # the seeded run's own resources, as its owner
             path = {name: fixed[name] for name in names}
             strategy = operation.as_strategy(path_parameters=path)
-            failures.append(_explore(operation, strategy, credentials["owner"]))
-            explored += 1
+            failure, count = _explore(operation, strategy, credentials["owner"])
+            failures.append(failure)
+            sent[(operation.label, "fixed")] = count
     found = [f for f in failures if f]
-    assert explored > 100
     assert not found, "\n\n".join(found)
+    # nothing skipped: every operation sent positive examples, and every one with an input
+    # sent negative ones too
+    unexplored = [
+        f"{operation.label} ({mode.value})"
+        for operation in operations
+        for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE)
+        if sent[(operation.label, mode.value)] == 0
+        and (mode is GenerationMode.POSITIVE or _has_input(operation))
+    ]
+    assert not unexplored, f"operations that sent no example: {unexplored}"
+    assert sum(sent.values()) >= len(operations) * EXAMPLES * 2
