@@ -17,7 +17,9 @@ print those messages.
 from __future__ import annotations
 
 import contextlib
+import os
 import time
+import weakref
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, cast
@@ -102,11 +104,16 @@ def _postgres_read_engine(url: str) -> Engine:
     return engine
 
 
+_databases: weakref.WeakSet[Database] = weakref.WeakSet()
+
+
 class Database:
     """The engines and session factories for one database URL."""
 
     def __init__(self, url: str, on_commit: Callable[[set[int]], None] | None = None):
         self.url = url
+        self.pid = os.getpid()  # the process whose connections the pools hold
+        _databases.add(self)
         self.is_sqlite = url.startswith("sqlite")
         if self.is_sqlite:
             self.engine = _sqlite_engine(
@@ -153,10 +160,23 @@ class Database:
                 session.rollback()
                 raise
 
-    def dispose(self) -> None:
-        self.engine.dispose()
+    def dispose(self, close: bool = True) -> None:
+        """Close the pooled connections; `close=False` only forgets them (in a forked child,
+        where they are the parent's: closing them would end the parent's sessions)."""
+        self.engine.dispose(close=close)
         if self.write_engine is not self.engine:
-            self.write_engine.dispose()
+            self.write_engine.dispose(close=close)
+
+
+def dispose_inherited() -> int:
+    """In a forked child: forget every pooled connection inherited from the parent, so that
+    this process opens its own and never uses or closes the parent's. Returns how many
+    databases were concerned."""
+    inherited = [d for d in list(_databases) if d.pid != os.getpid()]
+    for database in inherited:
+        database.dispose(close=False)
+        database.pid = os.getpid()
+    return len(inherited)
 
 
 def alembic_config(url: str):  # type: ignore[no-untyped-def]

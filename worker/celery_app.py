@@ -18,6 +18,7 @@ from celery.signals import (
     after_setup_logger,
     after_setup_task_logger,
     worker_init,
+    worker_process_init,
     worker_ready,
     worker_shutdown,
 )
@@ -150,13 +151,57 @@ def _warm_up(**_kwargs: object) -> None:
         log.warning("warm-up failed: %s: %s", type(exc).__name__, exc)
 
 
+def _prepare_for_threads() -> None:
+    """Import and create, in the worker's main thread, everything the watchdog thread would
+    otherwise import or create lazily: the database engines with their dialect and driver (a
+    first connection and the watchdog's own query) and the task queue's broker connection.
+
+    The pool forks replacement processes while that thread runs. A child forked while another
+    thread is in the middle of an import inherits that module's import lock held by a thread
+    it does not have, and blocks for ever on its first import of that module (its first
+    database use): one pool slot lost, and a warm shutdown that hangs on it."""
+    import datetime as dt
+
+    from backend.models import utcnow
+    from backend.runs import pipeline
+    from worker import tasks
+
+    database = tasks.db()
+    try:
+        for engine in {database.engine, database.write_engine}:
+            with engine.connect() as connection:
+                connection.exec_driver_sql("SELECT 1")
+        with database.read() as session:
+            pipeline.stale_runs(session, utcnow() - dt.timedelta(days=1))
+    except Exception as exc:  # the database is away: the watchdog's passes will say so
+        log.warning("could not reach the database before starting the watchdog: %s", exc)
+    celery = tasks.queue().celery
+    try:
+        with celery.connection_for_write() as connection:
+            connection.ensure_connection(max_retries=1)
+            celery.amqp.producer_pool  # noqa: B018  (created now, not in the thread)
+    except Exception as exc:
+        log.warning("could not reach the broker before starting the watchdog: %s", exc)
+
+
+@worker_process_init.connect
+def _forget_inherited_connections(**_kwargs: object) -> None:
+    """A new pool process holds its parent's pooled database connections: forget them (never
+    use or close them), so that it opens its own."""
+    from backend.db import dispose_inherited
+
+    dispose_inherited()
+
+
 @worker_ready.connect
 def _start_watchdog(sender: object = None, **_kwargs: object) -> None:
-    """Each worker process (the parent of the pool) runs a watchdog thread."""
+    """Each worker process (the parent of the pool) runs a watchdog thread, started once
+    everything it uses is imported and created (`_prepare_for_threads`)."""
     settings = get_settings()
     if settings.watchdog_interval_s > 0:
         from worker.tasks import Watchdog
 
+        _prepare_for_threads()
         watchdog = Watchdog(settings.watchdog_interval_s)
         watchdog.start()
         _watchdogs.append(watchdog)

@@ -11,6 +11,8 @@ waits are for conditions, with deadlines generous enough for a loaded machine.
 from __future__ import annotations
 
 import datetime as dt
+import os
+import signal
 import threading
 import time
 from collections.abc import Callable
@@ -265,3 +267,51 @@ def test_watchdog_gives_its_claim_back_while_the_broker_is_away(
     stack.worker()
     stack.wait_finished([run_id])
     stack.check_history(run_id, 2, 4)
+
+
+def pool_processes(worker: ServiceProcess) -> set[int]:
+    """The worker's pool processes (its process group, less the worker's main process)."""
+    return worker.pids() - {worker.pid}
+
+
+def test_pool_processes_killed_one_at_a_time_are_replaced_and_take_work(
+    make_stack: Callable[..., Stack],
+) -> None:
+    """kill -9 of single pool processes, one after another, from the moment the worker is
+    ready (when its watchdog thread starts and first opens the database): every replacement
+    the pool forks takes work within seconds (none hangs on a lock inherited from the parent),
+    the run completes with its history intact, and the worker then stops cleanly."""
+    kills = 8
+    stack = make_stack(stale_after_s=5, env={"GAITLAB_WATCHDOG_INTERVAL_S": "0.5"})
+    stack.start_api()
+    run_id = stack.client().submit({**SMALL, "generations": 200, "duration": 0.3})["id"]
+    (worker,) = stack.start_workers(1, concurrency=2)
+    seen = set(pool_processes(worker))
+    assert len(seen) == 2, seen
+    latencies = []
+    for _ in range(kills):
+        victim = min(pool_processes(worker))
+        os.kill(victim, signal.SIGKILL)
+        killed_at, started = utcnow(), time.monotonic()
+
+        def replacement_took_work(
+            seen: set[int] = seen, since: dt.datetime = killed_at
+        ) -> set[int]:
+            fresh = pool_processes(worker) - seen
+            return fresh & evaluators_since(stack, run_id, since) if fresh else set()
+
+        try:
+            took = wait_for(replacement_took_work, "the replacement to take work", 60, 0.05)
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}; pool {pool_processes(worker)}\n{stack.logs()}") from None
+        latencies.append(time.monotonic() - started)
+        seen |= pool_processes(worker) | took
+    print(f"replacement took work after {', '.join(f'{s:.1f}' for s in latencies)} s")
+    assert max(latencies) < 30, latencies
+    stack.client().cancel(run_id)
+    stack.wait_finished([run_id])
+    assert stack.run_row(run_id).state == "CANCELLED"
+    told = stack.told(run_id)
+    assert told == sorted(set(told)) == list(range(len(told)))  # none lost or told twice
+    worker.stop()  # a warm shutdown, within its deadline: no pool slot hangs it
+
