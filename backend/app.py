@@ -34,9 +34,7 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
     settings = settings or get_settings()
     db = db or database_for(settings)
     credentials = Credentials(database_check(db), settings.sse_credential_check_s)
-    listener = Listener(
-        settings.redis_url, settings.sse_poll_interval_s, on_revoked=credentials.announce
-    )
+    listener = Listener.for_settings(settings, on_revoked=credentials.announce)
     ctx = AppContext(
         settings=settings,
         db=db,
@@ -56,7 +54,7 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
             settings.token_create_limit, settings.redis_url, "tokens", settings.deployment
         ),
         credentials=credentials,
-        publisher=Publisher(settings.redis_url),
+        publisher=Publisher.for_settings(settings),
     )
 
     @contextlib.asynccontextmanager
@@ -91,7 +89,9 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
     api.include_router(shares_router)
     app.include_router(api)
 
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(
+        BodyLimit, max_bytes=settings.max_body_bytes, timeout_s=settings.request_body_timeout_s
+    )
     # after the body limit, so that its security headers are on the limit's refusals too
     dashboard.install(app, hsts=(settings.public_url or "").startswith("https://"))
     if settings.cors_origins:

@@ -204,7 +204,7 @@ def database_for(settings) -> Database:  # type: ignore[no-untyped-def]
     """The database of `settings`, publishing event wake-ups on Redis when one is configured."""
     from backend.events.bus import Publisher
 
-    publisher = Publisher(settings.redis_url)
+    publisher = Publisher.for_settings(settings)
     return Database(settings.database_url, on_commit=publisher.publish)
 
 

@@ -50,6 +50,8 @@ class Settings(BaseSettings):
     secret_key: str | None = None  # alternative proof that auth was configured on purpose
     cors_origins: list[str] = Field(default_factory=list)
     max_body_bytes: int = 1 << 20
+    # a request whose body pauses longer than this is answered 408 and let go
+    request_body_timeout_s: float = Field(default=30.0, gt=0)
     # what one user may create, in a moving window (whatever the number of their tokens);
     # held in Redis when redis_url is set (so it holds across API processes), else in the
     # process: runs (POST /api/runs and clones) and API tokens (POST /api/tokens)

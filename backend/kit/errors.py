@@ -124,6 +124,27 @@ def body(detail: str, errors: list[dict[str, str]] | None = None) -> dict[str, A
     return {"detail": detail, "errors": errors or []}
 
 
+def allowed_methods(request: Request) -> list[str] | None:
+    """Every method the OpenAPI schema gives the request's path (None for a path it does not
+    describe): Starlette's 405 names the methods of only one of the routes of a path."""
+    import re
+
+    app = request.app
+    table = getattr(app.state, "allowed_methods", None)
+    if table is None:
+        table = []
+        for template, operations in app.openapi().get("paths", {}).items():
+            pattern = re.sub(r"\\\{[^}]+\\\}", "[^/]+", re.escape(template))
+            names = sorted(m.upper() for m in operations if m != "parameters")
+            table.append((re.compile(f"^{pattern}$"), names))
+        app.state.allowed_methods = table
+    allowed: set[str] = set()
+    for compiled, methods in table:
+        if compiled.match(request.url.path):
+            allowed |= set(methods)
+    return sorted(allowed) or None
+
+
 def install(app: FastAPI) -> None:
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, _exc: Exception) -> JSONResponse:
@@ -155,7 +176,14 @@ def install(app: FastAPI) -> None:
         return JSONResponse(body(detail, errors), status_code=422)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        methods = allowed_methods(request) if exc.status_code == 405 else None
+        if methods:
+            return JSONResponse(
+                body(f"method not allowed; allowed: {', '.join(methods)}"),
+                status_code=405,
+                headers={"Allow": ", ".join(methods)},
+            )
         if exc.status_code == 400:  # only FastAPI's own "error parsing the body" (not UTF-8)
             reason = "could not be read as a JSON document"
             errors = [{"field": "body", "reason": reason}]

@@ -283,7 +283,10 @@ def list_recordings(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> Rec
 )
 def read_recording(
     run_id: RunId,
-    which: str,
+    which: Annotated[
+        str,
+        Path(pattern=r"^(latest|[0-9]{1,10})$", description="a generation index, or 'latest'"),
+    ],
     ctx: Ctx,
     principal: CurrentPrincipal,
     accept_encoding: Annotated[str, Header()] = "",

@@ -23,7 +23,12 @@ def _shown(value: str) -> str:
 
 
 class WarmStart(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    # exactly one of the three keys (the schema says so too)
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={"minProperties": 1, "maxProperties": 1},
+    )
 
     run_id: int | None = Field(
         default=None, ge=1, le=2**31 - 1, description="start from this run's best"
@@ -41,7 +46,7 @@ class WarmStart(BaseModel):
     @model_validator(mode="after")
     def _exactly_one(self) -> WarmStart:
         given = [v for v in (self.run_id, self.values, self.controller) if v is not None]
-        if len(given) != 1:
+        if len(given) != 1 or len(self.model_fields_set) != 1:
             raise ValueError("give exactly one of run_id, values or controller")
         if self.values is not None:
             if not self.values:
@@ -49,6 +54,8 @@ class WarmStart(BaseModel):
             for name in self.values:
                 if not PARAM_NAME.match(name):
                     raise ValueError(f"not a parameter name: {_shown(name)}")
+                if name not in PARAMETER_NAMES:
+                    raise ValueError(f"unknown parameter {_shown(name)} in values")
         return self
 
 
@@ -78,7 +85,7 @@ class RunOptions(BaseModel):
     time_budget_s: float | None = Field(default=None, gt=0.0, le=30 * 86400)
     tolfun: float | None = Field(default=None, ge=0.0, le=1e6)
     stagnation_generations: int | None = Field(default=None, ge=1, le=100_000)
-    free: list[str] | None = Field(default=None, max_length=1000)
+    free: list[str] | None = Field(default=None, min_length=1, max_length=1000)
     warm_start: WarmStart | None = None
 
     @field_validator("preset")
@@ -106,7 +113,9 @@ class RunOptions(BaseModel):
 
 
 class RunCreate(RunOptions):
-    preset: str = Field(description="a name from GET /api/presets")  # type: ignore[assignment]
+    preset: str = Field(  # type: ignore[assignment]
+        description="a name from GET /api/presets", json_schema_extra={"enum": list(PRESETS)}
+    )
 
 
 DEFAULTS: dict[str, Any] = {

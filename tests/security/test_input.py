@@ -324,3 +324,111 @@ def test_database_errors_do_not_carry_sql_parameters(db) -> None:  # type: ignor
             )
         assert "0123456789abcdef-secret" not in str(caught.value)
         assert "no_such_column" in str(caught.value)
+
+
+# ---------------------------------------------------------------------- smaller points
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-le", "utf-32"])
+def test_a_body_that_is_not_utf8_gets_a_422(client, users, db, settings, encoding) -> None:  # type: ignore[no-untyped-def]
+    """Python's JSON parser reads UTF-16 and UTF-32 too; the API takes UTF-8 only."""
+    body = json.dumps(SMALL_RUN).encode(encoding)
+    response = client.post(
+        "/api/runs", content=body, headers={**users.ana, "content-type": "application/json"}
+    )
+    assert response.status_code == 422, response.text
+    assert response.json()["errors"][0]["field"] == "body"
+    assert_nothing_queued(db, settings)
+
+
+def test_unknown_warm_start_values_are_refused_naming_the_first(
+    client, users, db, settings
+) -> None:  # type: ignore[no-untyped-def]
+    values = {"p_SOL": 0.01, "no_such_gain": 1.0, "another_unknown": 2.0}
+    response = client.post(
+        "/api/runs", json={**SMALL_RUN, "warm_start": {"values": values}}, headers=users.ana
+    )
+    assert response.status_code == 422, response.text
+    (error,) = response.json()["errors"]
+    assert error["field"].startswith("warm_start")
+    assert "no_such_gain" in error["reason"] and "another_unknown" not in error["reason"]
+    assert_nothing_queued(db, settings)
+
+
+def test_a_405_names_every_method_the_path_allows(client, users) -> None:  # type: ignore[no-untyped-def]
+    for method, path, allowed in [
+        ("DELETE", "/api/runs", {"GET", "POST"}),
+        ("PUT", "/api/tokens", {"GET", "POST"}),
+        ("POST", "/api/runs/1", {"GET"}),
+        ("GET", "/api/tokens/1", {"DELETE"}),
+    ]:
+        response = client.request(method, path, headers=users.ana)
+        assert response.status_code == 405, (method, path)
+        assert {m.strip() for m in response.headers["allow"].split(",")} == allowed, path
+        assert response.json()["errors"] == []
+
+
+def test_the_schema_declares_what_the_server_enforces(client) -> None:  # type: ignore[no-untyped-def]
+    from backend.presets import PRESETS
+
+    schema = client.get("/api/openapi.json").json()
+    components = schema["components"]["schemas"]
+    create_body = components["RunCreate"]["properties"]
+    assert create_body["preset"]["enum"] == list(PRESETS)
+    free = next(s for s in create_body["free"]["anyOf"] if s.get("type") == "array")
+    assert free["minItems"] == 1
+    warm = components["WarmStart"]
+    assert warm["minProperties"] == 1 and warm["maxProperties"] == 1
+    recording = schema["paths"]["/api/runs/{run_id}/recordings/{which}"]["get"]
+    (which,) = [p for p in recording["parameters"] if p["name"] == "which"]
+    assert which["schema"]["pattern"] == r"^(latest|[0-9]{1,10})$"
+
+
+def test_a_request_body_that_stalls_is_given_up(settings, db) -> None:  # type: ignore[no-untyped-def]
+    """A client that sends its headers and then part of a body (or nothing) holds a request
+    open: past `request_body_timeout_s` without a byte, the API answers and lets go."""
+    import asyncio
+    import concurrent.futures
+    import time
+
+    app = create_app(settings.model_copy(update={"request_body_timeout_s": 1.0}), db)
+    sent: list[dict[str, Any]] = []
+
+    async def call() -> float:
+        first = True
+
+        async def receive() -> dict[str, Any]:
+            nonlocal first
+            if first:
+                first = False
+                return {"type": "http.request", "body": b'{"preset": ', "more_body": True}
+            await asyncio.sleep(3600)  # the rest never comes
+            raise AssertionError("unreachable")
+
+        async def send(message: dict[str, Any]) -> None:
+            sent.append(message)
+
+        scope = {
+            "type": "http",
+            "asgi": {"version": "3.0"},
+            "http_version": "1.1",
+            "method": "POST",
+            "scheme": "http",
+            "path": "/api/runs",
+            "raw_path": b"/api/runs",
+            "query_string": b"",
+            "root_path": "",
+            "headers": [(b"content-type", b"application/json"), (b"host", b"test")],
+            "client": ("127.0.0.1", 1),
+            "server": ("test", 80),
+            "state": {},
+        }
+        started = time.monotonic()
+        await asyncio.wait_for(app(scope, receive, send), 30)
+        return time.monotonic() - started
+
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        took = pool.submit(asyncio.run, call()).result()
+    assert took < 10
+    start = next(m for m in sent if m["type"] == "http.response.start")
+    assert start["status"] == 408
+    body = b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body")
+    assert json.loads(body)["errors"][0]["field"] == "body"

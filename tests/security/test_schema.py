@@ -57,6 +57,7 @@ CHECKS = [
 EXAMPLES = 20  # per operation, generation mode and credential
 RUN = {"preset": "planar-walk-1.25", "popsize": 4, "generations": 2, "duration": 0.3}
 ORDER = {"GET": 0, "POST": 1, "DELETE": 2}
+WARNINGS: list[str] = []  # what schemathesis or Hypothesis warned about while exploring
 
 
 class Api:
@@ -147,9 +148,14 @@ def _explore(operation: Any, strategy: Any, headers: dict[str, str]) -> tuple[st
         case.call_and_validate(checks=CHECKS)
 
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             check()
+        WARNINGS.extend(
+            f"{operation.label}: {w.category.__name__}: {w.message}"
+            for w in caught
+            if "schemathesis" in w.filename or "hypothesis" in w.filename
+        )
     except Unsatisfiable:  # no negative input exists: counted, and checked by the caller
         return None, sent_count
     except (Exception, BaseExceptionGroup) as exc:  # a schemathesis failure report
@@ -173,6 +179,7 @@ def test_every_operation_conforms_to_the_schema(api: Api) -> None:
         "name": "walk-1.25",  # a controller of the library
     }
     credentials = {"owner": {"Authorization": f"Bearer {api.owner_token}"}, "none": {}}
+    WARNINGS.clear()
     failures = []
     sent: dict[tuple[str, str], int] = {}
     for operation in operations:
@@ -192,6 +199,7 @@ def test_every_operation_conforms_to_the_schema(api: Api) -> None:
             sent[(operation.label, "fixed")] = count
     found = [f for f in failures if f]
     assert not found, "\n\n".join(found)
+    assert not WARNINGS, "\n".join(sorted(set(WARNINGS)))
     # nothing skipped: every operation sent positive examples, and every one with an input
     # sent negative ones too
     unexplored = [

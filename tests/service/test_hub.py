@@ -8,6 +8,8 @@ import concurrent.futures
 import json
 from typing import Any
 
+import pytest
+
 from backend.events.bus import Listener
 from backend.events.hub import PING, Hub, StreamEvent, _encode, database_fetch
 from backend.models import Run
@@ -218,3 +220,41 @@ def test_closing_the_hub_ends_every_stream_with_what_was_stored() -> None:
     ended, resumed = run_async(main())
     assert all(seqs == [1, 2, 3, 4, 5] for seqs in ended)
     assert resumed == [6, 7]
+
+
+@pytest.mark.redis
+def test_wake_ups_stay_within_their_redis_database_and_deployment() -> None:
+    """Redis pub/sub channels ignore database numbers: two deployments on one Redis server (other
+    databases, or the same one under another GAITLAB_DEPLOYMENT) do not wake each other's
+    streams."""
+    import redis
+
+    from backend.events.bus import Listener, Publisher
+    from backend.settings import Settings
+
+    base = "redis://127.0.0.1:6379/"
+    try:
+        redis.Redis.from_url(base + "15").ping()
+    except redis.RedisError:
+        pytest.skip("Redis is not running on 127.0.0.1:6379")
+
+    def settings(db: int, deployment: str = "gaitlab") -> Settings:
+        return Settings(_env_file=None, redis_url=f"{base}{db}", deployment=deployment)
+
+    async def woken(listener_settings: Settings, publisher_settings: Settings) -> bool:
+        listener = Listener.for_settings(listener_settings)
+        await listener.start()
+        try:
+            await asyncio.sleep(0.5)  # subscribed
+            waiting = asyncio.ensure_future(listener.wait(7, timeout_s=3.0))
+            await asyncio.sleep(0.2)
+            started = asyncio.get_running_loop().time()
+            await asyncio.to_thread(Publisher.for_settings(publisher_settings).publish, [7])
+            await waiting
+            return asyncio.get_running_loop().time() - started < 2.0
+        finally:
+            await listener.stop()
+
+    assert run_async(woken(settings(15), settings(15)))  # the probe sees a wake-up
+    assert not run_async(woken(settings(15), settings(14)))
+    assert not run_async(woken(settings(15), settings(15, "other")))
