@@ -315,3 +315,44 @@ def test_pool_processes_killed_one_at_a_time_are_replaced_and_take_work(
     assert told == sorted(set(told)) == list(range(len(told)))  # none lost or told twice
     worker.stop()  # a warm shutdown, within its deadline: no pool slot hangs it
 
+
+def test_revocation_closes_live_streams(stack: Stack) -> None:
+    """A share link and an API token revoked while their event streams follow a live run: each
+    stream ends within seconds (the run goes on), and reopening it gets 401."""
+    import httpx
+
+    stack.up(workers=1)
+    client = stack.client()
+    run_id = client.submit({**SMALL, "generations": 200, "duration": 0.3})["id"]
+    share = client.share(run_id)
+    admin = {"Authorization": f"Bearer {stack.token}"}
+    laptop = httpx.post(f"{stack.api_url}/api/tokens", json={"name": "laptop"}, headers=admin)
+    laptop.raise_for_status()
+    wait_for(lambda: told_at_least(stack, run_id, 1), "a generation told", 120)
+
+    def revoke_share() -> None:
+        httpx.delete(f"{stack.api_url}/api/shares/{share['id']}", headers=admin).raise_for_status()
+
+    def revoke_token() -> None:
+        token_id = laptop.json()["id"]
+        httpx.delete(f"{stack.api_url}/api/tokens/{token_id}", headers=admin).raise_for_status()
+
+    closes = []
+    for secret, revoke in [(share["token"], revoke_share), (laptop.json()["token"], revoke_token)]:
+        url = f"{stack.api_url}/api/runs/{run_id}/events"
+        headers = {"Authorization": f"Bearer {secret}"}
+        revoked_at = None
+        with httpx.stream("GET", url, headers=headers, timeout=60) as response:
+            assert response.status_code == 200
+            for line in response.iter_lines():
+                if line.startswith("id: ") and revoked_at is None:
+                    revoke()
+                    revoked_at = time.monotonic()
+        assert revoked_at is not None
+        closes.append(time.monotonic() - revoked_at)
+        assert httpx.get(url, headers=headers, timeout=10).status_code == 401
+    print(f"streams closed {', '.join(f'{s:.2f}' for s in closes)} s after the revocation")
+    assert max(closes) < 5, closes
+    assert stack.run_row(run_id).state == "RUNNING"
+    client.cancel(run_id)
+    stack.wait_finished([run_id])
