@@ -117,6 +117,10 @@ class RunService:
         with self.db.write() as session:
             self._check_active_runs(session, user)
             stored = config.model_dump(mode="json")
+            if stored.get("warm_start"):  # its one key, as it was given
+                stored["warm_start"] = config.warm_start.model_dump(  # type: ignore[union-attr]
+                    mode="json", exclude_none=True
+                )
             stored["start_values"] = start_values
             run = Run(
                 name=config.name,
@@ -191,6 +195,8 @@ class RunService:
             if source is None or not user_may_read(user, source, self.visibility):
                 raise not_found()
             base = {k: v for k, v in source.config.items() if k != "start_values"}
+        if isinstance(base.get("warm_start"), dict):  # stored with its unset keys as null
+            base["warm_start"] = {k: v for k, v in base["warm_start"].items() if v is not None}
         delta = changes.model_dump(exclude_unset=True)
         if "preset" in delta and delta["preset"] != base["preset"]:
             for key in SIM_FIELDS:  # the new preset's own values unless changed too

@@ -283,8 +283,8 @@ def test_warm_start_from_another_run(client, users, db) -> None:  # type: ignore
     grow_history(db, source, 1)
     run = create(client, users.ana, warm_start={"run_id": source})
     assert run["config"]["start_values"] == {"a": 1.0}
-    run = create(client, users.ana, warm_start={"values": {"a": 2.5}})
-    assert run["config"]["start_values"] == {"a": 2.5}
+    run = create(client, users.ana, warm_start={"values": {"p_SOL": 0.025}})
+    assert run["config"]["start_values"] == {"p_SOL": 0.025}
 
 
 def test_generations_since_and_downsampled(client, users, db) -> None:  # type: ignore[no-untyped-def]
