@@ -3,7 +3,7 @@ UV ?= $(shell command -v uv 2>/dev/null || echo .venv/bin/uv)
 PY := .venv/bin/python
 export PATH := $(CURDIR)/.venv/bin:$(PATH)
 
-.PHONY: help install browser run test test-fast lint format bench clean
+.PHONY: help install browser run test test-fast lint format bench mutants clean
 
 help:
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -42,6 +42,17 @@ bench: ## print the speed ratios (simulation, optimizer, service)
 	.venv/bin/python -m bench.service_throughput
 	.venv/bin/python -m bench.service_api
 	.venv/bin/python -m bench.gaits
+
+MUTATED := worker/sim/muscles.py,worker/sim/metabolics.py,worker/sim/objective.py
+MUTANT_TESTS := tests/sim/test_table.py tests/sim/test_equations.py tests/sim/test_objective.py \
+	tests/sim/test_metabolics.py tests/sim/test_muscles.py
+mutants: ## mutation testing of the muscle, metabolic and objective equations (long; not in CI)
+	rm -f .mutmut-cache
+	-.venv/bin/mutmut run --paths-to-mutate $(MUTATED) --tests-dir tests/sim --no-progress \
+		--runner "env NUMBA_DISABLE_JIT=1 .venv/bin/python -m pytest -x -q -p no:cacheprovider \
+		-p no:schemathesis -p no:hypothesispytest -p no:playwright -p no:anyio -p no:base_url \
+		$(MUTANT_TESTS)"
+	.venv/bin/mutmut results
 
 clean:
 	rm -rf .venv .pytest_cache .ruff_cache .mypy_cache var

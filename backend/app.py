@@ -12,8 +12,9 @@ from backend import dashboard, health
 from backend.auth.endpoints import router as auth_router
 from backend.catalogue.endpoints import router as catalogue_router
 from backend.db import Database, database_for
-from backend.events.bus import Listener
+from backend.events.bus import Listener, Publisher
 from backend.events.hub import Hub, database_fetch
+from backend.events.revocations import Credentials, database_check
 from backend.kit import errors, redact
 from backend.kit.context import AppContext
 from backend.kit.limits import BodyLimit
@@ -33,7 +34,8 @@ run, a share token (`gls_…`). Errors are `{"detail": …, "errors": [{"field",
 def create_app(settings: Settings | None = None, db: Database | None = None) -> FastAPI:
     settings = settings or get_settings()
     db = db or database_for(settings)
-    listener = Listener(settings.redis_url, settings.sse_poll_interval_s)
+    credentials = Credentials(database_check(db), settings.sse_credential_check_s)
+    listener = Listener.for_settings(settings, on_revoked=credentials.announce)
     ctx = AppContext(
         settings=settings,
         db=db,
@@ -46,17 +48,26 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
             poll_interval_s=listener.poll_interval_s,
             ping_interval_s=settings.sse_ping_interval_s,
         ),
-        run_limiter=limiter_for(settings.run_create_limit, settings.redis_url),
+        run_limiter=limiter_for(
+            settings.run_create_limit, settings.redis_url, "runs", settings.deployment
+        ),
+        token_limiter=limiter_for(
+            settings.token_create_limit, settings.redis_url, "tokens", settings.deployment
+        ),
+        credentials=credentials,
+        publisher=Publisher.for_settings(settings),
     )
 
     @contextlib.asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         redact.install(handlers=True)  # the server has configured its logging by now
         await ctx.listener.start()
+        await ctx.credentials.start()
         try:
             yield
         finally:
             await ctx.hub.stop()
+            await ctx.credentials.stop()
             await ctx.listener.stop()
 
     app = FastAPI(
@@ -80,7 +91,9 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
     api.include_router(shares_router)
     app.include_router(api)
 
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(
+        BodyLimit, max_bytes=settings.max_body_bytes, timeout_s=settings.request_body_timeout_s
+    )
     # after the body limit, so that its security headers are on the limit's refusals too
     dashboard.install(app, hsts=(settings.public_url or "").startswith("https://"))
     if settings.cors_origins:

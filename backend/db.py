@@ -9,13 +9,17 @@ statement still sees what was committed when it started (as under READ COMMITTED
 connection before use only when it sat idle for a while (a server restart is still noticed, a
 busy API does not pay a round trip per checkout). On both, the read pool keeps as many
 connections as the API has threads to use them, so a burst of requests neither waits for a
-connection nor opens and closes overflow ones.
+connection nor opens and closes overflow ones. No engine puts a statement's bound values in
+its error messages (`hide_parameters`): they include token lookups and digests, and error logs
+print those messages.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import time
+import weakref
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, cast
@@ -47,7 +51,12 @@ def _sqlite_engine(url: str, begin: str, **pool: int) -> Engine:
     parsed = make_url(url)
     if parsed.database and parsed.database != ":memory:":
         Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
-    engine = create_engine(url, connect_args={"timeout": 60, "check_same_thread": False}, **pool)
+    engine = create_engine(
+        url,
+        connect_args={"timeout": 60, "check_same_thread": False},
+        hide_parameters=True,
+        **pool,
+    )
 
     @event.listens_for(engine, "connect")
     def _connect(dbapi_connection, _record):  # type: ignore[no-untyped-def]
@@ -70,6 +79,7 @@ def _postgres_read_engine(url: str) -> Engine:
     engine = create_engine(
         url,
         isolation_level="AUTOCOMMIT",
+        hide_parameters=True,
         pool_size=READ_POOL_SIZE,
         max_overflow=READ_POOL_OVERFLOW,
         pool_recycle=1800,
@@ -94,11 +104,16 @@ def _postgres_read_engine(url: str) -> Engine:
     return engine
 
 
+_databases: weakref.WeakSet[Database] = weakref.WeakSet()
+
+
 class Database:
     """The engines and session factories for one database URL."""
 
     def __init__(self, url: str, on_commit: Callable[[set[int]], None] | None = None):
         self.url = url
+        self.pid = os.getpid()  # the process whose connections the pools hold
+        _databases.add(self)
         self.is_sqlite = url.startswith("sqlite")
         if self.is_sqlite:
             self.engine = _sqlite_engine(
@@ -107,7 +122,7 @@ class Database:
             self.write_engine = _sqlite_engine(url, "BEGIN IMMEDIATE")
         else:
             self.write_engine = create_engine(
-                url, pool_pre_ping=True, pool_size=10, max_overflow=20
+                url, pool_pre_ping=True, pool_size=10, max_overflow=20, hide_parameters=True
             )
             self.engine = _postgres_read_engine(url)
         self._read = sessionmaker(self.engine, expire_on_commit=False, autoflush=False)
@@ -145,10 +160,23 @@ class Database:
                 session.rollback()
                 raise
 
-    def dispose(self) -> None:
-        self.engine.dispose()
+    def dispose(self, close: bool = True) -> None:
+        """Close the pooled connections; `close=False` only forgets them (in a forked child,
+        where they are the parent's: closing them would end the parent's sessions)."""
+        self.engine.dispose(close=close)
         if self.write_engine is not self.engine:
-            self.write_engine.dispose()
+            self.write_engine.dispose(close=close)
+
+
+def dispose_inherited() -> int:
+    """In a forked child: forget every pooled connection inherited from the parent, so that
+    this process opens its own and never uses or closes the parent's. Returns how many
+    databases were concerned."""
+    inherited = [d for d in list(_databases) if d.pid != os.getpid()]
+    for database in inherited:
+        database.dispose(close=False)
+        database.pid = os.getpid()
+    return len(inherited)
 
 
 def alembic_config(url: str):  # type: ignore[no-untyped-def]
@@ -176,7 +204,7 @@ def database_for(settings) -> Database:  # type: ignore[no-untyped-def]
     """The database of `settings`, publishing event wake-ups on Redis when one is configured."""
     from backend.events.bus import Publisher
 
-    publisher = Publisher(settings.redis_url)
+    publisher = Publisher.for_settings(settings)
     return Database(settings.database_url, on_commit=publisher.publish)
 
 

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import datetime as dt
+import logging
 from dataclasses import dataclass
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.auth import tokens
 from backend.models import ApiToken, Run, ShareLink, User, utcnow
 
+log = logging.getLogger(__name__)
 LAST_USED_RESOLUTION = dt.timedelta(minutes=1)
 
 
@@ -81,7 +83,9 @@ def issue_token(
 def ensure_admin(session: Session, name: str = "admin", token: str | None = None) -> str | None:
     """Make sure an admin exists; returns a new token for it, or None when nothing was needed.
 
-    With `token` (GAITLAB_ADMIN_TOKEN) that exact token is made valid for the admin.
+    With `token` (GAITLAB_ADMIN_TOKEN) that exact token is made valid for the admin, unless it
+    was revoked: a revoked token stays revoked (`gaitlab migrate` runs on every start, and must
+    not bring back a token an admin revoked); the operator sets a new value instead.
     """
     admin = session.scalar(select(User).where(User.name == name))
     if admin is None:
@@ -93,7 +97,8 @@ def ensure_admin(session: Session, name: str = "admin", token: str | None = None
             select(ApiToken).where(ApiToken.lookup == tokens.lookup_key(token))
         )
         if existing is not None and tokens.matches(token, existing.digest):
-            existing.revoked_at = None
+            if existing.revoked_at is not None:
+                log.warning("GAITLAB_ADMIN_TOKEN was revoked and stays revoked: set a new value")
             return None
         issue_token(session, admin, "GAITLAB_ADMIN_TOKEN", token=token)
         return token
@@ -122,6 +127,20 @@ def touch_token(session: Session, token_id: int) -> None:
     row = session.get(ApiToken, token_id)
     if row is not None:
         row.last_used_at = utcnow()
+
+
+def count_active_tokens(session: Session, user: User) -> int:
+    """The user's tokens that are not revoked, counted with the user's row locked (PostgreSQL;
+    SQLite serializes writers), so that concurrent creations see each other."""
+    session.execute(select(User.id).where(User.id == user.id).with_for_update())
+    return int(
+        session.scalar(
+            select(func.count())
+            .select_from(ApiToken)
+            .where(ApiToken.user_id == user.id, ApiToken.revoked_at.is_(None))
+        )
+        or 0
+    )
 
 
 def list_tokens(session: Session, user: User) -> list[ApiToken]:

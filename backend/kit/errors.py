@@ -29,9 +29,10 @@ DESCRIPTIONS = {
     401: "missing, invalid or revoked credential",
     403: "not allowed (a share token, or not the run's owner or an admin)",
     404: "not found (also a run the credential may not read)",
-    409: "the run's state forbids the action",
+    409: "the run's state forbids the action, or a cap is reached (runs queued or running, "
+    "tokens held)",
     422: "invalid input: a field, a query parameter, or a body over the size limit",
-    429: "too many runs created with this token; retry after Retry-After seconds",
+    429: "too many created by this user (runs, tokens); retry after Retry-After seconds",
 }
 
 
@@ -53,7 +54,7 @@ def responses(*codes: int, as_json: bool = False) -> dict[int | str, dict[str, A
         if code == 429:
             entry["headers"] = {
                 "Retry-After": {
-                    "description": "seconds until a run can be created again",
+                    "description": "seconds until one can be created again",
                     "required": True,
                     "schema": {"type": "integer", "minimum": 1},
                 }
@@ -123,7 +124,39 @@ def body(detail: str, errors: list[dict[str, str]] | None = None) -> dict[str, A
     return {"detail": detail, "errors": errors or []}
 
 
+def allowed_methods(request: Request) -> list[str] | None:
+    """Every method the OpenAPI schema gives the request's path (None for a path it does not
+    describe): Starlette's 405 names the methods of only one of the routes of a path."""
+    import re
+
+    app = request.app
+    table = getattr(app.state, "allowed_methods", None)
+    if table is None:
+        table = []
+        for template, operations in app.openapi().get("paths", {}).items():
+            pattern = re.sub(r"\\\{[^}]+\\\}", "[^/]+", re.escape(template))
+            names = sorted(m.upper() for m in operations if m != "parameters")
+            table.append((re.compile(f"^{pattern}$"), names))
+        app.state.allowed_methods = table
+    allowed: set[str] = set()
+    for compiled, methods in table:
+        if compiled.match(request.url.path):
+            allowed |= set(methods)
+    return sorted(allowed) or None
+
+
 def install(app: FastAPI) -> None:
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, _exc: Exception) -> JSONResponse:
+        """A failure no handler expected: still the JSON error body and the security headers
+        (this answer is made outside the middleware that adds them), never the exception's
+        text; the server logs the traceback."""
+        from backend.dashboard import API_HEADERS, PAGE_HEADERS
+
+        api = request.url.path.startswith("/api/")
+        headers = dict(API_HEADERS if api else PAGE_HEADERS)
+        return JSONResponse(body("internal server error"), status_code=500, headers=headers)
+
     @app.exception_handler(ApiError)
     async def _api_error(_request: Request, exc: ApiError) -> JSONResponse:
         return JSONResponse(
@@ -143,7 +176,14 @@ def install(app: FastAPI) -> None:
         return JSONResponse(body(detail, errors), status_code=422)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        methods = allowed_methods(request) if exc.status_code == 405 else None
+        if methods:
+            return JSONResponse(
+                body(f"method not allowed; allowed: {', '.join(methods)}"),
+                status_code=405,
+                headers={"Allow": ", ".join(methods)},
+            )
         if exc.status_code == 400:  # only FastAPI's own "error parsing the body" (not UTF-8)
             reason = "could not be read as a JSON document"
             errors = [{"field": "body", "reason": reason}]

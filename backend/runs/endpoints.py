@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import gzip
 import io
 import json
@@ -18,6 +19,7 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 
 from backend.kit.deps import Ctx, CurrentPrincipal, CurrentUser, RunId, take_run_slot
 from backend.kit.errors import MAX_ID, READ, USER, invalid, not_found, responses
+from backend.kit.text import Text
 from backend.models import Run
 from backend.runs import repository
 from backend.runs.schemas import (
@@ -37,12 +39,17 @@ from backend.runs.state import Action, RunState
 router = APIRouter(tags=["runs"])
 
 DECIMAL = re.compile(r"[0-9]{1,10}")
-CREATE = responses(401, 403, 422, 429)
+CREATE = responses(401, 403, 404, 409, 422, 429)
 ACT = responses(401, 403, 404, 409, 422)
 
 
 def _service(ctx: Ctx) -> RunService:
-    return RunService(ctx.db, ctx.queue, visibility=ctx.settings.run_visibility)
+    return RunService(
+        ctx.db,
+        ctx.queue,
+        visibility=ctx.settings.run_visibility,
+        max_active_runs=ctx.settings.max_active_runs,
+    )
 
 
 def readable_run(ctx: Ctx, principal: CurrentPrincipal, run_id: int) -> Run:
@@ -56,9 +63,9 @@ def readable_run(ctx: Ctx, principal: CurrentPrincipal, run_id: int) -> Run:
 
 
 @router.post("/runs", status_code=201, response_model=RunOut, responses=CREATE)
-def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser, principal: CurrentPrincipal) -> RunOut:
-    take_run_slot(ctx, principal)
-    return run_out(_service(ctx).create(user, body))
+def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser) -> RunOut:
+    admit = functools.partial(take_run_slot, ctx, user)
+    return run_out(_service(ctx).create(user, body, admit=admit))
 
 
 @router.get("/runs", response_model=RunList, responses=USER)
@@ -66,8 +73,8 @@ def list_runs(
     ctx: Ctx,
     user: CurrentUser,
     state: Annotated[list[RunState] | None, Query()] = None,
-    preset: str | None = None,
-    owner: Annotated[str | None, Query(description="a user name, or 'me'")] = None,
+    preset: Annotated[Text | None, Query(max_length=200)] = None,
+    owner: Annotated[Text | None, Query(max_length=200, description="a user name, or 'me'")] = None,
     sort: Literal[
         "created_at",
         "-created_at",
@@ -143,17 +150,16 @@ def cancel_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> RunOut:
     "/runs/{run_id}/clone",
     status_code=201,
     response_model=RunOut,
-    responses=responses(401, 403, 404, 422, 429),
+    responses=responses(401, 403, 404, 409, 422, 429),
 )
 def clone_run(
     run_id: RunId,
     ctx: Ctx,
     user: CurrentUser,
-    principal: CurrentPrincipal,
     changes: RunOptions | None = None,
 ) -> RunOut:
-    take_run_slot(ctx, principal)
-    return run_out(_service(ctx).clone(user, run_id, changes or RunOptions()))
+    admit = functools.partial(take_run_slot, ctx, user)
+    return run_out(_service(ctx).clone(user, run_id, changes or RunOptions(), admit=admit))
 
 
 class _HistoryCache:
@@ -277,7 +283,10 @@ def list_recordings(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> Rec
 )
 def read_recording(
     run_id: RunId,
-    which: str,
+    which: Annotated[
+        str,
+        Path(pattern=r"^(latest|[0-9]{1,10})$", description="a generation index, or 'latest'"),
+    ],
     ctx: Ctx,
     principal: CurrentPrincipal,
     accept_encoding: Annotated[str, Header()] = "",
@@ -406,6 +415,7 @@ async def run_events(
     request: Request,
     ctx: Ctx,
     _run: Annotated[Run, Depends(_readable)],  # checked before the stream starts
+    principal: CurrentPrincipal,
     last_event_id_header: Annotated[str | None, Header(alias="Last-Event-ID")] = None,
     last_event_id: Annotated[int | None, Query(ge=0, le=MAX_ID)] = None,
 ) -> AsyncIterator[ServerSentEvent]:
@@ -414,10 +424,16 @@ async def run_events(
     if DECIMAL.fullmatch(header) and int(header) <= MAX_ID:  # anything else: from the start
         after = max(after, int(header))
     yield ServerSentEvent(comment="connected", retry=3000)
-    async for event in ctx.hub.watch(run_id, after):
-        if event is None:  # idle for the ping interval
-            if await request.is_disconnected():
-                return
-            yield ServerSentEvent(comment="ping")
-            continue
-        yield ServerSentEvent(id=str(event.seq), event=event.kind, raw_data=event.data)
+    share_id = principal.share.id if principal.share is not None else None
+    # the credential is re-checked while the stream is open: revoked, the stream ends (and a
+    # reconnection gets 401)
+    with ctx.credentials.watch(principal.token_id, share_id) as revoked:
+        async for event in ctx.hub.watch(run_id, after, stop=revoked):
+            if event is None:  # idle for the ping interval
+                if await request.is_disconnected():
+                    return
+                yield ServerSentEvent(comment="ping")
+                continue
+            yield ServerSentEvent(id=str(event.seq), event=event.kind, raw_data=event.data)
+        if revoked.is_set():
+            yield ServerSentEvent(comment="credential revoked")

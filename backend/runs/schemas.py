@@ -9,6 +9,7 @@ from typing import Annotated, Any
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic.json_schema import WithJsonSchema
 
+from backend.kit.text import Text
 from catalogue import (
     EFFORTS,
     GAITS,
@@ -71,7 +72,12 @@ def _ranged(name: str, description: str | None = None) -> Any:
 
 
 class WarmStart(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    # exactly one of the three keys (the schema says so too)
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={"minProperties": 1, "maxProperties": 1},
+    )
 
     run_id: int | None = Field(
         default=None, ge=1, le=2**31 - 1, description="start from this run's best"
@@ -89,7 +95,7 @@ class WarmStart(BaseModel):
     @model_validator(mode="after")
     def _exactly_one(self) -> WarmStart:
         given = [v for v in (self.run_id, self.values, self.controller) if v is not None]
-        if len(given) != 1:
+        if len(given) != 1 or len(self.model_fields_set) != 1:
             raise ValueError("give exactly one of run_id, values or controller")
         if self.values is not None:
             if not self.values:
@@ -97,6 +103,8 @@ class WarmStart(BaseModel):
             for name in self.values:
                 if not PARAM_NAME.match(name):
                     raise ValueError(f"not a parameter name: {_shown(name)}")
+                if name not in PARAMETER_NAMES:
+                    raise ValueError(f"unknown parameter {_shown(name)} in values")
         return self
 
 
@@ -106,8 +114,8 @@ class RunOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    name: str | None = Field(default=None, max_length=200)
-    preset: str | None = None
+    name: Text | None = Field(default=None, max_length=200)
+    preset: Text | None = None
     # the ranges are the catalogue's (GET /api/catalogue serves them to the dashboard's form)
     target_speed: float | None = _ranged(
         "target_speed", "m/s; each gait takes its own range (GET /api/catalogue)"
@@ -124,7 +132,7 @@ class RunOptions(BaseModel):
     time_budget_s: float | None = _ranged("time_budget_s")
     tolfun: float | None = _ranged("tolfun")
     stagnation_generations: int | None = _ranged("stagnation_generations")
-    free: list[str] | None = Field(default=None, max_length=1000)
+    free: list[str] | None = Field(default=None, min_length=1, max_length=1000)
     warm_start: WarmStart | None = None
 
     @field_validator("preset")
@@ -152,7 +160,9 @@ class RunOptions(BaseModel):
 
 
 class RunCreate(RunOptions):
-    preset: str = Field(description="a name from GET /api/presets")  # type: ignore[assignment]
+    preset: str = Field(  # type: ignore[assignment]
+        description="a name from GET /api/presets", json_schema_extra={"enum": list(PRESETS)}
+    )
 
 
 class RunConfig(BaseModel):

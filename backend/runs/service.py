@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import secrets
+from collections.abc import Callable
 from typing import Any
 
 from pydantic import ValidationError
+from sqlalchemy import func, select
 
 from backend.auth.service import user_may_change, user_may_read
 from backend.catalogue.library import LIBRARY, Library
@@ -96,18 +98,37 @@ class RunService:
         *,
         visibility: str = "owner",
         library: Library = LIBRARY,
+        max_active_runs: int = 0,
     ):
+        self.max_active_runs = max_active_runs  # QUEUED or RUNNING per user; 0 = no cap
         self.db = db
         self.queue = queue
         self.visibility = visibility
         self.library = library
 
     # ------------------------------------------------------------------ creation
-    def create(self, user: User, body: RunCreate, *, parent_id: int | None = None) -> Run:
+    def create(
+        self,
+        user: User,
+        body: RunCreate,
+        *,
+        parent_id: int | None = None,
+        admit: Callable[[], None] | None = None,
+    ) -> Run:
+        """Validate the run completely, then `admit` it (the rate limit: it raises to refuse),
+        then store and queue it: a request refused for its input takes no slot."""
         config = resolve_config(body.model_dump(exclude_unset=True))
-        with self.db.write() as session:
+        with self.db.read() as session:
             start_values = self._start_values(session, user, config)
+        if admit is not None:
+            admit()
+        with self.db.write() as session:
+            self._check_active_runs(session, user)
             stored = config.model_dump(mode="json")
+            if stored.get("warm_start"):  # its one key, as it was given
+                stored["warm_start"] = config.warm_start.model_dump(  # type: ignore[union-attr]
+                    mode="json", exclude_none=True
+                )
             stored["start_values"] = start_values
             run = Run(
                 name=config.name,
@@ -126,6 +147,28 @@ class RunService:
             run_id = run.id
         self.queue.send(START_RUN, run_id)
         return self.get(run_id)
+
+    def _check_active_runs(self, session: Any, user: User) -> None:
+        """409 when the user has `max_active_runs` runs QUEUED or RUNNING. The user's row is
+        locked first (PostgreSQL; SQLite's writers are serialized), so that two concurrent
+        requests cannot both take the last place."""
+        cap = self.max_active_runs
+        if not cap:
+            return
+        session.execute(select(User.id).where(User.id == user.id).with_for_update())
+        active = session.scalar(
+            select(func.count())
+            .select_from(Run)
+            .where(
+                Run.owner_id == user.id,
+                Run.state.in_([RunState.QUEUED.value, RunState.RUNNING.value]),
+            )
+        )
+        if (active or 0) >= cap:
+            raise conflict(
+                f"{active} runs of this user are queued or running, the most allowed "
+                f"(GAITLAB_MAX_ACTIVE_RUNS={cap}); wait for one to finish, or pause or cancel one"
+            )
 
     def _start_values(self, session: Any, user: User, config: RunConfig) -> dict[str, float] | None:
         warm = config.warm_start
@@ -147,12 +190,21 @@ class RunService:
             raise invalid("warm_start.run_id", f"run {warm.run_id} has no best parameters yet")
         return dict(source.best_values)
 
-    def clone(self, user: User, run_id: int, changes: RunOptions) -> Run:
+    def clone(
+        self,
+        user: User,
+        run_id: int,
+        changes: RunOptions,
+        *,
+        admit: Callable[[], None] | None = None,
+    ) -> Run:
         with self.db.read() as session:
             source = repository.get_run(session, run_id)
             if source is None or not user_may_read(user, source, self.visibility):
                 raise not_found()
             base = {k: v for k, v in source.config.items() if k != "start_values"}
+        if isinstance(base.get("warm_start"), dict):  # stored with its unset keys as null
+            base["warm_start"] = {k: v for k, v in base["warm_start"].items() if v is not None}
         delta = changes.model_dump(exclude_unset=True)
         if "preset" in delta and delta["preset"] != base["preset"]:
             for key in SIM_FIELDS:  # the new preset's own values unless changed too
@@ -168,7 +220,7 @@ class RunService:
                 for e in exc.errors()
             ]
             raise ApiError(422, "invalid clone", errors) from exc
-        return self.create(user, body, parent_id=source.id)
+        return self.create(user, body, parent_id=source.id, admit=admit)
 
     # ------------------------------------------------------------------ reading
     def get(self, run_id: int) -> Run:

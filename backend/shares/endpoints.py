@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import datetime as dt
+from typing import Annotated
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Path, Response
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy.orm import Session
 
 from backend.auth import service as auth
 from backend.kit.deps import Ctx, CurrentUser, ItemId, RunId
 from backend.kit.errors import OWNER, ApiError, forbidden, not_found, responses
+from backend.kit.text import Text
 from backend.models import Run, ShareLink, User
 from backend.runs.schemas import RunOut
 from backend.runs.service import run_out
@@ -21,7 +23,7 @@ router = APIRouter(tags=["shares"])
 
 class ShareCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    label: str = Field(default="", max_length=200)
+    label: Text = Field(default="", max_length=200)
 
 
 class ShareOut(BaseModel):
@@ -91,13 +93,19 @@ def revoke_share(share_id: ItemId, ctx: Ctx, user: CurrentUser) -> Response:
             raise not_found("share link")
         _owned_run(ctx, session, user, link.run_id)
         service.revoke(session, link)
+    ctx.revoked()  # the streams open with it end
     return Response(status_code=204)
 
 
+ShareToken = Annotated[
+    str, Path(pattern=r"^gls_[A-Za-z0-9_-]{20,200}$", description="a share token (gls_…)")
+]
+
+
 @router.get("/share/{token}", response_model=SharedRun, responses=responses(404, 422))
-def resolve_share(token: str, ctx: Ctx) -> SharedRun:
+def resolve_share(token: ShareToken, ctx: Ctx) -> SharedRun:
     with ctx.db.read() as session:
-        principal = auth.authenticate(session, token) if token.startswith("gls_") else None
+        principal = auth.authenticate(session, token)
         if principal is None or principal.share is None:
             raise ApiError(404, "share link not found or revoked")
         run = session.get(Run, principal.share.run_id)

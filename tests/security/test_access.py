@@ -16,9 +16,9 @@ from sqlalchemy.engine import make_url
 
 from backend.app import create_app
 from backend.db import Database
-from backend.kit.ratelimit import MemoryLimiter
+from backend.kit.ratelimit import RateLimit
 from backend.runs import pipeline
-from backend.settings import Settings
+from backend.settings import Settings, parse_rate
 from tests.service.conftest import SMALL_RUN, Users
 from tests.service.factories import grow_history
 
@@ -40,7 +40,33 @@ def finished_run(client: TestClient, db: Database, headers: dict[str, str]) -> i
 
 
 # ---------------------------------------------------------------------- tokens at rest
-def test_no_token_is_stored_in_plaintext(client, users, db, database_url) -> None:  # type: ignore[no-untyped-def]
+RUN_LENGTH = 8  # no run of this many characters of a secret may be stored
+
+
+def database_dump(database_url: str) -> str:
+    """Every stored value, as text: sqlite3's dump, or pg_dump's."""
+    if database_url.startswith("sqlite"):
+        with sqlite3.connect(make_url(database_url).database) as connection:
+            return "\n".join(connection.iterdump())
+    import subprocess
+
+    target = make_url(database_url).set(drivername="postgresql")
+    return subprocess.run(
+        ["pg_dump", "--data-only", target.render_as_string(hide_password=False)],
+        capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+
+
+def stored_runs_of(secret: str, dump: str, length: int = RUN_LENGTH) -> list[str]:
+    """The runs of `length` characters of `secret` that appear in `dump`."""
+    return [
+        secret[i : i + length]
+        for i in range(len(secret) - length + 1)
+        if secret[i : i + length] in dump
+    ]
+
+
+def test_no_part_of_a_token_is_stored(client, users, db, database_url) -> None:  # type: ignore[no-untyped-def]
     rid = create(client, users.ana)
     share = client.post(f"/api/runs/{rid}/shares", headers=users.ana).json()["token"]
     laptop = client.post("/api/tokens", json={"name": "laptop"}, headers=users.ana).json()["token"]
@@ -48,38 +74,46 @@ def test_no_token_is_stored_in_plaintext(client, users, db, database_url) -> Non
     for secret in secrets[:3] + [laptop]:  # every one of them works...
         assert client.get("/api/me", headers=users.bearer(secret)).status_code == 200
     assert client.get(f"/api/runs/{rid}", headers=users.bearer(share)).status_code == 200
-    # ...and none of them, nor any part of them, is anywhere in the database
-    if database_url.startswith("sqlite"):
-        with sqlite3.connect(make_url(database_url).database) as connection:
-            dump = "\n".join(connection.iterdump())
-    else:
-        import subprocess
-
-        dump = subprocess.run(
-            ["pg_dump", "--data-only", make_url(database_url).set(drivername="postgresql")
-             .render_as_string(hide_password=False)],
-            capture_output=True, text=True, check=True,
-        ).stdout  # fmt: skip
-    assert "gla_" not in dump and "gls_" not in dump
+    # ...and no 8 consecutive characters of any of them are anywhere in the database
+    dump = database_dump(database_url)
     for secret in secrets:
-        assert secret not in dump and secret[4:20] not in dump
+        assert stored_runs_of(secret, dump) == [], "a part of a secret is stored"
         assert hashlib.sha256(secret.encode()).hexdigest() in dump  # stored as its SHA-256
+    # the probe sees what it looks for: a stored secret's runs are all found
+    assert len(stored_runs_of(dump[1000:1040], dump)) == 40 - RUN_LENGTH + 1
     # a token that differs in its last character is refused
     almost = users.ana_token[:-1] + ("A" if users.ana_token[-1] != "A" else "B")
     assert client.get("/api/me", headers=users.bearer(almost)).status_code == 401
 
 
-def test_tokens_are_compared_in_constant_time() -> None:
-    from backend.auth import tokens
+def test_tokens_are_compared_in_constant_time(client, users, db, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Every authentication's decision is hmac.compare_digest's, on the full digests: with
+    compare_digest answering no, a valid token is refused; with it answering as itself, each
+    request compares once, the SHA-256 of the sent secret against the stored digest."""
+    import hmac
 
-    source = Path(tokens.__file__).read_text()
-    assert "hmac.compare_digest" in source  # the comparison of the full digest
-    digest = tokens.digest("gla_" + "a" * 40)
-    assert tokens.matches("gla_" + "a" * 40, digest)
-    assert not tokens.matches("gla_" + "a" * 39 + "b", digest)
+    rid = create(client, users.ana)
+    share = client.post(f"/api/runs/{rid}/shares", headers=users.ana).json()["token"]
+    real = hmac.compare_digest
+    calls: list[tuple[bytes, bytes]] = []
+
+    def recording(a, b):  # type: ignore[no-untyped-def]
+        calls.append((bytes(a), bytes(b)))
+        return real(a, b)
+
+    monkeypatch.setattr(hmac, "compare_digest", recording)
+    for secret, path in [(users.ana_token, "/api/me"), (share, f"/api/runs/{rid}")]:
+        calls.clear()
+        assert client.get(path, headers=users.bearer(secret)).status_code == 200
+        expected = hashlib.sha256(secret.encode()).hexdigest().encode()
+        assert calls == [(expected, expected)]
+    monkeypatch.setattr(hmac, "compare_digest", lambda a, b: False)
+    assert client.get("/api/me", headers=users.bearer(users.ana_token)).status_code == 401
+    assert client.get(f"/api/runs/{rid}", headers=users.bearer(share)).status_code == 401
+    monkeypatch.setattr(hmac, "compare_digest", real)
+    assert client.get("/api/me", headers=users.bearer(users.ana_token)).status_code == 200
 
 
-# ---------------------------------------------------------------------- share links
 def test_a_share_link_reads_exactly_one_run(client, users, db) -> None:  # type: ignore[no-untyped-def]
     rid = finished_run(client, db, users.ana)
     other = finished_run(client, db, users.ana)
@@ -250,7 +284,7 @@ def limited(settings: Settings, rate: str, **changes: object) -> Settings:
     return settings.model_copy(update={"run_create_rate": rate, **changes})
 
 
-def test_creating_runs_is_rate_limited_per_token(settings: Settings, db: Database) -> None:
+def test_creating_runs_is_rate_limited_per_user(settings: Settings, db: Database) -> None:
     users = Users(db)
     with TestClient(create_app(limited(settings, "3/minute"), db)) as client:
         first = create(client, users.ana)
@@ -261,32 +295,84 @@ def test_creating_runs_is_rate_limited_per_token(settings: Settings, db: Databas
         refused = client.post("/api/runs", json=SMALL_RUN, headers=users.ana)
         assert refused.status_code == 429
         assert 1 <= int(refused.headers["retry-after"]) <= 60
-        assert "retry in" in refused.json()["detail"] and refused.json()["errors"] == []
+        detail = refused.json()["detail"]
+        assert "retry in" in detail and "GAITLAB_RUN_CREATE_RATE" in detail
+        assert refused.json()["errors"] == []
         assert (
             client.post(f"/api/runs/{first}/clone", json={}, headers=users.ana).status_code == 429
         )
-        # another token, even of the same user, has its own allowance
-        create(client, users.ben)
+        # a fresh token of the same user shares the user's allowance...
         laptop = client.post("/api/tokens", json={}, headers=users.ana).json()["token"]
-        create(client, users.bearer(laptop))
+        again = client.post("/api/runs", json=SMALL_RUN, headers=users.bearer(laptop))
+        assert again.status_code == 429
+        # ...and another user has their own
+        create(client, users.ben)
         # invalid runs are refused for what they are, not counted, and not stored
         bad = client.post("/api/runs", json={**SMALL_RUN, "popsize": 0}, headers=users.ben)
         assert bad.status_code == 422
-        ana_runs = client.get("/api/runs?owner=me", headers=users.ana).json()["total"]
-        assert ana_runs == 4  # 3 with the first token, 1 with the laptop's
+        assert client.get("/api/runs?owner=me", headers=users.ana).json()["total"] == 3
 
 
-def test_the_window_slides() -> None:
-    now = [0.0]
-    limiter = MemoryLimiter(2, 10.0, clock=lambda: now[0])
+def test_the_window_moves(settings: Settings) -> None:
+    """A moving window: a hit leaves it exactly `window` after it was counted."""
+    limiter = RateLimit(parse_rate("2/2s"), None, "test")  # type: ignore[arg-type]
     assert limiter.hit("t") is None
-    now[0] = 4.0
+    time.sleep(0.5)
     assert limiter.hit("t") is None
-    assert limiter.hit("t") == pytest.approx(6.0)  # the first hit leaves the window at 10 s
-    now[0] = 10.5
-    assert limiter.hit("t") is None
-    assert limiter.hit("t") == pytest.approx(3.5)
+    wait = limiter.hit("t")
+    assert wait is not None and 1.0 <= wait <= 1.6  # the first hit leaves at 2 s
     assert limiter.hit("other") is None
+    time.sleep(wait + 0.1)
+    assert limiter.hit("t") is None
+    assert limiter.hit("t") is not None  # the second hit is still in
+
+
+def test_creating_tokens_is_capped(settings: Settings, db: Database) -> None:
+    """Sixty tokens in one burst were all granted: token creation has a rate per user, and a
+    user holds a bounded number of tokens that are not revoked."""
+    users = Users(db)
+    capped = settings.model_copy(
+        update={"token_create_rate": "3/minute", "max_tokens_per_user": 50}
+    )
+    with TestClient(create_app(capped, db)) as client:
+        for _ in range(3):
+            assert client.post("/api/tokens", json={}, headers=users.ana).status_code == 201
+        refused = client.post("/api/tokens", json={}, headers=users.ana)
+        assert refused.status_code == 429 and int(refused.headers["retry-after"]) >= 1
+        assert "GAITLAB_TOKEN_CREATE_RATE" in refused.json()["detail"]
+        assert client.post("/api/tokens", json={}, headers=users.ben).status_code == 201
+        assert len(client.get("/api/tokens", headers=users.ana).json()["items"]) == 4
+    few = settings.model_copy(update={"max_tokens_per_user": 3})
+    with TestClient(create_app(few, db)) as client:
+        # ben holds 2 (the fixture's and one above): one more, then 409 naming the limit
+        assert client.post("/api/tokens", json={}, headers=users.ben).status_code == 201
+        refused = client.post("/api/tokens", json={}, headers=users.ben)
+        assert refused.status_code == 409
+        assert "GAITLAB_MAX_TOKENS_PER_USER" in refused.json()["detail"]
+        items = client.get("/api/tokens", headers=users.ben).json()["items"]
+        assert len(items) == 3
+        assert client.delete(f"/api/tokens/{items[-1]['id']}", headers=users.ben).status_code == 204
+        assert client.post("/api/tokens", json={}, headers=users.ben).status_code == 201
+
+
+def test_runs_queued_or_running_are_capped_per_user(settings: Settings, db: Database) -> None:
+    users = Users(db)
+    capped = limited(settings, "off", max_active_runs=2)
+    with TestClient(create_app(capped, db)) as client:
+        first = create(client, users.ana)
+        create(client, users.ana)
+        for refused in (
+            client.post("/api/runs", json=SMALL_RUN, headers=users.ana),
+            client.post(f"/api/runs/{first}/clone", json={}, headers=users.ana),
+        ):
+            assert refused.status_code == 409, refused.text
+            detail = refused.json()["detail"]
+            assert "GAITLAB_MAX_ACTIVE_RUNS" in detail and "2" in detail
+        create(client, users.ben)  # another user's runs are theirs
+        assert client.get("/api/runs?owner=me", headers=users.ana).json()["total"] == 2
+        cancel = client.post(f"/api/runs/{first}/cancel", headers=users.ana)
+        assert cancel.status_code == 200
+        create(client, users.ana)  # a finished run frees its place
 
 
 @pytest.fixture
@@ -305,7 +391,7 @@ def redis_url() -> Iterator[str]:
 def test_the_rate_limit_holds_across_api_processes_on_redis(
     settings: Settings, db: Database, redis_url: str
 ) -> None:
-    """Two apps (two API processes) on one Redis share each token's window."""
+    """Two apps (two API processes) on one Redis share each user's window."""
     import redis
 
     users = Users(db)
@@ -323,7 +409,7 @@ def test_the_rate_limit_holds_across_api_processes_on_redis(
             create(two, users.ben)
     finally:
         client = redis.Redis.from_url(redis_url)
-        for key in client.scan_iter("gaitlab:rate:*"):
+        for key in client.scan_iter("gaitlab:rate*"):
             client.delete(key)
 
 
@@ -333,12 +419,84 @@ def test_a_short_window_lets_runs_through_again(
 ) -> None:
     users = Users(db)
     rate = limited(settings, "1/1s", redis_url=redis_url)
-    prefix = f"gaitlab:rate:{uuid.uuid4().hex}:"
+    rate = rate.model_copy(update={"deployment": uuid.uuid4().hex})  # a window of its own
     with TestClient(create_app(rate, db)) as client:
-        client.app.state.ctx.run_limiter.prefix = prefix  # type: ignore[attr-defined]
         create(client, users.ana)
         assert client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 429
         deadline = time.monotonic() + 30
         while client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 429:
             assert time.monotonic() < deadline, "the window never slid"
             time.sleep(0.2)
+
+
+# ---------------------------------------------------------------------- the fixed admin token
+def test_a_revoked_admin_token_stays_revoked_across_migrations(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """compose runs `gaitlab migrate` on every start with GAITLAB_ADMIN_TOKEN set: a token an
+    admin revoked must not come back, and a new value of the setting must work."""
+    from backend import cli
+    from backend.settings import get_settings
+
+    url = f"sqlite:///{tmp_path / 'admin.sqlite'}"
+    first = "gla_" + uuid.uuid4().hex + "first"
+    monkeypatch.setenv("GAITLAB_DATABASE_URL", url)
+    monkeypatch.setenv("GAITLAB_VAR_DIR", str(tmp_path / "var"))
+    monkeypatch.setenv("GAITLAB_ADMIN_TOKEN", first)
+
+    def migrate() -> Settings:
+        get_settings.cache_clear()
+        assert cli.main(["migrate"]) == 0
+        return get_settings()
+
+    try:
+        settings = migrate()
+        database = Database(url)
+        with TestClient(create_app(settings, database)) as client:
+            admin = {"Authorization": f"Bearer {first}"}
+            assert client.get("/api/me", headers=admin).status_code == 200
+            mine = client.get("/api/tokens", headers=admin).json()["items"]
+            assert client.delete(f"/api/tokens/{mine[0]['id']}", headers=admin).status_code == 204
+            assert client.get("/api/me", headers=admin).status_code == 401
+        migrate()  # the next start
+        with TestClient(create_app(settings, database)) as client:
+            assert client.get("/api/me", headers=admin).status_code == 401
+        second = "gla_" + uuid.uuid4().hex + "second"
+        monkeypatch.setenv("GAITLAB_ADMIN_TOKEN", second)
+        settings = migrate()  # the operator chose a new value
+        with TestClient(create_app(settings, database)) as client:
+            assert client.get("/api/me", headers=admin).status_code == 401
+            me = client.get("/api/me", headers={"Authorization": f"Bearer {second}"})
+            assert me.status_code == 200 and me.json()["is_admin"]
+        database.dispose()
+    finally:
+        get_settings.cache_clear()
+
+
+def test_only_runs_created_count_against_the_rate_limit(settings: Settings, db: Database) -> None:
+    """Requests the service refuses (an unknown controller, a run to start from that does not
+    exist or has no best yet, a clone of a run that does not exist) take no slot."""
+    users = Users(db)
+    with TestClient(create_app(limited(settings, "2/minute"), db)) as client:
+        first = create(client, users.ana)
+        for body in [
+            {**SMALL_RUN, "warm_start": {"controller": "no-such-controller"}},
+            {**SMALL_RUN, "warm_start": {"run_id": 999_999}},
+            {**SMALL_RUN, "warm_start": {"run_id": first}},  # no best parameters yet
+        ]:
+            for _ in range(3):
+                refused = client.post("/api/runs", json=body, headers=users.ana)
+                assert refused.status_code == 422, refused.text
+        for _ in range(3):
+            missing = client.post("/api/runs/999999/clone", json={}, headers=users.ana)
+            assert missing.status_code == 404
+            bad = client.post(
+                f"/api/runs/{first}/clone",
+                json={"warm_start": {"controller": "no-such-controller"}},
+                headers=users.ana,
+            )
+            assert bad.status_code == 422
+        assert (
+            client.post(f"/api/runs/{first}/clone", json={}, headers=users.ana).status_code == 201
+        )
+        assert client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 429

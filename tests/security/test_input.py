@@ -255,3 +255,221 @@ def test_users_tokens_and_shares_refuse_bad_bodies(client, users, db) -> None:  
     rid = client.post("/api/runs", json=SMALL_RUN, headers=users.ana).json()["id"]
     response = client.post(f"/api/runs/{rid}/shares", json={"label": "l" * 201}, headers=users.ana)
     assert response.status_code == 422 and response.json()["errors"][0]["field"] == "label"
+
+
+# ---------------------------------------------------------------------- NUL bytes
+NUL = "a\x00b"
+
+
+def test_a_nul_byte_gets_a_422_naming_the_field(client, users, db, settings) -> None:  # type: ignore[no-untyped-def]
+    """PostgreSQL refuses NUL in text and JSON: every text field and filter that reaches the
+    database refuses it first, with a 422 naming it (SQLite stores it, which is no better)."""
+    rid = client.post("/api/runs", json=SMALL_RUN, headers=users.ana).json()["id"]
+    before = runs(db)
+    for method, path, body, field in [
+        ("post", "/api/runs", {**SMALL_RUN, "name": NUL}, "name"),
+        ("post", f"/api/runs/{rid}/clone", {"name": NUL}, "name"),
+        ("post", f"/api/runs/{rid}/shares", {"label": NUL}, "label"),
+        ("post", "/api/tokens", {"name": NUL}, "name"),
+        ("get", "/api/runs?preset=a%00b", None, "preset"),
+        ("get", "/api/runs?owner=a%00b", None, "owner"),
+    ]:
+        response = client.request(method, path, json=body, headers=users.ana)
+        assert response.status_code == 422, (path, response.status_code, response.text)
+        assert [e["field"] for e in response.json()["errors"]] == [field], response.text
+    assert runs(db) == before
+    assert client.get(f"/api/runs/{rid}/shares", headers=users.ana).json()["items"] == []
+    names = [t["name"] for t in client.get("/api/tokens", headers=users.ana).json()["items"]]
+    assert names == ["test"]
+
+
+def test_a_refused_nul_name_takes_no_rate_limit_slot(settings, db, users) -> None:  # type: ignore[no-untyped-def]
+    one = settings.model_copy(update={"run_create_rate": "1/minute"})
+    with TestClient(create_app(one, db), raise_server_exceptions=False) as client:
+        for _ in range(3):
+            bad = client.post("/api/runs", json={**SMALL_RUN, "name": NUL}, headers=users.ana)
+            assert bad.status_code == 422
+        assert client.post("/api/runs", json=SMALL_RUN, headers=users.ana).status_code == 201
+
+
+def test_a_500_is_json_with_the_security_headers(settings, db) -> None:  # type: ignore[no-untyped-def]
+    app = create_app(settings, db)
+
+    def boom() -> None:
+        raise RuntimeError("an unexpected failure")
+
+    app.add_api_route("/api/boom", boom, methods=["GET"])
+    with TestClient(app, raise_server_exceptions=False) as client:
+        response = client.get("/api/boom")
+    assert response.status_code == 500
+    assert response.headers["content-type"] == "application/json"
+    assert response.json() == {"detail": "internal server error", "errors": []}
+    assert "an unexpected failure" not in response.text
+    assert response.headers["content-security-policy"].startswith("default-src 'none'")
+    assert response.headers["x-content-type-options"] == "nosniff"
+    assert response.headers["x-frame-options"] == "DENY"
+    assert response.headers["cache-control"] == "no-store"
+
+
+def test_database_errors_do_not_carry_sql_parameters(db) -> None:  # type: ignore[no-untyped-def]
+    """A failed statement's message (what an error log prints) names no bound value: the
+    token lookups and digests of authentication are bound values."""
+    from sqlalchemy import text
+
+    for session_of in (db.read, db.write):
+        with pytest.raises(Exception) as caught, session_of() as session:
+            session.execute(
+                text("SELECT no_such_column FROM api_tokens WHERE lookup = :lookup"),
+                {"lookup": "0123456789abcdef-secret"},
+            )
+        assert "0123456789abcdef-secret" not in str(caught.value)
+        assert "no_such_column" in str(caught.value)
+
+
+# ---------------------------------------------------------------------- smaller points
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-le", "utf-32"])
+def test_a_body_that_is_not_utf8_gets_a_422(client, users, db, settings, encoding) -> None:  # type: ignore[no-untyped-def]
+    """Python's JSON parser reads UTF-16 and UTF-32 too; the API takes UTF-8 only."""
+    body = json.dumps(SMALL_RUN).encode(encoding)
+    response = client.post(
+        "/api/runs", content=body, headers={**users.ana, "content-type": "application/json"}
+    )
+    assert response.status_code == 422, response.text
+    assert response.json()["errors"][0]["field"] == "body"
+    assert_nothing_queued(db, settings)
+
+
+def test_unknown_warm_start_values_are_refused_naming_the_first(
+    client, users, db, settings
+) -> None:  # type: ignore[no-untyped-def]
+    values = {"p_SOL": 0.01, "no_such_gain": 1.0, "another_unknown": 2.0}
+    response = client.post(
+        "/api/runs", json={**SMALL_RUN, "warm_start": {"values": values}}, headers=users.ana
+    )
+    assert response.status_code == 422, response.text
+    (error,) = response.json()["errors"]
+    assert error["field"].startswith("warm_start")
+    assert "no_such_gain" in error["reason"] and "another_unknown" not in error["reason"]
+    assert_nothing_queued(db, settings)
+
+
+def test_a_405_names_every_method_the_path_allows(client, users) -> None:  # type: ignore[no-untyped-def]
+    for method, path, allowed in [
+        ("DELETE", "/api/runs", {"GET", "POST"}),
+        ("PUT", "/api/tokens", {"GET", "POST"}),
+        ("POST", "/api/runs/1", {"GET"}),
+        ("GET", "/api/tokens/1", {"DELETE"}),
+    ]:
+        response = client.request(method, path, headers=users.ana)
+        assert response.status_code == 405, (method, path)
+        assert {m.strip() for m in response.headers["allow"].split(",")} == allowed, path
+        assert response.json()["errors"] == []
+
+
+def test_the_schema_declares_what_the_server_enforces(client) -> None:  # type: ignore[no-untyped-def]
+    from catalogue import PRESETS
+
+    schema = client.get("/api/openapi.json").json()
+    components = schema["components"]["schemas"]
+    create_body = components["RunCreate"]["properties"]
+    assert create_body["preset"]["enum"] == list(PRESETS)
+    free = next(s for s in create_body["free"]["anyOf"] if s.get("type") == "array")
+    assert free["minItems"] == 1
+    warm = components["WarmStart"]
+    assert warm["minProperties"] == 1 and warm["maxProperties"] == 1
+    recording = schema["paths"]["/api/runs/{run_id}/recordings/{which}"]["get"]
+    (which,) = [p for p in recording["parameters"] if p["name"] == "which"]
+    assert which["schema"]["pattern"] == r"^(latest|[0-9]{1,10})$"
+
+
+def test_a_request_body_that_stalls_is_given_up(settings, db) -> None:  # type: ignore[no-untyped-def]
+    """A client that sends its headers and then part of a body (or nothing) holds a request
+    open: past `request_body_timeout_s` without a byte, the API answers and lets go."""
+    import asyncio
+    import concurrent.futures
+    import time
+
+    app = create_app(settings.model_copy(update={"request_body_timeout_s": 1.0}), db)
+    sent: list[dict[str, Any]] = []
+
+    async def call() -> float:
+        first = True
+
+        async def receive() -> dict[str, Any]:
+            nonlocal first
+            if first:
+                first = False
+                return {"type": "http.request", "body": b'{"preset": ', "more_body": True}
+            await asyncio.sleep(3600)  # the rest never comes
+            raise AssertionError("unreachable")
+
+        async def send(message: dict[str, Any]) -> None:
+            sent.append(message)
+
+        scope = {
+            "type": "http",
+            "asgi": {"version": "3.0"},
+            "http_version": "1.1",
+            "method": "POST",
+            "scheme": "http",
+            "path": "/api/runs",
+            "raw_path": b"/api/runs",
+            "query_string": b"",
+            "root_path": "",
+            "headers": [(b"content-type", b"application/json"), (b"host", b"test")],
+            "client": ("127.0.0.1", 1),
+            "server": ("test", 80),
+            "state": {},
+        }
+        started = time.monotonic()
+        await asyncio.wait_for(app(scope, receive, send), 30)
+        return time.monotonic() - started
+
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        took = pool.submit(asyncio.run, call()).result()
+    assert took < 10
+    start = next(m for m in sent if m["type"] == "http.response.start")
+    assert start["status"] == 408
+    body = b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body")
+    assert json.loads(body)["errors"][0]["field"] == "body"
+
+
+def test_a_streaming_response_outlives_the_body_timeout() -> None:
+    """Once the whole body has arrived, a response that waits for the client's disconnect (an
+    event stream) is not cut at `request_body_timeout_s`."""
+    import asyncio
+    import concurrent.futures
+
+    from backend.kit.limits import BodyLimit
+
+    sent: list[dict[str, Any]] = []
+
+    async def stream_app(scope, receive, send) -> None:  # type: ignore[no-untyped-def]
+        await receive()  # the (empty) body
+        await send({"type": "http.response.start", "status": 200, "headers": []})
+        # listen for a disconnect for longer than the body timeout, as an SSE response does
+        message = await receive()
+        assert message["type"] == "http.disconnect"
+        await send({"type": "http.response.body", "body": b"done", "more_body": False})
+
+    async def call() -> None:
+        calls = 0
+
+        async def receive() -> dict[str, Any]:
+            nonlocal calls
+            calls += 1
+            if calls == 1:
+                return {"type": "http.request", "body": b"", "more_body": False}
+            await asyncio.sleep(1.5)  # the client stays connected past the 0.5 s timeout
+            return {"type": "http.disconnect"}
+
+        async def send(message: dict[str, Any]) -> None:
+            sent.append(message)
+
+        app = BodyLimit(stream_app, max_bytes=1000, timeout_s=0.5)
+        await app({"type": "http", "headers": []}, receive, send)
+
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        pool.submit(asyncio.run, call()).result()
+    assert [m.get("status") for m in sent if m["type"] == "http.response.start"] == [200]
+    assert sent[-1]["body"] == b"done"
