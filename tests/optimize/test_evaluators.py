@@ -1,5 +1,7 @@
 """The three evaluators give the same costs as evaluating in this process."""
 
+import time
+
 import pytest
 
 from worker.optimize import Optimization, OptimizerSettings
@@ -9,6 +11,7 @@ from worker.optimize.evaluators import (
     Evaluator,
     InProcessEvaluator,
     ProcessPoolEvaluator,
+    task_timeout_s,
 )
 
 
@@ -54,24 +57,51 @@ def test_celery_evaluator_matches_in_process(planar_config, population):
 
 
 def crash_on_marker(config_dict, values):
-    """Runs in a pool process: dies like a native crash on a marked candidate."""
+    """Runs in a pool process: dies like a native crash, or hangs, on a marked candidate."""
     import os
+    import time
 
     from worker.optimize.evaluate import Evaluation
 
     if values.get("crash"):
         os._exit(1)
+    if values.get("hang"):
+        time.sleep(3600)
+    time.sleep(values.get("sleep", 0.0))
     return Evaluation(cost=float(values["x"]))
 
 
 def test_a_dying_process_costs_only_its_candidate():
     with ProcessPoolEvaluator(workers=2, function=crash_on_marker) as pool:
+        # the two slow candidates are in flight on the other process while one dies
         result = pool.evaluate(
-            {"duration": 1.0}, [{"x": 1.0}, {"x": 2.0, "crash": 1.0}, {"x": 3.0}]
+            {"duration": 1.0},
+            [{"x": 1.0, "sleep": 0.5}, {"x": 2.0, "crash": 1.0}, {"x": 3.0, "sleep": 0.5}],
         )
-        assert pool.restarts >= 2
-        after = pool.evaluate({"duration": 1.0}, [{"x": 4.0}])
+        after = pool.evaluate({"duration": 1.0}, [{"x": 4.0}, {"x": 5.0}])
+        assert pool.lost == 1
     assert result[0].cost == 1.0 and result[2].cost == 3.0
+    assert result[0].error is None and result[2].error is None
     assert result[1].error and "died" in result[1].error
     assert result[1].cost >= 1e6
-    assert after[0].cost == 4.0
+    assert [e.cost for e in after] == [4.0, 5.0]  # the lost process was replaced
+
+
+def test_a_hung_rollout_times_out_and_the_generation_goes_on():
+    with ProcessPoolEvaluator(workers=2, function=crash_on_marker, timeout_s=2.0) as pool:
+        begin = time.monotonic()
+        result = pool.evaluate(
+            {"duration": 1.0}, [{"x": 1.0, "hang": 1.0}, {"x": 2.0}, {"x": 3.0}, {"x": 4.0}]
+        )
+        elapsed = time.monotonic() - begin
+        after = pool.evaluate({"duration": 1.0}, [{"x": 5.0}, {"x": 6.0}])
+    assert elapsed < 30
+    assert result[0].error and "timed out" in result[0].error and result[0].cost >= 1e6
+    assert [e.cost for e in result[1:]] == [2.0, 3.0, 4.0]
+    assert [e.cost for e in after] == [5.0, 6.0]
+
+
+def test_the_default_timeout_grows_with_the_rollout():
+    assert task_timeout_s(20.0) > task_timeout_s(1.0) >= 60.0
+    with pytest.raises(ValueError, match="timeout_s"):
+        ProcessPoolEvaluator(timeout_s=0.0)

@@ -4,9 +4,10 @@
 raising for a bad candidate):
 
 - ``InProcessEvaluator``: one after another in this process.
-- ``ProcessPoolEvaluator(workers=N)``: N local processes (all cores by default), started with
-  the 'spawn' context (safe with MuJoCo and numba), each warming the simulation once (the
-  compiled model and numba functions) in its initializer, then kept for the next generations.
+- ``ProcessPoolEvaluator(workers=N)``: N local processes (all cores by default, a
+  ``pebble.ProcessPool``), started with the 'spawn' context (safe with MuJoCo and numba), each
+  warming the simulation once (the compiled model and numba functions) in its initializer,
+  then kept for the next generations; one task per candidate, with a timeout.
 - ``CeleryEvaluator(app)``: Celery tasks named ``gaitlab.evaluate_batch``.
 
 The Celery task contract (the service registers it; this module does not import the service):
@@ -22,13 +23,14 @@ The Celery task contract (the service registers it; this module does not import 
 from __future__ import annotations
 
 import logging
+import math
 import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol, runtime_checkable
+
+import pebble
 
 from worker.optimize.evaluate import Evaluation, evaluate_candidate
 from worker.optimize.simconfig import ConfigLike, config_duration, config_to_dict, replace_config
@@ -37,6 +39,8 @@ logger = logging.getLogger("gaitlab.optimize")
 
 EVALUATE_BATCH_TASK = "gaitlab.evaluate_batch"
 WARMUP_DURATION_S = 0.05
+TASK_TIMEOUT_BASE_S = 120.0
+TASK_TIMEOUT_PER_SIMULATED_S = 10.0
 
 
 @runtime_checkable
@@ -121,14 +125,28 @@ def _pool_evaluate(config_dict: dict[str, Any], values: dict[str, float]) -> Eva
 PoolFunction = Callable[[dict[str, Any], dict[str, float]], Evaluation]
 
 
+def task_timeout_s(duration_s: float | None) -> float:
+    """How long one candidate may take in a pool process before it is given up.
+
+    Generous: a rollout runs at 20-50x real time on one core, and a process whose on-disk
+    compiled cache is cold compiles for some seconds first. A rollout that takes longer has
+    hung (a solver that no longer converges, a deadlock in native code).
+    """
+    if duration_s is None or not math.isfinite(duration_s):
+        return TASK_TIMEOUT_BASE_S
+    return TASK_TIMEOUT_BASE_S + TASK_TIMEOUT_PER_SIMULATED_S * max(0.0, float(duration_s))
+
+
 class ProcessPoolEvaluator(_EvaluatorBase):
-    """Rollouts spread over ``workers`` local processes (all cores by default).
+    """Rollouts spread over ``workers`` local processes (all cores by default), on ``pebble``.
 
     The processes start on the first ``evaluate`` (or ``start``) and stay for later calls;
-    ``close()`` (or ``with``) stops them. If a process dies (a crash in native code), the pool
-    is restarted and the candidates it took down are tried again one at a time; a candidate
-    that kills its process on its own gets the penalty cost. ``function`` is what runs in the processes
-    (``evaluate_candidate`` after a warm-up unless given).
+    ``close()`` (or ``with``) stops them. Each candidate is one task with a timeout
+    (``timeout_s``, else ``task_timeout_s(duration)``): a rollout that hangs is stopped with
+    its process and gets the penalty cost, and so does a candidate whose process dies (a
+    crash in native code). Either way only that candidate fails: the other tasks of the
+    generation go on, and the pool replaces the lost process. ``function`` is what runs in
+    the processes (``evaluate_candidate`` after a warm-up unless given).
     """
 
     def __init__(
@@ -136,75 +154,64 @@ class ProcessPoolEvaluator(_EvaluatorBase):
         workers: int | None = None,
         context: str = "spawn",
         function: PoolFunction | None = None,
+        timeout_s: float | None = None,
     ) -> None:
         if workers is not None and (not isinstance(workers, int) or workers < 1):
             raise ValueError(f"workers: must be an integer >= 1, got {workers!r}")
+        if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s: must be a number > 0, got {timeout_s!r}")
         self.workers = workers or os.cpu_count() or 1
+        self.timeout_s = timeout_s
         self._context = multiprocessing.get_context(context)
         self._function: PoolFunction = function or _pool_evaluate
-        self._executor: ProcessPoolExecutor | None = None
-        self.restarts = 0
+        self._pool: pebble.ProcessPool | None = None
+        self.lost = 0  # candidates given up: their process died or they timed out
 
     def start(self, config: ConfigLike | None = None) -> None:
         """Start the processes now, warming each for ``config``."""
-        if self._executor is None:
+        if self._pool is None:
             warm = config is not None and self._function is _pool_evaluate
             config_dict = config_to_dict(config) if warm else None
-            self._executor = ProcessPoolExecutor(
+            self._pool = pebble.ProcessPool(
                 max_workers=self.workers,
-                mp_context=self._context,
                 initializer=_pool_initializer,
                 initargs=(config_dict,),
+                context=self._context,
             )
-
-    def _run(
-        self, config_dict: dict[str, Any], values: list[dict[str, float]], indices: list[int]
-    ) -> tuple[dict[int, Evaluation], dict[int, str]]:
-        """Evaluate ``values[i]`` for i in indices: results, and the indices lost to a crash."""
-        self.start(config_dict)
-        assert self._executor is not None
-        futures: dict[int, Future[Evaluation]] = {}
-        lost: dict[int, str] = {}
-        for i in indices:
-            try:
-                futures[i] = self._executor.submit(self._function, config_dict, values[i])
-            except BrokenProcessPool as exc:
-                lost[i] = f"worker process died: {exc}"
-        done: dict[int, Evaluation] = {}
-        duration = config_duration(config_dict)
-        for i, future in futures.items():
-            try:
-                done[i] = future.result()
-            except BrokenProcessPool as exc:
-                lost[i] = f"worker process died: {exc}"
-            except Exception as exc:  # pickling errors and the like
-                done[i] = Evaluation.failure(f"{type(exc).__name__}: {exc}", duration)
-        if lost:
-            logger.warning("a pool process died; restarting the pool")
-            self.close()
-            self.restarts += 1
-        return done, lost
 
     def evaluate(
         self, config: ConfigLike, values: Sequence[Mapping[str, float]]
     ) -> list[Evaluation]:
         config_dict = config_to_dict(config)
-        candidates = [dict(v) for v in values]
-        done, lost = self._run(config_dict, candidates, list(range(len(candidates))))
-        # A crash takes every candidate in flight down with it: try those again one at a
-        # time in a fresh pool, so that only a candidate that crashes by itself is penalised.
         duration = config_duration(config_dict)
-        for i in sorted(lost):
-            retried, lost_again = self._run(config_dict, candidates, [i])
-            done.update(retried)
-            if i in lost_again:
-                done[i] = Evaluation.failure(lost_again[i], duration)
-        return [done[i] for i in range(len(candidates))]
+        timeout = self.timeout_s if self.timeout_s is not None else task_timeout_s(duration)
+        self.start(config_dict)
+        assert self._pool is not None
+        futures = [
+            self._pool.schedule(self._function, args=(config_dict, dict(v)), timeout=timeout)
+            for v in values
+        ]
+        results: list[Evaluation] = []
+        for future in futures:
+            try:
+                results.append(future.result())
+                continue
+            except pebble.ProcessExpired as exc:
+                reason = f"worker process died (exit code {exc.exitcode})"
+            except TimeoutError:
+                reason = f"rollout timed out after {timeout:g} s"
+            except Exception as exc:  # pickling errors and the like
+                reason = f"{type(exc).__name__}: {exc}"
+            self.lost += 1
+            logger.warning("candidate failed in the pool, penalty cost given: %s", reason)
+            results.append(Evaluation.failure(reason, duration))
+        return results
 
     def close(self) -> None:
-        if self._executor is not None:
-            self._executor.shutdown(wait=True, cancel_futures=True)
-            self._executor = None
+        if self._pool is not None:
+            self._pool.stop()
+            self._pool.join()
+            self._pool = None
 
 
 # ---------------------------------------------------------------------- Celery
