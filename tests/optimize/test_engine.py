@@ -44,7 +44,110 @@ def test_resumed_run_matches_uninterrupted_one():
     assert resumed.best_cost == straight.best_cost
     assert resumed.best_values == straight.best_values
     assert resumed.stop_reason == straight.stop_reason == "max_generations"
-    assert [h["best_cost"] for h in resumed.history] == [h["best_cost"] for h in straight.history]
+    # the checkpoint holds no history: the resumed run records from where it went on
+    assert resumed.history == [] or resumed.history[0]["generation"] == 5
+    assert [h["best_cost"] for h in resumed.history] == [
+        h["best_cost"] for h in straight.history[4:]
+    ]
+
+
+def stopping_state(opt):
+    """Everything a stopping rule reads, or that a stopped run reports."""
+    return {
+        "generation": opt.generation,
+        "without_improvement": opt.generations_without_improvement,
+        "elapsed_s": opt.elapsed_s,
+        "best_cost": opt.best_cost,
+        "best_generation": opt.best_generation,
+        "stop_reason": opt.stop_reason,
+        "sigma": opt.sigma,
+        "cma_stop": dict(opt._es.stop()),
+        "cma_iterations": opt._es.countiter,
+        "cma_evaluations": opt._es.countevals,
+    }
+
+
+def plateau(opt):
+    """A sphere for 6 generations, then flat: the stagnation counter runs up to the stop."""
+    zs = opt.ask()
+    if opt.generation < 6:
+        costs = [sphere(opt.to_values(z)) for z in zs]
+    else:
+        costs = [100.0 + 1e-9 * i for i in range(len(zs))]
+    opt.tell(zs, costs)
+
+
+@pytest.mark.parametrize("interrupt_at", [3, 8, 11])
+def test_a_restored_run_has_the_stopping_state_of_an_uninterrupted_one(interrupt_at):
+    settings = dict(generations=100, stagnation_generations=7, tolfun=1e-3)
+    straight = make(**settings)
+    states = []
+    while straight.stop_reason is None:
+        plateau(straight)
+        states.append(stopping_state(straight))
+    assert straight.stop_reason == "stagnation"  # after the plateau, not a CMA-ES criterion
+
+    first = make(**settings)
+    for _ in range(interrupt_at):
+        plateau(first)
+    before = stopping_state(first)
+    first.ask()  # a checkpoint taken between ask and tell, as the service takes them
+    restored = Optimization.restore(first.checkpoint(), space=BoxSpace())
+    assert stopping_state(restored) == before  # elapsed time included, to the bit
+    assert restored.elapsed_s > 0.0  # the time spent before the interruption still counts
+    resumed_states = [before]
+    while restored.stop_reason is None:
+        plateau(restored)
+        resumed_states.append(stopping_state(restored))
+
+    def untimed(states):  # wall time differs between two runs, everything else may not
+        return [{k: v for k, v in s.items() if k != "elapsed_s"} for s in states]
+
+    assert untimed(resumed_states) == untimed(states)[interrupt_at - 1 :]
+    assert restored.generation == straight.generation
+    assert restored.elapsed_s >= before["elapsed_s"]
+
+
+def test_a_restored_time_budget_counts_the_time_before_the_interruption():
+    opt = make(generations=100, time_budget_s=0.5)
+    zs = opt.ask()
+    time.sleep(0.3)
+    opt.tell(zs, [sphere(opt.to_values(z)) for z in zs])
+    restored = Optimization.restore(opt.checkpoint(), space=BoxSpace())
+    assert restored.elapsed_s == opt.elapsed_s >= 0.3
+    zs = restored.ask()
+    time.sleep(0.3)
+    restored.tell(zs, [sphere(restored.to_values(z)) for z in zs])
+    assert restored.stop_reason == "time_budget" and restored.generation == 2
+
+
+def test_the_checkpoint_does_not_grow_with_the_run():
+    opt = make(generations=10_000, stagnation_generations=None, tolfun=0.0, tolx=0.0)
+    sizes = {}
+    rng = np.random.default_rng(0)
+    for g in range(1, 401):
+        zs = opt.ask()
+        opt.tell(zs, [sphere(opt.to_values(z)) + float(rng.random()) for z in zs])
+        if g in (20, 400):
+            sizes[g] = len(opt.checkpoint())
+    assert opt.stop_reason is None and len(opt.history) == 400
+    # 380 more generations of history would add some 40 kB; pycma's own bounded records
+    # add a little
+    assert sizes[400] - sizes[20] < 4_000, sizes
+
+
+def test_a_version_1_checkpoint_with_its_history_still_restores():
+    import pickle
+
+    opt = make()
+    generation(opt)
+    state = pickle.loads(opt.checkpoint())
+    state.update(version=1, history=list(opt.history))
+    old = Optimization.restore(pickle.dumps(state), space=BoxSpace())
+    assert old.history == opt.history and old.generation == 1
+    generation(old)
+    generation(opt)
+    assert old.best_cost == opt.best_cost
 
 
 def test_checkpoint_between_ask_and_tell_keeps_the_population():

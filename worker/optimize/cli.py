@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import datetime as dt
+import json
 import math
 import shlex
 import subprocess
@@ -240,6 +241,15 @@ def status_line(opt: Optimization) -> str:
     return f"{headline(opt)}  [{breakdown_line(opt)}]"
 
 
+def _read_history(run_dir: Path) -> list[dict[str, Any]] | None:
+    """The history.json of a run directory (the checkpoint does not hold the history)."""
+    try:
+        history = json.loads((run_dir / HISTORY_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return history if isinstance(history, list) else None
+
+
 def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
     """The optimization to run and its directory, from the parsed arguments."""
     if args.resume is not None:
@@ -253,9 +263,11 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         if not path.is_file():
             raise UsageError(f"--resume: no {CHECKPOINT_FILE} in {args.resume}")
         try:
-            opt = Optimization.restore(path.read_bytes())
+            opt = Optimization.restore(path.read_bytes(), history=_read_history(args.resume))
         except CheckpointError as exc:
             raise UsageError(f"--resume: {exc}") from exc
+        # a run stopped between writing its checkpoint and its history: keep what matches
+        opt.history = [h for h in opt.history if int(h.get("generation", 0)) <= opt.generation]
         opt.extend(max_generations=args.generations, time_budget_s=args.time_budget)
         commit = code_commit()
         if commit != opt.metadata.get("commit"):

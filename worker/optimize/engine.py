@@ -2,9 +2,11 @@
 
 The optimizer never runs a rollout itself: ``ask`` proposes a population, whoever holds an
 evaluator (a loop, a process pool, Celery tasks) computes the costs, ``tell`` takes them back.
-``checkpoint`` turns the whole state into bytes (the CMA-ES object, its random state, the best
-so far, the history), and ``restore`` continues exactly where it stopped: the same populations,
-the same costs, the same best.
+``checkpoint`` turns the optimizer's state into bytes (the CMA-ES object, its random state, the
+best so far, the stopping state), and ``restore`` continues exactly where it stopped: the same
+populations, the same costs, the same best, the same stop. The history, one record a
+generation, is not in it: whoever drives the run keeps it (the service's generation table, the
+command line's history.json), so a checkpoint stays the same size however long the run.
 
 Random numbers: pycma draws from numpy's global generator. Every call into pycma runs with the
 global state swapped for this optimization's own (and swapped back afterwards), so that two
@@ -30,7 +32,8 @@ from worker.optimize.settings import OptimizerSettings
 from worker.optimize.simconfig import ConfigLike, as_sim_config, config_duration, config_to_dict
 
 CHECKPOINT_FORMAT = "gaitlab.optimization"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
+READABLE_VERSIONS = (1, 2)  # version 1 also held the history
 
 _RNG_LOCK = threading.RLock()
 
@@ -50,6 +53,22 @@ class SpaceLike(Protocol):
     def to_normalized(self, values: Mapping[str, float]) -> np.ndarray: ...
 
     def from_normalized(self, z: np.ndarray) -> dict[str, float]: ...
+
+
+def summarize_costs(costs: Sequence[float]) -> dict[str, Any]:
+    """A generation's costs in four numbers: the best (the first of equal ones), the median,
+    the worst, and the best's index. The one place they are computed: the engine's history
+    and the service's generation rows both take them from here (through ``tell``)."""
+    if not costs:
+        raise ValueError("summarize_costs: no costs")
+    values = [float(c) for c in costs]
+    best_index = min(range(len(values)), key=lambda i: (values[i], i))
+    return {
+        "best_cost": values[best_index],
+        "median_cost": float(np.median(values)),
+        "worst_cost": max(values),
+        "best_index": best_index,
+    }
 
 
 class CheckpointError(ValueError):
@@ -197,15 +216,25 @@ class Optimization:
         return self
 
     @classmethod
-    def restore(cls, blob: bytes, *, space: SpaceLike | None = None) -> Optimization:
-        """The optimization ``checkpoint()`` wrote, ready to continue exactly."""
+    def restore(
+        cls,
+        blob: bytes,
+        *,
+        space: SpaceLike | None = None,
+        history: Sequence[Mapping[str, Any]] | None = None,
+    ) -> Optimization:
+        """The optimization ``checkpoint()`` wrote, ready to continue exactly.
+
+        ``history``: the records of the generations before the checkpoint, where the caller
+        kept them (they are not in the checkpoint); the history starts empty otherwise.
+        """
         try:
             state = pickle.loads(blob)
         except Exception as exc:
             raise CheckpointError(f"checkpoint: not readable ({exc})") from exc
         if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
             raise CheckpointError("checkpoint: not a gaitlab optimization checkpoint")
-        if state.get("version") != CHECKPOINT_VERSION:
+        if state.get("version") not in READABLE_VERSIONS:
             raise CheckpointError(f"checkpoint: unsupported version {state.get('version')!r}")
         self = cls()
         self.config = state["config"]
@@ -223,7 +252,7 @@ class Optimization:
         self.best_z = None if state["best_z"] is None else np.asarray(state["best_z"], float)
         self.best_evaluation = state["best_evaluation"]
         self.best_generation = state["best_generation"]
-        self.history = list(state["history"])
+        self.history = [dict(h) for h in (history or state.get("history") or [])]
         self.elapsed_s = float(state["elapsed_s"])
         self.stop_reason = state["stop_reason"]
         self._last_improvement = int(state["last_improvement"])
@@ -240,7 +269,8 @@ class Optimization:
         return self
 
     def checkpoint(self) -> bytes:
-        """All of the state as bytes (a pickle: restore only checkpoints you wrote).
+        """The optimizer's state as bytes (a pickle: restore only checkpoints you wrote); of
+        a fixed size, the history is not in it.
 
         Between ``ask`` and ``tell`` it holds the state from before the ask (pycma keys the
         solutions it handed out by hashes that another process would not reproduce), and
@@ -263,7 +293,6 @@ class Optimization:
             "best_z": None if self.best_z is None else self.best_z.tolist(),
             "best_evaluation": self.best_evaluation,
             "best_generation": self.best_generation,
-            "history": self.history,
             "elapsed_s": self.elapsed_s,
             "stop_reason": self.stop_reason,
             "last_improvement": self._last_improvement,
@@ -322,8 +351,9 @@ class Optimization:
         zs: Sequence[np.ndarray | Sequence[float]],
         costs: Sequence[float],
         evaluations: Sequence[Evaluation] | None = None,
-    ) -> None:
-        """Take the costs of the population ``ask`` returned (in the same order).
+    ) -> dict[str, Any]:
+        """Take the costs of the population ``ask`` returned (in the same order), and return
+        the generation's record (the one appended to ``history``).
 
         ``evaluations`` (optional) supply the breakdown and metrics kept in the history.
         A non-finite cost is replaced by the penalty cost.
@@ -355,8 +385,9 @@ class Optimization:
         self._before_ask = None
         self.generation += 1
         self.elapsed_s += wall
-        self._record(pending, values, evaluations, wall)
+        record = self._record(pending, values, evaluations, wall)
         self.stop_reason = self._check_stop()
+        return record
 
     def _record(
         self,
@@ -364,13 +395,14 @@ class Optimization:
         costs: list[float],
         evaluations: Sequence[Evaluation] | None,
         wall: float,
-    ) -> None:
-        order = np.argsort(costs, kind="stable")
-        best_index = int(order[0])
-        best_cost = costs[best_index]
+    ) -> dict[str, Any]:
+        summary = summarize_costs(costs)
+        best_index = summary["best_index"]
+        best_cost = summary["best_cost"]
         best_eval = evaluations[best_index].to_dict() if evaluations is not None else None
         threshold = self.best_cost - self.settings.tolfun if math.isfinite(self.best_cost) else None
-        if best_cost < self.best_cost:
+        improved = best_cost < self.best_cost
+        if improved:
             if threshold is None or best_cost < threshold:
                 self._last_improvement = self.generation
             self.best_cost = best_cost
@@ -380,22 +412,26 @@ class Optimization:
         failed = (
             sum(1 for e in evaluations if e.error is not None) if evaluations is not None else 0
         )
-        self.history.append(
-            {
-                "generation": self.generation,
-                "best_cost": best_cost,
-                "median_cost": float(np.median(costs)),
-                "worst_cost": float(max(costs)),
-                "best_so_far": self.best_cost,
-                "best_breakdown": (best_eval or {}).get("breakdown"),
-                "best_metrics": (best_eval or {}).get("metrics"),
-                "failed": failed,
-                "sigma": self.sigma,
-                "wall_time_s": wall,
-                "elapsed_s": self.elapsed_s,
-                "evaluations": len(costs),
-            }
-        )
+        record = {
+            "generation": self.generation,
+            **summary,
+            "improved": improved,
+            "best_so_far": self.best_cost,
+            "best_breakdown": (best_eval or {}).get("breakdown"),
+            "best_metrics": (best_eval or {}).get("metrics"),
+            "failed": failed,
+            "sigma": self.sigma,
+            "wall_time_s": wall,
+            "elapsed_s": self.elapsed_s,
+            "evaluations": len(costs),
+        }
+        self.history.append(record)
+        return dict(record)
+
+    @property
+    def generations_without_improvement(self) -> int:
+        """The stagnation counter: generations since the best improved by more than tolfun."""
+        return self.generation - self._last_improvement
 
     def _check_stop(self) -> str | None:
         settings = self.settings
@@ -404,7 +440,7 @@ class Optimization:
         if settings.time_budget_s is not None and self.elapsed_s >= settings.time_budget_s:
             return "time_budget"
         stagnation = settings.stagnation_generations
-        if stagnation is not None and self.generation - self._last_improvement >= stagnation:
+        if stagnation is not None and self.generations_without_improvement >= stagnation:
             return "stagnation"
         criteria = {k: v for k, v in dict(self._es.stop()).items() if k != "maxiter"}
         if criteria:
