@@ -33,6 +33,18 @@ NAMING_CONVENTION = {
 }
 
 
+# Where a write session collects the runs whose listeners to wake once it commits
+# (backend.events.store.append_event adds to it; the after_commit hook below hands it to
+# `on_commit`). It lives here, not in the event store, so that this module needs nothing of
+# the modules built on it: db ← models ← events.store, never back.
+NOTIFY_KEY = "gaitlab_notify_runs"
+
+
+def notify_after_commit(session: Session, run_id: int) -> None:
+    """Wake the listeners of `run_id` once `session` commits (and never if it rolls back)."""
+    session.info.setdefault(NOTIFY_KEY, set()).add(run_id)
+
+
 class Base(DeclarativeBase):
     metadata = MetaData(naming_convention=NAMING_CONVENTION)
 
@@ -116,16 +128,12 @@ class Database:
 
         @event.listens_for(self._write, "after_commit")
         def _after_commit(session: Session) -> None:
-            from backend.events.store import NOTIFY_KEY
-
             run_ids = session.info.pop(NOTIFY_KEY, None)
             if run_ids and self.on_commit is not None:
                 self.on_commit(run_ids)
 
         @event.listens_for(self._write, "after_rollback")
         def _after_rollback(session: Session) -> None:
-            from backend.events.store import NOTIFY_KEY
-
             session.info.pop(NOTIFY_KEY, None)
 
     @contextlib.contextmanager

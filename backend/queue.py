@@ -1,5 +1,6 @@
-"""Sending work to the workers by task name; the API imports no worker code beyond the Celery
-configuration. A message that cannot be sent is not fatal: the watchdog re-drives the run."""
+"""Sending work to the workers by task name (backend.tasknames); the API imports no worker
+code, only the Celery configuration (backend.broker). A message that cannot be sent is not
+fatal: the watchdog re-drives the run."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ class TaskQueue:
     @property
     def celery(self) -> Any:
         if self._celery is None:
-            from worker.celery_app import make_celery
+            from backend.broker import make_celery
 
             self._celery = make_celery(self.settings)
         return self._celery

@@ -1,19 +1,17 @@
-"""The Celery application: configuration only (the tasks are in worker.tasks).
+"""The workers' Celery application: the configuration of backend.broker, the tasks of
+worker.tasks, and the worker process's signals (priority, warm-up, watchdog, log redaction).
 
-Reliability settings: late acks with prefetch 1 (a message is acknowledged only after its task
-finished, and a worker holds one message at a time), requeue when a pool process dies, a hard
-time limit per task, and worker processes recycled after a number of tasks. No result backend
-is needed by the run pipeline (its results go to the database); the stateless `evaluate_batch`
-task uses one when `GAITLAB_RESULT_BACKEND` is set.
+Reliability settings (backend.broker): late acks with prefetch 1 (a message is acknowledged only
+after its task finished, and a worker holds one message at a time), requeue when a pool process
+dies, a hard time limit per task, and worker processes recycled after a number of tasks. No
+result backend is needed by the run pipeline (its results go to the database); the stateless
+`evaluate_batch` task uses one when `GAITLAB_RESULT_BACKEND` is set.
 """
 
 from __future__ import annotations
 
 import os
-import time
-import uuid
 
-from celery import Celery
 from celery.signals import (
     after_setup_logger,
     after_setup_task_logger,
@@ -22,88 +20,15 @@ from celery.signals import (
     worker_shutdown,
 )
 from celery.utils.log import get_logger
-from kombu.exceptions import ChannelError
-from kombu.transport import filesystem
-from kombu.utils.json import dumps
 
-from backend.settings import Settings, get_settings
+from backend.broker import FilesystemTransport, make_celery
+from backend.settings import get_settings
 
+__all__ = ["FilesystemTransport", "app", "make_celery"]
 
-class _AtomicFilesystemChannel(filesystem.Channel):
-    """kombu's filesystem channel, writing each message atomically.
+TASK_MODULES = ("worker.tasks",)
 
-    kombu creates the message file and then writes it, so a consumer can take (rename) and
-    read the file before its content is there, and a producer killed mid-write leaves a
-    truncated message; either crashes the consuming worker. Here the message is written under
-    a name no consumer matches, then renamed into place in one step.
-    """
-
-    def _put(self, queue: str, payload: object, **kwargs: object) -> None:
-        name = f"{int(round(time.monotonic() * 1000))}_{uuid.uuid4()}.{queue}.msg"
-        final = os.path.join(self.data_folder_out, name)
-        partial = os.path.join(self.data_folder_out, f".{name}.part")
-        try:
-            with open(partial, "wb") as fh:
-                fh.write(dumps(payload).encode())
-            os.replace(partial, final)
-        except OSError as exc:
-            raise ChannelError(f"cannot add message {name!r} to the queue folder") from exc
-
-
-class FilesystemTransport(filesystem.Transport):
-    Channel = _AtomicFilesystemChannel
-
-
-def _broker_options(settings: Settings) -> dict[str, object]:
-    url = str(settings.broker_url)
-    if url.startswith("filesystem"):
-        root = settings.broker_folder
-        for sub in ("queue", "processed", "control"):
-            (root / sub).mkdir(parents=True, exist_ok=True)
-        return {
-            "data_folder_in": str(root / "queue"),
-            "data_folder_out": str(root / "queue"),
-            "processed_folder": str(root / "processed"),
-            "control_folder": str(root / "control"),
-            "store_processed": False,
-            "polling_interval": settings.broker_polling_interval_s,
-        }
-    if url.startswith(("redis://", "rediss://")):
-        return {"visibility_timeout": settings.visibility_timeout_s}
-    return {}
-
-
-def make_celery(settings: Settings | None = None) -> Celery:
-    settings = settings or get_settings()
-    app = Celery("gaitlab", broker=settings.broker_url, include=["worker.tasks"])
-    app.conf.update(
-        broker_transport_options=_broker_options(settings),
-        broker_transport=(
-            "worker.celery_app:FilesystemTransport"
-            if str(settings.broker_url).startswith("filesystem")
-            else None
-        ),
-        broker_connection_retry_on_startup=True,
-        result_backend=settings.result_backend,
-        task_ignore_result=True,
-        task_acks_late=True,
-        task_reject_on_worker_lost=True,
-        worker_prefetch_multiplier=1,
-        task_time_limit=settings.task_time_limit_s,
-        task_soft_time_limit=max(1, settings.task_time_limit_s - 10),
-        worker_max_tasks_per_child=settings.worker_max_tasks_per_child,
-        task_serializer="json",
-        accept_content=["json"],
-        result_serializer="json",
-        task_default_queue=settings.queue,
-        worker_hijack_root_logger=False,
-        worker_send_task_events=False,
-    )
-    app.conf.gaitlab_settings = settings
-    return app
-
-
-app = make_celery()
+app = make_celery(include=TASK_MODULES)
 
 
 _watchdogs: list[object] = []

@@ -14,9 +14,10 @@ from sqlalchemy.orm import Session
 from sqlalchemy.orm.attributes import set_committed_value
 from sqlalchemy.orm.util import identity_key
 
+from backend.db import NOTIFY_KEY, notify_after_commit
 from backend.models import Event, Run
 
-NOTIFY_KEY = "gaitlab_notify_runs"
+__all__ = ["NOTIFY_KEY", "append_event", "events_after"]
 
 
 def append_event(session: Session, run_id: int, kind: str, payload: dict[str, Any]) -> int:
@@ -31,7 +32,7 @@ def append_event(session: Session, run_id: int, kind: str, payload: dict[str, An
     if run is not None:
         set_committed_value(run, "event_seq", seq)
     session.add(Event(run_id=run_id, seq=seq, kind=kind, payload=payload))
-    session.info.setdefault(NOTIFY_KEY, set()).add(run_id)
+    notify_after_commit(session, run_id)
     return seq
 
 

@@ -27,10 +27,9 @@ from backend.runs.schemas import (
     RunOut,
 )
 from backend.runs.state import Action, RunState, TransitionError, transition
+from backend.tasknames import ADVANCE as ADVANCE_RUN
+from backend.tasknames import START_RUN
 from backend.version import code_version
-
-START_RUN = "gaitlab.start_run"
-ADVANCE_RUN = "gaitlab.advance_run"
 
 
 def run_out(run: Run) -> RunOut:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -44,3 +46,162 @@ def test_parameter_names_match_the_simulation() -> None:
 
     assert list(PARAMETER_NAMES) == [d.name for d in DEFINITIONS]
     assert {d.name for d in DEFINITIONS if not d.planar} == THREE_D_ONLY
+
+
+# ---------------------------------------------------------------------- import cycles
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGES = ("backend", "worker")
+# worker.sim is the simulation kernel's own package with its own rules (it is pure: it imports
+# nothing of backend or of the rest of worker, which test_layers_below_import_nothing_above checks)
+OWN_RULES = ("worker.sim",)
+
+
+def _modules() -> dict[str, Path]:
+    modules = {}
+    for package in PACKAGES:
+        for path in (ROOT / package).rglob("*.py"):
+            parts = list(path.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            modules[".".join(parts)] = path
+    return modules
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module → the project modules it imports, at the top or inside a function alike (an
+    import deferred into a function is still a dependency, and still a circle)."""
+    modules = _modules()
+
+    def resolve(name: str) -> str | None:
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for module, path in modules.items():
+        package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parent = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join([*parent, base] if base else parent)
+                names = [base, *(f"{base}.{alias.name}" for alias in node.names)]
+            for name in names:
+                target = resolve(name)
+                if target is not None and target != module:
+                    graph[module].add(target)
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for nxt in sorted(graph[node]):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in on_stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def _own_rules(module: str) -> bool:
+    return any(module == p or module.startswith(p + ".") for p in OWN_RULES)
+
+
+def test_no_import_cycles_in_backend_and_worker() -> None:
+    graph = import_graph()
+    graph = {
+        m: {t for t in targets if not _own_rules(t)}
+        for m, targets in graph.items()
+        if not _own_rules(m)
+    }
+    assert cycles(graph) == []
+
+
+def test_the_cycle_finder_finds_the_two_old_circles() -> None:
+    """The check above can fail: put back either old circle and it is reported."""
+    graph = {
+        m: {t for t in targets if not _own_rules(t)}
+        for m, targets in import_graph().items()
+        if not _own_rules(m)
+    }
+    graph["backend.queue"].add("worker.celery_app")  # the queue built the workers' app
+    graph["backend.db"].add("backend.events.store")  # db read the store's notify key
+    found = cycles(graph)
+    assert any({"backend.queue", "worker.celery_app", "worker.tasks"} <= set(c) for c in found)
+    assert any({"backend.db", "backend.events.store", "backend.models"} <= set(c) for c in found)
+
+
+def test_layers_below_import_nothing_above() -> None:
+    graph = import_graph()
+    # the database layer: sessions and engines know no tables, events or runs
+    assert not {
+        t
+        for t in graph["backend.db"]
+        if t.startswith(("backend.models", "backend.events.store", "backend.runs"))
+    }
+    assert graph["backend.models"] <= {"backend.db"}
+    # sending tasks needs the Celery configuration and the names, never the tasks
+    assert not {t for t in graph["backend.queue"] if t.startswith("worker")}
+    assert not {t for t in graph["backend.broker"] if t.startswith("worker")}
+    assert graph["backend.tasknames"] == set()
+    # the run pipeline is the database side: no optimizer, no simulation, no Celery
+    assert not {t for t in graph["backend.runs.pipeline"] if t.startswith("worker")}
+    # the optimizer and the simulation know nothing of the service
+    for module, targets in graph.items():
+        if module.startswith(("worker.optimize", "worker.sim")):
+            assert not {t for t in targets if t.startswith("backend")}, module
+            assert not {t for t in targets if t in ("worker.tasks", "worker.celery_app")}, module
+
+
+def test_sending_a_task_imports_no_worker_code() -> None:
+    code = (
+        "import sys, tempfile\n"
+        "from backend.queue import TaskQueue\n"
+        "from backend.settings import Settings\n"
+        "q = TaskQueue(Settings(_env_file=None, var_dir=tempfile.mkdtemp()))\n"
+        "assert q.celery.conf.task_acks_late\n"
+        "bad = [m for m in sys.modules if m.startswith('worker')]\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_every_task_is_registered_under_a_name_of_the_registry() -> None:
+    pytest.importorskip("worker.optimize")
+    from backend import tasknames
+    from worker.celery_app import app
+    from worker.optimize.evaluators import EVALUATE_BATCH_TASK
+
+    app.loader.import_default_modules()
+    ours = {name for name in app.tasks if name.startswith("gaitlab.")}
+    assert ours == set(tasknames.ALL)
+    assert EVALUATE_BATCH_TASK == tasknames.EVALUATE_BATCH

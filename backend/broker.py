@@ -1,0 +1,99 @@
+"""The Celery configuration, shared by the API (which only sends tasks, by the names in
+backend.tasknames) and the workers (worker.celery_app adds the tasks and the worker's signals).
+It imports no worker code.
+
+Reliability settings: late acks with prefetch 1 (a message is acknowledged only after its task
+finished, and a worker holds one message at a time), requeue when a pool process dies, a hard
+time limit per task, and worker processes recycled after a number of tasks. No result backend
+is needed by the run pipeline (its results go to the database); the stateless `evaluate_batch`
+task uses one when `GAITLAB_RESULT_BACKEND` is set.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import uuid
+from collections.abc import Sequence
+
+from celery import Celery
+from kombu.exceptions import ChannelError
+from kombu.transport import filesystem
+from kombu.utils.json import dumps
+
+from backend.settings import Settings, get_settings
+
+
+class _AtomicFilesystemChannel(filesystem.Channel):
+    """kombu's filesystem channel, writing each message atomically.
+
+    kombu creates the message file and then writes it, so a consumer can take (rename) and
+    read the file before its content is there, and a producer killed mid-write leaves a
+    truncated message; either crashes the consuming worker. Here the message is written under
+    a name no consumer matches, then renamed into place in one step.
+    """
+
+    def _put(self, queue: str, payload: object, **kwargs: object) -> None:
+        name = f"{int(round(time.monotonic() * 1000))}_{uuid.uuid4()}.{queue}.msg"
+        final = os.path.join(self.data_folder_out, name)
+        partial = os.path.join(self.data_folder_out, f".{name}.part")
+        try:
+            with open(partial, "wb") as fh:
+                fh.write(dumps(payload).encode())
+            os.replace(partial, final)
+        except OSError as exc:
+            raise ChannelError(f"cannot add message {name!r} to the queue folder") from exc
+
+
+class FilesystemTransport(filesystem.Transport):
+    Channel = _AtomicFilesystemChannel
+
+
+def _broker_options(settings: Settings) -> dict[str, object]:
+    url = str(settings.broker_url)
+    if url.startswith("filesystem"):
+        root = settings.broker_folder
+        for sub in ("queue", "processed", "control"):
+            (root / sub).mkdir(parents=True, exist_ok=True)
+        return {
+            "data_folder_in": str(root / "queue"),
+            "data_folder_out": str(root / "queue"),
+            "processed_folder": str(root / "processed"),
+            "control_folder": str(root / "control"),
+            "store_processed": False,
+            "polling_interval": settings.broker_polling_interval_s,
+        }
+    if url.startswith(("redis://", "rediss://")):
+        return {"visibility_timeout": settings.visibility_timeout_s}
+    return {}
+
+
+def make_celery(settings: Settings | None = None, include: Sequence[str] = ()) -> Celery:
+    """A Celery app for `settings`; `include`: the task modules a worker imports at start."""
+    settings = settings or get_settings()
+    app = Celery("gaitlab", broker=settings.broker_url, include=list(include))
+    app.conf.update(
+        broker_transport_options=_broker_options(settings),
+        broker_transport=(
+            "backend.broker:FilesystemTransport"
+            if str(settings.broker_url).startswith("filesystem")
+            else None
+        ),
+        broker_connection_retry_on_startup=True,
+        result_backend=settings.result_backend,
+        task_ignore_result=True,
+        task_acks_late=True,
+        task_reject_on_worker_lost=True,
+        worker_prefetch_multiplier=1,
+        task_time_limit=settings.task_time_limit_s,
+        task_soft_time_limit=max(1, settings.task_time_limit_s - 10),
+        worker_max_tasks_per_child=settings.worker_max_tasks_per_child,
+        task_serializer="json",
+        accept_content=["json"],
+        result_serializer="json",
+        task_default_queue=settings.queue,
+        worker_hijack_root_logger=False,
+        worker_send_task_events=False,
+    )
+    app.conf.gaitlab_settings = settings
+    return app
