@@ -80,7 +80,7 @@ def _start_watchdog(sender: object = None, **_kwargs: object) -> None:
     """Each worker process (the parent of the pool) runs a watchdog thread."""
     settings = get_settings()
     if settings.watchdog_interval_s > 0:
-        from worker.tasks import Watchdog
+        from worker.runner import Watchdog
 
         watchdog = Watchdog(settings.watchdog_interval_s)
         watchdog.start()

@@ -1,4 +1,5 @@
-"""The run pipeline's database side, used by the worker tasks (no optimizer code here).
+"""The run pipeline's database side, used by the worker's run steps (worker.runner); no
+optimizer or simulation code here, and every query the steps need.
 
 A generation g of a run lives in these rows:
 
@@ -8,7 +9,11 @@ A generation g of a run lives in these rows:
   candidates of g+1 in the same transaction.
 
 Every write is idempotent: a cost is set only while it is NULL, a generation or checkpoint row
-is unique. The join of a generation is a query (`missing`), not a counter.
+is unique. The join of a generation is a query (`missing`), not a counter. The checkpoint holds
+the optimizer's state only; the generations' history is the `generations` table.
+
+The recording policy is here too (`recording_due`): the best gait is re-simulated with
+recording on when it improved, at most every `record_every_s` seconds, and always at the end.
 """
 
 from __future__ import annotations
@@ -16,7 +21,6 @@ from __future__ import annotations
 import datetime as dt
 import gzip
 import json
-import statistics
 from collections.abc import Sequence
 from typing import Any
 
@@ -26,6 +30,7 @@ from sqlalchemy.orm import Session
 from backend.db import rowcount
 from backend.events.store import append_event
 from backend.models import Candidate, Checkpoint, Generation, Recording, Run, utcnow
+from backend.runs.repository import candidates as candidates  # a generation's, in order
 from backend.runs.state import EVALUATING, Action, RunState, transition
 
 CHECKPOINTS_KEPT = 2
@@ -195,19 +200,24 @@ def elapsed_s(session: Session, run_id: int) -> float:
     )
 
 
-def summarize(candidates: Sequence[Candidate], now: dt.datetime) -> dict[str, Any]:
-    costs = [float(c.cost) for c in candidates]  # type: ignore[arg-type]
-    best = min(range(len(costs)), key=lambda i: (costs[i], i))
+def summarize(
+    candidates: Sequence[Candidate], record: dict[str, Any], now: dt.datetime
+) -> dict[str, Any]:
+    """A told generation's row values: the optimizer's record of it (`Optimization.tell`'s
+    best, median and worst cost and the best's position, computed there and only there) with
+    what the database knows (the best candidate's terms and worker, the wall time from the
+    first candidate stored to `now`)."""
+    best = candidates[int(record["best_index"])]
     started = min(c.created_at for c in candidates)
     return {
-        "best_cost": costs[best],
-        "median_cost": float(statistics.median(costs)),
-        "worst_cost": max(costs),
-        "best_index": candidates[best].index,
-        "best_breakdown": candidates[best].breakdown or {},
-        "best_metrics": candidates[best].metrics or {},
+        "best_cost": float(record["best_cost"]),
+        "median_cost": float(record["median_cost"]),
+        "worst_cost": float(record["worst_cost"]),
+        "best_index": best.index,
+        "best_breakdown": best.breakdown or {},
+        "best_metrics": best.metrics or {},
         "wall_time_s": max(0.0, (now - started).total_seconds()),
-        "worker": candidates[best].worker,
+        "worker": best.worker,
     }
 
 
@@ -217,6 +227,7 @@ def persist_generation(
     generation: int,
     summary: dict[str, Any],
     *,
+    improved: bool,
     sigma: float | None,
     run_best_cost: float,
     run_best_values: dict[str, float],
@@ -226,11 +237,11 @@ def persist_generation(
 ) -> dict[str, Any]:
     """Write a told generation, its checkpoint, the run's progress and the next population.
 
-    Returns what happened: `improved`, `completed`, `dispatched` (the next generation's
-    candidates were stored).
+    `improved`: whether the run's best improved in this generation (the optimizer's record
+    says). Returns what happened: `improved`, `completed`, `dispatched` (the next
+    generation's candidates were stored).
     """
     now = utcnow()
-    improved = run.best_cost is None or run_best_cost < run.best_cost
     row = Generation(
         run_id=run.id,
         index=generation,
@@ -371,3 +382,36 @@ def candidate_query(run_id: int, generation: int, index: int) -> Any:
     return select(Candidate).where(
         Candidate.run_id == run_id, Candidate.generation == generation, Candidate.index == index
     )
+
+
+def run_state(session: Session, run_id: int) -> str | None:
+    return session.scalar(select(Run.state).where(Run.id == run_id))
+
+
+def recording_due(
+    session: Session, run: Run, outcome: dict[str, Any], every_s: float, now: dt.datetime
+) -> int | None:
+    """The generation whose best gait to record after `persist_generation`'s `outcome`, or None.
+
+    A recording is one more rollout (the evaluations keep no trajectories), so the best gait is
+    recorded when it improved, at most every `every_s` seconds, and always when the run ends.
+    """
+    if not (outcome["improved"] or outcome["completed"]):
+        return None
+    generation = run.best_generation
+    if generation is None or has_recording(session, run.id, generation):
+        return None
+    if outcome["completed"]:
+        return generation
+    last = session.scalar(select(func.max(Recording.created_at)).where(Recording.run_id == run.id))
+    if last is None or now - last >= dt.timedelta(seconds=every_s):
+        return generation
+    return None
+
+
+def best_candidate(session: Session, run_id: int, generation: int) -> Candidate | None:
+    """The best candidate of a told generation."""
+    row = generation_row(session, run_id, generation)
+    if row is None:
+        return None
+    return session.scalar(candidate_query(run_id, generation, row.best_index))

@@ -236,13 +236,13 @@ def test_watchdog_gives_its_claim_back_while_the_broker_is_away(
     gives its claim back and its next pass (not one a staleness period later) re-drives the run
     once Redis is back. The watchdog runs here, in-process, on the stack's settings."""
     from backend.settings import Settings
-    from worker import tasks
+    from worker import runner
 
     stack = make_stack(stale_after_s=5)
     stack.start_api()
     run_id = stack.client().submit({**SMALL, "generations": 2})["id"]  # no worker yet: QUEUED
-    tasks._state.clear()
-    tasks._state["settings"] = Settings(
+    runner._state.clear()
+    runner._state["settings"] = Settings(
         _env_file=None,
         var_dir=stack.tmp / "var",
         database_url=stack.database_url,
@@ -252,16 +252,16 @@ def test_watchdog_gives_its_claim_back_while_the_broker_is_away(
     )
     try:
         stack.redis.stop()
-        acted = wait_for(tasks.watchdog_pass, "the run to become stale", 60, 0.5)
+        acted = wait_for(runner.watchdog_pass, "the run to become stale", 60, 0.5)
         assert acted == [(run_id, "start not sent")]
         assert stack.run_row(run_id).watchdog_at is None  # the claim was given back
         stack.redis.start()
-        assert tasks.watchdog_pass() == [(run_id, "start sent")]
+        assert runner.watchdog_pass() == [(run_id, "start sent")]
         assert stack.run_row(run_id).watchdog_at is not None
     finally:
-        if "db" in tasks._state:
-            tasks._state["db"].dispose()
-        tasks._state.clear()
+        if "db" in runner._state:
+            runner._state["db"].dispose()
+        runner._state.clear()
     stack.worker()
     stack.wait_finished([run_id])
     stack.check_history(run_id, 2, 4)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+import statistics
 
 from backend.db import Database
 from backend.models import Run
@@ -47,17 +48,26 @@ def grow_history(
             run = pipeline.lock_run(session, run_id)
             rows = pipeline.pending(session, run_id, g, range(popsize))
             assert rows == []
-            from backend.runs import repository
-
-            candidates = repository.candidates(session, run_id, g)
-            summary = pipeline.summarize(candidates, candidates[0].created_at)
-            best_so_far = min(best_so_far, summary["best_cost"])
+            candidates = pipeline.candidates(session, run_id, g)
+            # the optimizer's record of the generation (Optimization.tell makes it)
+            costs = [c.cost for c in candidates]
+            best_index = min(range(popsize), key=lambda i: (costs[i], i))
+            improved = costs[best_index] < best_so_far
+            best_so_far = min(best_so_far, costs[best_index])
+            record = {
+                "best_cost": costs[best_index],
+                "median_cost": statistics.median(costs),
+                "worst_cost": max(costs),
+                "best_index": best_index,
+            }
+            summary = pipeline.summarize(candidates, record, candidates[0].created_at)
             last = complete and g == generations - 1
             pipeline.persist_generation(
                 session,
                 run,
                 g,
                 summary,
+                improved=improved,
                 sigma=0.3,
                 run_best_cost=best_so_far,
                 run_best_values={"a": 1.0},

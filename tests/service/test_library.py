@@ -147,17 +147,17 @@ def test_a_bad_objective_is_a_422_naming_the_field(client, users, objective) -> 
 
 
 def test_the_objective_reaches_the_workers_sim_config(client, users, db) -> None:  # type: ignore[no-untyped-def]
-    tasks = pytest.importorskip("worker.tasks")
+    runsetup = pytest.importorskip("worker.runsetup")
     pytest.importorskip("worker.sim")
     ids = {o: create(client, users.ana, objective=o).json()["id"] for o in OBJECTIVES}
     for objective, run_id in ids.items():
         with db.read() as session:
             run_config = dict(session.get(Run, run_id).config)
-        assert tasks.sim_config(run_config).objective == objective
-        assert tasks.config_dict(run_id, run_config)["objective"] == objective
+        assert runsetup.sim_config(run_config).objective == objective
+        assert runsetup.run_setup(run_config).config_dict["objective"] == objective
     # a run stored before the option existed optimizes the paper's objective
     old = {k: v for k, v in run_config.items() if k != "objective"}
-    assert tasks.sim_config(old).objective == "paper"
+    assert runsetup.sim_config(old).objective == "paper"
 
 
 def test_the_objectives_match_the_simulation() -> None:

@@ -23,7 +23,11 @@ def test_a_failing_candidate_costs_a_finite_penalty_and_the_run_completes(
 ) -> None:  # type: ignore[no-untyped-def]
     from worker.optimize.evaluate import penalty_cost
 
-    monkeypatch.setitem(tasks._state, "settings", settings.model_copy(update={"warm_up": False}))
+    # this test's own process state: no database or queue left from another test's settings
+    runner = pytest.importorskip("worker.runner")
+    monkeypatch.setattr(
+        runner, "_state", {"settings": settings.model_copy(update={"warm_up": False})}
+    )
     run = client.post(
         "/api/runs", json={**SMALL_RUN, "generations": 2, "duration": 0.3}, headers=users.ana
     ).json()

@@ -34,7 +34,7 @@ def penalty_cost(duration_s: float | None) -> float:
     return max(PENALTY_COST, 2.0e4 * float(duration_s))
 
 
-def _json_safe(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """Numbers, lists and dicts as JSON can hold them (non-finite floats become None)."""
     if isinstance(value, bool) or value is None or isinstance(value, str):
         return value
@@ -43,16 +43,16 @@ def _json_safe(value: Any) -> Any:
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, Mapping):
-        return {str(k): _json_safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     try:  # numpy scalars and arrays
         import numpy as np
 
         if isinstance(value, np.generic):
-            return _json_safe(value.item())
+            return json_safe(value.item())
         if isinstance(value, np.ndarray):
-            return _json_safe(value.tolist())
+            return json_safe(value.tolist())
     except ImportError:  # pragma: no cover - numpy is a dependency
         pass
     return str(value)
@@ -79,8 +79,8 @@ class Evaluation:
     def to_dict(self) -> dict[str, Any]:
         return {
             "cost": float(self.cost),
-            "breakdown": _json_safe(self.breakdown),
-            "metrics": _json_safe(self.metrics),
+            "breakdown": json_safe(self.breakdown),
+            "metrics": json_safe(self.metrics),
             "error": self.error,
             "wall_time_s": float(self.wall_time_s),
         }
@@ -128,8 +128,8 @@ def evaluate_candidate(config: ConfigLike, values: Mapping[str, float]) -> Evalu
     breakdown = {str(k): float(v) for k, v in dict(result.breakdown).items()}
     return Evaluation(
         cost=cost,
-        breakdown=_json_safe(breakdown),
-        metrics=_json_safe(dict(result.metrics)),
+        breakdown=json_safe(breakdown),
+        metrics=json_safe(dict(result.metrics)),
         error=None,
         wall_time_s=elapsed,
     )

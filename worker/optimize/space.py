@@ -1,0 +1,49 @@
+"""A parameter space whose free parameters are a chosen subset of another's.
+
+``worker.sim.ParamSpace`` frees every parameter the model optimizes; a run may free fewer
+(the service's ``free`` option, a curriculum stage). ``FreeSubspace(space, names)`` has the
+shape the optimizer needs (``names``, ``initial``, ``lower``, ``upper``, ``free``,
+``to_normalized``, ``from_normalized``): the same coordinates as ``space`` for the chosen
+parameters, the others held at their base values by the optimizer. ``restrict`` gives the
+space itself when no subset is asked for.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+
+class FreeSubspace:
+    """``space`` with only ``free`` (a subset of ``space.free``) left free."""
+
+    def __init__(self, space: Any, free: Sequence[str]):
+        unknown = [n for n in free if n not in space.free]
+        if unknown:
+            raise ValueError(f"free: {unknown[0]!r} is not a free parameter of this model")
+        if not free:
+            raise ValueError("free: name at least one parameter")
+        chosen = set(free)
+        self.base = space
+        self.names = list(space.names)
+        self.initial = space.initial
+        self.lower = space.lower
+        self.upper = space.upper
+        self.free = [n for n in space.free if n in chosen]  # in the space's order
+        self._idx = [list(space.free).index(n) for n in self.free]
+
+    def to_normalized(self, values: Mapping[str, float] | None = None) -> np.ndarray:
+        return np.asarray(self.base.to_normalized(values), dtype=float)[self._idx]
+
+    def from_normalized(self, z: Any) -> dict[str, float]:
+        full = np.zeros(len(self.base.free))
+        full[self._idx] = np.asarray(z, dtype=float)
+        values: dict[str, float] = self.base.from_normalized(full)
+        return values
+
+
+def restrict(space: Any, free: Sequence[str] | None) -> Any:
+    """``space`` with only ``free`` left free; ``space`` itself when ``free`` is empty/None."""
+    return FreeSubspace(space, free) if free else space

@@ -1,0 +1,371 @@
+"""The steps of a service run, each one idempotent: what the Celery tasks of worker.tasks do.
+
+    start_run(run)                 QUEUED → RUNNING, model + checkpoint 0 + population 0 stored
+    evaluate(run, g, indices)      costs of some candidates of g, each committed as it is done;
+                                   the step that finds g complete enqueues the tell
+    tell_generation(run, g)        one generation step: CMA-ES told; generation, checkpoint g+1
+                                   and population g+1 stored in one transaction; the next
+                                   evaluations dispatched; the best recorded when it is due
+    advance(run)                   re-drive a run from what the database holds (resume, watchdog)
+    record_best(run, g)            the best gait re-simulated with recording on
+    watchdog_pass()                re-drive the runs that made no progress for a while
+
+The database side (every query, the recording policy) is backend.runs.pipeline; the reading of
+a run's configuration is worker.runsetup; the optimizer is worker.optimize. This module joins
+them and holds each process's database, queue and settings.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+from collections.abc import Sequence
+from typing import Any
+
+from celery.utils.log import get_logger
+from sqlalchemy.exc import InterfaceError, OperationalError
+
+from backend import tasknames
+from backend.db import Database, database_for
+from backend.models import Run, utcnow
+from backend.queue import TaskQueue
+from backend.runs import pipeline
+from backend.runs.state import EVALUATING, Action, RunState, transition
+from backend.settings import Settings, get_settings
+from worker.runsetup import run_setup
+
+log = get_logger("gaitlab.worker")
+
+NOT_SENT = "not sent"  # how an outcome of `advance` ends when the broker refused a message
+
+_state: dict[str, Any] = {}
+
+
+def settings() -> Settings:
+    return _state.get("settings") or get_settings()
+
+
+def db() -> Database:
+    """This process's database (engines are not shared across fork)."""
+    pid = os.getpid()
+    if _state.get("db_pid") != pid:
+        _state["db"] = database_for(settings())
+        _state["db_pid"] = pid
+    return _state["db"]  # type: ignore[no-any-return]
+
+
+def queue() -> TaskQueue:
+    pid = os.getpid()
+    if _state.get("queue_pid") != pid:
+        _state["queue"] = TaskQueue(settings())
+        _state["queue_pid"] = pid
+    return _state["queue"]  # type: ignore[no-any-return]
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def model_mjcf(config: Any) -> str:
+    """The MJCF text of the run's compiled model (stored so that the API needs no MuJoCo)."""
+    from worker.sim import export_mjcf
+
+    return export_mjcf(stature=config.stature, mass=config.mass, planar=config.planar)
+
+
+def population(opt: Any) -> list[tuple[list[float], dict[str, float]]]:
+    return [([float(x) for x in z], opt.to_values(z)) for z in opt.ask()]
+
+
+def restore(run_config: dict[str, Any], blob: bytes) -> Any:
+    from worker.optimize import Optimization
+
+    return Optimization.restore(blob, space=run_setup(run_config).space)
+
+
+def dispatch(run_id: int, generation: int, indices: Sequence[int], popsize: int) -> bool:
+    """Send the evaluations of `indices`; True if every message went out."""
+    size = settings().eval_chunk_size or max(1, math.ceil(popsize / (2 * (os.cpu_count() or 1))))
+    indices = list(indices)
+    sent = [
+        queue().send(tasknames.EVALUATE, run_id, generation, indices[start : start + size])
+        for start in range(0, len(indices), size)
+    ]
+    return all(sent)
+
+
+def _sent(ok: bool, what: str) -> str:
+    return f"{what} sent" if ok else f"{what} {NOT_SENT}"
+
+
+# ---------------------------------------------------------------------- the steps
+def start_run(run_id: int) -> str:
+    with db().write() as session:
+        run = pipeline.lock_run(session, run_id)
+        if run is None:
+            return "no such run"
+        if run.state == RunState.QUEUED.value:
+            transition(session, run, Action.START)
+        elif run.state != RunState.RUNNING.value:
+            return f"run is {run.state}"
+        run_config = dict(run.config)
+        started = pipeline.has_started(session, run_id)
+    if started:
+        return advance(run_id)
+    try:
+        from worker.optimize import Optimization
+
+        setup = run_setup(run_config)
+        opt = Optimization.create(
+            setup.config,
+            setup.settings,
+            start=setup.start_values,
+            space=setup.space,
+            metadata={"run_id": run_id},
+        )
+        mjcf = model_mjcf(setup.config)
+        blob = opt.checkpoint()
+        first = population(opt)
+    except Exception as exc:
+        log.exception("run %s cannot start", run_id)
+        with db().write() as session:
+            pipeline.fail(session, run_id, f"{type(exc).__name__}: {exc}")
+        return "failed"
+    with db().write() as session:
+        run = pipeline.lock_run(session, run_id)
+        if run is None or run.state not in EVALUATING or pipeline.has_started(session, run_id):
+            return "started elsewhere"
+        pipeline.store_checkpoint(session, run_id, 0, blob)
+        run.model_mjcf = mjcf
+        pipeline.insert_candidates(session, run_id, 0, first)
+        popsize = len(first)
+    dispatch(run_id, 0, range(popsize), popsize)
+    return "started"
+
+
+def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
+    from worker.optimize import evaluate_candidate
+    from worker.optimize.evaluators import warm_up
+
+    with db().read() as session:
+        run = session.get(Run, run_id)
+        if run is None or run.state not in EVALUATING:
+            return 0
+        run_config = dict(run.config)
+        todo = [
+            (c.index, dict(c.values))
+            for c in pipeline.pending(session, run_id, generation, indices)
+        ]
+    config = run_setup(run_config).config_dict
+    warm_up(config)
+    done = 0
+    for index, values in todo:
+        with db().read() as session:
+            state = pipeline.run_state(session, run_id)
+        if state not in EVALUATING:
+            return done
+        evaluation = evaluate_candidate(config, values).to_dict()
+        with db().write() as session:
+            done += pipeline.record_evaluation(
+                session, run_id, generation, index, evaluation, worker_name()
+            )
+    with db().read() as session:
+        complete = not pipeline.missing(session, run_id, generation)
+        told = pipeline.is_told(session, run_id, generation)
+    if complete and not told:
+        queue().send(tasknames.TELL, run_id, generation)
+    return done
+
+
+def tell_generation(run_id: int, generation: int) -> str:
+    """One generation step: restore, tell, persist, dispatch, record."""
+    from worker.optimize import Evaluation
+
+    with db().read() as session:
+        run = session.get(Run, run_id)
+        if run is None or run.state not in EVALUATING:
+            return "not running"
+        if pipeline.is_told(session, run_id, generation):
+            return "told already"
+        rows = pipeline.candidates(session, run_id, generation)
+        if not rows or any(c.cost is None for c in rows):
+            return "incomplete"
+        blob = pipeline.checkpoint(session, run_id, generation)
+        if blob is None:
+            return "no checkpoint"
+        run_config = dict(run.config)
+        elapsed = pipeline.elapsed_s(session, run_id)
+    opt = restore(run_config, blob)
+    zs = opt.ask()
+    evaluations = [
+        Evaluation.from_dict(
+            {"cost": c.cost, "breakdown": c.breakdown, "metrics": c.metrics, "error": c.error}
+        )
+        for c in rows
+    ]
+    record = opt.tell(zs, [e.cost for e in evaluations], evaluations)
+    summary = pipeline.summarize(rows, record, utcnow())
+    stop_reason = opt.stop_reason
+    budget = run_setup(run_config).time_budget_s
+    if stop_reason is None and budget is not None and elapsed + summary["wall_time_s"] >= budget:
+        stop_reason = "time_budget"
+    next_population = population(opt) if stop_reason is None else None
+    with db().write() as session:
+        run = pipeline.lock_run(session, run_id)
+        if run is None or run.state not in EVALUATING:
+            return "not running"
+        if pipeline.is_told(session, run_id, generation):
+            return "told already"
+        outcome = pipeline.persist_generation(
+            session,
+            run,
+            generation,
+            summary,
+            improved=bool(record["improved"]),
+            sigma=float(record["sigma"]),
+            run_best_cost=float(record["best_so_far"]),
+            run_best_values=opt.best_values,
+            blob=opt.checkpoint(),
+            stop_reason=stop_reason,
+            next_population=next_population,
+        )
+        to_record = pipeline.recording_due(
+            session, run, outcome, settings().record_every_s, utcnow()
+        )
+    if outcome["dispatched"] and next_population is not None:
+        dispatch(run_id, generation + 1, range(len(next_population)), len(next_population))
+    if to_record is not None:
+        queue().send(tasknames.RECORD, run_id, to_record)
+    return "completed" if outcome["completed"] else "told"
+
+
+def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
+    """Re-drive a run from the database: prepare, evaluate or tell whatever is due."""
+    with db().read() as session:
+        run = session.get(Run, run_id)
+        if run is None:
+            return "no such run"
+        if run.state == RunState.QUEUED.value:
+            return _sent(queue().send(tasknames.START_RUN, run_id), "start")
+        if run.state != RunState.RUNNING.value:
+            return f"run is {run.state}"
+        if not pipeline.has_started(session, run_id):
+            return _sent(queue().send(tasknames.START_RUN, run_id), "start")
+        generation = run.generation
+        run_config = dict(run.config)
+        prepared = pipeline.has_candidates(session, run_id, generation)
+        missing = pipeline.missing(session, run_id, generation) if prepared else []
+        blob = None if prepared else pipeline.checkpoint(session, run_id, generation)
+    popsize = run_setup(run_config).settings.popsize
+    if prepared and missing:
+        if redispatch_missing:
+            if dispatch(run_id, generation, missing, popsize):
+                return f"re-dispatched {len(missing)}"
+            return f"re-dispatch of {len(missing)} {NOT_SENT}"
+        return "in flight"
+    if prepared:
+        return _sent(queue().send(tasknames.TELL, run_id, generation), "tell")
+    if blob is None:
+        with db().write() as session:
+            pipeline.fail(session, run_id, f"checkpoint of generation {generation} is missing")
+        return "failed"
+    opt = restore(run_config, blob)
+    if opt.stop_reason is not None:
+        with db().write() as session:
+            run = pipeline.lock_run(session, run_id)
+            if run is not None and run.state in EVALUATING:
+                transition(session, run, Action.COMPLETE, stop_reason=opt.stop_reason)
+        return "completed"
+    nxt = population(opt)
+    with db().write() as session:
+        run = pipeline.lock_run(session, run_id)
+        if run is None or run.state != RunState.RUNNING.value:
+            return "not running"
+        inserted = pipeline.insert_candidates(session, run_id, generation, nxt)
+    if inserted and not dispatch(run_id, generation, range(len(nxt)), len(nxt)):
+        return f"generation {generation} {NOT_SENT}"
+    return "dispatched"
+
+
+def record_best(run_id: int, generation: int) -> str:
+    from worker.optimize.evaluate import json_safe
+    from worker.sim import simulate
+
+    with db().read() as session:
+        run = session.get(Run, run_id)
+        if run is None or pipeline.has_recording(session, run_id, generation):
+            return "nothing to do"
+        if pipeline.generation_row(session, run_id, generation) is None:
+            return "no such generation"
+        best = pipeline.best_candidate(session, run_id, generation)
+        if best is None:
+            return "no candidate"
+        run_config, values = dict(run.config), dict(best.values)
+    config = run_setup(run_config).config.replace(record=True)
+    result = simulate(values, config)
+    document = json_safe(result.to_dict())
+    document.update({"run_id": run_id, "generation": generation, "values": values})
+    with db().write() as session:
+        if pipeline.has_recording(session, run_id, generation):
+            return "recorded elsewhere"
+        pipeline.store_recording(
+            session, run_id, generation, float(result.cost), document, settings().recordings_kept
+        )
+    return "recorded"
+
+
+# ---------------------------------------------------------------------- the watchdog
+def watchdog_pass() -> list[tuple[int, str]]:
+    """Re-drive every QUEUED or RUNNING run that made no progress for `stale_after_s`.
+
+    A lost message (a worker killed before acknowledging it on a broker that does not
+    redeliver, a Redis restart) leaves a generation with candidates nobody evaluates, or a
+    complete generation nobody tells. Several watchdogs may run (one per worker); the
+    compare-and-set in `claim_stale` lets exactly one act on each stale run.
+    """
+    import datetime as dt
+
+    threshold = utcnow() - dt.timedelta(seconds=settings().stale_after_s)
+    with db().read() as session:
+        candidates = pipeline.stale_runs(session, threshold)
+    acted = []
+    for run_id in candidates:
+        with db().write() as session:
+            claimed = pipeline.claim_stale(session, run_id, threshold)
+        if claimed:
+            outcome = advance(run_id, redispatch_missing=True)
+            log.warning("watchdog: run %s was stale: %s", run_id, outcome)
+            if outcome.endswith(NOT_SENT):
+                # the broker is away: give the claim back, so that the next pass tries again
+                # instead of waiting another `stale_after_s` once the broker is back
+                with db().write() as session:
+                    pipeline.release_claim(session, run_id)
+            acted.append((run_id, outcome))
+    return acted
+
+
+class Watchdog:
+    """`watchdog_pass` every `interval_s` seconds on a daemon thread of the worker process."""
+
+    def __init__(self, interval_s: float):
+        import threading
+
+        self.interval_s = interval_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="gaitlab-watchdog", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.interval_s):
+            try:
+                watchdog_pass()
+            except (OperationalError, InterfaceError) as exc:  # the database is away
+                log.warning("watchdog pass skipped: %s", str(exc.orig or exc).splitlines()[0])
+            except Exception:  # the next pass tries again
+                log.exception("watchdog pass failed")

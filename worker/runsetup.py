@@ -1,0 +1,95 @@
+"""The one translation of a service run's stored configuration (``backend.runs.schemas
+.RunConfig``, as the run row keeps it) into what its optimization runs on: the simulation
+config, the parameter space with the run's free subset, the optimizer settings, the start
+values. Every task reads a run through ``run_setup``; nothing else reads those fields.
+
+    setup = run_setup(run.config)
+    setup.config        worker.sim.SimConfig        (preset, then the run's own fields)
+    setup.config_dict   its dict, as evaluations take it
+    setup.space         param_space(config), restricted to run_config["free"] when given
+    setup.settings      OptimizerSettings           (no time budget: the service counts it
+    setup.time_budget_s                              over its generation rows, across workers)
+    setup.start_values  the warm start (a full or partial parameter set) or None
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from worker.optimize.settings import OptimizerSettings
+from worker.optimize.simconfig import config_to_dict
+from worker.optimize.space import restrict
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    config: Any  # worker.sim.SimConfig
+    config_dict: dict[str, Any]
+    space: Any  # worker.sim.ParamSpace or a FreeSubspace of it
+    settings: OptimizerSettings
+    time_budget_s: float | None
+    start_values: dict[str, float] | None
+
+
+def sim_config(run_config: Mapping[str, Any]) -> Any:
+    """The run's SimConfig: its preset's, with the run's gait, speed, duration, effort, model
+    and objective."""
+    from worker.sim import PRESETS
+
+    preset = PRESETS[run_config["preset"]].config
+    return preset.replace(
+        gait=run_config["gait"],
+        target_speed=float(run_config["target_speed"]),
+        duration=float(run_config["duration"]),
+        effort=run_config["effort"],
+        planar=bool(run_config["planar"]),
+        objective=run_config.get("objective") or "paper",  # runs stored before it was an option
+    )
+
+
+def optimizer_settings(run_config: Mapping[str, Any]) -> OptimizerSettings:
+    return OptimizerSettings(
+        popsize=int(run_config["popsize"]),
+        sigma0=float(run_config["sigma0"]),
+        seed=int(run_config["seed"]),
+        max_generations=int(run_config["generations"]),
+        tolfun=float(run_config["tolfun"]),
+        stagnation_generations=run_config.get("stagnation_generations"),
+        time_budget_s=None,  # counted by the service over generations (see worker.runner)
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _setup(frozen: str) -> RunSetup:
+    from worker.sim import param_space
+
+    run_config = json.loads(frozen)
+    config = sim_config(run_config)
+    budget = run_config.get("time_budget_s")
+    start = run_config.get("start_values")
+    return RunSetup(
+        config=config,
+        config_dict=config_to_dict(config),
+        space=restrict(param_space(config), run_config.get("free")),
+        settings=optimizer_settings(run_config),
+        time_budget_s=None if budget is None else float(budget),
+        start_values=None if start is None else {str(k): float(v) for k, v in start.items()},
+    )
+
+
+def run_setup(run_config: Mapping[str, Any]) -> RunSetup:
+    """The run's setup (cached per configuration: a worker reads the same run many times)."""
+    setup = _setup(json.dumps(dict(run_config), sort_keys=True))
+    # the dicts are the caller's to change; the rest is immutable or never changed
+    return RunSetup(
+        config=setup.config,
+        config_dict=dict(setup.config_dict),
+        space=setup.space,
+        settings=setup.settings,
+        time_budget_s=setup.time_budget_s,
+        start_values=None if setup.start_values is None else dict(setup.start_values),
+    )
