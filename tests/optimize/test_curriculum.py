@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -39,3 +40,39 @@ def test_a_bad_stage_list_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None
     assert code == 2
     err = capsys.readouterr().err
     assert "--stages" in err and err.count("\n") == 1
+
+
+def test_the_written_controller_is_the_last_stages_best_and_reproducible(tmp_path: Path) -> None:
+    from worker.sim import PRESETS, simulate
+
+    stages = "bootstrap:0.3:2:0.3,paper:0.4:2:0.2"
+    args = [*STAGE, "--stages", stages, "--seed", "5"]
+    assert curriculum.main([*args, "--out", str(tmp_path / "a.json")]) == 0
+    assert curriculum.main([*args, "--out", str(tmp_path / "b.json")]) == 0
+    a = json.loads((tmp_path / "a.json").read_text())
+    b = json.loads((tmp_path / "b.json").read_text())
+    assert a["values"] == b["values"]  # the same command, the same controller
+    meta = a["metadata"]
+    assert (meta["objective"], meta["duration"], meta["generations"]) == ("paper", 0.4, 4)
+    config = PRESETS["planar-walk-1.25"].config.replace(duration=0.4, objective="paper")
+    result = simulate(a["values"], config)
+    assert result.cost == meta["cost"]  # its cost is the rollout's, under the last stage
+    assert meta["metrics"]["distance_m"] == result.metrics["distance_m"]
+    assert math.isfinite(meta["cost"])
+
+
+def test_a_process_pool_gives_the_same_controller(tmp_path: Path) -> None:
+    args = ["--preset", "planar-walk-1.25", "--popsize", "4", "--stages", "bootstrap:0.3:2:0.3"]
+    assert curriculum.main([*args, "--workers", "1", "--out", str(tmp_path / "one.json")]) == 0
+    assert curriculum.main([*args, "--workers", "2", "--out", str(tmp_path / "two.json")]) == 0
+    one = json.loads((tmp_path / "one.json").read_text())
+    two = json.loads((tmp_path / "two.json").read_text())
+    assert one["values"] == two["values"]
+    assert one["metadata"]["cost"] == two["metadata"]["cost"]
+
+
+def test_a_seed_out_of_range_is_refused_before_any_stage(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "x.json"
+    code = curriculum.main([*STAGE, "--stages", "paper:1:2:0.2", "--seed", "-1", "--out", str(out)])
+    assert code == 2 and not out.exists()
+    assert "seed" in capsys.readouterr().err

@@ -1,15 +1,18 @@
 """Staged optimization: how the gait library's controllers are made.
 
-A curriculum is a list of stages, each a CMA-ES run (the `cma` package's ask/tell, over the
-normalized free parameters, bounds respected) that starts at the previous stage's best:
+A curriculum is a list of stages, each an ``Optimization`` (worker.optimize.engine: CMA-ES over
+the normalized free parameters, bounds respected) that starts at the previous stage's best:
 
     objective:duration:generations:sigma[,objective:duration:generations:sigma...]
 
 e.g. ``bootstrap:3:60:0.6,bootstrap:5:100:0.4,paper:10:80:0.2,paper:20:40:0.12``. The
 bootstrap objective (see ``worker.sim.config.OBJECTIVES``) takes a controller that falls to one
 that walks on; the paper's objective then refines it over longer rollouts. Candidates are
-evaluated by a local process pool (``--workers``), in a fixed order, so the same command gives
-the same controller.
+evaluated by the shared evaluators (``ProcessPoolEvaluator`` with ``--workers`` processes, or
+in this process with one), in a fixed order, so the same command gives the same controller;
+a failed candidate gets the shared penalty cost (``worker.optimize.evaluate.penalty_cost``).
+Each stage runs its generations unless a CMA-ES criterion (pycma's default tolerances) ends it
+first; stage ``si`` is seeded with ``--seed + si``.
 
     python -m worker.optimize.curriculum --preset planar-walk-1.25 \\
         --stages bootstrap:3:60:0.6,bootstrap:5:100:0.4 --out data/controllers/x.json
@@ -19,59 +22,45 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import shlex
 import subprocess
 import sys
 import time
 from pathlib import Path
-
-import cma
-import numpy as np
+from typing import Any
 
 from worker.argtypes import positive_int
+from worker.optimize.engine import Optimization
+from worker.optimize.evaluate import Evaluation
+from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
+from worker.optimize.settings import OptimizerSettings
 from worker.sim import (
     EFFORTS,
     OBJECTIVES,
     PRESETS,
     ConfigError,
     ParamError,
-    SimConfig,
     load_params,
     param_space,
-    simulate,
 )
 
-_SPACE = None
-_PLANAR = False
-_TARGET = 1.25
-_GAIT = "walk"
-_EFFORT = "metabolic"
-_W_EFFORT = 1.0
+# pycma's own default tolerances: a stage runs its generations unless the search has collapsed
+STAGE_TOLFUN = 1e-11
+STAGE_TOLX = 1e-11
 
 
-def _init(planar: bool, gait: str, target: float, effort: str, w_effort: float) -> None:
-    global _SPACE, _PLANAR, _TARGET, _GAIT, _EFFORT, _W_EFFORT
-    _PLANAR, _TARGET, _GAIT, _EFFORT, _W_EFFORT = planar, target, gait, effort, w_effort
-    _SPACE = param_space(SimConfig(gait=gait, planar=planar))
-
-
-def _evaluate(args):
-    z, duration, objective = args
-    cfg = SimConfig(
-        gait=_GAIT,
-        duration=duration,
-        planar=_PLANAR,
-        target_speed=_TARGET,
-        effort=_EFFORT,
-        objective=objective,
-        w_effort=_W_EFFORT,
+def stage_settings(generations: int, sigma: float, popsize: int, seed: int) -> OptimizerSettings:
+    """A stage's optimizer settings: a fixed number of generations, no stagnation stop."""
+    return OptimizerSettings(
+        popsize=popsize,
+        sigma0=sigma,
+        seed=seed,
+        max_generations=generations,
+        tolfun=STAGE_TOLFUN,
+        tolx=STAGE_TOLX,
+        stagnation_generations=None,
+        time_budget_s=None,
     )
-    try:
-        r = simulate(_SPACE.from_normalized(z), cfg)
-        return r.cost, r.metrics
-    except Exception as e:  # a failed candidate gets a finite penalty, the stage goes on
-        return 1e6, {"error": f"{type(e).__name__}: {e}"}
 
 
 def _start_metadata(path: Path | None) -> dict:
@@ -132,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         preset = PRESETS[a.preset]
         stages = parse_stages(a.stages)
         target = a.target_speed if a.target_speed is not None else preset.config.target_speed
-        cfg = preset.config.replace(target_speed=target, effort=a.effort)
+        cfg = preset.config.replace(target_speed=target, effort=a.effort, w_effort=a.w_effort)
         space = param_space(cfg)
         base = dict(space.initial)
         if a.start:
@@ -141,6 +130,10 @@ def main(argv: list[str] | None = None) -> int:
             name, _, value = item.partition("=")
             base[name] = float(value)
         base = space.validate(base)
+        settings = [
+            stage_settings(gens, sigma, a.popsize, a.seed + si)
+            for si, (_, _, gens, sigma) in enumerate(stages)
+        ]
         # read with the values: the start file may be rewritten while the stages run
         earlier = _start_metadata(a.start)
     except KeyError:
@@ -150,57 +143,42 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"curriculum: {e}\n")
         return 2
 
-    z0 = space.to_normalized(base)
-    lo, hi = space.normalized_bounds()
     t0 = time.time()
-    history = []
-    best_values, best_cost, best_metrics = base, None, None
-    ctx = mp.get_context("forkserver")
-    with ctx.Pool(
-        a.workers, initializer=_init, initargs=(cfg.planar, cfg.gait, target, a.effort, a.w_effort)
-    ) as pool:
-        for si, (objective, duration, gens, sigma) in enumerate(stages):
-            es = cma.CMAEvolutionStrategy(
-                z0,
-                sigma,
-                {
-                    "popsize": a.popsize,
-                    "bounds": [list(lo), list(hi)],
-                    "seed": a.seed + si,
-                    "verbose": -9,
-                },
-            )
-            stage_best = (np.inf, z0, None)
-            for g in range(gens):
-                X = es.ask()
-                res = pool.map(_evaluate, [(x, duration, objective) for x in X])
-                costs = [c for c, _ in res]
-                es.tell(X, costs)
-                i = int(np.argmin(costs))
-                if costs[i] < stage_best[0]:
-                    stage_best = (costs[i], X[i], res[i][1])
-                m = res[i][1]
-                history.append(
-                    {
-                        "stage": si,
-                        "generation": g,
-                        "best": costs[i],
-                        "median": float(np.median(costs)),
-                        "sigma": es.sigma,
-                    }
-                )
+    best_values: dict[str, float] = base
+    best_cost: float | None = None
+    best_metrics: dict[str, Any] | None = None
+    generations = 0
+    evaluator = InProcessEvaluator() if a.workers == 1 else ProcessPoolEvaluator(a.workers)
+    with evaluator:
+        for si, (objective, duration, _, _) in enumerate(stages):
+            stage_config = cfg.replace(duration=duration, objective=objective)
+            opt = Optimization.create(stage_config, settings[si], start=best_values, space=space)
+
+            def progress(
+                opt: Optimization,
+                _evaluations: list[Evaluation],
+                si: int = si,
+                objective: str = objective,
+                duration: float = duration,
+            ) -> None:
+                record = opt.history[-1]
+                m = record.get("best_metrics") or {}
                 print(
-                    f"stage {si} ({objective}, {duration:g} s) gen {g}: best {costs[i]:.2f} "
-                    f"median {np.median(costs):.2f} speed {m.get('mean_speed', 0):.2f} "
-                    f"fell {m.get('fell')} sigma {es.sigma:.3f} {time.time() - t0:.0f} s",
+                    f"stage {si} ({objective}, {duration:g} s) gen {record['generation'] - 1}: "
+                    f"best {record['best_cost']:.2f} median {record['median_cost']:.2f} "
+                    f"speed {m.get('mean_speed') or 0:.2f} fell {m.get('fell')} "
+                    f"sigma {record['sigma']:.3f} {time.time() - t0:.0f} s",
                     flush=True,
                 )
-            z0 = stage_best[1]
-            best_cost, best_metrics = stage_best[0], stage_best[2]
-            best_values = space.from_normalized(z0)
+
+            opt.run(evaluator, on_generation=progress)
+            generations += opt.generation
+            best_values = opt.best_values
+            best_cost = opt.best_cost
+            best_metrics = (opt.best_evaluation or {}).get("metrics")
     own_command = "python -m worker.optimize.curriculum " + shlex.join(argv or sys.argv[1:])
     own_wall = round(time.time() - t0, 1)
-    chain, wall, generations = [own_command], own_wall, sum(s[2] for s in stages)
+    chain, wall = [own_command], own_wall
     if earlier.get("command"):
         # the start's own chain comes first: the file then says everything that made it
         chain = list(earlier.get("chain") or [earlier["command"]]) + chain
