@@ -175,6 +175,12 @@ def test_layers_below_import_nothing_above() -> None:
     assert graph["backend.tasknames"] == set()
     # the run pipeline is the database side: no optimizer, no simulation, no Celery
     assert not {t for t in graph["backend.runs.pipeline"] if t.startswith("worker")}
+    # the task glue: the registry, the steps and the stateless evaluation body, no logic
+    assert graph["worker.tasks"] - {"backend", "worker"} <= {  # the packages' empty __init__
+        "backend.tasknames",
+        "worker.runner",
+        "worker.optimize.evaluators",
+    }
     # the optimizer and the simulation know nothing of the service
     for module, targets in graph.items():
         if module.startswith(("worker.optimize", "worker.sim")):
