@@ -36,6 +36,7 @@ from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
 from worker.optimize.settings import OptimizerSettings
 from worker.sim import (
     EFFORTS,
+    MODELS,
     OBJECTIVES,
     PRESETS,
     ConfigError,
@@ -115,13 +116,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--target-speed", type=float)
     p.add_argument("--effort", choices=EFFORTS, default="metabolic")
     p.add_argument("--w-effort", type=float, default=1.0, help="weight of the effort term")
+    p.add_argument(
+        "--model", type=int, choices=MODELS, default=1, help="model revision (docs/model.md)"
+    )
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     try:
         preset = PRESETS[a.preset]
         stages = parse_stages(a.stages)
         target = a.target_speed if a.target_speed is not None else preset.config.target_speed
-        cfg = preset.config.replace(target_speed=target, effort=a.effort, w_effort=a.w_effort)
+        cfg = preset.config.replace(
+            target_speed=target, effort=a.effort, w_effort=a.w_effort, model=a.model
+        )
         space = param_space(cfg)
         base = dict(space.initial)
         if a.start:
@@ -192,6 +198,7 @@ def main(argv: list[str] | None = None) -> int:
         "w_effort": a.w_effort,
         "planar": cfg.planar,
         "gait": cfg.gait,
+        "model": a.model,
         "objective": stages[-1][0],
         "seed": a.seed,
         "generations": generations,

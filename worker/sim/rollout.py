@@ -16,26 +16,20 @@ from functools import cache
 import mujoco
 import numpy as np
 
+from . import humanlike
 from . import kernel as K
 from . import muscles as mu
 from .body import SIDES, anthropometry, build_model
 from .config import SimConfig
 from .gaitcycle import gait_cycle_averages
 from .metabolics import basal_rate
+from .objective import EVAL_INTERVAL_S, evaluate
 from .params import ParamError, param_space
 from .result import Result
+from .stops import GUARD_RANGES_DEG, joint_stop
 
-#: Scale of the "min. activation" effort, ∫Σa² dt per metre, and of the "min. torque" effort,
-#: ∫Στ² dt per kg and metre: chosen so that a human-like walk at 1.25 m/s gives about the same
-#: effort value as its metabolic cost of transport (a few units), so one w_effort fits all three.
-ACTIVATION_EFFORT_SCALE = 2.0
-TORQUE_EFFORT_SCALE = 1e-3
-EVAL_INTERVAL_S = 0.01  # supplement §4: every 20 physics steps of 0.5 ms
 RECORD_INTERVAL_S = 0.01  # trajectories at 100 Hz
 MAX_EVENTS = 4096
-BOOTSTRAP_SPEED_FRACTION = 0.9  # the bootstrap objective's distance goal, of target speed × T
-PACED_SPEED_MARGIN = 0.05  # m/s: the paced objective's distance goal is (target − this) × T,
-# the edge of K_vel's dead zone
 
 
 @dataclass
@@ -84,6 +78,11 @@ def _tables(stature: float, mass: float, planar: bool) -> _Tables:
 def _model(config: SimConfig) -> mujoco.MjModel:
     m = copy.copy(build_model(config.stature, config.mass, config.planar))
     m.opt.timestep = config.timestep
+    if config.model >= 2:
+        # the hard ranges of the muscle-driven joints only as a last guard (stops.py)
+        for side in SIDES:
+            for joint, (lo, hi) in GUARD_RANGES_DEG.items():
+                m.joint(f"{joint}_{side}").range[:] = (math.radians(lo), math.radians(hi))
     return m
 
 
@@ -211,6 +210,7 @@ class Rollout:
         self.C[K.C_DELAY_ANKLE] = int(round(0.020 / dt))
         self.C[K.C_NEV_MAX] = MAX_EVENTS
         self.C[K.C_STOP_ON_FALL] = int(c.stop_on_fall)
+        self.C[K.C_MODEL] = c.model
         self.F = np.zeros(K.N_F)
         self.F[K.F_DT] = dt
         self.F[K.F_BW] = c.mass * 9.81
@@ -298,37 +298,19 @@ class Rollout:
         c, S, A = self.config, self.S, self.A
         x0 = S[K.S_X0] * math.cos(c.heading) + S[K.S_Y0] * math.sin(c.heading)
         distance = self._along() - x0
-        d_eff = max(distance, 1.0)
-        if c.effort == "metabolic":
-            effort = A[K.A_METAB] / (c.mass * d_eff)
-        elif c.effort == "activation":
-            effort = ACTIVATION_EFFORT_SCALE * A[K.A_ACT2] / d_eff
-        else:
-            effort = TORQUE_EFFORT_SCALE * A[K.A_TAU2] / (c.mass * d_eff)
-        breakdown = {
-            "effort": c.w_effort * effort,
-            "fall": A[K.A_FALL],
-            "vel": A[K.A_VEL],
-            "head": A[K.A_HEAD],
-            "headv": A[K.A_HEADV],
-            "torso": A[K.A_TORSO],
-            "foot": A[K.A_FOOT],
-        }
         t_end = S[K.S_T]
         fell = S[K.S_FELL] != 0.0
-        if c.objective == "bootstrap":
-            lived = S[K.S_FALL_T] if fell else t_end
-            shortfall = max(0.0, BOOTSTRAP_SPEED_FRACTION * c.target_speed * c.duration - distance)
-            breakdown = {
-                "effort": breakdown["effort"],
-                "fall": 100.0 * (c.duration - lived),
-                "vel": breakdown["vel"],
-                "progress": 100.0 * shortfall,
-            }
-        elif c.objective == "paced":
-            goal = max(0.0, c.target_speed - PACED_SPEED_MARGIN) * c.duration
-            breakdown["progress"] = 100.0 * max(0.0, goal - distance)
-        cost = float(sum(breakdown.values()))
+        cost, breakdown = evaluate(
+            c.objective,
+            c.effort,
+            c.w_effort,
+            A,
+            mass=c.mass,
+            distance=distance,
+            duration=c.duration,
+            target_speed=c.target_speed,
+            lived=S[K.S_FALL_T] if fell else t_end,
+        )
         nev = int(S[K.S_NEV])
         ev = self.ev[:nev]
         hs = {
@@ -362,17 +344,24 @@ class Rollout:
             "peak_grf_bw": float(S[K.S_PEAK_GRF]),
             "flight_fraction": flight,
         }
-        if not all(math.isfinite(x) for x in breakdown.values()):
-            raise FloatingPointError("simulation produced a non-finite cost")
         result = Result(
             cost=cost,
-            breakdown={k: float(v) for k, v in breakdown.items()},
+            breakdown=breakdown,
             metrics=metrics,
             events={"heel_strikes": hs, "toe_offs": to},
         )
         if recorder is not None:
             result.trajectories = recorder.finish()
-            result.gait_cycle = gait_cycle_averages(result.trajectories, hs)
+            result.gait_cycle = gait_cycle_averages(result.trajectories, hs, c.mass)
+            result.human = humanlike.figures(
+                result.trajectories,
+                result.gait_cycle,
+                result.events,
+                result.metrics,
+                gait=c.gait,
+                target_speed=c.target_speed,
+                mass=c.mass,
+            )
         return result
 
 
@@ -417,8 +406,26 @@ class _Recorder:
                 "pos",
                 "quat",
                 "pelvis",
+                "com",
+                "moments",
+                "soft_stops",
+                "hard_stops",
             )
         }
+        # the muscle-driven joints: (name, joint table index, stops.py's index), per side
+        self.sagittal = [
+            (f"{joint}_{s}", K.N_CENTRE_JOINTS + si * K.N_SIDE_JOINTS + jt, j)
+            for si, s in enumerate(SIDES)
+            for j, (joint, jt) in enumerate(
+                (
+                    ("hip_flexion", K.HIP_FLEX),
+                    ("knee_flexion", K.KNEE),
+                    ("ankle_dorsiflexion", K.ANKLE),
+                )
+            )
+        ]
+        m = ro.m
+        self.joint_ids = [m.joint(n).id for n, _, _ in self.sagittal]
 
     def sample(self) -> None:
         ro, d, m = self.ro, self.ro.d, self.ro.m
@@ -460,6 +467,31 @@ class _Recorder:
         roll = math.atan2(-R[5], R[8])
         yaw = math.atan2(R[3], R[0]) - c.heading
         r["pelvis"].append((pitch, roll, yaw))
+        r["com"].append(d.subtree_com[1].copy())
+        # net joint moments of the muscle-driven joints: muscles + soft stop + hard range +
+        # passive damping (what inverse dynamics of the recorded motion would give)
+        moments, soft, hard = [], [], []
+        limit = {}
+        for i in range(d.nefc):
+            if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT:
+                limit[int(d.efc_id[i])] = limit.get(int(d.efc_id[i]), 0.0) + d.efc_force[i]
+        for k, (_, jt, j) in enumerate(self.sagittal):
+            qa, da = ro.tab.qadr[jt], ro.tab.dadr[jt]
+            q, dq = d.qpos[qa], d.qvel[da]
+            tau_soft = float(joint_stop(c.model, j, q, dq))
+            jid = self.joint_ids[k]
+            f = limit.get(jid, 0.0)
+            lo, hi = m.jnt_range[jid]
+            tau_hard = float(f if q < 0.5 * (lo + hi) else -f)  # a limit pushes into the range
+            soft.append(tau_soft)
+            hard.append(tau_hard)
+            side, which = divmod(k, 3)
+            moments.append(
+                ro.tau_m[3 * side + which] + tau_soft + tau_hard - m.dof_damping[da] * dq
+            )
+        r["moments"].append(moments)
+        r["soft_stops"].append(soft)
+        r["hard_stops"].append(hard)
 
     def finish(self) -> dict:
         r = self.rows
@@ -472,6 +504,11 @@ class _Recorder:
             a = np.array(arr)
             return {n: a[:, i].round(6).tolist() for i, n in enumerate(names)}
 
+        def sagittal(arr):
+            a = np.array(arr)
+            return {n: a[:, i].round(4).tolist() for i, (n, _, _) in enumerate(self.sagittal)}
+
+        com = np.array(r["com"])
         joints = {n: q[:, i].round(4).tolist() for i, n in enumerate(self.names)}
         joints["pelvis_tilt"] = (-pel[:, 0]).round(4).tolist()  # + posterior tilt
         joints["pelvis_list"] = pel[:, 1].round(4).tolist()  # + left side up
@@ -496,6 +533,16 @@ class _Recorder:
                 "fiber_length": cols(r["lce"]),
                 "force": cols(r["force"]),
                 "metabolic_power": cols(r["power"]),
+            },
+            "com": {
+                "x": com[:, 0].round(5).tolist(),
+                "y": com[:, 1].round(5).tolist(),
+                "z": com[:, 2].round(5).tolist(),
+            },
+            "joint_moments_nm": sagittal(r["moments"]),
+            "stop_torques_nm": {
+                "soft": sagittal(r["soft_stops"]),
+                "hard": sagittal(r["hard_stops"]),
             },
             "bodies": {
                 "names": self.ro.tab.body_names,
