@@ -1,0 +1,259 @@
+"""The remote client: `gaitlab submit`, `presets`, `runs`, `watch`, `pause`, `resume`,
+`cancel`, `download`, through the HTTP API (backend.client)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from backend.cli.common import (
+    DEFAULT_URL,
+    UsageError,
+    add_format_options,
+    clean,
+    print_listing,
+    say,
+)
+from worker.argtypes import positive_int
+
+STATES = ["QUEUED", "RUNNING", "PAUSED", "COMPLETED", "CANCELLED", "FAILED"]
+
+
+def api_client(args: argparse.Namespace) -> Any:
+    from backend.cli.serving import admin_token_file
+    from backend.client import Client
+
+    token = args.token or os.environ.get("GAITLAB_TOKEN")
+    if not token:
+        from backend.settings import get_settings
+
+        path = admin_token_file(get_settings())
+        token = path.read_text().strip() if path.exists() else None
+    if not token:
+        raise UsageError("no token: pass --token or set GAITLAB_TOKEN")
+    return Client(args.url or os.environ.get("GAITLAB_URL") or DEFAULT_URL, token)
+
+
+def _value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def cmd_submit(args: argparse.Namespace) -> int:
+    config: dict[str, Any] = {}
+    if args.file:
+        try:
+            config = json.loads(Path(args.file).read_text())
+        except (OSError, ValueError) as exc:
+            raise UsageError(f"{args.file}: {exc}") from None
+        if not isinstance(config, dict):
+            raise UsageError(f"{args.file}: expected a JSON object")
+    if args.preset:
+        config["preset"] = args.preset
+    for item in args.set or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE")
+        config[key] = _value(value)
+    if "preset" not in config:
+        raise UsageError("give a preset (--preset NAME); `gaitlab presets` lists them")
+    with api_client(args) as api:
+        run = api.submit(config)
+        say(run["id"])
+        if args.watch:
+            return watch(api, run["id"])
+    return 0
+
+
+def cmd_presets(args: argparse.Namespace) -> int:
+    from backend.presets import PRESETS
+
+    presets = list(PRESETS.values())
+    print_listing(
+        args.format,
+        ["name", "gait", "target speed", "duration", "effort", "planar", "description"],
+        [
+            [p.name, p.gait, p.target_speed, p.duration, p.effort, p.planar, p.description]
+            for p in presets
+        ],
+        [
+            {
+                "name": p.name,
+                "gait": p.gait,
+                "target_speed": p.target_speed,
+                "duration": p.duration,
+                "effort": p.effort,
+                "planar": p.planar,
+                "description": p.description,
+            }
+            for p in presets
+        ],
+    )
+    return 0
+
+
+def cmd_runs(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        page = api.runs(state=args.state, preset=args.preset, owner=args.owner, limit=args.limit)
+    rows = []
+    for run in page["items"]:
+        progress = run["progress"]
+        rows.append(
+            [
+                run["id"],
+                run["name"],
+                run["state"],
+                run["preset"],
+                run["owner"]["name"],
+                f"{progress['generation']}/{progress['max_generations']}",
+                "" if run["best_cost"] is None else f"{run['best_cost']:.4g}",
+                run["created_at"][:19].replace("T", " "),
+            ]
+        )
+    columns = ["id", "name", "state", "preset", "owner", "generation", "best cost", "created"]
+    footer = f"{len(page['items'])} of {page['total']} runs"
+    print_listing(args.format, columns, rows, page["items"], footer=footer)
+    return 0
+
+
+def watch(api: Any, run_id: int) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    run = api.run(run_id)
+    total = run["progress"]["max_generations"]
+    state = clean(run["state"])
+    with Progress(
+        TextColumn("run {task.fields[run]} {task.fields[state]}", markup=False),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("best {task.fields[best]}", markup=False),
+        TimeElapsedColumn(),
+    ) as bar:
+        task = bar.add_task(
+            "run",
+            total=total,
+            completed=run["progress"]["generation"],
+            run=run_id,
+            state=state,
+            best=_cost(run["best_cost"]),
+        )
+        for event in api.events(run_id):
+            if event.kind == "generation":
+                bar.update(
+                    task,
+                    completed=event.data["progress"]["generation"],
+                    best=_cost(event.data["best_cost"]),
+                )
+            elif event.kind == "state":
+                state = clean(event.data["state"])
+                bar.update(task, state=state)
+    final = api.run(run_id)
+    say(
+        f"run {run_id} {final['state']}"
+        + (f" ({final['stop_reason']})" if final["stop_reason"] else "")
+        + (f": {final['error']}" if final["error"] else "")
+        + f", best cost {_cost(final['best_cost'])}"
+    )
+    return 0 if final["state"] == "COMPLETED" else 1
+
+
+def _cost(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4g}"
+
+
+def cmd_watch(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        return watch(api, args.run)
+
+
+def _action(name: str) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        with api_client(args) as api:
+            result = getattr(api, name)(args.run)
+        say(f"run {result['id']} {result['state']}")
+        return 0
+
+    return run
+
+
+def cmd_download(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        if args.what == "best":
+            content = json.dumps(api.best(args.run), indent=2).encode()
+            default = f"run-{args.run}-best.json"
+        elif args.what == "history":
+            content = api.export(args.run, args.format)
+            default = f"run-{args.run}-history.{args.format}"
+        elif args.what == "recording":
+            content = json.dumps(api.recording(args.run)).encode()
+            default = f"run-{args.run}-recording.json"
+        else:
+            content = api.model(args.run).encode()
+            default = f"run-{args.run}.xml"
+    if args.output == "-":
+        sys.stdout.buffer.write(content)
+        return 0
+    path = Path(args.output or default)
+    path.write_bytes(content)
+    say(path)
+    return 0
+
+
+def register(sub: Any) -> None:
+    def client_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--url", help=f"the API (default $GAITLAB_URL or {DEFAULT_URL})")
+        p.add_argument(
+            "--token", help="an API token (default $GAITLAB_TOKEN, else the local admin's)"
+        )
+
+    def run_id(p: argparse.ArgumentParser) -> None:
+        p.add_argument("run", type=positive_int, help="the run's id")
+
+    p = sub.add_parser("presets", help="list the presets")
+    add_format_options(p)
+    p.set_defaults(func=cmd_presets)
+
+    p = sub.add_parser("submit", help="submit a run; prints its id")
+    p.add_argument("--preset")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a run option (JSON value)")
+    p.add_argument("--file", help="a JSON file of run options")
+    p.add_argument("--watch", action="store_true", help="then watch it")
+    client_options(p)
+    p.set_defaults(func=cmd_submit)
+
+    p = sub.add_parser("runs", help="list runs")
+    p.add_argument("--state", action="append", choices=STATES)
+    p.add_argument("--preset")
+    p.add_argument("--owner")
+    p.add_argument("--limit", type=positive_int, default=20)
+    add_format_options(p)
+    client_options(p)
+    p.set_defaults(func=cmd_runs)
+
+    p = sub.add_parser("watch", help="a live progress bar of a run")
+    run_id(p)
+    client_options(p)
+    p.set_defaults(func=cmd_watch)
+
+    for name in ("pause", "resume", "cancel"):
+        p = sub.add_parser(name, help=f"{name} a run")
+        run_id(p)
+        client_options(p)
+        p.set_defaults(func=_action(name))
+
+    p = sub.add_parser(
+        "download", help="download a run's best parameters, history, recording or model"
+    )
+    run_id(p)
+    p.add_argument("--what", choices=["best", "history", "recording", "model"], default="best")
+    p.add_argument("--format", choices=["csv", "json"], default="csv", help="for --what history")
+    p.add_argument("-o", "--output", help="file to write ('-' for stdout)")
+    client_options(p)
+    p.set_defaults(func=cmd_download)
