@@ -174,3 +174,134 @@ def test_worker_command_takes_its_node_name_and_concurrency() -> None:
     assert command[command.index("-Q") + 1] == "gaitlab"
     other = worker_command(None, name="x@%h", queue="q1")
     assert other[other.index("-Q") + 1] == "q1"
+
+
+HOSTILE = "[link=https://evil.example]click[/link] \x1b]8;;https://evil.example\x07x\x1b]8;;\x07 \x1b[31mred\u202e"
+LONG = "a-very-long-run-label-" + "x" * 100
+
+
+def test_listings_print_user_text_as_text_at_full_width(server, capsys) -> None:  # type: ignore[no-untyped-def]
+    url, token = server
+    common = ["--url", url, "--token", token]
+    for name in (HOSTILE, LONG):
+        assert (
+            cli.main(
+                ["submit", "--preset", "walk-1.0", "--set", f"name={json.dumps(name)}", *common]
+            )
+            == 0
+        )
+    capsys.readouterr()
+    assert cli.main(["runs", *common]) == 0
+    out = capsys.readouterr().out
+    assert not any(c in out for c in "\x1b\x07\u202e"), repr(out)  # no escape reaches a terminal
+    assert "[link=https://evil.example]click[/link]" in out  # markup printed, not interpreted
+    assert any(LONG in line for line in out.splitlines()), out  # piped: no column cut short
+    assert "2 of 2 runs" in out
+
+
+def test_listings_are_machine_readable(server, capsys) -> None:  # type: ignore[no-untyped-def]
+    import csv
+    import io
+
+    url, token = server
+    common = ["--url", url, "--token", token]
+    assert (
+        cli.main(
+            ["submit", "--preset", "walk-1.0", "--set", f"name={json.dumps(HOSTILE)}", *common]
+        )
+        == 0
+    )
+    run_id = int(capsys.readouterr().out)
+    assert cli.main(["runs", "--json", *common]) == 0
+    items = json.loads(capsys.readouterr().out)
+    assert [r["id"] for r in items] == [run_id] and items[0]["name"] == HOSTILE  # the API's objects
+    for fmt, delimiter in (("csv", ","), ("tsv", "\t")):
+        assert cli.main(["runs", "--format", fmt, *common]) == 0
+        rows = list(csv.reader(io.StringIO(capsys.readouterr().out), delimiter=delimiter))
+        assert rows[0][:3] == ["id", "name", "state"] and len(rows) == 2  # no footer
+        assert rows[1][0] == str(run_id) and "\x1b" not in rows[1][1] and "[link=" in rows[1][1]
+    assert cli.main(["presets", "--json"]) == 0
+    presets = json.loads(capsys.readouterr().out)
+    assert "walk-1.25" in [p["name"] for p in presets] and {"gait", "planar"} <= set(presets[0])
+    assert cli.main(["presets", "--format", "tsv"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split("\t")[0] == "name" and any(
+        line.startswith("walk-1.25\t") for line in lines
+    )
+    assert cli.main(["admin", "users", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)[0] == {"id": 1, "name": "admin", "is_admin": True}
+
+
+def test_error_lines_carry_no_control_characters(env, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert cli.main(["admin", "token", "bob\x1b[2J\rmallory"]) == 1
+    err = one_line_error(capsys)
+    assert "\x1b" not in err and "\r" not in err and "mallory" in err
+    assert cli.fail("run 'x\x1b]8;;http://e\x07y\u202e' failed") == 2
+    err = one_line_error(capsys)
+    assert err == "gaitlab: run 'x]8;;http://ey' failed\n"
+
+
+def test_port_help_names_the_environment_variable(capsys) -> None:  # type: ignore[no-untyped-def]
+    for command in ("up", "api"):
+        with pytest.raises(SystemExit):
+            cli.main([command, "--help"])
+        out = " ".join(capsys.readouterr().out.split())
+        assert "$GAITLAB_PORT" in out and "$GAITLAB_HOST" in out, out
+
+
+def test_up_reports_a_taken_port_first_in_one_line(env, capsys) -> None:  # type: ignore[no-untyped-def]
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        for command in ("up", "api"):
+            assert (
+                cli.main(
+                    [command, "--port", str(port), "--no-browser"][: 3 if command == "api" else 4]
+                )
+                == 1
+            )
+            captured = capsys.readouterr()
+            assert captured.out == ""  # no token printed, nothing started
+            err = captured.err
+            assert err.count("\n") == 1 and f"port {port} on 127.0.0.1 is taken" in err, err
+            assert "GAITLAB_PORT" in err
+    assert not cli.admin_token_file(env).exists()  # not even the admin was created
+
+
+def test_up_opens_the_signed_in_dashboard_and_stops_its_worker(env, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import sys
+
+    from backend.cli import serving
+
+    opened: list[str] = []
+    started: list[object] = []
+
+    class FakeServer:
+        should_exit = False
+
+        def run(self) -> None:
+            deadline = time.monotonic() + 20
+            while not opened and time.monotonic() < deadline:
+                time.sleep(0.05)
+
+    def fake_worker_command(*_args, **_kwargs):  # type: ignore[no-untyped-def]
+        return [sys.executable, "-c", "import time; time.sleep(60)"]
+
+    real_popen = serving.subprocess.Popen
+
+    def popen(*args, **kwargs):  # type: ignore[no-untyped-def]
+        process = real_popen(*args, **kwargs)
+        started.append(process)
+        return process
+
+    monkeypatch.setattr(serving, "make_server", lambda *a: FakeServer())
+    monkeypatch.setattr(serving, "worker_command", fake_worker_command)
+    monkeypatch.setattr(serving.subprocess, "Popen", popen)
+    monkeypatch.setattr(serving.webbrowser, "open", opened.append)
+    assert cli.main(["up", "--port", str(free_port())]) == 0
+    token = cli.admin_token_file(env).read_text().strip()
+    assert opened and opened[0].endswith(f"/?token={token}"), opened
+    assert f"/?token={token}" in capsys.readouterr().out
+    (worker,) = started
+    assert worker.poll() is not None  # type: ignore[attr-defined]
