@@ -1,13 +1,16 @@
 """Secrets out of log lines: token query parameters (`?access_token=`, the dashboard's
 `/?token=`), share tokens in paths (`/share/gls_…`), bearer headers and URL passwords.
 
-uvicorn's access log writes every request's path with its query string, and the dashboard's
-event streams carry their credential there (EventSource cannot send headers)."""
+uvicorn's access log writes every request's path with its query string as the client sent it,
+percent-encoded or not (`access%5Ftoken=gla%5F…` is the same parameter to the server), so a
+word with percent-escapes is decoded (up to three times, for double encoding) and redacted as
+decoded; a word with nothing to redact is left as it was."""
 
 from __future__ import annotations
 
 import logging
 import re
+from urllib.parse import unquote
 
 HIDDEN = "[redacted]"
 PATTERNS = (
@@ -20,10 +23,32 @@ PATTERNS = (
 LOGGERS = ("uvicorn.access", "uvicorn.error", "uvicorn", "httpx", "gaitlab", "backend", "celery")
 
 
-def redact(text: str) -> str:
+ENCODED_WORD = re.compile(r"[^\s\"']*%[0-9A-Fa-f]{2}[^\s\"']*")
+CONTROL = re.compile(r"[\x00-\x20\x7f]")
+
+
+def _plain(text: str) -> str:
     for pattern, replacement in PATTERNS:
         text = pattern.sub(replacement, text)
     return text
+
+
+def _decoded(match: re.Match[str]) -> str:
+    word = decoded = match.group(0)
+    for _ in range(3):
+        step = unquote(decoded)
+        if step == decoded:
+            break
+        decoded = step
+    hidden = _plain(decoded)
+    if hidden == decoded:
+        return word
+    # decoded, a word could hold a line break or a space: those stay encoded
+    return CONTROL.sub(lambda c: f"%{ord(c.group()):02X}", hidden)
+
+
+def redact(text: str) -> str:
+    return _plain(ENCODED_WORD.sub(_decoded, text))
 
 
 class RedactSecrets(logging.Filter):
