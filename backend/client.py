@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
 from typing import Any, Literal
 from urllib.parse import quote
 
 import httpx
+from httpx_sse import EventSource, ServerSentEvent
 
 TERMINAL = {"COMPLETED", "CANCELLED", "FAILED"}
 
@@ -44,47 +45,30 @@ class Event:
         return self.kind == "state" and self.data.get("state") in TERMINAL
 
 
-class SseParser:
-    """A text/event-stream read a line at a time: `feed` returns the Event a blank line ends,
-    else None. Comments (keep-alives) are skipped."""
-
-    def __init__(self) -> None:
-        self._reset()
-
-    def _reset(self) -> None:
-        self._id: str | None = None
-        self._kind = "message"
-        self._data: list[str] = []
-
-    def feed(self, line: str) -> Event | None:
-        if line == "":
-            event = None
-            if self._data:
-                event = Event(
-                    id=int(self._id) if self._id and self._id.isdigit() else None,
-                    kind=self._kind,
-                    data=json.loads("\n".join(self._data)),
-                )
-            self._reset()
-            return event
-        if line.startswith(":"):
-            return None
-        field, _, value = line.partition(":")
-        value = value.removeprefix(" ")
-        if field == "id":
-            self._id = value
-        elif field == "event":
-            self._kind = value
-        elif field == "data":
-            self._data.append(value)
+def to_event(sse: ServerSentEvent) -> Event | None:
+    """The Event of a parsed SSE message, or None for one without data (the stream's opening
+    `retry:` field; a keep-alive after an event, which carries that event's id again)."""
+    if not sse.data:
         return None
+    return Event(
+        id=int(sse.id) if sse.id and sse.id.isdigit() else None,
+        kind=sse.event or "message",
+        data=json.loads(sse.data),
+    )
 
 
-def parse_sse(lines: Iterator[str]) -> Iterator[Event]:
-    """Events from the lines of a text/event-stream (comments and pings are skipped)."""
-    parser = SseParser()
-    for line in lines:
-        event = parser.feed(line)
+def read_events(response: httpx.Response) -> Iterator[Event]:
+    """The Events of a streamed text/event-stream response (parsed by httpx-sse)."""
+    for sse in EventSource(response).iter_sse():
+        event = to_event(sse)
+        if event is not None:
+            yield event
+
+
+async def aread_events(response: httpx.Response) -> AsyncIterator[Event]:
+    """`read_events` for an httpx.AsyncClient's streamed response."""
+    async for sse in EventSource(response).aiter_sse():
+        event = to_event(sse)
         if event is not None:
             yield event
 
@@ -267,4 +251,4 @@ class Client:
                 except ValueError:
                     raise ApiError(response.status_code, response.text[:200]) from None
                 raise ApiError(response.status_code, body.get("detail", ""), body.get("errors"))
-            yield from parse_sse(response.iter_lines())
+            yield from read_events(response)

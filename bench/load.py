@@ -40,7 +40,7 @@ from typing import Any
 
 import httpx
 
-from backend.client import SseParser
+from backend.client import aread_events
 from bench.service_api import fill, free_port, uvicorn_command
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -98,10 +98,8 @@ async def watch(
                 if response.status_code != 200:
                     w.error = f"HTTP {response.status_code}"
                     return
-                parser = SseParser()
-                async for line in response.aiter_lines():
-                    event = parser.feed(line)
-                    if event is not None and event.id is not None:
+                async for event in aread_events(response):
+                    if event.id is not None:
                         w.seqs.append(event.id)
                         w.received_at[event.id] = time.time()
                         last = event.id
@@ -109,7 +107,7 @@ async def watch(
                             index = event.data["generation"]["index"]
                             live_generation[w.run_id] = max(live_generation.get(w.run_id, 0), index)
                         w.ended = w.ended or event.terminal
-                    if line == "" and drop_at is not None and time.monotonic() >= drop_at:
+                    if drop_at is not None and time.monotonic() >= drop_at:
                         break  # drop the connection; resume with Last-Event-ID
                 else:  # the server ended the stream (a terminal event, or none will come)
                     w.ended = True

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 
-from backend.client import Client, parse_sse
+from backend.client import Client, read_events
 from backend.models import Run
 from backend.runs.state import Action, transition
 
@@ -40,14 +40,10 @@ def test_live_events_arrive_in_order(client, users, db) -> None:  # type: ignore
 
     producer = threading.Thread(target=produce)
 
-    def lines(response):  # type: ignore[no-untyped-def]
-        for line in response.iter_lines():
-            if line.startswith(": connected"):
-                producer.start()  # the stream is open before anything happens
-            yield line
-
     with client.stream("GET", f"/api/runs/{rid}/events", headers=users.ana) as response:
-        seen = list(parse_sse(lines(response)))
+        assert response.status_code == 200
+        producer.start()  # the stream is open before anything happens
+        seen = list(read_events(response))
     producer.join()
     assert [e.id for e in seen] == list(range(1, len(seen) + 1))
     kinds = [(e.kind, e.data.get("state") or e.data["generation"]["index"]) for e in seen]
@@ -70,3 +66,27 @@ def test_share_link_reads_the_stream_but_not_others(client, users, db) -> None: 
     viewer = Client("", share["token"], http=client)
     assert len(list(viewer.events(rid))) == 3
     assert client.get(f"/api/runs/{other}/events?access_token={share['token']}").status_code == 404
+
+
+def test_the_client_reads_events_with_httpx_sse_and_skips_keepalives() -> None:
+    import httpx
+
+    body = (
+        ": connected\nretry: 3000\n\n"
+        'id: 1\nevent: state\ndata: {"run_id": 1, "state": "RUNNING"}\n\n'
+        ": ping\n\n"  # a keep-alive: the last id carries over, no data
+        'id: 2\nevent: generation\ndata: {"generation":\ndata:  {"index": 0}}\n\n'
+        "\r\n: ping\r\n\r\n"
+        'id: 3\nevent: state\ndata: {"run_id": 1, "state": "CANCELLED"}\n\n'
+    )
+
+    def answer(request: httpx.Request) -> httpx.Response:
+        assert request.headers["authorization"] == "Bearer gla_x" and "token" not in str(
+            request.url
+        )
+        return httpx.Response(200, text=body, headers={"content-type": "text/event-stream"})
+
+    http = httpx.Client(base_url="http://api", transport=httpx.MockTransport(answer))
+    events = list(Client("", "gla_x", http=http).events(1, reconnect=False))
+    assert [(e.id, e.kind) for e in events] == [(1, "state"), (2, "generation"), (3, "state")]
+    assert events[1].data == {"generation": {"index": 0}} and events[-1].terminal
