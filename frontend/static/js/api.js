@@ -23,15 +23,21 @@ export function setToken(token) {
   } catch { /* storage disabled: the token lives for this page only */ }
 }
 
-/** Takes `?token=` from the address once, stores it and removes it from the address bar. */
+/**
+ * Takes `?token=` from the address once and removes it from the address bar. It signs the
+ * browser in only when nobody is signed in: a link must not silently replace the account that
+ * is (that would be a login forgery). Returns {adopted, pending}: `pending` is a different token
+ * than the stored one, for the page to offer a switch that the user confirms.
+ */
 export function adoptTokenFromUrl() {
   const url = new URL(window.location.href);
   const token = url.searchParams.get('token');
-  if (!token) return false;
-  setToken(token);
+  if (!token) return { adopted: false, pending: null };
   url.searchParams.delete('token');
   window.history.replaceState(window.history.state, '', url.pathname + url.search + url.hash);
-  return true;
+  if (auth.token && auth.token !== token) return { adopted: false, pending: token };
+  setToken(token);
+  return { adopted: true, pending: null };
 }
 
 export class ApiError extends Error {
@@ -94,6 +100,12 @@ function credential() {
   return auth.share || auth.token;
 }
 
+/** The page's credential as request headers (never as a query parameter). */
+export function authHeaders() {
+  const cred = credential();
+  return cred ? { Authorization: `Bearer ${cred}` } : {};
+}
+
 export function buildUrl(path, query) {
   const url = new URL(path.startsWith('/api') ? path : `/api${path}`, window.location.origin);
   for (const [key, value] of Object.entries(query || {})) {
@@ -105,9 +117,7 @@ export function buildUrl(path, query) {
 
 /** fetch + JSON with the page's credential; throws ApiError on a non-2xx answer. */
 export async function request(path, { method = 'GET', body, query, raw = false, signal } = {}) {
-  const headers = { Accept: raw ? '*/*' : 'application/json' };
-  const cred = credential();
-  if (cred) headers.Authorization = `Bearer ${cred}`;
+  const headers = { Accept: raw ? '*/*' : 'application/json', ...authHeaders() };
   if (body !== undefined) headers['Content-Type'] = 'application/json';
   const res = await fetch(buildUrl(path, query), {
     method,
@@ -125,15 +135,6 @@ export async function request(path, { method = 'GET', body, query, raw = false, 
   if (res.status === 204) return null;
   const type = res.headers.get('content-type') || '';
   return type.includes('json') ? res.json() : res.text();
-}
-
-/**
- * The URL of a run's event stream. EventSource cannot send headers, so the credential rides along
- * as ?access_token=; on its own reconnects EventSource sends Last-Event-ID itself.
- */
-export function eventsUrl(runId, lastEventId) {
-  const query = { last_event_id: lastEventId > 0 ? lastEventId : null, access_token: credential() };
-  return buildUrl(`/runs/${encodeURIComponent(runId)}/events`, query).toString();
 }
 
 // ---- endpoints -----------------------------------------------------------------------------

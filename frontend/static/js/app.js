@@ -86,7 +86,7 @@ function renderLogin(main) {
     h('div', { class: 'field' },
       h('label', { for: 'login-token', text: 'API token' }),
       input,
-      h('p', { class: 'hint', id: 'login-token-hint', text: '`gaitlab up` prints the admin token and opens the dashboard with it.' }),
+      h('p', { class: 'hint', id: 'login-token-hint' }, h('code', { text: 'gaitlab up' }), ' prints the admin token and opens the dashboard with it.'),
       error),
     h('div', { class: 'actions' }, h('button', { type: 'submit', class: 'btn primary', text: 'Sign in' })));
   form.addEventListener('submit', async (ev) => {
@@ -138,14 +138,43 @@ function interceptLinks(ev) {
   navigate(url.pathname + url.search);
 }
 
-function start() {
-  adoptTokenFromUrl();
+/**
+ * A link carried another account's token while someone is signed in: ask before switching
+ * (signing a browser in behind its user's back is a login forgery).
+ */
+function offerSwitch(token) {
+  const current = session.me ? session.me.name : 'the current account';
+  const box = h('section', { class: 'panel notice switch-account', id: 'switch-account', role: 'alertdialog', 'aria-labelledby': 'switch-title', 'aria-describedby': 'switch-text' });
+  const keep = h('button', { type: 'button', class: 'btn primary', id: 'switch-keep', text: 'Stay signed in' });
+  const change = h('button', { type: 'button', class: 'btn', id: 'switch-accept', text: 'Switch account' });
+  replace(box,
+    h('h2', { id: 'switch-title', text: 'This link signs in with another token' }),
+    h('p', { id: 'switch-text', text: `You are signed in as ${current}. Open the link as its token's account instead? Only switch if you asked for this link.` }),
+    h('div', { class: 'actions' }, keep, change));
+  keep.addEventListener('click', () => box.remove());
+  change.addEventListener('click', () => {
+    box.remove();
+    setToken(token);
+    session.me = null;
+    renderAccount();
+    render();
+  });
+  document.getElementById('main').before(box);
+  keep.focus();
+}
+
+async function start() {
+  const { pending } = adoptTokenFromUrl();
   if (window.location.pathname.startsWith('/share/')) auth.share = decodeURIComponent(window.location.pathname.split('/')[2] || '');
   document.addEventListener('click', interceptLinks);
   window.addEventListener('popstate', render);
   window.addEventListener('gaitlab:navigate', () => { moved = true; render(); });
   renderAccount();
   render();
+  if (pending) {
+    if (!session.me) session.me = await api.me().catch(() => null);
+    offerSwitch(pending);
+  }
 }
 
 start();
