@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import enum
 import gzip
 import io
 import json
@@ -58,7 +59,11 @@ def readable_run(ctx: Ctx, principal: CurrentPrincipal, run_id: int) -> Run:
 @router.post("/runs", status_code=201, response_model=RunOut, responses=CREATE)
 def create_run(body: RunCreate, ctx: Ctx, user: CurrentUser, principal: CurrentPrincipal) -> RunOut:
     take_run_slot(ctx, principal)
-    return run_out(_service(ctx).create(user, body))
+    return run_out(_service(ctx).create(user, body), user)
+
+
+Sort = enum.StrEnum("Sort", {key: key for key in repository.SORT_OPTIONS})  # type: ignore[misc]
+DEFAULT_SORT = Sort(repository.DEFAULT_SORT)
 
 
 @router.get("/runs", response_model=RunList, responses=USER)
@@ -68,75 +73,43 @@ def list_runs(
     state: Annotated[list[RunState] | None, Query()] = None,
     preset: str | None = None,
     owner: Annotated[str | None, Query(description="a user name, or 'me'")] = None,
-    sort: Literal[
-        "created_at",
-        "-created_at",
-        "updated_at",
-        "-updated_at",
-        "best_cost",
-        "-best_cost",
-        "id",
-        "-id",
-        "state",
-        "-state",
-        "preset",
-        "-preset",
-        "generation",
-        "-generation",
-        "target_speed",
-        "-target_speed",
-    ] = "-created_at",
+    sort: Annotated[
+        Sort, Query(description="a key; a leading '-' sorts descending")
+    ] = DEFAULT_SORT,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0, le=MAX_ID)] = 0,
 ) -> Response:
-    from sqlalchemy import select
-
-    from backend.models import User
-
-    with ctx.db.read() as session:
-        owner_id: int | None = None
-        if owner == "me":
-            owner_id = user.id
-        elif owner:
-            owner_id = session.scalar(select(User.id).where(User.name == owner))
-        sees_all = user.is_admin or ctx.settings.run_visibility == "lab"
-        if not sees_all and owner_id is None and not owner:
-            owner_id = user.id  # owners are isolated: a user lists their own runs
-        if (owner and owner_id is None) or (not sees_all and owner_id != user.id):
-            empty = RunList(items=[], total=0, limit=limit, offset=offset)
-            return Response(empty.model_dump_json(), media_type="application/json")
-        runs, total = repository.list_runs(
-            session,
-            states=[s.value for s in state or []],
-            preset=preset,
-            owner_id=owner_id,
-            sort=sort,
-            limit=limit,
-            offset=offset,
-        )
-        items = [run_out(r) for r in runs]
+    items, total = _service(ctx).list(
+        user,
+        states=[s.value for s in state or []],
+        preset=preset,
+        owner=owner,
+        sort=str(sort.value),
+        limit=limit,
+        offset=offset,
+    )
     body = RunList(items=items, total=total, limit=limit, offset=offset)
     return Response(body.model_dump_json(), media_type="application/json")
 
 
 @router.get("/runs/{run_id}", response_model=RunOut, responses=READ)
 def read_run(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> RunOut:
-    return run_out(readable_run(ctx, principal, run_id))
+    return run_out(readable_run(ctx, principal, run_id), principal.user)
 
 
 @router.post("/runs/{run_id}/pause", response_model=RunOut, responses=ACT)
 def pause_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> RunOut:
-    return run_out(_service(ctx).act(user, run_id, Action.PAUSE))
+    return run_out(_service(ctx).act(user, run_id, Action.PAUSE), user)
 
 
 @router.post("/runs/{run_id}/resume", response_model=RunOut, responses=ACT)
 def resume_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> RunOut:
-    return run_out(_service(ctx).act(user, run_id, Action.RESUME))
+    return run_out(_service(ctx).act(user, run_id, Action.RESUME), user)
 
 
 @router.post("/runs/{run_id}/cancel", response_model=RunOut, responses=ACT)
 def cancel_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> RunOut:
-    return run_out(_service(ctx).act(user, run_id, Action.CANCEL))
+    return run_out(_service(ctx).act(user, run_id, Action.CANCEL), user)
 
 
 @router.post(
@@ -153,7 +126,7 @@ def clone_run(
     changes: RunOptions | None = None,
 ) -> RunOut:
     take_run_slot(ctx, principal)
-    return run_out(_service(ctx).clone(user, run_id, changes or RunOptions()))
+    return run_out(_service(ctx).clone(user, run_id, changes or RunOptions()), user)
 
 
 class _HistoryCache:
@@ -337,7 +310,7 @@ def export_history(
     filename = f"run-{run_id}-history.{format}"
     headers = {"Content-Disposition": f'attachment; filename="{filename}"'}
     if format == "json":
-        body = {"run": run_out(run).model_dump(mode="json"), "generations": items}
+        body = {"run": run_out(run, principal.user).model_dump(mode="json"), "generations": items}
         return Response(json.dumps(body), media_type="application/json", headers=headers)
     base = [
         "index",

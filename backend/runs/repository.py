@@ -3,34 +3,39 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.models import Candidate, Generation, Recording, Run
+from backend.models import Candidate, Generation, Recording, Run, User
 
-SORTS = {
-    "created_at": Run.created_at.asc(),
-    "-created_at": Run.created_at.desc(),
-    "updated_at": Run.updated_at.asc(),
-    "-updated_at": Run.updated_at.desc(),
-    "best_cost": Run.best_cost.asc(),
-    "-best_cost": Run.best_cost.desc(),
-    "id": Run.id.asc(),
-    "-id": Run.id.desc(),
-    "state": Run.state.asc(),
-    "-state": Run.state.desc(),
-    "preset": Run.preset.asc(),
-    "-preset": Run.preset.desc(),
-    "generation": Run.generation.asc(),
-    "-generation": Run.generation.desc(),
-    "target_speed": Run.sim["target_speed"].as_float().asc(),
-    "-target_speed": Run.sim["target_speed"].as_float().desc(),
+# The one table of sort keys: each sorts ascending, and descending with a leading "-".
+SORT_COLUMNS: dict[str, Any] = {
+    "created_at": Run.created_at,
+    "updated_at": Run.updated_at,
+    "best_cost": Run.best_cost,
+    "id": Run.id,
+    "state": Run.state,
+    "preset": Run.preset,
+    "generation": Run.generation,
+    "target_speed": Run.sim["target_speed"].as_float(),
 }
+SORTS = {
+    **{key: column.asc() for key, column in SORT_COLUMNS.items()},
+    **{f"-{key}": column.desc() for key, column in SORT_COLUMNS.items()},
+}
+# as the API lists them: each key, then its descending form
+SORT_OPTIONS = tuple(option for key in SORT_COLUMNS for option in (key, f"-{key}"))
+DEFAULT_SORT = "-created_at"
 
 
 def get_run(session: Session, run_id: int) -> Run | None:
     return session.get(Run, run_id)
+
+
+def user_id(session: Session, name: str) -> int | None:
+    return session.scalar(select(User.id).where(User.name == name))
 
 
 def list_runs(

@@ -192,6 +192,11 @@ class RunOut(BaseModel):
     error: str | None
     parent_id: int | None
     has_model: bool
+    allowed_actions: list[Literal["pause", "resume", "cancel", "clone", "share"]] = Field(
+        description="what the credential that asked may do with the run now: the state "
+        "changes its state allows (pause, resume, cancel; owner or admin), clone (an API "
+        "token that reads the run), share (owner or admin); empty for a share link"
+    )
 
 
 class RunList(BaseModel):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import secrets
+from collections.abc import Sequence
 from typing import Any
 
 from pydantic import ValidationError
@@ -26,14 +27,30 @@ from backend.runs.schemas import (
     RunOptions,
     RunOut,
 )
-from backend.runs.state import Action, RunState, TransitionError, transition
+from backend.runs.state import Action, RunState, TransitionError, transition, user_actions
 from backend.version import code_version
 
 START_RUN = "gaitlab.start_run"
 ADVANCE_RUN = "gaitlab.advance_run"
 
 
-def run_out(run: Run) -> RunOut:
+def allowed_actions(run: Run, user: User | None) -> list[str]:
+    """What `user` may do with `run` now (None: a share link, which only reads): the state
+    changes of backend/runs/state.py for the owner or an admin, clone for any reader, share
+    for the owner or an admin."""
+    if user is None:
+        return []
+    actions: list[str] = []
+    if user_may_change(user, run):
+        actions += [a.value for a in user_actions(run.state)]
+    actions.append("clone")
+    if user_may_change(user, run):
+        actions.append("share")
+    return actions
+
+
+def run_out(run: Run, user: User | None = None) -> RunOut:
+    """The API's view of a run, for `user` (None: a share link)."""
     done = run.generation
     return RunOut(
         id=run.id,
@@ -62,6 +79,7 @@ def run_out(run: Run) -> RunOut:
         error=run.error,
         parent_id=run.parent_id,
         has_model=bool(run.has_model),
+        allowed_actions=allowed_actions(run, user),  # type: ignore[arg-type]
     )
 
 
@@ -163,6 +181,45 @@ class RunService:
         return self.create(user, body, parent_id=source.id)
 
     # ------------------------------------------------------------------ reading
+    def list(
+        self,
+        user: User,
+        *,
+        states: Sequence[str] = (),
+        preset: str | None = None,
+        owner: str | None = None,
+        sort: str = repository.DEFAULT_SORT,
+        limit: int = 50,
+        offset: int = 0,
+    ) -> tuple[list[RunOut], int]:
+        """The runs `user` may see, filtered and sorted, as the API shows them to that user,
+        and how many there are. `owner` is a user name or "me". Owners are isolated: a user
+        lists their own runs (naming another owner lists nothing) unless an admin, or the
+        service shares runs in the lab."""
+        sees_all = user.is_admin or self.visibility == "lab"
+        with self.db.read() as session:
+            owner_id: int | None = None
+            if owner == "me":
+                owner_id = user.id
+            elif owner:
+                owner_id = repository.user_id(session, owner)
+                if owner_id is None:
+                    return [], 0
+            elif not sees_all:
+                owner_id = user.id
+            if not sees_all and owner_id != user.id:
+                return [], 0
+            runs, total = repository.list_runs(
+                session,
+                states=states,
+                preset=preset,
+                owner_id=owner_id,
+                sort=sort,
+                limit=limit,
+                offset=offset,
+            )
+            return [run_out(r, user) for r in runs], total
+
     def get(self, run_id: int) -> Run:
         with self.db.read() as session:
             run = repository.get_run(session, run_id)

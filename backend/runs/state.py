@@ -82,6 +82,16 @@ def allowed_actions(state: RunState | str) -> list[Action]:
     return [a for (s, a) in TRANSITIONS if s == RunState(state)]
 
 
+# the actions a user asks for through the API (the others are the pipeline's)
+USER_ACTIONS = (A.PAUSE, A.RESUME, A.CANCEL)
+
+
+def user_actions(state: RunState | str) -> list[Action]:
+    """The state changes a user may ask for in `state`, in the order of USER_ACTIONS."""
+    allowed = set(allowed_actions(state))
+    return [a for a in USER_ACTIONS if a in allowed]
+
+
 def transition(
     session: Session,
     run: Run,

@@ -103,4 +103,4 @@ def resolve_share(token: str, ctx: Ctx) -> SharedRun:
         run = session.get(Run, principal.share.run_id)
         if run is None:
             raise not_found()
-        return SharedRun(run_id=run.id, run=run_out(run))
+        return SharedRun(run_id=run.id, run=run_out(run, None))
