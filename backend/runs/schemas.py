@@ -221,6 +221,16 @@ class GenerationOut(BaseModel):
     run_best_cost: float
 
 
+class GenerationEvent(BaseModel):
+    """The data of a `generation` event of a run's stream: the told generation exactly as
+    `GET /api/runs/{id}/generations` lists it, the run's progress and its best cost."""
+
+    run_id: int
+    generation: GenerationOut
+    progress: Progress
+    best_cost: float
+
+
 class GenerationList(BaseModel):
     run_id: int
     last_event_id: int

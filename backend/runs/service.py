@@ -19,6 +19,7 @@ from backend.runs import repository
 from backend.runs.schemas import (
     DEFAULTS,
     SIM_FIELDS,
+    GenerationEvent,
     GenerationOut,
     Owner,
     Progress,
@@ -85,6 +86,23 @@ def run_out(run: Run, user: User | None = None) -> RunOut:
 
 def generation_out(g: Any) -> GenerationOut:
     return GenerationOut.model_validate(g, from_attributes=True)
+
+
+def generation_event(run: Run, row: Any) -> dict[str, Any]:
+    """The data of the `generation` event for `row`, told for `run`: built from the same
+    schema as `GET …/generations` (GenerationEvent), JSON-safe."""
+    done = row.index + 1
+    return GenerationEvent(
+        run_id=run.id,
+        generation=generation_out(row),
+        progress=Progress(
+            generation=done,
+            max_generations=run.max_generations,
+            fraction=min(1.0, done / run.max_generations) if run.max_generations else 0.0,
+            evaluations=run.evaluations,
+        ),
+        best_cost=row.run_best_cost,
+    ).model_dump(mode="json")
 
 
 def resolve_config(fields: dict[str, Any]) -> RunConfig:

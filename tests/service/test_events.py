@@ -90,3 +90,31 @@ def test_the_client_reads_events_with_httpx_sse_and_skips_keepalives() -> None:
     events = list(Client("", "gla_x", http=http).events(1, reconnect=False))
     assert [(e.id, e.kind) for e in events] == [(1, "state"), (2, "generation"), (3, "state")]
     assert events[1].data == {"generation": {"index": 0}} and events[-1].terminal
+
+
+def test_a_generation_event_carries_the_generation_as_the_history_lists_it(
+    client, users, db
+) -> None:  # type: ignore[no-untyped-def]
+    """The stream's generation payload and GET …/generations share one schema
+    (GenerationEvent holds a GenerationOut): the same fields, the same values."""
+    from backend.models import Generation
+    from backend.runs.schemas import GenerationEvent, GenerationOut
+    from backend.runs.service import generation_event
+
+    api = Client("", users.ana_token, http=client)
+    rid = api.submit(SMALL_RUN)["id"]
+    grow_history(db, rid, 3, complete=True)
+    history = api.generations(rid)["items"]
+    streamed = [e.data for e in api.events(rid) if e.kind == "generation"]
+    assert len(streamed) == len(history) == 3
+    with db.read() as session:
+        run = session.get(Run, rid)
+        rows = session.query(Generation).filter_by(run_id=rid).order_by(Generation.index).all()
+        built = [generation_event(run, row) for row in rows]
+    for data, listed, ours in zip(streamed, history, built, strict=True):
+        event = GenerationEvent.model_validate(data)  # every field of the schema, no other
+        assert set(data) == set(GenerationEvent.model_fields)
+        assert set(data["generation"]) == set(GenerationOut.model_fields) == set(listed)
+        assert event.generation == GenerationOut.model_validate(listed)
+        assert ours["generation"] == listed  # built from the schema: identical to the listing
+        assert GenerationEvent.model_validate(ours).generation == event.generation
