@@ -164,49 +164,53 @@ export const api = {
 
 // ---- shapes ---------------------------------------------------------------------------------
 
-/** One shape for a run (the API's Run, see docs/api.md). */
+/**
+ * The API's Run (docs/api.md, RunOut in backend/runs/schemas.py) in the page's names; it maps
+ * the documented fields only, and guesses none.
+ */
 export function normalizeRun(run) {
-  const sim = run.sim || {};
-  const config = run.config || {};
-  const progress = run.progress || {};
-  const metrics = run.best_metrics || (run.best && run.best.metrics) || null;
-  const owner = run.owner && typeof run.owner === 'object' ? run.owner : { name: run.owner };
+  const { sim, config, progress, owner } = run;
   return {
-    raw: run,
     id: run.id,
-    name: run.name || '',
-    state: String(run.state || '').toLowerCase(),
-    preset: run.preset || '',
-    gait: sim.gait ?? config.gait ?? (String(run.preset || '').includes('run') ? 'run' : 'walk'),
-    planar: Boolean(sim.planar ?? config.planar),
-    targetSpeed: sim.target_speed ?? config.target_speed,
-    effort: sim.effort ?? config.effort,
-    duration: sim.duration ?? config.duration,
-    objective: sim.objective ?? config.objective ?? 'paper',
-    warmStart: config.warm_start || null,
+    name: run.name,
+    state: run.state.toLowerCase(),
+    preset: run.preset,
+    gait: sim.gait,
+    planar: sim.planar,
+    targetSpeed: sim.target_speed,
+    effort: sim.effort,
+    duration: sim.duration,
+    objective: sim.objective,
+    warmStart: config.warm_start ?? null,
     popsize: config.popsize,
     sigma0: config.sigma0,
-    maxGenerations: progress.max_generations ?? config.generations,
-    seed: run.seed ?? config.seed,
-    generation: progress.generation ?? 0,
+    maxGenerations: progress.max_generations,
+    seed: run.seed,
+    generation: progress.generation,
     evaluations: progress.evaluations,
-    bestCost: run.best_cost ?? null,
-    bestGeneration: run.best_generation ?? null,
-    bestSpeed: run.best_speed ?? (metrics ? metrics.mean_speed : null),
-    bestMetrics: metrics,
-    ownerId: owner ? owner.id : null,
-    ownerName: owner ? (owner.name || '') : '',
+    bestCost: run.best_cost,
+    bestGeneration: run.best_generation,
+    bestMetrics: run.best_metrics,
+    bestSpeed: run.best_metrics ? run.best_metrics.mean_speed ?? null : null,
+    ownerId: owner.id,
+    ownerName: owner.name,
     createdAt: run.created_at,
     startedAt: run.started_at,
     finishedAt: run.finished_at,
     updatedAt: run.updated_at,
     stopReason: run.stop_reason,
     error: run.error,
-    parentId: run.parent_id ?? null,
+    parentId: run.parent_id,
     codeVersion: run.code_version,
-    hasModel: Boolean(run.has_model),
+    hasModel: run.has_model,
+    allowedActions: run.allowed_actions,
     config,
   };
+}
+
+/** The actions a run offers its viewer (RunOut.allowed_actions): may('pause'), … */
+export function may(run, action) {
+  return Array.isArray(run.allowedActions) && run.allowedActions.includes(action);
 }
 
 /** One shape for a generation row. */

@@ -1,0 +1,134 @@
+// The run page's header: title, state, progress, the run's settings, and the actions the API
+// offers this viewer (RunOut.allowed_actions; nothing is re-derived here).
+import { ApiError, api, may, normalizeRun } from '../api.js';
+import { h, replace, saveBlob, toast } from '../dom.js';
+import * as fmt from '../format.js';
+import { navigate } from '../router.js';
+import { stateBadge } from '../pages/runs.js';
+
+const STATE_ACTIONS = [
+  { name: 'pause', label: 'Pause' },
+  { name: 'resume', label: 'Resume', primary: true },
+  { name: 'cancel', label: 'Cancel', danger: true, confirm: (run) => `Cancel run #${run.id}? It cannot be resumed afterwards.` },
+];
+
+/**
+ * getRun() is the page's current run; onChanged(run) is called with the run an action returned.
+ */
+export function headerPanel({ getRun, runId, readOnly, onChanged }) {
+  const run0 = getRun();
+  const badgeSlot = h('span', { class: 'badge-slot', id: 'run-state' });
+  const liveDot = h('span', { class: 'live-status', id: 'live-status', 'aria-live': 'polite' });
+  const progress = h('progress', { id: 'run-progress', max: '1', value: '0', aria: { label: 'Generations done' } });
+  const progressText = h('span', { class: 'small', id: 'run-progress-text' });
+  const bestText = h('span', { class: 'small', id: 'run-best' });
+  const meta = h('dl', { class: 'meta' });
+  const errorLine = h('p', { class: 'run-error', role: 'alert' });
+  const actions = readOnly ? null : h('div', { class: 'toolbar', role: 'toolbar', 'aria-label': 'Run actions', id: 'run-actions' });
+  // the owner's state buttons stay on the page (disabled) once the run has ended
+  const changes = may(run0, 'share') || STATE_ACTIONS.some((a) => may(run0, a.name));
+
+  const element = h('section', { class: 'run-head panel' },
+    h('div', { class: 'run-title' },
+      h('h1', {}, `Run #${run0.id}`, run0.name ? h('span', { class: 'run-name', text: ` ${run0.name}` }) : null),
+      badgeSlot, liveDot),
+    h('div', { class: 'progress-line' }, progress, progressText, bestText),
+    errorLine,
+    meta,
+    readOnly ? h('p', { class: 'muted small', text: 'Shared read-only view.' }) : null,
+    actions);
+
+  function button(name, label, enabled, onClick, extra = {}) {
+    return h('button', { type: 'button', class: ['btn', extra.primary ? 'primary' : '', extra.danger ? 'danger' : ''], dataset: { action: name }, disabled: !enabled, text: label, on: { click: onClick } });
+  }
+
+  async function act(name) {
+    try {
+      const run = normalizeRun(await api.action(runId, name));
+      toast(`Run #${run.id}: ${run.state}`);
+      onChanged(run);
+    } catch (err) {
+      toast(err instanceof ApiError ? err.message : String(err), 'error');
+    }
+  }
+
+  async function download(kind) {
+    const run = getRun();
+    try {
+      const res = kind === 'best' ? await api.bestParams(runId) : await api.exportHistory(runId, kind);
+      const disposition = res.headers.get('content-disposition') || '';
+      const m = disposition.match(/filename="?([^";]+)"?/);
+      const fallback = kind === 'best' ? `run-${run.id}-best.json` : `run-${run.id}-generations.${kind}`;
+      saveBlob(await res.blob(), m ? m[1] : fallback);
+    } catch (err) {
+      toast(`Download failed: ${err.message}`, 'error');
+    }
+  }
+
+  function renderActions(run) {
+    const list = [];
+    if (changes) {
+      for (const a of STATE_ACTIONS) {
+        list.push(button(a.name, a.label, may(run, a.name), () => {
+          if (a.confirm && !window.confirm(a.confirm(run))) return;
+          act(a.name);
+        }, a));
+      }
+    }
+    if (may(run, 'clone')) list.push(button('clone', 'Clone…', true, () => navigate(`/new?clone=${run.id}`)));
+    list.push(
+      button('download-best', 'Download parameters', run.bestCost !== null && run.bestCost !== undefined, () => download('best')),
+      button('download-csv', 'Download CSV', true, () => download('csv')),
+      button('download-json', 'Download JSON', true, () => download('json')));
+    replace(actions, list);
+  }
+
+  function update() {
+    const run = getRun();
+    replace(badgeSlot, stateBadge(run.state));
+    const max = run.maxGenerations || 0;
+    progress.max = String(Math.max(1, max));
+    progress.value = String(Math.min(run.generation || 0, Math.max(1, max)));
+    progressText.textContent = `generation ${run.generation ?? 0} of ${max || '–'}`;
+    bestText.textContent = run.bestCost !== null && run.bestCost !== undefined
+      ? `best cost ${fmt.cost(run.bestCost)}${run.bestGeneration !== null && run.bestGeneration !== undefined ? ` (generation ${run.bestGeneration})` : ''}` : 'no cost yet';
+    errorLine.textContent = run.error ? `Error: ${run.error}` : '';
+    const items = [
+      ['Preset', run.preset || '–'],
+      ['Gait', `${run.gait}, ${run.planar ? 'planar' : '3D'}`],
+      ['Target speed', fmt.withUnit(run.targetSpeed, 'm/s')],
+      ['Effort model', fmt.EFFORT_LABELS[run.effort] || run.effort || '–'],
+      ['Objective', fmt.OBJECTIVE_LABELS[run.objective] || run.objective || '–'],
+      ['Warm start', warmStartText(run.warmStart, readOnly)],
+      ['Duration', fmt.withUnit(run.duration, 's', 1)],
+      ['Population', run.popsize ?? '–'],
+      ['Seed', run.seed ?? '–'],
+      ['Owner', run.ownerName || '–'],
+      ['Created', fmt.dateTime(run.createdAt)],
+    ];
+    if (run.stopReason) items.push(['Stopped by', run.stopReason]);
+    if (run.parentId) items.push(['Cloned from', readOnly ? `#${run.parentId}` : h('a', { href: `/runs/${run.parentId}`, text: `#${run.parentId}` })]);
+    if (run.codeVersion) items.push(['Code', run.codeVersion]);
+    replace(meta, items.map(([k, v]) => h('div', {}, h('dt', { text: k }), h('dd', {}, v))));
+    if (actions) renderActions(run);
+  }
+
+  function status(s) {
+    liveDot.textContent = { connecting: 'connecting…', live: '● live', reconnecting: 'reconnecting…', closed: '' }[s] ?? s;
+    liveDot.dataset.status = s;
+  }
+
+  return { element, update, status };
+}
+
+/** How a run's warm start reads on its page: a library controller, a run's best, or values. */
+function warmStartText(warm, readOnly) {
+  if (!warm) return 'none (the preset’s initial values)';
+  if (warm.controller) return `gait library: ${warm.controller}`;
+  if (warm.run_id) {
+    return readOnly ? `best of run #${warm.run_id}`
+      : h('span', {}, 'best of run ', h('a', { href: `/runs/${warm.run_id}`, text: `#${warm.run_id}` }));
+  }
+  if (warm.values) return `given values (${Object.keys(warm.values).length} parameters)`;
+  return '–';
+}
