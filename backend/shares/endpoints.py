@@ -2,48 +2,18 @@
 
 from __future__ import annotations
 
-import datetime as dt
-
 from fastapi import APIRouter, Response
-from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy.orm import Session
 
 from backend.auth import service as auth
 from backend.kit.deps import Ctx, CurrentUser, ItemId, RunId
 from backend.kit.errors import OWNER, ApiError, forbidden, not_found, responses
 from backend.models import Run, ShareLink, User
-from backend.runs.schemas import RunOut
 from backend.runs.service import run_out
 from backend.shares import service
+from backend.shares.schemas import ShareCreate, ShareCreated, SharedRun, ShareList, ShareOut
 
 router = APIRouter(tags=["shares"])
-
-
-class ShareCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    label: str = Field(default="", max_length=200)
-
-
-class ShareOut(BaseModel):
-    id: int
-    run_id: int
-    label: str
-    created_at: dt.datetime
-    revoked_at: dt.datetime | None
-
-
-class ShareCreated(ShareOut):
-    token: str
-    url: str
-
-
-class ShareList(BaseModel):
-    items: list[ShareOut]
-
-
-class SharedRun(BaseModel):
-    run_id: int
-    run: RunOut
 
 
 def _owned_run(ctx: Ctx, session: Session, user: User, run_id: int) -> Run:
