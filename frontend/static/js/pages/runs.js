@@ -1,6 +1,7 @@
 // The runs list: filter, sort, page, and refresh while the page is open.
 import { api, normalizeRun } from '../api.js';
 import { h, replace } from '../dom.js';
+import { stateBadge } from '../badge.js';
 import * as fmt from '../format.js';
 
 const PAGE_SIZE = 25;
@@ -18,11 +19,6 @@ const COLUMNS = [
   { key: 'owner', label: 'Owner', sort: null, cell: (r) => r.ownerName || '–' },
   { key: 'age', label: 'Age', sort: 'created_at', cell: (r) => h('time', { datetime: r.createdAt || '', title: fmt.dateTime(r.createdAt), text: fmt.age(r.createdAt) }) },
 ];
-
-export function stateBadge(state) {
-  const s = fmt.stateName(state);
-  return h('span', { class: `badge state-${s}`, text: s || 'unknown' });
-}
 
 export async function runsPage(main) {
   const params = new URLSearchParams(window.location.search);

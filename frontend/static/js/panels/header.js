@@ -3,8 +3,8 @@
 import { ApiError, api, may, normalizeRun } from '../api.js';
 import { h, replace, saveBlob, toast } from '../dom.js';
 import * as fmt from '../format.js';
+import { stateBadge } from '../badge.js';
 import { navigate } from '../router.js';
-import { stateBadge } from '../pages/runs.js';
 
 const STATE_ACTIONS = [
   { name: 'pause', label: 'Pause' },
