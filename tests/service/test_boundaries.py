@@ -111,3 +111,11 @@ def test_the_dashboard_modules_keep_to_their_layers() -> None:
         if not relative.startswith("pages/") and relative != "app.js":
             assert not [t for t in targets if "pages/" in t], (relative, targets)
         assert "access_token" not in source and "EventSource(" not in source, relative
+
+
+def test_the_kit_and_the_client_import_no_domain_above_them() -> None:
+    for path in sorted((ROOT / "backend" / "kit").glob("*.py")):
+        imports = _imports(f"backend/kit/{path.name}")
+        assert not {m for m in imports if m.startswith(("backend.runs", "backend.shares"))}, path
+    client = _imports("backend/client.py")
+    assert not {m for m in client if m.startswith("backend.")}, client

@@ -255,12 +255,8 @@ def test_up_reports_a_taken_port_first_in_one_line(env, capsys) -> None:  # type
         taken.listen()
         port = taken.getsockname()[1]
         for command in ("up", "api"):
-            assert (
-                cli.main(
-                    [command, "--port", str(port), "--no-browser"][: 3 if command == "api" else 4]
-                )
-                == 1
-            )
+            argv = [command, "--port", str(port)] + (["--no-browser"] if command == "up" else [])
+            assert cli.main(argv) == 1
             captured = capsys.readouterr()
             assert captured.out == ""  # no token printed, nothing started
             err = captured.err
