@@ -19,7 +19,7 @@ from urllib.parse import quote
 import httpx
 from httpx_sse import EventSource, ServerSentEvent
 
-TERMINAL = {"COMPLETED", "CANCELLED", "FAILED"}
+from catalogue.runs import TERMINAL_STATES as TERMINAL
 
 
 class ApiError(Exception):

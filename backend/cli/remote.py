@@ -19,9 +19,10 @@ from backend.cli.common import (
     print_listing,
     say,
 )
+from catalogue.runs import RUN_STATES
 from worker.argtypes import positive_int
 
-STATES = ["QUEUED", "RUNNING", "PAUSED", "COMPLETED", "CANCELLED", "FAILED"]
+STATES = list(RUN_STATES)
 
 
 def api_client(args: argparse.Namespace) -> Any:
@@ -73,7 +74,7 @@ def cmd_submit(args: argparse.Namespace) -> int:
 
 
 def cmd_presets(args: argparse.Namespace) -> int:
-    from backend.presets import PRESETS
+    from catalogue import PRESETS
 
     presets = list(PRESETS.values())
     print_listing(

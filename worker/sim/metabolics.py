@@ -16,6 +16,10 @@ from numba import njit
 
 BASAL_W_PER_KG = 1.51
 SHORTENING_COEFF = 0.25
+#: Model 2 charges the PD servos' positive work at this efficiency [ours]: they stand for
+#: muscles the model lacks (arms, trunk, the hips' coronal and transverse muscles), and muscle
+#: does positive work at about 25 % efficiency (Margaria 1968).
+SERVO_WORK_EFFICIENCY = 0.25
 
 
 @njit(cache=True)
@@ -75,6 +79,19 @@ def muscle_rate(u, a, l_ce_norm, f_ce, v_ce, mass, lam):
         + maintenance_heat(a, l_ce_norm, mass, lam)
         + shortening_heat(f_ce, v_ce)
         + positive_work(f_ce, v_ce)
+    )
+
+
+@njit(cache=True)
+def muscle_rate_delivered(u, a, l_ce_norm, f_ce, v_ce, mass, lam, rho):
+    """Model 2: the rate with the shortening heat and positive work charged for the work the
+    joint receives. The MTU's length changes by ρ·r per radian while its torque is r·F (Geyer &
+    Herr's geometry, kept), so the joint receives 1/ρ times the work the fibre does; both
+    work-related terms are scaled by 1/ρ (an explicit correction [ours], docs/model.md)."""
+    return (
+        activation_heat(u, mass, lam)
+        + maintenance_heat(a, l_ce_norm, mass, lam)
+        + (shortening_heat(f_ce, v_ce) + positive_work(f_ce, v_ce)) / rho
     )
 
 

@@ -6,9 +6,9 @@
 // Generations are handed over in index order exactly once: duplicates (a replay overlapping what
 // the page has) are dropped and a gap is filled from the REST history first.
 import { api, authHeaders, buildUrl, normalizeGeneration } from './api.js';
+import { TERMINAL } from './catalogue.js';
 import { createParser } from './vendor/eventsource-parser.js';
 
-const TERMINAL = new Set(['COMPLETED', 'CANCELLED', 'FAILED']);
 const FINAL_STATUS = new Set([401, 403, 404]);
 
 export class RunStream {
@@ -94,7 +94,7 @@ export class RunStream {
     else if (kind === 'state') {
       this.enqueue(ev, (data) => {
         this.handlers.onState?.(data);
-        if (TERMINAL.has(String(data.state).toUpperCase())) this.close();
+        if (TERMINAL.has(String(data.state).toLowerCase())) this.close();
       });
     }
   }
