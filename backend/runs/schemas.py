@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 import re
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic.json_schema import WithJsonSchema
@@ -235,6 +235,11 @@ class RunOut(BaseModel):
     error: str | None
     parent_id: int | None
     has_model: bool
+    allowed_actions: list[Literal["pause", "resume", "cancel", "clone", "share"]] = Field(
+        description="what the credential that asked may do with the run now: the state "
+        "changes its state allows (pause, resume, cancel; owner or admin), clone (an API "
+        "token that reads the run), share (owner or admin); empty for a share link"
+    )
 
 
 class RunList(BaseModel):
@@ -257,6 +262,16 @@ class GenerationOut(BaseModel):
     worker: str | None
     created_at: dt.datetime
     run_best_cost: float
+
+
+class GenerationEvent(BaseModel):
+    """The data of a `generation` event of a run's stream: the told generation exactly as
+    `GET /api/runs/{id}/generations` lists it, the run's progress and its best cost."""
+
+    run_id: int
+    generation: GenerationOut
+    progress: Progress
+    best_cost: float
 
 
 class GenerationList(BaseModel):

@@ -23,15 +23,21 @@ export function setToken(token) {
   } catch { /* storage disabled: the token lives for this page only */ }
 }
 
-/** Takes `?token=` from the address once, stores it and removes it from the address bar. */
+/**
+ * Takes `?token=` from the address once and removes it from the address bar. It signs the
+ * browser in only when nobody is signed in: a link must not silently replace the account that
+ * is (that would be a login forgery). Returns {adopted, pending}: `pending` is a different token
+ * than the stored one, for the page to offer a switch that the user confirms.
+ */
 export function adoptTokenFromUrl() {
   const url = new URL(window.location.href);
   const token = url.searchParams.get('token');
-  if (!token) return false;
-  setToken(token);
+  if (!token) return { adopted: false, pending: null };
   url.searchParams.delete('token');
   window.history.replaceState(window.history.state, '', url.pathname + url.search + url.hash);
-  return true;
+  if (auth.token && auth.token !== token) return { adopted: false, pending: token };
+  setToken(token);
+  return { adopted: true, pending: null };
 }
 
 export class ApiError extends Error {
@@ -94,6 +100,12 @@ function credential() {
   return auth.share || auth.token;
 }
 
+/** The page's credential as request headers (never as a query parameter). */
+export function authHeaders() {
+  const cred = credential();
+  return cred ? { Authorization: `Bearer ${cred}` } : {};
+}
+
 export function buildUrl(path, query) {
   const url = new URL(path.startsWith('/api') ? path : `/api${path}`, window.location.origin);
   for (const [key, value] of Object.entries(query || {})) {
@@ -105,9 +117,7 @@ export function buildUrl(path, query) {
 
 /** fetch + JSON with the page's credential; throws ApiError on a non-2xx answer. */
 export async function request(path, { method = 'GET', body, query, raw = false, signal } = {}) {
-  const headers = { Accept: raw ? '*/*' : 'application/json' };
-  const cred = credential();
-  if (cred) headers.Authorization = `Bearer ${cred}`;
+  const headers = { Accept: raw ? '*/*' : 'application/json', ...authHeaders() };
   if (body !== undefined) headers['Content-Type'] = 'application/json';
   const res = await fetch(buildUrl(path, query), {
     method,
@@ -125,15 +135,6 @@ export async function request(path, { method = 'GET', body, query, raw = false, 
   if (res.status === 204) return null;
   const type = res.headers.get('content-type') || '';
   return type.includes('json') ? res.json() : res.text();
-}
-
-/**
- * The URL of a run's event stream. EventSource cannot send headers, so the credential rides along
- * as ?access_token=; on its own reconnects EventSource sends Last-Event-ID itself.
- */
-export function eventsUrl(runId, lastEventId) {
-  const query = { last_event_id: lastEventId > 0 ? lastEventId : null, access_token: credential() };
-  return buildUrl(`/runs/${encodeURIComponent(runId)}/events`, query).toString();
 }
 
 // ---- endpoints -----------------------------------------------------------------------------
@@ -163,49 +164,53 @@ export const api = {
 
 // ---- shapes ---------------------------------------------------------------------------------
 
-/** One shape for a run (the API's Run, see docs/api.md). */
+/**
+ * The API's Run (docs/api.md, RunOut in backend/runs/schemas.py) in the page's names; it maps
+ * the documented fields only, and guesses none.
+ */
 export function normalizeRun(run) {
-  const sim = run.sim || {};
-  const config = run.config || {};
-  const progress = run.progress || {};
-  const metrics = run.best_metrics || (run.best && run.best.metrics) || null;
-  const owner = run.owner && typeof run.owner === 'object' ? run.owner : { name: run.owner };
+  const { sim, config, progress, owner } = run;
   return {
-    raw: run,
     id: run.id,
-    name: run.name || '',
-    state: String(run.state || '').toLowerCase(),
-    preset: run.preset || '',
-    gait: sim.gait ?? config.gait ?? (String(run.preset || '').includes('run') ? 'run' : 'walk'),
-    planar: Boolean(sim.planar ?? config.planar),
-    targetSpeed: sim.target_speed ?? config.target_speed,
-    effort: sim.effort ?? config.effort,
-    duration: sim.duration ?? config.duration,
-    objective: sim.objective ?? config.objective ?? 'paper',
-    warmStart: config.warm_start || null,
+    name: run.name,
+    state: run.state.toLowerCase(),
+    preset: run.preset,
+    gait: sim.gait,
+    planar: sim.planar,
+    targetSpeed: sim.target_speed,
+    effort: sim.effort,
+    duration: sim.duration,
+    objective: sim.objective,
+    warmStart: config.warm_start ?? null,
     popsize: config.popsize,
     sigma0: config.sigma0,
-    maxGenerations: progress.max_generations ?? config.generations,
-    seed: run.seed ?? config.seed,
-    generation: progress.generation ?? 0,
+    maxGenerations: progress.max_generations,
+    seed: run.seed,
+    generation: progress.generation,
     evaluations: progress.evaluations,
-    bestCost: run.best_cost ?? null,
-    bestGeneration: run.best_generation ?? null,
-    bestSpeed: run.best_speed ?? (metrics ? metrics.mean_speed : null),
-    bestMetrics: metrics,
-    ownerId: owner ? owner.id : null,
-    ownerName: owner ? (owner.name || '') : '',
+    bestCost: run.best_cost,
+    bestGeneration: run.best_generation,
+    bestMetrics: run.best_metrics,
+    bestSpeed: run.best_metrics ? run.best_metrics.mean_speed ?? null : null,
+    ownerId: owner.id,
+    ownerName: owner.name,
     createdAt: run.created_at,
     startedAt: run.started_at,
     finishedAt: run.finished_at,
     updatedAt: run.updated_at,
     stopReason: run.stop_reason,
     error: run.error,
-    parentId: run.parent_id ?? null,
+    parentId: run.parent_id,
     codeVersion: run.code_version,
-    hasModel: Boolean(run.has_model),
+    hasModel: run.has_model,
+    allowedActions: run.allowed_actions,
     config,
   };
+}
+
+/** The actions a run offers its viewer (RunOut.allowed_actions): may('pause'), … */
+export function may(run, action) {
+  return Array.isArray(run.allowedActions) && run.allowedActions.includes(action);
 }
 
 /** One shape for a generation row. */
