@@ -330,6 +330,12 @@ def store_recording(
     ).all()
     if old:
         session.execute(delete(Recording).where(Recording.id.in_(old)))
+    run = session.get(Run, run_id)
+    human = document.get("human")
+    if run is not None and human and run.best_generation == generation:
+        # the best gait's human-likeness figures come with its recording (an evaluation keeps
+        # no trajectories to compute them from): the API's best metrics carry them from now on
+        run.best_metrics = {**(run.best_metrics or {}), "human": human}
     append_event(
         session, run_id, "recording", {"run_id": run_id, "generation": generation, "cost": cost}
     )

@@ -376,3 +376,21 @@ def test_dashboard_pages_and_headers(client, users) -> None:  # type: ignore[no-
     api = client.get("/api/runs", headers={**users.ana, "Origin": "https://evil.example"})
     assert "access-control-allow-origin" not in api.headers
     assert client.get("/api/openapi.json").json()["info"]["title"] == "gaitlab"
+
+
+def test_the_best_gaits_recording_brings_its_human_likeness_figures(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    rid = create(client, users.ana)["id"]
+    grow_history(db, rid, 3)
+    best = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    best_generation = best["best_generation"]
+    assert "human" not in (best["best_metrics"] or {})
+    human = {"score": 61.0, "cadence_steps_per_min": 108.0}
+    with db.write() as session:
+        # a recording of another generation than the best changes nothing
+        other = (best_generation + 1) % 3
+        pipeline.store_recording(session, rid, other, 9.0, {"human": {"score": 1.0}}, kept=3)
+    assert "human" not in client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_metrics"]
+    with db.write() as session:
+        pipeline.store_recording(session, rid, best_generation, 5.0, {"human": human}, kept=3)
+    metrics = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_metrics"]
+    assert metrics["human"] == human
