@@ -9,6 +9,8 @@ from typing import Any
 from catalogue.choices import DEFAULT_EFFORT, DEFAULT_OBJECTIVE, EFFORTS, GAITS, OBJECTIVES
 from catalogue.presets import PRESETS as PRESET_CATALOGUE
 
+from .layout import BODY_NAMES
+
 # The names a configuration takes (and what each means, in a line) are the catalogue's; the
 # objectives' reasons are written there (catalogue/choices.py).
 
@@ -32,6 +34,124 @@ class ConfigError(ValueError):
     """A configuration that cannot be simulated; the message names the field."""
 
 
+#: The muscles (muscles.MUSCLES, one leg) and the groups a strength factor may name; a factor
+#: applies to both legs unless the name ends in _l or _r. Factors multiply ("all" × a group ×
+#: a muscle).
+MUSCLE_NAMES = ("SOL", "TA", "GAS", "VAS", "HAM", "RF", "GLU", "HFL")
+MUSCLE_GROUPS: dict[str, tuple[str, ...]] = {
+    "all": MUSCLE_NAMES,
+    "plantarflexors": ("SOL", "GAS"),
+    "dorsiflexors": ("TA",),
+    "knee_extensors": ("VAS", "RF"),
+    "knee_flexors": ("HAM", "GAS"),
+    "hip_extensors": ("GLU", "HAM"),
+    "hip_flexors": ("HFL", "RF"),
+}
+PUSH_FRAMES = ("heading", "world")
+MAX_PUSH_N = 5000.0  # |force| of one push [N]
+MAX_SLOPE_DEG = 20.0
+MIN_STRENGTH = 0.01  # F0 divides the feedback signals: a muscle cannot vanish
+MAX_STRENGTH = 5.0
+MAX_EXTRA_MASS_KG = 100.0
+MAX_NOISE = 1.0
+
+
+def _finite(name: str, v, lo: float, hi: float) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConfigError(f"{name}: expected a finite number, got {v!r}")
+    if not lo <= v <= hi:
+        raise ConfigError(f"{name}: {v} is outside [{lo}, {hi}]")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class Push:
+    """An external force on one body's centre of mass, from `time` for `duration` seconds.
+
+    `force` [N] is (forward, left, up) in the heading frame (forward along `SimConfig.heading`,
+    left across it, up against the floor's normal) or (x, y, z) in the world frame.
+    """
+
+    time: float
+    duration: float
+    force: tuple[float, float, float]
+    body: str = "torso"
+    frame: str = "heading"
+
+    @classmethod
+    def parse(cls, item: Any, name: str) -> Push:
+        if isinstance(item, Push):
+            p = item
+        elif isinstance(item, dict):
+            unknown = sorted(set(item) - {"time", "duration", "force", "body", "frame"})
+            if unknown:
+                raise ConfigError(f"{name}.{unknown[0]}: unknown push field")
+            for key in ("time", "duration", "force"):
+                if key not in item:
+                    raise ConfigError(f"{name}.{key}: missing")
+            p = cls(**item)
+        else:
+            raise ConfigError(f"{name}: expected a push (time, duration, force, body), got {item!r}")
+        _finite(f"{name}.time", p.time, 0.0, 120.0)
+        _finite(f"{name}.duration", p.duration, 1e-6, 120.0)
+        force = p.force
+        if isinstance(force, (str, bytes)) or not hasattr(force, "__len__") or len(force) != 3:
+            raise ConfigError(f"{name}.force: expected three numbers [N], got {force!r}")
+        force = tuple(_finite(f"{name}.force", f, -MAX_PUSH_N, MAX_PUSH_N) for f in force)
+        if math.sqrt(sum(f * f for f in force)) > MAX_PUSH_N:
+            raise ConfigError(f"{name}.force: more than {MAX_PUSH_N:g} N")
+        if p.body not in BODY_NAMES:
+            raise ConfigError(
+                f"{name}.body: unknown body {p.body!r}; choose one of {', '.join(BODY_NAMES)}"
+            )
+        if p.frame not in PUSH_FRAMES:
+            raise ConfigError(f"{name}.frame: expected one of {', '.join(PUSH_FRAMES)}")
+        return cls(float(p.time), float(p.duration), force, p.body, p.frame)  # type: ignore[arg-type]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "time": self.time,
+            "duration": self.duration,
+            "force": list(self.force),
+            "body": self.body,
+            "frame": self.frame,
+        }
+
+
+def _strength(value: Any) -> tuple[tuple[str, float], ...]:
+    items = value.items() if isinstance(value, dict) else value
+    out = []
+    try:
+        pairs = [(k, f) for k, f in items]
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"strength: expected a mapping of muscle or group to factor, got {value!r}"
+        ) from None
+    for key, factor in pairs:
+        base = key[:-2] if isinstance(key, str) and key[-2:] in ("_l", "_r") else key
+        if not isinstance(key, str) or (base not in MUSCLE_NAMES and key not in MUSCLE_GROUPS):
+            raise ConfigError(
+                f"strength.{key}: unknown muscle or group; choose a muscle "
+                f"({', '.join(MUSCLE_NAMES)}, optionally with _l or _r) or a group "
+                f"({', '.join(MUSCLE_GROUPS)})"
+            )
+        out.append((key, _finite(f"strength.{key}", factor, MIN_STRENGTH, MAX_STRENGTH)))
+    return tuple(sorted(out))
+
+
+#: The perturbation fields and their defaults (which leave the simulation as it was).
+PERTURBATION_DEFAULTS: dict[str, Any] = {
+    "pushes": (),
+    "slope_deg": 0.0,
+    "strength": (),
+    "extra_mass_torso": 0.0,
+    "extra_mass_legs": 0.0,
+    "sensor_noise": 0.0,
+    "motor_noise": 0.0,
+    "noise_seed": 0,
+}
+
+
 @dataclass(frozen=True)
 class SimConfig:
     gait: str = "walk"
@@ -48,6 +168,15 @@ class SimConfig:
     heading: float = 0.0  # target direction in the ground plane (rad from +x)
     objective: str = DEFAULT_OBJECTIVE
     model: int = 1
+    # perturbations (docs/model.md, "Perturbations"); the defaults change nothing
+    pushes: tuple[Push, ...] = ()
+    slope_deg: float = 0.0  # ground slope along the heading, uphill + (tilted gravity)
+    strength: tuple[tuple[str, float], ...] = ()  # (muscle or group, factor on F0) pairs
+    extra_mass_torso: float = 0.0  # kg added to the torso
+    extra_mass_legs: float = 0.0  # kg added to each leg, over its segments by their mass
+    sensor_noise: float = 0.0  # SD of the noise on the delayed feedback signals
+    motor_noise: float = 0.0  # SD of the noise on the excitations
+    noise_seed: int = 0
 
     def __post_init__(self):
         def num(name, lo, hi):
@@ -76,9 +205,46 @@ class SimConfig:
         num("mass", 30.0, 200.0)
         num("timestep", 0.0001, 0.002)
         num("heading", -math.pi, math.pi)
+        pushes = self.pushes
+        if isinstance(pushes, (dict, Push)):
+            pushes = [pushes]
+        if isinstance(pushes, (str, bytes)) or not hasattr(pushes, "__iter__"):
+            raise ConfigError(f"pushes: expected a list of pushes, got {pushes!r}")
+        object.__setattr__(
+            self, "pushes", tuple(Push.parse(p, f"pushes[{i}]") for i, p in enumerate(pushes))
+        )
+        object.__setattr__(self, "strength", _strength(self.strength))
+        num("slope_deg", -MAX_SLOPE_DEG, MAX_SLOPE_DEG)
+        num("extra_mass_torso", 0.0, MAX_EXTRA_MASS_KG)
+        num("extra_mass_legs", 0.0, MAX_EXTRA_MASS_KG)
+        num("sensor_noise", 0.0, MAX_NOISE)
+        num("motor_noise", 0.0, MAX_NOISE)
+        if (
+            isinstance(self.noise_seed, bool)
+            or not isinstance(self.noise_seed, int)
+            or not 0 <= self.noise_seed < 2**63
+        ):
+            raise ConfigError(
+                f"noise_seed: expected an integer in [0, 2**63), got {self.noise_seed!r}"
+            )
+
+    @property
+    def perturbed(self) -> bool:
+        """Whether any perturbation field differs from its default."""
+        return any(getattr(self, k) != v for k, v in PERTURBATION_DEFAULTS.items())
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """JSON-safe; the perturbation fields only where they differ from their defaults, so
+        an unperturbed configuration's dict is what it was before they existed."""
+        out = asdict(self)
+        for key, default in PERTURBATION_DEFAULTS.items():
+            if out[key] == default:
+                del out[key]
+        if "pushes" in out:
+            out["pushes"] = [p.to_dict() for p in self.pushes]
+        if "strength" in out:
+            out["strength"] = dict(self.strength)
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SimConfig:

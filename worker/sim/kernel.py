@@ -24,6 +24,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from . import muscles as mu
+from . import noise as rnd
 from . import objective as obj
 from . import reflexes as rx
 from . import servos
@@ -158,8 +159,27 @@ N_S = 40
 N_C = 9
 
 # Floats in the constant vector `F`.
-(F_DT, F_BW, F_MASS, F_LEG, F_TARGET_V, F_HEADING, F_DURATION, F_BASAL, F_ALPHA_ACT) = range(9)
-N_F = 10
+(
+    F_DT,
+    F_BW,
+    F_MASS,
+    F_LEG,
+    F_TARGET_V,
+    F_HEADING,
+    F_DURATION,
+    F_BASAL,
+    F_ALPHA_ACT,
+    F_SENSOR_NOISE,
+    F_MOTOR_NOISE,
+) = range(11)
+N_F = 12
+
+# Columns of the push table (one row a push, in world coordinates; steps, not seconds).
+PUSH_STEP0, PUSH_STEP1, PUSH_BODY, PUSH_FX, PUSH_FY, PUSH_FZ = range(6)
+N_PUSH_COLS = 6
+#: Sensor noise on an angular velocity is this many times the SD on an angle (a velocity
+#: signal is about an order of magnitude larger in rad/s than an angle in rad).
+VELOCITY_NOISE_GAIN = 10.0
 
 # Delayed signals in the ring buffer `buf_sig` (rows).
 (
@@ -245,6 +265,7 @@ def run_steps(
     qpos,
     qvel,
     qfrc,
+    xfrc,
     xpos,
     xmat,
     com,
@@ -274,10 +295,14 @@ def run_steps(
     S,
     A,
     ev,
+    push,
+    rng,
 ):
     """Advance up to n_steps physics steps. Returns the number of steps taken.
 
     Stops early when the rollout ends (duration reached, or a fall with stop_on_fall).
+    `push` is the push table (rows: first step, end step, body id, world force); `rng` the
+    noise generator's state (noise.py).
     """
     dt = F[F_DT]
     bw = F[F_BW]
@@ -296,6 +321,12 @@ def run_steps(
     ls = np.empty(nm)
     u = np.empty(nm)
     pw = np.zeros(1)  # the servos' positive power this step
+    n_push = push.shape[0]
+    sn = F[F_SENSOR_NOISE]
+    sn_v = sn * VELOCITY_NOISE_GAIN
+    mn = F[F_MOTOR_NOISE]
+    sensor_noisy = sn > 0.0
+    motor_noisy = mn > 0.0
     # each muscle's feedback delay in steps, looked up once per call rather than every step
     mdelay = np.empty(nm, dtype=np.int64)
     for i in range(nm):
@@ -364,6 +395,11 @@ def run_steps(
             buf_sig[SIG_THIGH_L + 2 * s, w] = thigh
             buf_sig[SIG_DTHIGH_L + 2 * s, w] = (thigh - prev) / dt
             S[S_PREV_THIGH_L + s] = thigh
+        if sensor_noisy:
+            for g in range(N_SIG):
+                velocity = g == SIG_DPITCH or g == SIG_DKNEE_L or g == SIG_DKNEE_R
+                velocity = velocity or g == SIG_DTHIGH_L or g == SIG_DTHIGH_R
+                buf_sig[g, w] += (sn_v if velocity else sn) * rnd.normal(rng)
         r_hip = _delayed(step, C[C_DELAY_HIP], nbuf)
         r_knee = _delayed(step, C[C_DELAY_KNEE], nbuf)
         pitch_d = buf_sig[SIG_PITCH, r_hip]
@@ -443,6 +479,9 @@ def run_steps(
                     par, comx * ch + comy * sh - ox, v_along, F[F_TARGET_V]
                 ),
             )
+            if motor_noisy:
+                for i in range(nm):
+                    u[i] += mn * rnd.normal(rng)
             for i in range(nm):
                 exc[k0 + i] = _clip(u[i], mu.U_MIN, mu.U_MAX)
 
@@ -490,6 +529,9 @@ def run_steps(
                     )
                 buf_f[k, w] = fse / f0
                 buf_l[k, w] = new_l / lopt
+                if sensor_noisy:
+                    buf_f[k, w] += sn * rnd.normal(rng)
+                    buf_l[k, w] += sn * rnd.normal(rng)
                 th -= mg[k, 0, 0] * mu.moment_arm(mg[k], 0, qh) * fse
                 tk -= mg[k, 1, 0] * mu.moment_arm(mg[k], 1, qk) * fse
                 ta -= mg[k, 2, 0] * mu.moment_arm(mg[k], 2, qa) * fse
@@ -616,6 +658,19 @@ def run_steps(
                 S[S_DONE] = 1.0
                 taken += 1
                 break
+
+        # --- pushes: the external forces acting over this step ------------------------------
+        if n_push > 0:
+            for i in range(n_push):
+                b = int(push[i, PUSH_BODY])
+                for k in range(6):
+                    xfrc[b, k] = 0.0
+            for i in range(n_push):
+                if push[i, PUSH_STEP0] <= step < push[i, PUSH_STEP1]:
+                    b = int(push[i, PUSH_BODY])
+                    xfrc[b, 0] += push[i, PUSH_FX]
+                    xfrc[b, 1] += push[i, PUSH_FY]
+                    xfrc[b, 2] += push[i, PUSH_FZ]
 
         # --- step ----------------------------------------------------------------------------
         _call_step(step_addr, m_addr, d_addr)

@@ -58,3 +58,25 @@ def joint_names() -> list[str]:
 # Body ids table.
 B_PELVIS, B_TORSO, B_HEAD, B_THIGH_L, B_THIGH_R, B_FOOT_L, B_FOOT_R = range(7)
 BODY_KEYS = ("pelvis", "torso", "head", "thigh_l", "thigh_r", "foot_l", "foot_r")
+
+#: Every body of the model (both variants), in the model's order; pushes name one of these.
+BODY_NAMES = (
+    "pelvis",
+    "torso",
+    "head",
+    "upper_arm_l",
+    "forearm_l",
+    "upper_arm_r",
+    "forearm_r",
+    "thigh_l",
+    "shank_l",
+    "foot_l",
+    "toes_l",
+    "thigh_r",
+    "shank_r",
+    "foot_r",
+    "toes_r",
+)
+#: A leg's bodies, per side: the extra mass of a leg is spread over them in proportion to
+#: their own masses.
+LEG_BODIES = ("thigh", "shank", "foot", "toes")

@@ -19,8 +19,10 @@ import numpy as np
 from . import humanlike
 from . import kernel as K
 from . import muscles as mu
+from . import noise
 from .body import SIDES, anthropometry, build_model
-from .config import SimConfig
+from .config import MUSCLE_GROUPS, SimConfig
+from .layout import LEG_BODIES
 from .gaitcycle import gait_cycle_averages
 from .metabolics import basal_rate
 from .objective import EVAL_INTERVAL_S, evaluate
@@ -83,7 +85,70 @@ def _model(config: SimConfig) -> mujoco.MjModel:
         for side in SIDES:
             for joint, (lo, hi) in GUARD_RANGES_DEG.items():
                 m.joint(f"{joint}_{side}").range[:] = (math.radians(lo), math.radians(hi))
+    if config.slope_deg != 0.0:
+        m.opt.gravity[:] = slope_gravity(config.slope_deg, config.heading, m.opt.gravity)
+    if config.extra_mass_torso > 0.0 or config.extra_mass_legs > 0.0:
+        added = {"torso": config.extra_mass_torso}
+        for side in SIDES:
+            bodies = [f"{b}_{side}" for b in LEG_BODIES]
+            leg = sum(m.body(b).mass[0] for b in bodies)
+            for b in bodies:
+                added[b] = config.extra_mass_legs * m.body(b).mass[0] / leg
+        for name, extra in added.items():
+            if extra > 0.0:
+                # the segment grows denser: its inertia scales with its mass
+                b = m.body(name)
+                scale = (b.mass[0] + extra) / b.mass[0]
+                b.mass[0] *= scale
+                b.inertia[:] *= scale
+        mujoco.mj_setConst(m, mujoco.MjData(m))
     return m
+
+
+def slope_gravity(slope_deg: float, heading: float, gravity) -> np.ndarray:
+    """Gravity on a slope of `slope_deg` (uphill + along the heading), the floor kept level:
+    the gravity vector rotated about the heading's lateral axis, so that it pulls back (down
+    the slope) when walking uphill."""
+    g = float(np.linalg.norm(gravity))
+    a = math.radians(slope_deg)
+    back = -g * math.sin(a)
+    return np.array([back * math.cos(heading), back * math.sin(heading), -g * math.cos(a)])
+
+
+def strength_factors(config: SimConfig) -> np.ndarray:
+    """Each MTU's factor on F0 (muscles.muscle_names() order): the product of the factors
+    that name it, its group's or "all"."""
+    names = mu.muscle_names()
+    out = np.ones(len(names))
+    for key, factor in config.strength:
+        for k, name in enumerate(names):
+            base, side = name.rsplit("_", 1)
+            if key in MUSCLE_GROUPS:
+                hit = base in MUSCLE_GROUPS[key]
+            else:
+                hit = key in (base, name)
+            if hit:
+                out[k] *= factor
+    return out
+
+
+def push_table(config: SimConfig, body_ids: Mapping[str, int]) -> np.ndarray:
+    """The compiled loop's push table: each push's first and end step, body id and world force."""
+    dt = config.timestep
+    rows = np.zeros((len(config.pushes), K.N_PUSH_COLS))
+    ch, sh = math.cos(config.heading), math.sin(config.heading)
+    for i, p in enumerate(config.pushes):
+        f0, f1, f2 = p.force
+        if p.frame == "heading":
+            fx, fy, fz = f0 * ch - f1 * sh, f0 * sh + f1 * ch, f2
+        else:
+            fx, fy, fz = f0, f1, f2
+        step0 = round(p.time / dt)
+        rows[i, K.PUSH_STEP0] = step0
+        rows[i, K.PUSH_STEP1] = step0 + max(1, round(p.duration / dt))
+        rows[i, K.PUSH_BODY] = body_ids[p.body]
+        rows[i, K.PUSH_FX], rows[i, K.PUSH_FY], rows[i, K.PUSH_FZ] = fx, fy, fz
+    return rows
 
 
 def _quat_yaw_pitch(yaw: float, pitch: float) -> np.ndarray:
@@ -124,6 +189,15 @@ class Rollout:
         self.tab = _tables(config.stature, config.mass, config.planar)
         self.anthro = anthropometry(config.stature, config.mass)
         self.mp, self.mg = mu.muscle_tables(config.mass / 72.0, self.anthro.leg_length / 0.93)
+        if config.strength:
+            # a stronger or weaker muscle has more or less cross-section: F0 and its mass scale
+            factor = strength_factors(config)
+            self.mp[:, mu.P_F0] *= factor
+            self.mp[:, mu.P_MASS] *= factor
+        self.push = push_table(
+            config, {self.m.body(b).name: b for b in range(1, self.m.nbody)}
+        )
+        self.rng = noise.seed_state(config.noise_seed)
         self._init_state()
 
     # -----------------------------------------------------------------------------------------
@@ -221,6 +295,8 @@ class Rollout:
         self.F[K.F_DURATION] = c.duration
         self.F[K.F_BASAL] = basal_rate(c.mass)
         self.F[K.F_ALPHA_ACT] = 1.0 - math.exp(-dt / mu.TAU_ACT)
+        self.F[K.F_SENSOR_NOISE] = c.sensor_noise
+        self.F[K.F_MOTOR_NOISE] = c.motor_noise
         self.total_steps = int(round(c.duration / dt))
         self.half_com: float | None = None
 
@@ -235,6 +311,7 @@ class Rollout:
             d.qpos,
             d.qvel,
             d.qfrc_applied,
+            d.xfrc_applied,
             d.xpos,
             d.xmat,
             d.subtree_com,
@@ -264,6 +341,8 @@ class Rollout:
             self.S,
             self.A,
             self.ev,
+            self.push,
+            self.rng,
         )
 
     @property
