@@ -24,6 +24,38 @@ def _fail(cmd: str, message: str) -> int:
     return 2
 
 
+def _push(text: str) -> dict:
+    """TIME,DURATION,FX,FY,FZ[,BODY[,FRAME]] -> a push."""
+    parts = [p.strip() for p in text.split(",")]
+    if not 5 <= len(parts) <= 7:
+        raise ValueError(f"--push: expected TIME,DURATION,FX,FY,FZ[,BODY[,FRAME]], got {text!r}")
+    try:
+        nums = [float(x) for x in parts[:5]]
+    except ValueError:
+        raise ValueError(
+            f"--push: expected numbers for TIME,DURATION,FX,FY,FZ, got {text!r}"
+        ) from None
+    push: dict = {"time": nums[0], "duration": nums[1], "force": nums[2:5]}
+    if len(parts) > 5:
+        push["body"] = parts[5]
+    if len(parts) > 6:
+        push["frame"] = parts[6]
+    return push
+
+
+def _pairs(flag: str, items: list[str]) -> dict[str, float]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[key.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"{flag}: expected NAME=NUMBER, got {item!r}") from None
+    return out
+
+
 def simulate_main(argv: list[str]) -> int:
     from . import EFFORTS, PRESETS, ConfigError, ParamError, load_params, param_space, simulate
 
@@ -35,6 +67,31 @@ def simulate_main(argv: list[str]) -> int:
     p.add_argument("--target-speed", type=float)
     p.add_argument("--record", type=Path, help="write the recorded trajectories (JSON) here")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    g = p.add_argument_group("perturbations (docs/model.md, Perturbations)")
+    g.add_argument(
+        "--push",
+        action="append",
+        default=[],
+        metavar="T,DUR,FX,FY,FZ[,BODY[,FRAME]]",
+        help="a push from T for DUR s of force (FX, FY, FZ) N on BODY (default torso), in the "
+        "heading frame (forward, left, up; default) or the world frame; repeatable",
+    )
+    g.add_argument("--slope", type=float, help="ground slope along the heading [deg], uphill +")
+    g.add_argument(
+        "--strength",
+        action="append",
+        default=[],
+        metavar="MUSCLE_OR_GROUP=FACTOR",
+        help="a factor on F0, e.g. SOL=0.8, GAS_l=0.5, plantarflexors=0.8, all=1.1; repeatable",
+    )
+    g.add_argument("--extra-mass-torso", type=float, help="kg added to the torso")
+    g.add_argument("--extra-mass-legs", type=float, help="kg added to each leg")
+    g.add_argument("--sensor-noise", type=float, help="SD of the feedback signals' noise")
+    g.add_argument("--motor-noise", type=float, help="SD of the excitations' noise")
+    g.add_argument("--noise-seed", type=int)
+    g.add_argument("--mass", type=float, help="body mass [kg]")
+    g.add_argument("--stature", type=float, help="stature [m]")
+    g.add_argument("--timestep", type=float, help="physics step [s]")
     a = p.parse_args(argv)
     if a.preset not in PRESETS:
         return _fail("simulate", f"--preset: unknown preset {a.preset!r}")
@@ -47,6 +104,26 @@ def simulate_main(argv: list[str]) -> int:
         changes["target_speed"] = a.target_speed
     if a.record:
         changes["record"] = True
+    try:
+        if a.push:
+            changes["pushes"] = [_push(x) for x in a.push]
+        if a.strength:
+            changes["strength"] = _pairs("--strength", a.strength)
+    except ValueError as e:
+        return _fail("simulate", str(e))
+    for flag, field in (
+        ("slope", "slope_deg"),
+        ("extra_mass_torso", "extra_mass_torso"),
+        ("extra_mass_legs", "extra_mass_legs"),
+        ("sensor_noise", "sensor_noise"),
+        ("motor_noise", "motor_noise"),
+        ("noise_seed", "noise_seed"),
+        ("mass", "mass"),
+        ("stature", "stature"),
+        ("timestep", "timestep"),
+    ):
+        if getattr(a, flag) is not None:
+            changes[field] = getattr(a, flag)
     try:
         config = PRESETS[a.preset].config.replace(**changes)
         values = param_space(config).initial

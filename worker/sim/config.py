@@ -35,7 +35,7 @@ class ConfigError(ValueError):
 
 
 #: The muscles (muscles.MUSCLES, one leg) and the groups a strength factor may name; a factor
-#: applies to both legs unless the name ends in _l or _r. Factors multiply ("all" × a group ×
+#: applies to both legs unless the name ends in _l or _r (SOL_l, plantarflexors_r). Factors multiply ("all" × a group ×
 #: a muscle).
 MUSCLE_NAMES = ("SOL", "TA", "GAS", "VAS", "HAM", "RF", "GLU", "HFL")
 MUSCLE_GROUPS: dict[str, tuple[str, ...]] = {
@@ -91,7 +91,9 @@ class Push:
                     raise ConfigError(f"{name}.{key}: missing")
             p = cls(**item)
         else:
-            raise ConfigError(f"{name}: expected a push (time, duration, force, body), got {item!r}")
+            raise ConfigError(
+                f"{name}: expected a push (time, duration, force, body), got {item!r}"
+            )
         _finite(f"{name}.time", p.time, 0.0, 120.0)
         _finite(f"{name}.duration", p.duration, 1e-6, 120.0)
         force = p.force
@@ -128,12 +130,15 @@ def _strength(value: Any) -> tuple[tuple[str, float], ...]:
             f"strength: expected a mapping of muscle or group to factor, got {value!r}"
         ) from None
     for key, factor in pairs:
-        base = key[:-2] if isinstance(key, str) and key[-2:] in ("_l", "_r") else key
-        if not isinstance(key, str) or (base not in MUSCLE_NAMES and key not in MUSCLE_GROUPS):
+        known = isinstance(key, str) and (
+            key in MUSCLE_GROUPS
+            or (key[:-2] if key[-2:] in ("_l", "_r") else key) in (*MUSCLE_NAMES, *MUSCLE_GROUPS)
+        )
+        if not known:
             raise ConfigError(
                 f"strength.{key}: unknown muscle or group; choose a muscle "
-                f"({', '.join(MUSCLE_NAMES)}, optionally with _l or _r) or a group "
-                f"({', '.join(MUSCLE_GROUPS)})"
+                f"({', '.join(MUSCLE_NAMES)}) or a group ({', '.join(MUSCLE_GROUPS)}), "
+                "either optionally with _l or _r"
             )
         out.append((key, _finite(f"strength.{key}", factor, MIN_STRENGTH, MAX_STRENGTH)))
     return tuple(sorted(out))

@@ -323,7 +323,9 @@ def run_steps(
     pw = np.zeros(1)  # the servos' positive power this step
     n_push = push.shape[0]
     sn = F[F_SENSOR_NOISE]
-    sn_v = sn * VELOCITY_NOISE_GAIN
+    sig_sd = np.full(N_SIG, sn)  # each delayed signal's noise SD
+    for g in (SIG_DPITCH, SIG_DKNEE_L, SIG_DKNEE_R, SIG_DTHIGH_L, SIG_DTHIGH_R):
+        sig_sd[g] = sn * VELOCITY_NOISE_GAIN
     mn = F[F_MOTOR_NOISE]
     sensor_noisy = sn > 0.0
     motor_noisy = mn > 0.0
@@ -397,9 +399,7 @@ def run_steps(
             S[S_PREV_THIGH_L + s] = thigh
         if sensor_noisy:
             for g in range(N_SIG):
-                velocity = g == SIG_DPITCH or g == SIG_DKNEE_L or g == SIG_DKNEE_R
-                velocity = velocity or g == SIG_DTHIGH_L or g == SIG_DTHIGH_R
-                buf_sig[g, w] += (sn_v if velocity else sn) * rnd.normal(rng)
+                buf_sig[g, w] += sig_sd[g] * rnd.normal(rng)
         r_hip = _delayed(step, C[C_DELAY_HIP], nbuf)
         r_knee = _delayed(step, C[C_DELAY_KNEE], nbuf)
         pitch_d = buf_sig[SIG_PITCH, r_hip]

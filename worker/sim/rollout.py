@@ -16,14 +16,13 @@ from functools import cache
 import mujoco
 import numpy as np
 
-from . import humanlike
+from . import humanlike, noise
 from . import kernel as K
 from . import muscles as mu
-from . import noise
 from .body import SIDES, anthropometry, build_model
 from .config import MUSCLE_GROUPS, SimConfig
-from .layout import LEG_BODIES
 from .gaitcycle import gait_cycle_averages
+from .layout import LEG_BODIES
 from .metabolics import basal_rate
 from .objective import EVAL_INTERVAL_S, evaluate
 from .params import ParamError, param_space
@@ -121,13 +120,13 @@ def strength_factors(config: SimConfig) -> np.ndarray:
     names = mu.muscle_names()
     out = np.ones(len(names))
     for key, factor in config.strength:
+        target, only = key, None
+        if key[-2:] in ("_l", "_r") and key not in MUSCLE_GROUPS:
+            target, only = key[:-2], key[-1]
+        members = MUSCLE_GROUPS.get(target, (target,))
         for k, name in enumerate(names):
             base, side = name.rsplit("_", 1)
-            if key in MUSCLE_GROUPS:
-                hit = base in MUSCLE_GROUPS[key]
-            else:
-                hit = key in (base, name)
-            if hit:
+            if base in members and only in (None, side):
                 out[k] *= factor
     return out
 
@@ -194,9 +193,7 @@ class Rollout:
             factor = strength_factors(config)
             self.mp[:, mu.P_F0] *= factor
             self.mp[:, mu.P_MASS] *= factor
-        self.push = push_table(
-            config, {self.m.body(b).name: b for b in range(1, self.m.nbody)}
-        )
+        self.push = push_table(config, {self.m.body(b).name: b for b in range(1, self.m.nbody)})
         self.rng = noise.seed_state(config.noise_seed)
         self._init_state()
 
