@@ -1,0 +1,103 @@
+"""The robust objective (worker/sim/robust.py): K perturbed rollouts per candidate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from worker.optimize.library import load_controller
+from worker.sim import ConfigError, SimConfig, simulate
+from worker.sim.robust import PerturbationMix, evaluate_robust, perturbed_configs, robust_cost
+
+MIX = PerturbationMix(
+    push_force_n=(50.0, 150.0),
+    push_window_s=(0.1, 0.4),
+    slope_deg=3.0,
+    mass_fraction=0.1,
+    timesteps=(0.001, 0.0005),
+    sensor_noise=0.005,
+    motor_noise=0.01,
+)
+
+
+@pytest.fixture(scope="module")
+def walker():
+    c = load_controller("data/controllers/walk-1.25.json")
+    return dict(c.values), c.config(duration=0.5)
+
+
+def test_common_random_numbers_within_a_generation_fresh_ones_each_generation(walker):
+    _, config = walker
+    a = perturbed_configs(config, MIX, 4, seed=1, generation=3)
+    assert a == perturbed_configs(config, MIX, 4, seed=1, generation=3)
+    assert a != perturbed_configs(config, MIX, 4, seed=1, generation=4)
+    assert a != perturbed_configs(config, MIX, 4, seed=2, generation=3)
+    assert len(set(a)) == 4  # the K worlds differ from each other
+    for w in a:
+        assert w.perturbed
+        assert len(w.pushes) == 1 and 50.0 <= np.linalg.norm(w.pushes[0].force) <= 150.0
+        assert 0.1 <= w.pushes[0].time <= 0.4
+        assert abs(w.slope_deg) <= 3.0
+        assert 0.9 * config.mass <= w.mass <= 1.1 * config.mass
+        assert w.timestep in (0.001, 0.0005)
+        assert SimConfig.from_dict(w.to_dict()) == w
+
+
+def test_planar_worlds_are_not_pushed_sideways():
+    config = SimConfig(planar=True, duration=1.0)
+    mix = PerturbationMix(push_force_n=(10.0, 20.0), push_directions=("sideways", "forward"))
+    for w in perturbed_configs(config, mix, 20, seed=0, generation=0):
+        assert w.pushes[0].force[1] == 0.0 and w.pushes[0].force[0] > 0.0
+
+
+def test_an_empty_mix_leaves_the_world_as_it_is():
+    config = SimConfig(duration=1.0)
+    assert perturbed_configs(config, PerturbationMix(), 3, seed=5, generation=1) == [config] * 3
+
+
+def test_the_robust_cost_is_the_mean_of_its_rollouts_or_their_quantile(walker):
+    values, config = walker
+    worlds = perturbed_configs(config, MIX, 3, seed=0, generation=0)
+    costs = [simulate(values, w).cost for w in worlds]
+    mean = evaluate_robust(values, worlds)
+    assert mean.costs == costs
+    assert mean.cost == pytest.approx(sum(costs) / 3, rel=1e-12)
+    q = evaluate_robust(values, worlds, quantile=0.9)
+    assert q.cost == pytest.approx(float(np.quantile(costs, 0.9)), rel=1e-12)
+    assert q.cost > mean.cost or len(set(costs)) == 1
+    assert evaluate_robust(values, worlds, quantile=1.0).cost == max(costs)
+    assert 0.0 <= mean.survived <= 1.0
+
+
+def test_robust_cost_of_plain_numbers():
+    assert robust_cost([1.0, 2.0, 6.0]) == 3.0
+    assert robust_cost([1.0, 2.0, 6.0], 0.5) == 2.0
+    assert robust_cost([1.0, 2.0, 6.0], 0.0) == 1.0
+    with pytest.raises(ConfigError, match="^quantile"):
+        robust_cost([1.0], 1.5)
+    with pytest.raises(ConfigError, match="^costs"):
+        robust_cost([])
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [
+        ({"push_force_n": (100.0, 50.0)}, "mix.push_force_n"),
+        ({"push_force_n": (-1.0, 50.0)}, "mix.push_force_n"),
+        ({"push_directions": ("up",)}, "mix.push_directions"),
+        ({"slope_deg": 45.0}, "mix.slope_deg"),
+        ({"mass_fraction": -0.1}, "mix.mass_fraction"),
+        ({"timesteps": (0.01,)}, "mix.timesteps"),
+        ({"sensor_noise": -1.0}, "mix.sensor_noise"),
+        ({"colour": 1}, "mix.colour"),
+    ],
+)
+def test_a_bad_mix_names_its_field(changes, field):
+    with pytest.raises(ConfigError) as e:
+        PerturbationMix.from_dict(changes)
+    assert str(e.value).startswith(f"{field}:")
+
+
+def test_k_must_be_a_positive_integer():
+    with pytest.raises(ConfigError, match="^k:"):
+        perturbed_configs(SimConfig(), MIX, 0, seed=0, generation=0)

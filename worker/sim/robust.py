@@ -1,0 +1,192 @@
+"""The robust objective: one candidate's cost over K perturbed rollouts.
+
+After Wang, Fleet & Hertzmann (2010), who optimized walking controllers for the expected cost
+under noise and perturbations. A generation's K perturbations are drawn once from
+(seed, generation): every candidate of the generation is judged on the same K worlds (common
+random numbers, so that a candidate does not win by luck of its draw), and each generation
+draws fresh ones (so that the optimizer cannot learn K particular worlds). The cost is the mean
+over the K rollouts, or a chosen quantile of them (e.g. 0.9: the cost of the worst tenth).
+
+How the optimizer uses it (worker/optimize is not changed here):
+
+    worlds = perturbed_configs(config, mix, k, seed=run_seed, generation=g)   # once per generation
+    # either one task per candidate:
+    robust = evaluate_robust(values, worlds, quantile=None)                   # robust.cost
+    # or (candidate, world) pairs spread over the workers like any evaluations, then:
+    cost = robust_cost([simulate(values, w).cost for w in worlds], quantile=None)
+
+`worlds` are SimConfigs; `w.to_dict()` / `SimConfig.from_dict` carry them through a task queue.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .config import ConfigError, SimConfig, _finite
+from .result import Result
+from .rollout import simulate
+
+DIRECTIONS = ("forward", "backward", "sideways")
+
+
+@dataclass(frozen=True)
+class PerturbationMix:
+    """What a perturbed rollout may meet; each is drawn independently per rollout.
+
+    push_force_n: the push's magnitude is uniform in [lo, hi] N (0, 0: no push); its direction
+    one of `push_directions` (sideways: left or right, 3D only), its start uniform in
+    `push_window_s` (default: the middle half of the rollout), its length `push_duration_s`.
+    slope_deg: the slope is uniform in ±slope_deg. mass_fraction: the body mass is scaled by
+    1 + uniform(±mass_fraction). timesteps: the step is one of these (empty: the config's).
+    sensor_noise, motor_noise: the SDs, with a noise seed drawn per rollout.
+    """
+
+    push_force_n: tuple[float, float] = (0.0, 0.0)
+    push_directions: tuple[str, ...] = DIRECTIONS
+    push_window_s: tuple[float, float] | None = None
+    push_duration_s: float = 0.1
+    slope_deg: float = 0.0
+    mass_fraction: float = 0.0
+    timesteps: tuple[float, ...] = ()
+    sensor_noise: float = 0.0
+    motor_noise: float = 0.0
+
+    def __post_init__(self):
+        lo, hi = (_finite("mix.push_force_n", f, 0.0, 5000.0) for f in self.push_force_n)
+        if lo > hi:
+            raise ConfigError("mix.push_force_n: lower bound above the upper")
+        if not self.push_directions or any(d not in DIRECTIONS for d in self.push_directions):
+            raise ConfigError(f"mix.push_directions: expected some of {', '.join(DIRECTIONS)}")
+        if self.push_window_s is not None:
+            a, b = (_finite("mix.push_window_s", t, 0.0, 120.0) for t in self.push_window_s)
+            if a > b:
+                raise ConfigError("mix.push_window_s: start after end")
+        _finite("mix.push_duration_s", self.push_duration_s, 1e-3, 10.0)
+        _finite("mix.slope_deg", self.slope_deg, 0.0, 20.0)
+        _finite("mix.mass_fraction", self.mass_fraction, 0.0, 0.5)
+        for dt in self.timesteps:
+            _finite("mix.timesteps", dt, 0.0001, 0.002)
+        _finite("mix.sensor_noise", self.sensor_noise, 0.0, 1.0)
+        _finite("mix.motor_noise", self.motor_noise, 0.0, 1.0)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> PerturbationMix:
+        names = {
+            "push_force_n",
+            "push_directions",
+            "push_window_s",
+            "push_duration_s",
+            "slope_deg",
+            "mass_fraction",
+            "timesteps",
+            "sensor_noise",
+            "motor_noise",
+        }
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ConfigError(f"mix.{unknown[0]}: unknown perturbation")
+        d = dict(data)
+        for key in ("push_force_n", "push_directions", "push_window_s", "timesteps"):
+            if d.get(key) is not None:
+                d[key] = tuple(d[key])
+        return cls(**d)
+
+
+def perturbed_configs(
+    config: SimConfig, mix: PerturbationMix, k: int, *, seed: int, generation: int
+) -> list[SimConfig]:
+    """The K perturbed worlds of one generation: the same for every candidate of it (common
+    random numbers), fresh for each generation. Deterministic in (seed, generation)."""
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 1000:
+        raise ConfigError(f"k: expected an integer in [1, 1000], got {k!r}")
+    if generation < 0 or seed < 0:
+        raise ConfigError("seed: seed and generation must not be negative")
+    rng = np.random.default_rng([seed, generation])
+    # every rollout draws every quantity, used or not: a world's push stays the same when the
+    # mix gains a slope, and the worlds of two mixes share what they have in common
+    directions = [d for d in mix.push_directions if not (config.planar and d == "sideways")]
+    window = mix.push_window_s or (0.25 * config.duration, 0.75 * config.duration)
+    out = []
+    for _ in range(k):
+        changes: dict[str, Any] = {}
+        lo, hi = mix.push_force_n
+        force = float(rng.uniform(lo, hi))
+        direction = directions[int(rng.integers(len(directions)))] if directions else None
+        start = float(rng.uniform(*window))
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        if hi > 0.0 and direction is not None and force > 0.0:
+            f = {
+                "forward": (force, 0.0, 0.0),
+                "backward": (-force, 0.0, 0.0),
+                "sideways": (0.0, side * force, 0.0),
+            }[direction]
+            changes["pushes"] = [{"time": start, "duration": mix.push_duration_s, "force": list(f)}]
+        slope = float(rng.uniform(-mix.slope_deg, mix.slope_deg))
+        if mix.slope_deg > 0.0:
+            changes["slope_deg"] = slope
+        scale = 1.0 + float(rng.uniform(-mix.mass_fraction, mix.mass_fraction))
+        if mix.mass_fraction > 0.0:
+            changes["mass"] = config.mass * scale
+        pick = int(rng.integers(max(1, len(mix.timesteps))))
+        if mix.timesteps:
+            changes["timestep"] = float(mix.timesteps[pick])
+        noise_seed = int(rng.integers(2**62))
+        if mix.sensor_noise > 0.0 or mix.motor_noise > 0.0:
+            changes.update(
+                sensor_noise=mix.sensor_noise, motor_noise=mix.motor_noise, noise_seed=noise_seed
+            )
+        out.append(config.replace(**changes))
+    return out
+
+
+def robust_cost(costs: Sequence[float], quantile: float | None = None) -> float:
+    """The mean of the rollouts' costs, or their `quantile` (linear interpolation)."""
+    if not costs:
+        raise ConfigError("costs: no rollouts")
+    if quantile is None:
+        return float(np.mean(costs))
+    _finite("quantile", quantile, 0.0, 1.0)
+    return float(np.quantile(np.asarray(costs, dtype=float), quantile))
+
+
+@dataclass
+class RobustResult:
+    cost: float
+    costs: list[float]
+    results: list[Result]
+    survived: float  # the share of the rollouts that did not fall
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "cost": self.cost,
+            "costs": list(self.costs),
+            "survived": self.survived,
+            "results": [r.to_dict() for r in self.results],
+        }
+
+
+def evaluate_robust(
+    values: Mapping[str, float], worlds: Sequence[SimConfig], quantile: float | None = None
+) -> RobustResult:
+    """One candidate on each perturbed world; the cost is their mean (or quantile)."""
+    if not worlds:
+        raise ConfigError("worlds: no perturbed configurations")
+    results = [simulate(values, w) for w in worlds]
+    costs = [r.cost for r in results]
+    finite = [c if math.isfinite(c) else 1e9 for c in costs]
+    survived = sum(not r.metrics["fell"] for r in results) / len(results)
+    return RobustResult(robust_cost(finite, quantile), costs, results, survived)
+
+
+__all__ = [
+    "PerturbationMix",
+    "RobustResult",
+    "evaluate_robust",
+    "perturbed_configs",
+    "robust_cost",
+]
