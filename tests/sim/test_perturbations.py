@@ -18,7 +18,7 @@ from worker.sim import muscles as mu
 from worker.sim.cli import simulate_main
 from worker.sim.config import MUSCLE_NAMES, PERTURBATION_DEFAULTS, Push
 from worker.sim.layout import BODY_NAMES
-from worker.sim.rollout import _model, slope_gravity, strength_factors
+from worker.sim.rollout import _model, slope_gravity, strength_factors, terrain_heights
 
 DURATION = 0.8
 
@@ -64,6 +64,7 @@ PERTURBATIONS = {
     "sensor noise": {"sensor_noise": 0.01, "noise_seed": 3},
     "motor noise": {"motor_noise": 0.05, "noise_seed": 3},
     "half time step": {"timestep": 0.0005},
+    "uneven ground": {"terrain_roughness": 0.01, "terrain_seed": 2},
 }
 
 
@@ -134,6 +135,25 @@ def test_noise_depends_on_the_seed_only(walker):
     rec = simulate(values, noisy.replace(record=True))
     assert rec.cost == a.cost
     assert rec.metrics == a.metrics
+
+
+def test_uneven_ground_depends_on_its_seed_and_roughness(walker):
+    values, config = walker
+    h = terrain_heights(0.01, 0)
+    assert h.std() == pytest.approx(0.01, rel=0.05)
+    assert np.all(h[:, :40] == 0.0)  # level at the start
+    assert not np.array_equal(h, terrain_heights(0.01, 1))
+    assert np.array_equal(terrain_heights(0.02, 0), np.clip(2 * h, -0.1, 0.1))
+    rough = config.replace(terrain_roughness=0.02, terrain_seed=0)
+    a = simulate(values, rough.replace(duration=1.0))
+    b = simulate(values, rough.replace(duration=1.0, terrain_seed=1))
+    assert a.cost != b.cost
+    m = _model(rough.replace(heading=math.pi / 2))
+    gid = m.geom("terrain").id
+    assert m.geom_pos[gid, 0] == pytest.approx(0.0, abs=1e-12) and m.geom_pos[gid, 1] > 30
+    assert m.geom_conaffinity[m.geom("floor").id] == 0
+    # the plain model is untouched
+    assert build_model(1.75, 72.0, False).nhfield == 0
 
 
 def test_slope_gravity_pulls_back_uphill_and_keeps_its_magnitude():
@@ -218,6 +238,9 @@ BAD = [
     ({"motor_noise": 2.0}, "motor_noise"),
     ({"noise_seed": -1}, "noise_seed"),
     ({"noise_seed": 1.5}, "noise_seed"),
+    ({"terrain_roughness": 0.5}, "terrain_roughness"),
+    ({"terrain_roughness": -0.01}, "terrain_roughness"),
+    ({"terrain_seed": -3}, "terrain_seed"),
 ]
 
 
@@ -255,6 +278,7 @@ def test_an_unperturbed_configs_dict_is_unchanged_and_a_perturbed_one_round_trip
         (["--strength", "SOL"], "--strength"),
         (["--slope", "30"], "slope_deg"),
         (["--sensor-noise", "-1"], "sensor_noise"),
+        (["--terrain-roughness", "1"], "terrain_roughness"),
     ],
 )
 def test_the_command_line_names_the_bad_field_in_one_line(capsys, args, field):

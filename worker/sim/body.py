@@ -473,6 +473,54 @@ def build_model(stature: float = 1.75, mass: float = 72.0, planar: bool = False)
     return build_spec(stature, mass, planar).compile()
 
 
+#: The uneven ground's height field (docs/model.md, "Perturbations"): a grid of TERRAIN_CELL m
+#: over x in [-TERRAIN_BEHIND, TERRAIN_AHEAD] and |y| <= TERRAIN_HALF_WIDTH of the start, along
+#: the heading; heights within ±TERRAIN_RANGE / 2 of the floor level.
+TERRAIN_CELL = 0.05
+TERRAIN_BEHIND = 2.0
+TERRAIN_AHEAD = 68.0
+TERRAIN_HALF_WIDTH = 3.0
+TERRAIN_RANGE = 0.2
+
+
+def terrain_grid() -> tuple[int, int]:
+    """(rows along y, columns along x) of the height field."""
+    nrow = int(round(2 * TERRAIN_HALF_WIDTH / TERRAIN_CELL)) + 1
+    ncol = int(round((TERRAIN_AHEAD + TERRAIN_BEHIND) / TERRAIN_CELL)) + 1
+    return nrow, ncol
+
+
+@cache
+def build_terrain_model(
+    stature: float = 1.75, mass: float = 72.0, planar: bool = False
+) -> mujoco.MjModel:
+    """The model on uneven ground: a height-field geom (named "terrain") takes the floor's
+    place; the rollout writes its heights and turns it to the heading. The plane stays in the
+    model but touches nothing."""
+    spec = build_spec(stature, mass, planar)
+    nrow, ncol = terrain_grid()
+    half_x = (TERRAIN_AHEAD + TERRAIN_BEHIND) / 2
+    spec.add_hfield(
+        name="terrain",
+        size=[half_x, TERRAIN_HALF_WIDTH, TERRAIN_RANGE, 0.1],
+        nrow=nrow,
+        ncol=ncol,
+        userdata=[0.5] * (nrow * ncol),  # the rollout writes the heights (hfield_data)
+    )
+    floor = next(g for g in spec.worldbody.geoms if g.name == "floor")
+    g = spec.worldbody.add_geom()
+    g.name = "terrain"
+    g.type = mujoco.mjtGeom.mjGEOM_HFIELD
+    g.hfieldname = "terrain"
+    g.pos = [half_x - TERRAIN_BEHIND, 0.0, -TERRAIN_RANGE / 2]
+    g.friction = list(floor.friction)
+    g.contype = floor.contype
+    g.conaffinity = floor.conaffinity
+    floor.conaffinity = 0
+    floor.contype = 0
+    return spec.compile()
+
+
 def export_mjcf(stature: float = 1.75, mass: float = 72.0, planar: bool = False) -> str:
     """The compiled model as MJCF text, for users who want it outside gaitlab."""
     spec = build_spec(stature, mass, planar)

@@ -89,6 +89,8 @@ def simulate_main(argv: list[str]) -> int:
     g.add_argument("--sensor-noise", type=float, help="SD of the feedback signals' noise")
     g.add_argument("--motor-noise", type=float, help="SD of the excitations' noise")
     g.add_argument("--noise-seed", type=int)
+    g.add_argument("--terrain-roughness", type=float, help="SD of the uneven ground [m]")
+    g.add_argument("--terrain-seed", type=int)
     g.add_argument("--mass", type=float, help="body mass [kg]")
     g.add_argument("--stature", type=float, help="stature [m]")
     g.add_argument("--timestep", type=float, help="physics step [s]")
@@ -118,6 +120,8 @@ def simulate_main(argv: list[str]) -> int:
         ("sensor_noise", "sensor_noise"),
         ("motor_noise", "motor_noise"),
         ("noise_seed", "noise_seed"),
+        ("terrain_roughness", "terrain_roughness"),
+        ("terrain_seed", "terrain_seed"),
         ("mass", "mass"),
         ("stature", "stature"),
         ("timestep", "timestep"),

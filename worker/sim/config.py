@@ -54,6 +54,7 @@ MIN_STRENGTH = 0.01  # F0 divides the feedback signals: a muscle cannot vanish
 MAX_STRENGTH = 5.0
 MAX_EXTRA_MASS_KG = 100.0
 MAX_NOISE = 1.0
+MAX_ROUGHNESS_M = 0.03
 
 
 def _finite(name: str, v, lo: float, hi: float) -> float:
@@ -154,6 +155,8 @@ PERTURBATION_DEFAULTS: dict[str, Any] = {
     "sensor_noise": 0.0,
     "motor_noise": 0.0,
     "noise_seed": 0,
+    "terrain_roughness": 0.0,
+    "terrain_seed": 0,
 }
 
 
@@ -182,6 +185,8 @@ class SimConfig:
     sensor_noise: float = 0.0  # SD of the noise on the delayed feedback signals
     motor_noise: float = 0.0  # SD of the noise on the excitations
     noise_seed: int = 0
+    terrain_roughness: float = 0.0  # SD of the uneven ground's heights [m]; 0: the flat floor
+    terrain_seed: int = 0
 
     def __post_init__(self):
         def num(name, lo, hi):
@@ -224,14 +229,11 @@ class SimConfig:
         num("extra_mass_legs", 0.0, MAX_EXTRA_MASS_KG)
         num("sensor_noise", 0.0, MAX_NOISE)
         num("motor_noise", 0.0, MAX_NOISE)
-        if (
-            isinstance(self.noise_seed, bool)
-            or not isinstance(self.noise_seed, int)
-            or not 0 <= self.noise_seed < 2**63
-        ):
-            raise ConfigError(
-                f"noise_seed: expected an integer in [0, 2**63), got {self.noise_seed!r}"
-            )
+        num("terrain_roughness", 0.0, MAX_ROUGHNESS_M)
+        for seed in ("noise_seed", "terrain_seed"):
+            v = getattr(self, seed)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**63:
+                raise ConfigError(f"{seed}: expected an integer in [0, 2**63), got {v!r}")
 
     @property
     def perturbed(self) -> bool:

@@ -16,6 +16,7 @@ from functools import cache
 import mujoco
 import numpy as np
 
+from . import body as bd
 from . import humanlike, noise
 from . import kernel as K
 from . import muscles as mu
@@ -45,8 +46,8 @@ class _Tables:
 
 
 @cache
-def _tables(stature: float, mass: float, planar: bool) -> _Tables:
-    m = build_model(stature, mass, planar)
+def _tables(stature: float, mass: float, planar: bool, terrain: bool = False) -> _Tables:
+    m = (bd.build_terrain_model if terrain else build_model)(stature, mass, planar)
     names = K.joint_names()
     qadr = np.full(K.N_JOINTS, -1, dtype=np.int64)
     dadr = np.full(K.N_JOINTS, -1, dtype=np.int64)
@@ -77,7 +78,17 @@ def _tables(stature: float, mass: float, planar: bool) -> _Tables:
 
 
 def _model(config: SimConfig) -> mujoco.MjModel:
-    m = copy.copy(build_model(config.stature, config.mass, config.planar))
+    if config.terrain_roughness > 0.0:
+        m = copy.copy(bd.build_terrain_model(config.stature, config.mass, config.planar))
+        h = terrain_heights(config.terrain_roughness, config.terrain_seed)
+        m.hfield_data[:] = (h / bd.TERRAIN_RANGE + 0.5).ravel()
+        gid = m.geom("terrain").id
+        ch, sh = math.cos(config.heading), math.sin(config.heading)
+        cx = m.geom_pos[gid, 0]
+        m.geom_pos[gid, :2] = (cx * ch, cx * sh)
+        m.geom_quat[gid] = (math.cos(config.heading / 2), 0.0, 0.0, math.sin(config.heading / 2))
+    else:
+        m = copy.copy(build_model(config.stature, config.mass, config.planar))
     m.opt.timestep = config.timestep
     if config.model >= 2:
         # the hard ranges of the muscle-driven joints only as a last guard (stops.py)
@@ -102,6 +113,36 @@ def _model(config: SimConfig) -> mujoco.MjModel:
                 b.inertia[:] *= scale
         mujoco.mj_setConst(m, mujoco.MjData(m))
     return m
+
+
+#: The uneven ground's correlation length: white noise smoothed by a Gaussian of this SD [m].
+TERRAIN_CORRELATION_M = 0.2
+#: The ground is level up to this far ahead of the start [m], and fully rough from TERRAIN_FULL_M.
+TERRAIN_FLAT_M = 1.0
+TERRAIN_FULL_M = 2.0
+
+
+@cache
+def terrain_heights(roughness: float, seed: int) -> np.ndarray:
+    """The height field's heights [m] (rows along y, columns along the heading from
+    -TERRAIN_BEHIND): Gaussian white noise smoothed over TERRAIN_CORRELATION_M, scaled to an
+    SD of `roughness`, level at the start and ramping in over the first metres, within the
+    field's range. Deterministic in (roughness, seed)."""
+    nrow, ncol = bd.terrain_grid()
+    rng = np.random.default_rng([seed, 1])
+    h = rng.standard_normal((nrow, ncol))
+    sigma = TERRAIN_CORRELATION_M / bd.TERRAIN_CELL
+    r = int(math.ceil(3 * sigma))
+    kernel = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    kernel /= kernel.sum()
+    h = np.apply_along_axis(lambda row: np.convolve(row, kernel, mode="same"), 1, h)
+    h = np.apply_along_axis(lambda col: np.convolve(col, kernel, mode="same"), 0, h)
+    h *= roughness / h.std()
+    x = -bd.TERRAIN_BEHIND + bd.TERRAIN_CELL * np.arange(ncol)
+    ramp = np.clip((x - TERRAIN_FLAT_M) / (TERRAIN_FULL_M - TERRAIN_FLAT_M), 0.0, 1.0)
+    h = np.clip(h * ramp[None, :], -bd.TERRAIN_RANGE / 2, bd.TERRAIN_RANGE / 2)
+    h.setflags(write=False)
+    return h
 
 
 def slope_gravity(slope_deg: float, heading: float, gravity) -> np.ndarray:
@@ -185,7 +226,7 @@ class Rollout:
         self.par = self.space.vector(self.values)
         self.m = _model(config)
         self.d = mujoco.MjData(self.m)
-        self.tab = _tables(config.stature, config.mass, config.planar)
+        self.tab = _tables(config.stature, config.mass, config.planar, config.terrain_roughness > 0)
         self.anthro = anthropometry(config.stature, config.mass)
         self.mp, self.mg = mu.muscle_tables(config.mass / 72.0, self.anthro.leg_length / 0.93)
         if config.strength:
