@@ -100,8 +100,8 @@ class Push:
         force = p.force
         if isinstance(force, (str, bytes)) or not hasattr(force, "__len__") or len(force) != 3:
             raise ConfigError(f"{name}.force: expected three numbers [N], got {force!r}")
-        force = tuple(_finite(f"{name}.force", f, -MAX_PUSH_N, MAX_PUSH_N) for f in force)
-        if math.sqrt(sum(f * f for f in force)) > MAX_PUSH_N:
+        checked = tuple(_finite(f"{name}.force", f, -MAX_PUSH_N, MAX_PUSH_N) for f in force)
+        if math.sqrt(sum(f * f for f in checked)) > MAX_PUSH_N:
             raise ConfigError(f"{name}.force: more than {MAX_PUSH_N:g} N")
         if p.body not in BODY_NAMES:
             raise ConfigError(
@@ -109,7 +109,7 @@ class Push:
             )
         if p.frame not in PUSH_FRAMES:
             raise ConfigError(f"{name}.frame: expected one of {', '.join(PUSH_FRAMES)}")
-        return cls(float(p.time), float(p.duration), force, p.body, p.frame)  # type: ignore[arg-type]
+        return cls(float(p.time), float(p.duration), checked, p.body, p.frame)  # type: ignore[arg-type]
 
     def to_dict(self) -> dict[str, Any]:
         return {
