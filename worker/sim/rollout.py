@@ -16,12 +16,14 @@ from functools import cache
 import mujoco
 import numpy as np
 
-from . import humanlike
+from . import body as bd
+from . import humanlike, noise
 from . import kernel as K
 from . import muscles as mu
 from .body import SIDES, anthropometry, build_model
-from .config import SimConfig
+from .config import MUSCLE_GROUPS, SimConfig
 from .gaitcycle import gait_cycle_averages
+from .layout import LEG_BODIES
 from .metabolics import basal_rate
 from .objective import EVAL_INTERVAL_S, evaluate
 from .params import ParamError, param_space
@@ -44,8 +46,8 @@ class _Tables:
 
 
 @cache
-def _tables(stature: float, mass: float, planar: bool) -> _Tables:
-    m = build_model(stature, mass, planar)
+def _tables(stature: float, mass: float, planar: bool, terrain: bool = False) -> _Tables:
+    m = (bd.build_terrain_model if terrain else build_model)(stature, mass, planar)
     names = K.joint_names()
     qadr = np.full(K.N_JOINTS, -1, dtype=np.int64)
     dadr = np.full(K.N_JOINTS, -1, dtype=np.int64)
@@ -76,14 +78,117 @@ def _tables(stature: float, mass: float, planar: bool) -> _Tables:
 
 
 def _model(config: SimConfig) -> mujoco.MjModel:
-    m = copy.copy(build_model(config.stature, config.mass, config.planar))
+    if config.terrain_roughness > 0.0:
+        m = copy.copy(bd.build_terrain_model(config.stature, config.mass, config.planar))
+        h = terrain_heights(config.terrain_roughness, config.terrain_seed)
+        m.hfield_data[:] = (h / bd.TERRAIN_RANGE + 0.5).ravel()
+        gid = m.geom("terrain").id
+        ch, sh = math.cos(config.heading), math.sin(config.heading)
+        cx = m.geom_pos[gid, 0]
+        m.geom_pos[gid, :2] = (cx * ch, cx * sh)
+        m.geom_quat[gid] = (math.cos(config.heading / 2), 0.0, 0.0, math.sin(config.heading / 2))
+    else:
+        m = copy.copy(build_model(config.stature, config.mass, config.planar))
     m.opt.timestep = config.timestep
     if config.model >= 2:
         # the hard ranges of the muscle-driven joints only as a last guard (stops.py)
         for side in SIDES:
             for joint, (lo, hi) in GUARD_RANGES_DEG.items():
                 m.joint(f"{joint}_{side}").range[:] = (math.radians(lo), math.radians(hi))
+    if config.slope_deg != 0.0:
+        m.opt.gravity[:] = slope_gravity(config.slope_deg, config.heading, m.opt.gravity)
+    if config.extra_mass_torso > 0.0 or config.extra_mass_legs > 0.0:
+        added = {"torso": config.extra_mass_torso}
+        for side in SIDES:
+            bodies = [f"{b}_{side}" for b in LEG_BODIES]
+            leg = sum(m.body(b).mass[0] for b in bodies)
+            for b in bodies:
+                added[b] = config.extra_mass_legs * m.body(b).mass[0] / leg
+        for name, extra in added.items():
+            if extra > 0.0:
+                # the segment grows denser: its inertia scales with its mass
+                b = m.body(name)
+                scale = (b.mass[0] + extra) / b.mass[0]
+                b.mass[0] *= scale
+                b.inertia[:] *= scale
+        mujoco.mj_setConst(m, mujoco.MjData(m))
     return m
+
+
+#: The uneven ground's correlation length: white noise smoothed by a Gaussian of this SD [m].
+TERRAIN_CORRELATION_M = 0.2
+#: The ground is level up to this far ahead of the start [m], and fully rough from TERRAIN_FULL_M.
+TERRAIN_FLAT_M = 1.0
+TERRAIN_FULL_M = 2.0
+
+
+@cache
+def terrain_heights(roughness: float, seed: int) -> np.ndarray:
+    """The height field's heights [m] (rows along y, columns along the heading from
+    -TERRAIN_BEHIND): Gaussian white noise smoothed over TERRAIN_CORRELATION_M, scaled to an
+    SD of `roughness`, level at the start and ramping in over the first metres, within the
+    field's range. Deterministic in (roughness, seed)."""
+    nrow, ncol = bd.terrain_grid()
+    rng = np.random.default_rng([seed, 1])
+    h = rng.standard_normal((nrow, ncol))
+    sigma = TERRAIN_CORRELATION_M / bd.TERRAIN_CELL
+    r = int(math.ceil(3 * sigma))
+    kernel = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    kernel /= kernel.sum()
+    h = np.apply_along_axis(lambda row: np.convolve(row, kernel, mode="same"), 1, h)
+    h = np.apply_along_axis(lambda col: np.convolve(col, kernel, mode="same"), 0, h)
+    h *= roughness / h.std()
+    x = -bd.TERRAIN_BEHIND + bd.TERRAIN_CELL * np.arange(ncol)
+    ramp = np.clip((x - TERRAIN_FLAT_M) / (TERRAIN_FULL_M - TERRAIN_FLAT_M), 0.0, 1.0)
+    h = np.clip(h * ramp[None, :], -bd.TERRAIN_RANGE / 2, bd.TERRAIN_RANGE / 2)
+    h.setflags(write=False)
+    return h
+
+
+def slope_gravity(slope_deg: float, heading: float, gravity) -> np.ndarray:
+    """Gravity on a slope of `slope_deg` (uphill + along the heading), the floor kept level:
+    the gravity vector rotated about the heading's lateral axis, so that it pulls back (down
+    the slope) when walking uphill."""
+    g = float(np.linalg.norm(gravity))
+    a = math.radians(slope_deg)
+    back = -g * math.sin(a)
+    return np.array([back * math.cos(heading), back * math.sin(heading), -g * math.cos(a)])
+
+
+def strength_factors(config: SimConfig) -> np.ndarray:
+    """Each MTU's factor on F0 (muscles.muscle_names() order): the product of the factors
+    that name it, its group's or "all"."""
+    names = mu.muscle_names()
+    out = np.ones(len(names))
+    for key, factor in config.strength:
+        target, only = key, None
+        if key[-2:] in ("_l", "_r") and key not in MUSCLE_GROUPS:
+            target, only = key[:-2], key[-1]
+        members = MUSCLE_GROUPS.get(target, (target,))
+        for k, name in enumerate(names):
+            base, side = name.rsplit("_", 1)
+            if base in members and only in (None, side):
+                out[k] *= factor
+    return out
+
+
+def push_table(config: SimConfig, body_ids: Mapping[str, int]) -> np.ndarray:
+    """The compiled loop's push table: each push's first and end step, body id and world force."""
+    dt = config.timestep
+    rows = np.zeros((len(config.pushes), K.N_PUSH_COLS))
+    ch, sh = math.cos(config.heading), math.sin(config.heading)
+    for i, p in enumerate(config.pushes):
+        f0, f1, f2 = p.force
+        if p.frame == "heading":
+            fx, fy, fz = f0 * ch - f1 * sh, f0 * sh + f1 * ch, f2
+        else:
+            fx, fy, fz = f0, f1, f2
+        step0 = round(p.time / dt)
+        rows[i, K.PUSH_STEP0] = step0
+        rows[i, K.PUSH_STEP1] = step0 + max(1, round(p.duration / dt))
+        rows[i, K.PUSH_BODY] = body_ids[p.body]
+        rows[i, K.PUSH_FX], rows[i, K.PUSH_FY], rows[i, K.PUSH_FZ] = fx, fy, fz
+    return rows
 
 
 def _quat_yaw_pitch(yaw: float, pitch: float) -> np.ndarray:
@@ -121,9 +226,16 @@ class Rollout:
         self.par = self.space.vector(self.values)
         self.m = _model(config)
         self.d = mujoco.MjData(self.m)
-        self.tab = _tables(config.stature, config.mass, config.planar)
+        self.tab = _tables(config.stature, config.mass, config.planar, config.terrain_roughness > 0)
         self.anthro = anthropometry(config.stature, config.mass)
         self.mp, self.mg = mu.muscle_tables(config.mass / 72.0, self.anthro.leg_length / 0.93)
+        if config.strength:
+            # a stronger or weaker muscle has more or less cross-section: F0 and its mass scale
+            factor = strength_factors(config)
+            self.mp[:, mu.P_F0] *= factor
+            self.mp[:, mu.P_MASS] *= factor
+        self.push = push_table(config, {self.m.body(b).name: b for b in range(1, self.m.nbody)})
+        self.rng = noise.seed_state(config.noise_seed)
         self._init_state()
 
     # -----------------------------------------------------------------------------------------
@@ -221,6 +333,8 @@ class Rollout:
         self.F[K.F_DURATION] = c.duration
         self.F[K.F_BASAL] = basal_rate(c.mass)
         self.F[K.F_ALPHA_ACT] = 1.0 - math.exp(-dt / mu.TAU_ACT)
+        self.F[K.F_SENSOR_NOISE] = c.sensor_noise
+        self.F[K.F_MOTOR_NOISE] = c.motor_noise
         self.total_steps = int(round(c.duration / dt))
         self.half_com: float | None = None
 
@@ -235,6 +349,7 @@ class Rollout:
             d.qpos,
             d.qvel,
             d.qfrc_applied,
+            d.xfrc_applied,
             d.xpos,
             d.xmat,
             d.subtree_com,
@@ -264,6 +379,8 @@ class Rollout:
             self.S,
             self.A,
             self.ev,
+            self.push,
+            self.rng,
         )
 
     @property
