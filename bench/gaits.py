@@ -111,8 +111,17 @@ def judge(path: Path, duration: float) -> bool:
     human = result.human or {}
     human_checks = humanlike.criteria(human, config.gait, target)
     bounds = humanlike.gains_on_bounds(controller.values, param_space(config))
+    floors = humanlike.gains_on_bounds(controller.values, param_space(config), floors=True)
     human_checks.append(
-        (f"free parameters on a bound: {', '.join(bounds) if bounds else 'none'}", not bounds)
+        (
+            f"free parameters on a bound: {', '.join(bounds) if bounds else 'none'}"
+            + (
+                f" (terms turned off, at 0 or the excitation minimum: {', '.join(floors)})"
+                if floors
+                else ""
+            ),
+            not bounds,
+        )
     )
     human_ok = all(passed for _, passed in human_checks)
     meta = controller.metadata

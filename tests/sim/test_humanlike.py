@@ -124,3 +124,16 @@ def test_a_recorded_rollout_carries_its_figures():
     no_record = simulate(param_space(c).initial, c.replace(record=False))
     assert no_record.human is None
     assert no_record.cost == r.cost  # recording changes nothing
+
+
+def test_gains_on_bounds_tell_a_bound_from_a_term_turned_off():
+    space = param_space(SimConfig())
+    values = dict(space.initial)
+    values["c_d_sp"] = space.upper["c_d_sp"]  # a placement gain at its bound
+    values["G_GLU"] = 0.0  # a reflex turned off
+    values["p_VAS"] = 0.01  # a pre-stimulation at the excitation minimum
+    assert hl.gains_on_bounds(values, space) == ["c_d_sp"]
+    floors = set(hl.gains_on_bounds(values, space, floors=True))
+    assert {"G_GLU", "p_VAS"} <= floors and "c_d_sp" not in floors
+    # the supplement's own pre-stimulations of 0.01 sit at that floor too
+    assert "p_SOL" in floors

@@ -353,13 +353,27 @@ def criteria(human: Mapping[str, Any], gait: str, target_speed: float) -> list[t
     return out
 
 
-def gains_on_bounds(values: Mapping[str, float], space: Any, margin: float = 0.01) -> list[str]:
+#: parameters whose lower bound is a physical floor, not a modelling choice: a pre-stimulation
+#: at the excitation minimum, a feedback gain at 0 (that reflex off)
+FLOOR_PREFIXES = ("p_", "G_", "k_", "s_")
+
+
+def gains_on_bounds(
+    values: Mapping[str, float], space: Any, margin: float = 0.01, *, floors: bool = False
+) -> list[str]:
     """The free parameters within `margin` of their range's width from a bound: a gain that the
-    optimizer drove to its bound is a sign that the model lacks something (docs/model.md)."""
+    optimizer drove to its bound is a sign that the model lacks something (docs/model.md).
+
+    A pre-stimulation at the excitation minimum or a reflex gain at 0 is the optimizer turning
+    that term off, which the range cannot widen: those are listed only with `floors=True`
+    (and only those then)."""
     out = []
     for name in space.free:
         lo, hi = space.lower[name], space.upper[name]
         x = values[name]
-        if x <= lo + margin * (hi - lo) or x >= hi - margin * (hi - lo):
+        at_lo = x <= lo + margin * (hi - lo)
+        at_hi = x >= hi - margin * (hi - lo)
+        floor = at_lo and name.startswith(FLOOR_PREFIXES) and lo in (0.0, 0.01)
+        if (at_lo or at_hi) and floor == floors:
             out.append(name)
     return out
