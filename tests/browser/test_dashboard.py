@@ -74,7 +74,7 @@ def test_invalid_input_shows_the_error_beside_the_field(admin_page, stack: LiveA
     page.fill("#f-target_speed", "3.2")
     page.get_by_role("button", name="Start run").click()
     error = page.locator("#f-target_speed-error")
-    assert re.search(r"1(\.0)?.*1\.75", error.inner_text()), error.inner_text()
+    assert re.search(r"0\.5.*2\.2", error.inner_text()), error.inner_text()
     assert page.get_attribute("#f-target_speed", "aria-invalid") == "true"
     assert page.evaluate("() => document.activeElement.id") == "f-target_speed"
     # By the server: with the browser's limit lifted, the 422 names the field.
