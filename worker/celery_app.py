@@ -89,9 +89,9 @@ def _prepare_for_threads() -> None:
 
     from backend.models import utcnow
     from backend.runs import pipeline
-    from worker import tasks
+    from worker import runner
 
-    database = tasks.db()
+    database = runner.db()
     try:
         for engine in {database.engine, database.write_engine}:
             with engine.connect() as connection:
@@ -100,7 +100,7 @@ def _prepare_for_threads() -> None:
             pipeline.stale_runs(session, utcnow() - dt.timedelta(days=1))
     except Exception as exc:  # the database is away: the watchdog's passes will say so
         log.warning("could not reach the database before starting the watchdog: %s", exc)
-    celery = tasks.queue().celery
+    celery = runner.queue().celery
     try:
         with celery.connection_for_write() as connection:
             connection.ensure_connection(max_retries=1)
