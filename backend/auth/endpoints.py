@@ -2,64 +2,25 @@
 
 from __future__ import annotations
 
-import datetime as dt
-
 from fastapi import APIRouter, Response
-from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 
 from backend.auth import service
+from backend.auth.schemas import (
+    TokenCreate,
+    TokenCreated,
+    TokenList,
+    TokenOut,
+    UserCreate,
+    UserCreated,
+    UserList,
+    UserOut,
+)
 from backend.kit.deps import AdminUser, Ctx, CurrentUser, ItemId, take_token_slot
 from backend.kit.errors import USER, conflict, invalid, not_found, responses
-from backend.kit.text import Text
 from backend.models import User
 
 router = APIRouter(tags=["users"])
-
-
-class UserOut(BaseModel):
-    id: int
-    name: str
-    is_admin: bool
-
-
-class UserCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    name: str = Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.@-]+$")
-    is_admin: bool = False
-
-
-class UserCreated(BaseModel):
-    user: UserOut
-    token: str
-
-
-class UserList(BaseModel):
-    items: list[UserOut]
-
-
-class TokenCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    name: Text = Field(default="", max_length=100)
-
-
-class TokenOut(BaseModel):
-    id: int
-    name: str
-    created_at: dt.datetime
-    last_used_at: dt.datetime | None
-    revoked_at: dt.datetime | None
-
-
-class TokenCreated(BaseModel):
-    id: int
-    name: str
-    token: str
-    created_at: dt.datetime
-
-
-class TokenList(BaseModel):
-    items: list[TokenOut]
 
 
 @router.get("/me", response_model=UserOut, responses=responses(401, 403))

@@ -31,6 +31,7 @@ from backend.db import rowcount
 from backend.events.store import append_event
 from backend.models import Candidate, Checkpoint, Generation, Recording, Run, utcnow
 from backend.runs.repository import candidates as candidates  # a generation's, in order
+from backend.runs.schemas import generation_event
 from backend.runs.state import EVALUATING, Action, RunState, transition
 
 CHECKPOINTS_KEPT = 2
@@ -261,17 +262,7 @@ def persist_generation(
     run.progress_at = now
     run.updated_at = now
     session.flush()
-    payload = {
-        "run_id": run.id,
-        "generation": generation_payload(row),
-        "progress": {
-            "generation": generation + 1,
-            "max_generations": run.max_generations,
-            "fraction": min(1.0, (generation + 1) / run.max_generations),
-            "evaluations": run.evaluations,
-        },
-        "best_cost": run_best_cost,
-    }
+    payload = generation_event(run, row)
     append_event(session, run.id, "generation", payload)
     outcome = {"improved": improved, "completed": False, "dispatched": False}
     if stop_reason is not None:
@@ -280,23 +271,6 @@ def persist_generation(
     elif run.state == RunState.RUNNING.value and next_population is not None:
         outcome["dispatched"] = insert_candidates(session, run.id, generation + 1, next_population)
     return outcome
-
-
-def generation_payload(row: Generation) -> dict[str, Any]:
-    return {
-        "index": row.index,
-        "best_cost": row.best_cost,
-        "median_cost": row.median_cost,
-        "worst_cost": row.worst_cost,
-        "best_index": row.best_index,
-        "best_breakdown": row.best_breakdown,
-        "best_metrics": row.best_metrics,
-        "sigma": row.sigma,
-        "wall_time_s": row.wall_time_s,
-        "worker": row.worker,
-        "created_at": row.created_at.isoformat(),
-        "run_best_cost": row.run_best_cost,
-    }
 
 
 def fail(session: Session, run_id: int, error: str) -> None:

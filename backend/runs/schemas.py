@@ -306,3 +306,27 @@ class RecordingSummary(BaseModel):
 
 class RecordingList(BaseModel):
     items: list[RecordingSummary]
+
+
+def generation_out(g: Any) -> GenerationOut:
+    """A told generation (a `Generation` row, or anything with its attributes) as the API lists
+    it."""
+    return GenerationOut.model_validate(g, from_attributes=True)
+
+
+def generation_event(run: Any, row: Any) -> dict[str, Any]:
+    """The data of the `generation` event for `row`, told for `run`: built from the same
+    schema as `GET …/generations` (GenerationEvent), JSON-safe. The workers' pipeline stores
+    exactly this, so a stream and the history can never disagree."""
+    done = row.index + 1
+    return GenerationEvent(
+        run_id=run.id,
+        generation=generation_out(row),
+        progress=Progress(
+            generation=done,
+            max_generations=run.max_generations,
+            fraction=min(1.0, done / run.max_generations) if run.max_generations else 0.0,
+            evaluations=run.evaluations,
+        ),
+        best_cost=row.run_best_cost,
+    ).model_dump(mode="json")

@@ -16,16 +16,16 @@ from backend.kit.errors import ApiError, conflict, forbidden, invalid, not_found
 from backend.models import Run, User
 from backend.queue import TaskQueue
 from backend.runs import repository
-from backend.runs.schemas import (
+from backend.runs.schemas import (  # noqa: F401  (generation_out/_event: re-exported)
     SIM_FIELDS,
-    GenerationEvent,
-    GenerationOut,
     Owner,
     Progress,
     RunConfig,
     RunCreate,
     RunOptions,
     RunOut,
+    generation_event,
+    generation_out,
 )
 from backend.runs.state import Action, RunState, TransitionError, transition, user_actions
 from backend.tasknames import ADVANCE as ADVANCE_RUN
@@ -81,27 +81,6 @@ def run_out(run: Run, user: User | None = None) -> RunOut:
         has_model=bool(run.has_model),
         allowed_actions=allowed_actions(run, user),  # type: ignore[arg-type]
     )
-
-
-def generation_out(g: Any) -> GenerationOut:
-    return GenerationOut.model_validate(g, from_attributes=True)
-
-
-def generation_event(run: Run, row: Any) -> dict[str, Any]:
-    """The data of the `generation` event for `row`, told for `run`: built from the same
-    schema as `GET …/generations` (GenerationEvent), JSON-safe."""
-    done = row.index + 1
-    return GenerationEvent(
-        run_id=run.id,
-        generation=generation_out(row),
-        progress=Progress(
-            generation=done,
-            max_generations=run.max_generations,
-            fraction=min(1.0, done / run.max_generations) if run.max_generations else 0.0,
-            evaluations=run.evaluations,
-        ),
-        best_cost=row.run_best_cost,
-    ).model_dump(mode="json")
 
 
 def resolve_config(fields: dict[str, Any]) -> RunConfig:

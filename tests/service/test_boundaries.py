@@ -298,7 +298,11 @@ def test_handlers_build_no_queries() -> None:
     for path in ("backend/runs/endpoints.py",):
         imports = _imports(path)
         assert not {m for m in imports if m.startswith("sqlalchemy")}, (path, imports)
-    for path in ("backend/runs/schemas.py", "backend/shares/schemas.py"):
+    for path in (
+        "backend/runs/schemas.py",
+        "backend/shares/schemas.py",
+        "backend/auth/schemas.py",
+    ):
         imports = _imports(path)
         assert not {m for m in imports if m.startswith(("sqlalchemy", "fastapi", "backend.db"))}
 

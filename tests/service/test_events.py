@@ -117,4 +117,5 @@ def test_a_generation_event_carries_the_generation_as_the_history_lists_it(
         assert set(data["generation"]) == set(GenerationOut.model_fields) == set(listed)
         assert event.generation == GenerationOut.model_validate(listed)
         assert ours["generation"] == listed  # built from the schema: identical to the listing
+        assert data["generation"] == listed  # what the workers stored: the same, field for field
         assert GenerationEvent.model_validate(ours).generation == event.generation
