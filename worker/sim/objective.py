@@ -97,7 +97,6 @@ class EffortModel:
     accumulator: int
     scale: float
     per_kg: bool
-    description: str
 
 
 #: Efforts of a walk shorter than this (m) are taken over this distance, so that a body that
@@ -110,15 +109,12 @@ ACTIVATION_EFFORT_SCALE = 2.0
 TORQUE_EFFORT_SCALE = 1e-3
 
 EFFORT_MODELS: dict[str, EffortModel] = {
-    "metabolic": EffortModel(
-        "metabolic", A_METAB, 1.0, True, "metabolic energy per kg and metre, J/(kg·m)"
-    ),
-    "activation": EffortModel(
-        "activation", A_ACT2, ACTIVATION_EFFORT_SCALE, False, "∫Σa² dt per metre, scaled"
-    ),
-    "torque": EffortModel(
-        "torque", A_TAU2, TORQUE_EFFORT_SCALE, True, "∫Στ² dt per kg and metre, scaled"
-    ),
+    # metabolic energy per kg and metre, J/(kg·m)
+    "metabolic": EffortModel("metabolic", A_METAB, 1.0, True),
+    # ∫Σa² dt per metre, scaled
+    "activation": EffortModel("activation", A_ACT2, ACTIVATION_EFFORT_SCALE, False),
+    # ∫Στ² dt per kg and metre, scaled
+    "torque": EffortModel("torque", A_TAU2, TORQUE_EFFORT_SCALE, True),
 }
 
 
@@ -152,7 +148,7 @@ PAPER_TERMS = ("effort", "fall", "vel", "head", "headv", "torso", "foot")
 
 @dataclass(frozen=True)
 class Objective:
-    """An objective as data: which terms it sums (in order), how a fall is charged
+    """An objective as data (its name and description are the catalogue's): which terms it sums (in order), how a fall is charged
     ("evaluations": K_fall at each evaluation after it; "time_lost": W_FALL_TIME per second
     lost), and an optional distance goal (the "progress" term, last)."""
 
@@ -160,27 +156,17 @@ class Objective:
     terms: tuple[str, ...]
     fall: str
     goal: SpeedGoal | None
-    description: str
 
 
 OBJECTIVES: dict[str, Objective] = {
-    "paper": Objective(
-        "paper", PAPER_TERMS, "evaluations", None, "the supplement's effort and K terms"
-    ),
+    # the supplement's effort and K terms
+    "paper": Objective("paper", PAPER_TERMS, "evaluations", None),
+    # a fall costs 100 per second lost, slowness 100 per metre short of 90 % of the target
     "bootstrap": Objective(
-        "bootstrap",
-        ("effort", "fall", "vel"),
-        "time_lost",
-        SpeedGoal(fraction=0.9),
-        "a fall costs 100 per second lost, slowness 100 per metre short of 90 % of the target",
+        "bootstrap", ("effort", "fall", "vel"), "time_lost", SpeedGoal(fraction=0.9)
     ),
-    "paced": Objective(
-        "paced",
-        PAPER_TERMS,
-        "evaluations",
-        SpeedGoal(margin=0.05),
-        "the paper's terms plus 100 per metre short of (target − 0.05 m/s) × T",
-    ),
+    # the paper's terms plus 100 per metre short of (target − 0.05 m/s) × T
+    "paced": Objective("paced", PAPER_TERMS, "evaluations", SpeedGoal(margin=0.05)),
 }
 #: the bootstrap objective's distance goal, of target speed × T
 BOOTSTRAP_SPEED_FRACTION = OBJECTIVES["bootstrap"].goal.fraction  # type: ignore[union-attr]
