@@ -120,8 +120,27 @@ def cmd_migrate(args: argparse.Namespace) -> int:
     say(f"database at {args.revision}")
     if settings.admin_token:  # docker-compose: the admin whose token the operator chose
         local_admin(settings)
-        say("admin token from GAITLAB_ADMIN_TOKEN is valid")
+        if admin_token_works(settings):
+            say("admin token from GAITLAB_ADMIN_TOKEN is valid")
+        else:
+            say(
+                "admin token from GAITLAB_ADMIN_TOKEN was revoked and stays revoked: set a new value"
+            )
     return 0
+
+
+def admin_token_works(settings: Any) -> bool:
+    """Whether GAITLAB_ADMIN_TOKEN signs in as an admin now."""
+    from backend.auth import service as auth
+    from backend.db import database_for
+
+    database = database_for(settings)
+    try:
+        with database.read() as session:
+            principal = auth.authenticate(session, str(settings.admin_token))
+            return principal is not None and principal.is_admin
+    finally:
+        database.dispose()
 
 
 def make_server(settings: Any, host: str, port: int) -> Any:
@@ -139,7 +158,20 @@ def make_server(settings: Any, host: str, port: int) -> Any:
             await super().shutdown(sockets)
 
     app = create_app(settings)
-    config = uvicorn.Config(app, host=host, port=port, log_level="info", proxy_headers=True)
+    config = uvicorn.Config(
+        app,
+        host=host,
+        port=port,
+        log_level="info",
+        proxy_headers=True,
+        # an idle keep-alive connection is let go after 5 s, a request head may not exceed
+        # 16 KiB, and at most 2,000 connections (event streams included) are served at once;
+        # a head that never finishes has no timeout in uvicorn: put a reverse proxy with one
+        # in front of a public deployment (README, "Reliability")
+        timeout_keep_alive=5,
+        h11_max_incomplete_event_size=16 * 1024,
+        limit_concurrency=2000,
+    )
     return Server(config)
 
 

@@ -431,7 +431,7 @@ def test_a_short_window_lets_runs_through_again(
 
 # ---------------------------------------------------------------------- the fixed admin token
 def test_a_revoked_admin_token_stays_revoked_across_migrations(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """compose runs `gaitlab migrate` on every start with GAITLAB_ADMIN_TOKEN set: a token an
     admin revoked must not come back, and a new value of the setting must work."""
@@ -458,12 +458,18 @@ def test_a_revoked_admin_token_stays_revoked_across_migrations(
             mine = client.get("/api/tokens", headers=admin).json()["items"]
             assert client.delete(f"/api/tokens/{mine[0]['id']}", headers=admin).status_code == 204
             assert client.get("/api/me", headers=admin).status_code == 401
-        migrate()  # the next start
+        capsys.readouterr()
+        migrate()  # the next start: it says so instead of calling the token valid
+        said = capsys.readouterr()
+        assert "revoked and stays revoked" in said.out + said.err
+        assert "is valid" not in said.out + said.err
         with TestClient(create_app(settings, database)) as client:
             assert client.get("/api/me", headers=admin).status_code == 401
         second = "gla_" + uuid.uuid4().hex + "second"
         monkeypatch.setenv("GAITLAB_ADMIN_TOKEN", second)
+        capsys.readouterr()
         settings = migrate()  # the operator chose a new value
+        assert "is valid" in capsys.readouterr().out
         with TestClient(create_app(settings, database)) as client:
             assert client.get("/api/me", headers=admin).status_code == 401
             me = client.get("/api/me", headers={"Authorization": f"Bearer {second}"})
