@@ -25,9 +25,13 @@ class TaskQueue:
             self._celery = make_celery(self.settings)
         return self._celery
 
-    def send(self, name: str, *args: Any) -> bool:
+    def send(self, name: str, *args: Any, countdown: float | None = None) -> bool:
+        """Enqueue task `name`; with `countdown`, not to run before that many seconds."""
+        options: dict[str, Any] = {}
+        if countdown is not None and countdown > 0:
+            options["countdown"] = float(countdown)
         try:
-            self.celery.send_task(name, args=list(args))
+            self.celery.send_task(name, args=list(args), **options)
         except Exception as exc:
             log.warning("could not enqueue %s%r: %s", name, args, exc)
             return False

@@ -196,6 +196,7 @@ def tell_generation(run_id: int, generation: int) -> str:
             return "no checkpoint"
         run_config = dict(run.config)
         elapsed = pipeline.elapsed_s(session, run_id)
+        previous_best = pipeline.best_of_run(session, run_id, unrecorded=True)
     opt = restore(run_config, blob)
     zs = opt.ask()
     evaluations = [
@@ -211,6 +212,19 @@ def tell_generation(run_id: int, generation: int) -> str:
     if stop_reason is None and budget is not None and elapsed + summary["wall_time_s"] >= budget:
         stop_reason = "time_budget"
     next_population = population(opt) if stop_reason is None else None
+    final_recording = None
+    if stop_reason is not None:
+        # the run ends here: its best gait is recorded now and stored with this generation,
+        # before the terminal state event (which ends every event stream)
+        if record["improved"]:
+            best_at: tuple[int, dict[str, float]] | None = (
+                generation,
+                dict(rows[int(record["best_index"])].values),
+            )
+        else:
+            best_at = previous_best
+        if best_at is not None:
+            final_recording = recording_of(run_id, run_config, *best_at)
     with db().write() as session:
         run = pipeline.lock_run(session, run_id)
         if run is None or run.state not in EVALUATING:
@@ -229,6 +243,8 @@ def tell_generation(run_id: int, generation: int) -> str:
             blob=opt.checkpoint(),
             stop_reason=stop_reason,
             next_population=next_population,
+            final_recording=final_recording,
+            recordings_kept=settings().recordings_kept,
         )
         to_record = pipeline.recording_due(
             session, run, outcome, settings().record_every_s, utcnow()
@@ -236,7 +252,8 @@ def tell_generation(run_id: int, generation: int) -> str:
     if outcome["dispatched"] and next_population is not None:
         dispatch(run_id, generation + 1, range(len(next_population)), len(next_population))
     if to_record is not None:
-        queue().send(tasknames.RECORD, run_id, to_record)
+        due, countdown = to_record
+        queue().send(tasknames.RECORD, run_id, due, countdown=countdown)
     return "completed" if outcome["completed"] else "told"
 
 
@@ -267,8 +284,17 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
     if prepared:
         return _sent(queue().send(tasknames.TELL, run_id, generation), "tell")
     if blob is None:
+        with db().read() as session:
+            best_at = pipeline.best_of_run(session, run_id, unrecorded=True)
+        final = recording_of(run_id, run_config, *best_at) if best_at is not None else None
         with db().write() as session:
-            pipeline.fail(session, run_id, f"checkpoint of generation {generation} is missing")
+            pipeline.fail(
+                session,
+                run_id,
+                f"checkpoint of generation {generation} is missing",
+                final_recording=final,
+                recordings_kept=settings().recordings_kept,
+            )
         return "failed"
     opt = restore(run_config, blob)
     if opt.stop_reason is not None:
@@ -288,13 +314,35 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
     return "dispatched"
 
 
-def record_best(run_id: int, generation: int) -> str:
+def recording_of(
+    run_id: int, run_config: dict[str, Any], generation: int, values: dict[str, float]
+) -> dict[str, Any] | None:
+    """The best gait of `generation` (its `values`) re-simulated with recording on, as
+    {generation, cost, document}; None (logged) if the rollout raised."""
     from worker.optimize.evaluate import json_safe
     from worker.sim import simulate
 
+    try:
+        config = run_setup(run_config).config.replace(record=True)
+        result = simulate(values, config)
+        document = json_safe(result.to_dict())
+    except Exception:
+        log.exception("run %s: the recording of generation %s failed", run_id, generation)
+        return None
+    document.update({"run_id": run_id, "generation": generation, "values": values})
+    return {"generation": generation, "cost": float(result.cost), "document": document}
+
+
+def record_best(run_id: int, generation: int) -> str:
+    """Record the run's best gait: the best of `generation`, or of a later generation if the
+    best improved since this was sent (a deferred recording records the latest improvement)."""
     with db().read() as session:
         run = session.get(Run, run_id)
-        if run is None or pipeline.has_recording(session, run_id, generation):
+        if run is None:
+            return "nothing to do"
+        if run.best_generation is not None and run.best_generation > generation:
+            generation = run.best_generation
+        if pipeline.has_recording(session, run_id, generation):
             return "nothing to do"
         if pipeline.generation_row(session, run_id, generation) is None:
             return "no such generation"
@@ -302,17 +350,21 @@ def record_best(run_id: int, generation: int) -> str:
         if best is None:
             return "no candidate"
         run_config, values = dict(run.config), dict(best.values)
-    config = run_setup(run_config).config.replace(record=True)
-    result = simulate(values, config)
-    document = json_safe(result.to_dict())
-    document.update({"run_id": run_id, "generation": generation, "values": values})
+    recording = recording_of(run_id, run_config, generation, values)
+    if recording is None:
+        return "failed"
     with db().write() as session:
         if pipeline.has_recording(session, run_id, generation):
             return "recorded elsewhere"
         pipeline.store_recording(
-            session, run_id, generation, float(result.cost), document, settings().recordings_kept
+            session,
+            run_id,
+            generation,
+            recording["cost"],
+            recording["document"],
+            settings().recordings_kept,
         )
-    return "recorded"
+    return f"recorded {generation}"
 
 
 # ---------------------------------------------------------------------- the watchdog

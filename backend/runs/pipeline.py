@@ -13,7 +13,10 @@ is unique. The join of a generation is a query (`missing`), not a counter. The c
 the optimizer's state only; the generations' history is the `generations` table.
 
 The recording policy is here too (`recording_due`): the best gait is re-simulated with
-recording on when it improved, at most every `record_every_s` seconds, and always at the end.
+recording on when it improved, at most every `record_every_s` seconds (an improvement inside
+that window is deferred to its end, never dropped), and always at the end: a completed run's
+final best is stored with the generation that ends it, before its terminal state event
+(`persist_generation`'s `final_recording`).
 """
 
 from __future__ import annotations
@@ -234,12 +237,17 @@ def persist_generation(
     blob: bytes,
     stop_reason: str | None,
     next_population: Sequence[tuple[list[float], dict[str, float]]] | None,
+    final_recording: dict[str, Any] | None = None,
+    recordings_kept: int = 3,
 ) -> dict[str, Any]:
     """Write a told generation, its checkpoint, the run's progress and the next population.
 
     `improved`: whether the run's best improved in this generation (the optimizer's record
-    says). Returns what happened: `improved`, `completed`, `dispatched` (the next
-    generation's candidates were stored).
+    says). `final_recording` ({generation, cost, document}), when the run ends here: the
+    recording of its best gait, stored after the generation's event and before the terminal
+    state event, so that a stream (which ends with that event) delivers it. Returns what
+    happened: `improved`, `completed`, `dispatched` (the next generation's candidates were
+    stored), `recorded` (the final recording was stored by this call).
     """
     now = utcnow()
     row = Generation(
@@ -273,8 +281,20 @@ def persist_generation(
         "best_cost": run_best_cost,
     }
     append_event(session, run.id, "generation", payload)
-    outcome = {"improved": improved, "completed": False, "dispatched": False}
+    outcome = {"improved": improved, "completed": False, "dispatched": False, "recorded": False}
     if stop_reason is not None:
+        if final_recording is not None and not has_recording(
+            session, run.id, int(final_recording["generation"])
+        ):
+            store_recording(
+                session,
+                run.id,
+                int(final_recording["generation"]),
+                float(final_recording["cost"]),
+                final_recording["document"],
+                recordings_kept,
+            )
+            outcome["recorded"] = True
         transition(session, run, Action.COMPLETE, stop_reason=stop_reason)
         outcome["completed"] = True
     elif run.state == RunState.RUNNING.value and next_population is not None:
@@ -299,9 +319,29 @@ def generation_payload(row: Generation) -> dict[str, Any]:
     }
 
 
-def fail(session: Session, run_id: int, error: str) -> None:
+def fail(
+    session: Session,
+    run_id: int,
+    error: str,
+    *,
+    final_recording: dict[str, Any] | None = None,
+    recordings_kept: int = 3,
+) -> None:
+    """The run FAILED; with `final_recording` (as `persist_generation` takes it), its best
+    gait's recording is stored first, before the terminal state event."""
     run = lock_run(session, run_id)
     if run is not None and run.state in {RunState.QUEUED.value, *EVALUATING}:
+        if final_recording is not None and not has_recording(
+            session, run_id, int(final_recording["generation"])
+        ):
+            store_recording(
+                session,
+                run_id,
+                int(final_recording["generation"]),
+                float(final_recording["cost"]),
+                final_recording["document"],
+                recordings_kept,
+            )
         transition(session, run, Action.FAIL, error=error)
 
 
@@ -396,11 +436,16 @@ def run_state(session: Session, run_id: int) -> str | None:
 
 def recording_due(
     session: Session, run: Run, outcome: dict[str, Any], every_s: float, now: dt.datetime
-) -> int | None:
-    """The generation whose best gait to record after `persist_generation`'s `outcome`, or None.
+) -> tuple[int, float] | None:
+    """What to record after `persist_generation`'s `outcome`: (generation, countdown), the
+    best gait's generation and the seconds to wait before recording it, or None.
 
-    A recording is one more rollout (the evaluations keep no trajectories), so the best gait is
-    recorded when it improved, at most every `every_s` seconds, and always when the run ends.
+    A recording is one more rollout (the evaluations keep no trajectories), so while a run goes
+    the best gait is recorded at most every `every_s` seconds: an improvement inside that
+    window is deferred to the window's end (the recording step then records whatever the best
+    is by then, so the latest improvement is the one recorded). A completed run's final best
+    is recorded by the step that completes it (`persist_generation`'s `final_recording`);
+    what is left here is a final best that step could not record.
     """
     if not (outcome["improved"] or outcome["completed"]):
         return None
@@ -408,11 +453,33 @@ def recording_due(
     if generation is None or has_recording(session, run.id, generation):
         return None
     if outcome["completed"]:
-        return generation
+        return generation, 0.0
     last = session.scalar(select(func.max(Recording.created_at)).where(Recording.run_id == run.id))
-    if last is None or now - last >= dt.timedelta(seconds=every_s):
-        return generation
-    return None
+    if last is None:
+        return generation, 0.0
+    return generation, max(0.0, every_s - (now - last).total_seconds())
+
+
+def unrecorded_best(session: Session, run_id: int) -> int | None:
+    """The run's best generation when it has no recording yet, else None."""
+    generation = session.scalar(select(Run.best_generation).where(Run.id == run_id))
+    if generation is None or has_recording(session, run_id, generation):
+        return None
+    return int(generation)
+
+
+def best_of_run(
+    session: Session, run_id: int, *, unrecorded: bool = False
+) -> tuple[int, dict[str, float]] | None:
+    """The run's best generation so far and its best candidate's values, or None (no
+    generation told yet; with `unrecorded`, also when that best is recorded already)."""
+    generation = session.scalar(select(Run.best_generation).where(Run.id == run_id))
+    if generation is None or (unrecorded and has_recording(session, run_id, generation)):
+        return None
+    best = best_candidate(session, run_id, generation)
+    if best is None:
+        return None
+    return int(generation), dict(best.values)
 
 
 def best_candidate(session: Session, run_id: int, generation: int) -> Candidate | None:

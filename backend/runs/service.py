@@ -15,7 +15,7 @@ from backend.db import Database
 from backend.kit.errors import ApiError, conflict, forbidden, invalid, not_found
 from backend.models import Run, User
 from backend.queue import TaskQueue
-from backend.runs import repository
+from backend.runs import pipeline, repository
 from backend.runs.schemas import (
     SIM_FIELDS,
     GenerationEvent,
@@ -29,7 +29,7 @@ from backend.runs.schemas import (
 )
 from backend.runs.state import Action, RunState, TransitionError, transition, user_actions
 from backend.tasknames import ADVANCE as ADVANCE_RUN
-from backend.tasknames import START_RUN
+from backend.tasknames import RECORD, START_RUN
 from backend.version import code_version
 from catalogue import PRESETS, RUN_DEFAULTS, gait
 
@@ -315,6 +315,11 @@ class RunService:
                 transition(session, run, action)
             except TransitionError as exc:
                 raise conflict(str(exc)) from exc
+            unrecorded = pipeline.unrecorded_best(session, run_id)
         if action is Action.RESUME:
             self.queue.send(ADVANCE_RUN, run_id)
+        if action is Action.CANCEL and unrecorded is not None:
+            # the cancelled run's best gait is recorded by a worker (the API runs no
+            # simulation), so its `recording` event follows the terminal state event
+            self.queue.send(RECORD, run_id, unrecorded)
         return self.get(run_id)

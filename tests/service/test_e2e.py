@@ -196,12 +196,10 @@ def test_embedded_run_completes_and_streams_every_generation(embedded: Stack) ->
     assert best["cost"] == final["best_cost"] and best["values"]
     best_index = min(range(3), key=lambda i: history[i]["best_cost"])
     assert final["best_generation"] == best_index == best["generation"]
-    # the best gait is recorded with its trajectories and gait-cycle averages
-    # (the best of the last generation is recorded when the run ends, after the stream closed)
-    wait_for(
-        lambda: best_index in [r["generation"] for r in embedded.api.recordings(run["id"])],
-        "the recording of the best",
-    )
+    # the best gait is recorded with its trajectories and gait-cycle averages, before the
+    # terminal state event: the stream delivered its recording event
+    assert ("recording", best_index) in [(e.kind, e.data.get("generation")) for e in events]
+    assert best_index in [r["generation"] for r in embedded.api.recordings(run["id"])]
     recording = embedded.api.recording(run["id"], best_index)
     assert recording["trajectories"]["time"] and "left" in recording["gait_cycle"]
     assert recording["generation"] == best_index

@@ -115,6 +115,13 @@ export async function runPage(main, { runId, shareToken }) {
     }
     header.update();
     if (!recording) showSummary();
+    else if (bestGen && bestGen.index > recording.generation) renderRecordingNotes();
+  }
+
+  /** The summary and the replay's note, when the best moved on from the recording shown. */
+  function renderRecordingNotes() {
+    showSummary();
+    replay.note(recording, bestGen);
   }
 
   function openStream() {
@@ -168,8 +175,8 @@ export async function runPage(main, { runId, shareToken }) {
     await renderRecording();
   }
 
-  // The best's last recording is made when the run ends, after the stream has closed: look for
-  // it a few times.
+  // A completed run's last recording comes before its terminal event; a cancelled run's best
+  // is recorded after it, once the stream has closed: look for it a few times.
   async function awaitFinalRecording() {
     for (let attempt = 0; attempt < 10 && !disposed; attempt += 1) {
       if (recording && run.bestGeneration !== null && recording.generation >= run.bestGeneration) return;
@@ -190,7 +197,7 @@ export async function runPage(main, { runId, shareToken }) {
     await gait.show(run, recording, apiBands);
     await muscles.show(recording);
     showSummary();
-    replay.show(recording, modelXml);
+    replay.show(recording, modelXml, bestGen);
   }
 
   // ---- start -------------------------------------------------------------------------------

@@ -12,7 +12,10 @@ export function summaryPanel() {
   return {
     element,
     show(run, recording, bestGen) {
-      if (recording && recording.metrics) {
+      if (recording && recording.metrics && bestGen && bestGen.index > recording.generation) {
+        // the best improved after its last recording: show the best's own figures, and say so
+        renderSummary(box, bestGen.metrics, { gait: run.gait, targetSpeed: run.targetSpeed, source: `Best so far (generation ${bestGen.index}, cost ${fmt.cost(bestGen.best)}); its recording follows, the plots and the replay show generation ${recording.generation}` });
+      } else if (recording && recording.metrics) {
         renderSummary(box, recording.metrics, { gait: run.gait, targetSpeed: run.targetSpeed, source: `Best gait (generation ${recording.generation}, cost ${fmt.cost(recording.cost)})`, human: recording.human });
       } else if (bestGen) {
         renderSummary(box, bestGen.metrics, { gait: run.gait, targetSpeed: run.targetSpeed, source: `Best so far (generation ${bestGen.index}, cost ${fmt.cost(bestGen.best)})` });

@@ -1,0 +1,132 @@
+"""The best gait's recording: an improvement inside the `record_every_s` window is deferred to
+the window's end and records the run's latest best; a completed run's final best is recorded
+before its terminal state event (so that the event stream delivers it); a cancelled run's
+best is recorded after the cancel. The worker's own steps, run in this process on a real
+database, with the broker replaced by a list of the messages sent."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from backend.client import Client
+from backend.queue import TaskQueue
+from backend.tasknames import RECORD
+
+from .conftest import SMALL_RUN
+
+runner = pytest.importorskip("worker.runner")
+pytestmark = pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+
+# a seed whose run improves after generation 0 (each test checks that it does)
+RUN = {**SMALL_RUN, "duration": 0.3, "sigma0": 0.5, "seed": 5}
+
+
+class Sent:
+    """Every message sent through a TaskQueue, the API's and the worker's: (name, args,
+    countdown)."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch):
+        self.messages: list[tuple[str, tuple[Any, ...], float | None]] = []
+
+        def send(_queue: TaskQueue, name: str, *args: Any, countdown: float | None = None) -> bool:
+            self.messages.append((name, args, countdown))
+            return True
+
+        monkeypatch.setattr(TaskQueue, "send", send)
+
+    def take(self, name: str) -> list[tuple[tuple[Any, ...], float | None]]:
+        taken = [(args, countdown) for n, args, countdown in self.messages if n == name]
+        self.messages = [m for m in self.messages if m[0] != name]
+        return taken
+
+
+@pytest.fixture
+def sent(monkeypatch: pytest.MonkeyPatch, settings) -> Sent:  # type: ignore[no-untyped-def]
+    # a window longer than the test: every improvement after the first recording falls in it
+    monkeypatch.setattr(
+        runner,
+        "_state",
+        {"settings": settings.model_copy(update={"warm_up": False, "record_every_s": 3600.0})},
+    )
+    return Sent(monkeypatch)
+
+
+def tell(rid: int, generation: int, sent: Sent) -> None:
+    """Evaluate and tell one generation; recordings due now (no countdown) are made at once,
+    deferred ones stay in `sent`."""
+    assert runner.evaluate(rid, generation, [0, 1, 2, 3]) == 4
+    runner.tell_generation(rid, generation)
+    for args, countdown in sent.take(RECORD):
+        if countdown:
+            sent.messages.append((RECORD, args, countdown))
+        else:
+            runner.record_best(*args)
+
+
+def recorded(client, users, rid: int) -> list[int]:  # type: ignore[no-untyped-def]
+    items = client.get(f"/api/runs/{rid}/recordings", headers=users.ana).json()["items"]
+    return sorted(r["generation"] for r in items)
+
+
+def test_an_improvement_inside_the_window_is_recorded_at_its_end(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+    rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    for generation in range(6):
+        tell(rid, generation, sent)
+    run = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    best = run["best_generation"]
+    assert run["state"] == "RUNNING" and best > 0, run  # improved after the first recording
+    assert recorded(client, users, rid) == [0]  # the window is not over: nothing recorded yet
+    deferred = sent.take(RECORD)
+    assert deferred, "the improvement inside the window was dropped"
+    assert all(countdown and 3000 < countdown <= 3600 for _, countdown in deferred), deferred
+    for args, _ in deferred:  # the window ends: the deferred recordings run
+        runner.record_best(*args)
+    # the latest best is recorded, once, whichever improvement each message was sent for
+    assert recorded(client, users, rid) == [0, best]
+    latest = client.get(f"/api/runs/{rid}/recordings/latest", headers=users.ana).json()
+    assert latest["generation"] == best
+    assert latest["cost"] == pytest.approx(run["best_cost"])
+
+
+def test_the_final_best_is_recorded_before_the_terminal_event(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+    rid = client.post("/api/runs", json={**RUN, "generations": 4}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    for generation in range(4):
+        tell(rid, generation, sent)
+    run = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    assert run["state"] == "COMPLETED" and run["best_generation"] > 0, run
+    events = list(Client("", users.ana_token, http=client).events(rid))  # ends at the terminal
+    kinds = [(e.kind, e.data.get("generation")) for e in events]
+    final = ("recording", run["best_generation"])
+    assert final in kinds, kinds
+    assert events[-1].terminal and kinds.index(final) < len(kinds) - 1
+    # the recording event follows its generation's event
+    told = [i for i, e in enumerate(events) if e.kind == "generation"]
+    assert kinds.index(final) > told[-1]
+    latest = client.get(f"/api/runs/{rid}/recordings/latest", headers=users.ana).json()
+    assert latest["generation"] == run["best_generation"]
+    assert latest["cost"] == pytest.approx(run["best_cost"])
+    # the best metrics carry the recording's human-likeness figures
+    assert "human" in run["best_metrics"]
+    # recorded by the step that completed the run: nothing left for a later task
+    assert [args for args, _ in sent.take(RECORD) if args[1] == run["best_generation"]] == []
+
+
+def test_a_cancelled_run_records_its_best(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+    rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    for generation in range(6):
+        tell(rid, generation, sent)
+    sent.take(RECORD)  # the deferred recordings are lost (say, the worker holding them died)
+    best = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_generation"]
+    assert best > 0 and recorded(client, users, rid) == [0]
+    res = client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
+    assert res.status_code == 200 and res.json()["state"] == "CANCELLED"
+    messages = sent.take(RECORD)
+    assert [args for args, _ in messages] == [(rid, best)]
+    for args, _ in messages:
+        runner.record_best(*args)
+    assert recorded(client, users, rid) == [0, best]
