@@ -49,6 +49,9 @@ class RunOption:
     exclusive_minimum: bool = False
     default: float | None = None  # None: the preset's value, or (a seed) chosen at random
     unit: str = ""
+    # the default of a warm-started run (from a controller, a run's best or given values),
+    # when it differs from `default`
+    warm_start_default: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -69,7 +72,16 @@ _OPTIONS = (
     RunOption("duration", "Simulated duration per rollout", 0.2, 60.0, unit="s"),
     RunOption("popsize", "Population size", 2, 512, integer=True, default=16),
     RunOption("generations", "Generations (maximum)", 1, 100_000, integer=True, default=100),
-    RunOption("sigma0", "Initial step size σ₀ (normalized)", 0.001, 2.0, default=0.3),
+    # a run started from a working gait explores around it: at σ₀ = 0.3 most of a library
+    # gait's offspring fall, and no generation beats the first
+    RunOption(
+        "sigma0",
+        "Initial step size σ₀ (normalized)",
+        0.001,
+        2.0,
+        default=0.3,
+        warm_start_default=0.05,
+    ),
     RunOption("seed", "Seed", 0, 2**31 - 1, integer=True),
     RunOption("time_budget_s", "Time budget", 0.0, 30 * 86400.0, exclusive_minimum=True, unit="s"),
     RunOption("tolfun", "Cost tolerance", 0.0, 1e6, default=1e-6),

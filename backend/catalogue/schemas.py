@@ -51,6 +51,10 @@ class RunOptionOut(BaseModel):
         "the seed, one chosen at random)"
     )
     unit: str
+    warm_start_default: float | None = Field(
+        default=None,
+        description="the value when the field is left out of a warm-started run; null: `default`",
+    )
 
 
 class Catalogue(BaseModel):

@@ -31,7 +31,7 @@ from backend.runs.state import Action, RunState, TransitionError, transition, us
 from backend.tasknames import ADVANCE as ADVANCE_RUN
 from backend.tasknames import RECORD, START_RUN
 from backend.version import code_version
-from catalogue import PRESETS, RUN_DEFAULTS, gait
+from catalogue import PRESETS, RUN_DEFAULTS, RUN_OPTIONS, gait
 
 
 def allowed_actions(run: Run, user: User | None) -> list[str]:
@@ -110,7 +110,12 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
     preset = PRESETS[fields["preset"]]
     data: dict[str, Any] = dict(RUN_DEFAULTS)
     data.update({key: getattr(preset, key) for key in SIM_FIELDS})
-    data.update({key: value for key, value in fields.items() if value is not None})
+    given = {key: value for key, value in fields.items() if value is not None}
+    if given.get("warm_start") is not None:  # a run from a working gait explores around it
+        for name, option in RUN_OPTIONS.items():
+            if option.warm_start_default is not None and name in data:
+                data[name] = option.warm_start_default
+    data.update(given)
     if data.get("seed") is None:
         data["seed"] = secrets.randbelow(2**31)
     config = RunConfig.model_validate(data)
@@ -222,6 +227,17 @@ class RunService:
             raise invalid("warm_start.run_id", f"run {warm.run_id} does not exist")
         if not source.best_values:
             raise invalid("warm_start.run_id", f"run {warm.run_id} has no best parameters yet")
+        source_planar = bool((source.sim or {}).get("planar", source.config.get("planar")))
+        if source_planar != config.planar:
+            # the planar and the 3D model have different parameter sets: a seed from the other
+            # model would leave the parameters it lacks at their initial values unannounced
+            models = {True: "planar", False: "3D"}
+            raise invalid(
+                "warm_start.run_id",
+                f"run {warm.run_id} optimized the {models[source_planar]} model and this run "
+                f"is {models[config.planar]}: choose a preset of the same model "
+                f"(run {warm.run_id}'s preset is {source.preset})",
+            )
         return dict(source.best_values)
 
     def clone(

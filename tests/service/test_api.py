@@ -287,6 +287,52 @@ def test_warm_start_from_another_run(client, users, db) -> None:  # type: ignore
     assert run["config"]["start_values"] == {"p_SOL": 0.025}
 
 
+def test_a_warm_start_from_a_run_of_the_other_model_is_refused(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    planar = create(client, users.ana)["id"]  # planar-walk-1.25
+    grow_history(db, planar, 1)
+    response = client.post(
+        "/api/runs",
+        json={**SMALL_RUN, "preset": "walk-1.25", "warm_start": {"run_id": planar}},
+        headers=users.ana,
+    )
+    assert response.status_code == 422, response.text
+    (error,) = response.json()["errors"]
+    assert error["field"] == "warm_start.run_id"
+    assert "planar" in error["reason"] and "3D" in error["reason"]
+    assert "planar-walk-1.25" in error["reason"]  # the source's preset, to choose instead
+    # nothing was stored
+    assert client.get("/api/runs", headers=users.ana).json()["total"] == 1
+    # a 3D preset made planar is the planar model: accepted, as is the source's own preset
+    create(client, users.ana, preset="walk-1.25", planar=True, warm_start={"run_id": planar})
+    create(client, users.ana, warm_start={"run_id": planar})
+    spatial = create(client, users.ana, preset="walk-1.25")["id"]
+    grow_history(db, spatial, 1)
+    back = client.post(
+        "/api/runs", json={**SMALL_RUN, "warm_start": {"run_id": spatial}}, headers=users.ana
+    )
+    assert back.status_code == 422 and back.json()["errors"][0]["field"] == "warm_start.run_id"
+
+
+def test_a_warm_started_run_defaults_to_a_small_step_size(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    catalogue = client.get("/api/catalogue").json()["run_options"]["sigma0"]
+    assert (catalogue["default"], catalogue["warm_start_default"]) == (0.3, 0.05)
+    assert create(client, users.ana)["config"]["sigma0"] == 0.3
+    source = create(client, users.ana)["id"]
+    grow_history(db, source, 1)
+    for warm_start in (
+        {"run_id": source},
+        {"controller": "planar-walk-1.25"},
+        {"values": {"p_SOL": 0.025}},
+    ):
+        run = create(client, users.ana, warm_start=warm_start)
+        assert run["config"]["sigma0"] == 0.05, warm_start
+    # a step size given is kept
+    assert (
+        create(client, users.ana, warm_start={"run_id": source}, sigma0=0.2)["config"]["sigma0"]
+        == 0.2
+    )
+
+
 def test_generations_since_and_downsampled(client, users, db) -> None:  # type: ignore[no-untyped-def]
     rid = create(client, users.ana, generations=40)["id"]
     bests = grow_history(db, rid, 30, seed=3)

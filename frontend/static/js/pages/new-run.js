@@ -7,6 +7,12 @@ import { h, replace, toast } from '../dom.js';
 import * as fmt from '../format.js';
 import { navigate } from '../router.js';
 
+// The step size's one-line hint, without and with a gait to start from.
+const SIGMA_HINT = {
+  fresh: 'The spread of the first population around the initial values.',
+  warm: (v) => `Starting from a working gait: a small σ₀ (${v}) explores around it; a large one makes most offspring fall.`,
+};
+
 // The numeric fields of the form, each with the catalogue's run option of the same name.
 const RANGED = ['target_speed', 'duration', 'popsize', 'generations', 'sigma0', 'seed'];
 
@@ -115,7 +121,7 @@ export async function newRunPage(main) {
     h('fieldset', { class: 'group' }, h('legend', { text: 'Optimizer (CMA-ES)' }),
       control('popsize', labelOf('popsize'), popsize),
       control('generations', labelOf('generations'), generations),
-      control('sigma0', labelOf('sigma0'), sigma0),
+      control('sigma0', labelOf('sigma0'), sigma0, SIGMA_HINT.fresh),
       control('seed', labelOf('seed'), seed, 'Leave empty for a random seed; the same seed gives the same run.'),
       control('name', 'Label (optional)', nameIn)),
     h('div', { class: 'actions' }, submit, h('a', { class: 'btn', href: '/', text: 'Cancel' })));
@@ -169,9 +175,54 @@ export async function newRunPage(main) {
   objective.addEventListener('change', showObjectiveHelp);
 
   // A library controller fills the preset it was made for and its target speed, effort and
-  // objective; they stay editable.
-  warm.addEventListener('change', fillFromController);
-  if (params.get('controller')) fillFromController();
+  // objective; another run's best fills that run's preset, model, speed, effort, objective,
+  // duration and population. They stay editable. Starting from a working gait, σ₀ defaults to
+  // the catalogue's warm-start value (a large step makes most offspring fall).
+  const sigmaDefault = option('sigma0').default;
+  const sigmaWarm = option('sigma0').warm_start_default ?? sigmaDefault;
+  let sigmaEdited = Boolean(source); // a clone keeps its source's σ₀
+  sigma0.addEventListener('input', () => { sigmaEdited = true; });
+  const sourceRuns = new Map(); // run id → normalized run, of the runs offered to start from
+  warm.addEventListener('change', () => { fillFromController(); fillFromRun(); applySigmaDefault(); });
+  if (params.get('controller')) { fillFromController(); applySigmaDefault(); }
+  if (params.get('warm_start')) { fillFromRun(); applySigmaDefault(); }
+  showSigmaHint();
+
+  function applySigmaDefault() {
+    if (!sigmaEdited) {
+      sigma0.value = String(warm.value ? sigmaWarm : sigmaDefault);
+      clearError('sigma0');
+    }
+    showSigmaHint();
+  }
+
+  function showSigmaHint() {
+    const hint = document.getElementById('f-sigma0-hint');
+    if (hint) hint.textContent = warm.value ? SIGMA_HINT.warm(sigmaWarm) : SIGMA_HINT.fresh;
+  }
+
+  async function fillFromRun() {
+    if (!warm.value.startsWith('run:')) return;
+    const chosen = warm.value;
+    const id = Number(chosen.slice(4));
+    let r = sourceRuns.get(id);
+    if (!r) {
+      try { r = normalizeRun(await api.run(id)); } catch { return; } // the server says why on submit
+      sourceRuns.set(id, r);
+    }
+    if (warm.value !== chosen) return; // another choice was made meanwhile
+    const p = presets.find((x) => x.name === r.preset);
+    if (p) setValues(fromPreset(p));
+    const values = {};
+    for (const k of ['gait', 'planar', 'target_speed', 'effort', 'objective', 'duration', 'popsize']) {
+      const v = k === 'target_speed' ? r.targetSpeed : r[k];
+      if (v !== null && v !== undefined) values[k] = v;
+    }
+    setValues(values);
+    applySpeedRange();
+    showObjectiveHelp();
+    for (const k of ['preset', 'gait', 'planar', 'target_speed', 'effort', 'objective', 'duration', 'popsize']) clearError(k);
+  }
 
   function fillFromController() {
     if (!warm.value.startsWith('controller:')) return;
@@ -207,6 +258,7 @@ export async function newRunPage(main) {
     const runs = (data.items || []).map(normalizeRun).filter((r) => r.bestCost !== null && r.bestCost !== undefined);
     const chosen = warm.value;
     for (const r of runs) {
+      sourceRuns.set(r.id, r);
       if ([...runsGroup.children].some((o) => o.value === `run:${r.id}`)) continue;
       runsGroup.append(h('option', { value: `run:${r.id}`, text: `#${r.id} ${r.preset}${r.name ? ` “${r.name}”` : ''} — best cost ${fmt.cost(r.bestCost)} (${r.state})` }));
     }
