@@ -1,7 +1,7 @@
 """Starting from a working gait (a run's best or a library controller) and seeing the true best:
 the form takes the source run's preset, model, duration and population and a small step size,
 the API refuses a seed from the other model beside the field, the run page names the
-generation it shows."""
+generation it shows, and a finished run no longer says "live"."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import re
 
 import pytest
 
-from tests.browser.conftest import wait_for
+from tests.browser.conftest import SLOW, create_run, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -109,3 +109,25 @@ def test_the_run_page_names_the_best_generation_it_shows(
     note = page.locator("#recording-note").inner_text()
     assert note.startswith(f"Best of generation {best}, cost "), note
     assert "follows" not in note
+
+
+def test_a_finished_run_no_longer_says_live(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    run = create_run(stack, generations=3)
+    page.goto(f"/runs/{run['id']}")
+    page.wait_for_selector("#cost-plot")
+    # the generations arrive live ...
+    wait_for(
+        lambda: "live" in page.locator("#history-note").inner_text(),
+        SLOW,
+        0.25,
+        what=f"a live generation\n{stack.logs()}",
+    )
+    page.wait_for_selector("#run-state .badge:text('completed')", timeout=SLOW * 1000)
+    # ... and once the run has ended, the note says how many there are, not "live"
+    wait_for(
+        lambda: page.locator("#history-note").inner_text() == "3 generations.",
+        10,
+        what="the note of a finished run",
+    )
+    assert "live" not in page.locator("#history-note").inner_text()

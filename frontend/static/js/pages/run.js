@@ -111,7 +111,7 @@ export async function runPage(main, { runId, shareToken }) {
       const lastIndex = await loadHistory();
       if (stream && lastIndex > stream.lastIndex) stream.lastIndex = lastIndex;
     } else {
-      await optimization.extend(batch, gens, run.generation);
+      await optimization.extend(batch, gens, run.generation, !fmt.TERMINAL.has(run.state));
     }
     header.update();
     if (!recording) showSummary();
@@ -138,6 +138,7 @@ export async function runPage(main, { runId, shareToken }) {
       },
       onState: async (data) => {
         run.state = String(data.state).toLowerCase();
+        if (fmt.TERMINAL.has(run.state)) optimization.ended(gens.length ? gens[gens.length - 1].index + 1 : 0);
         if (data.stop_reason) run.stopReason = data.stop_reason;
         if (data.error) run.error = data.error;
         run.allowedActions = []; // until the API says what the new state allows

@@ -3,6 +3,8 @@
 import { h } from '../dom.js';
 import { CostPlots } from '../plots/cost.js';
 
+const countText = (n) => `${n} generation${n === 1 ? '' : 's'}.`;
+
 export function optimizationPanel() {
   const costDiv = h('div', { class: 'plot cost-plot', id: 'cost-plot', role: 'img', aria: { label: 'Cost per generation, log scale' } });
   const sigmaDiv = h('div', { class: 'plot sigma-plot', id: 'sigma-plot', role: 'img', aria: { label: 'CMA-ES step size per generation' } });
@@ -20,12 +22,15 @@ export function optimizationPanel() {
         ? `${res.total} generations, ${gens.length} drawn (downsampled, keeping the first, the last and the best).`
         : `${gens.length} generation${gens.length === 1 ? '' : 's'}.`;
     },
-    /** Live generations appended to `gens` (which already holds them). */
-    async extend(batch, gens, total) {
+    /** Generations appended to `gens` (which already holds them); `live`: whether the run
+     * still goes (a finished run's last generations arrive after it ended). */
+    async extend(batch, gens, total, live = true) {
       const ok = await plots.extend(batch);
       if (!ok) await plots.render(gens);
-      note.textContent = `${total} generations; live.`;
+      note.textContent = live ? `${total} generations; live.` : countText(total);
     },
+    /** The run ended: the history is complete, no longer live. */
+    ended(total) { note.textContent = countText(total); },
     purge() { plots.purge(); },
   };
 }
