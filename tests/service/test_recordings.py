@@ -130,3 +130,25 @@ def test_a_cancelled_run_records_its_best(client, users, sent) -> None:  # type:
     for args, _ in messages:
         runner.record_best(*args)
     assert recorded(client, users, rid) == [0, best]
+
+
+def test_a_failed_run_records_its_best_before_the_terminal_event(client, users, db, sent) -> None:  # type: ignore[no-untyped-def]
+    from sqlalchemy import delete
+
+    from backend.models import Candidate, Checkpoint
+
+    rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    for generation in range(6):
+        tell(rid, generation, sent)
+    sent.take(RECORD)
+    best = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_generation"]
+    assert best > 0 and recorded(client, users, rid) == [0]
+    with db.write() as session:  # generation 6 can be neither evaluated nor asked again
+        for table in (Candidate, Checkpoint):
+            session.execute(delete(table).where(table.run_id == rid, table.generation == 6))
+    assert runner.advance(rid) == "failed"
+    events = list(Client("", users.ana_token, http=client).events(rid))
+    assert events[-1].terminal and events[-1].data["state"] == "FAILED"
+    assert [e.data["generation"] for e in events if e.kind == "recording"] == [0, best]
+    assert recorded(client, users, rid) == [0, best]
