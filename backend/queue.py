@@ -25,13 +25,9 @@ class TaskQueue:
             self._celery = make_celery(self.settings)
         return self._celery
 
-    def send(self, name: str, *args: Any, countdown: float | None = None) -> bool:
-        """Enqueue task `name`; with `countdown`, not to run before that many seconds."""
-        options: dict[str, Any] = {}
-        if countdown is not None and countdown > 0:
-            options["countdown"] = float(countdown)
+    def send(self, name: str, *args: Any) -> bool:
         try:
-            self.celery.send_task(name, args=list(args), **options)
+            self.celery.send_task(name, args=list(args))
         except Exception as exc:
             log.warning("could not enqueue %s%r: %s", name, args, exc)
             return False

@@ -252,8 +252,7 @@ def tell_generation(run_id: int, generation: int) -> str:
     if outcome["dispatched"] and next_population is not None:
         dispatch(run_id, generation + 1, range(len(next_population)), len(next_population))
     if to_record is not None:
-        due, countdown = to_record
-        queue().send(tasknames.RECORD, run_id, due, countdown=countdown)
+        queue().send(tasknames.RECORD, run_id, to_record)
     return "completed" if outcome["completed"] else "told"
 
 

@@ -14,7 +14,8 @@ the optimizer's state only; the generations' history is the `generations` table.
 
 The recording policy is here too (`recording_due`): the best gait is re-simulated with
 recording on when it improved, at most every `record_every_s` seconds (an improvement inside
-that window is deferred to its end, never dropped), and always at the end: a completed run's
+that window is deferred to the first generation told after it, never dropped), and always at
+the end: a completed run's
 final best is stored with the generation that ends it, before its terminal state event
 (`persist_generation`'s `final_recording`).
 """
@@ -436,28 +437,27 @@ def run_state(session: Session, run_id: int) -> str | None:
 
 def recording_due(
     session: Session, run: Run, outcome: dict[str, Any], every_s: float, now: dt.datetime
-) -> tuple[int, float] | None:
-    """What to record after `persist_generation`'s `outcome`: (generation, countdown), the
-    best gait's generation and the seconds to wait before recording it, or None.
+) -> int | None:
+    """The generation whose best gait to record after `persist_generation`'s `outcome`, or None.
 
     A recording is one more rollout (the evaluations keep no trajectories), so while a run goes
-    the best gait is recorded at most every `every_s` seconds: an improvement inside that
-    window is deferred to the window's end (the recording step then records whatever the best
-    is by then, so the latest improvement is the one recorded). A completed run's final best
-    is recorded by the step that completes it (`persist_generation`'s `final_recording`);
-    what is left here is a final best that step could not record.
+    its best gait is recorded at most every `every_s` seconds. An improvement inside that
+    window is not dropped but deferred: every told generation looks again, so the first one
+    told after the window's end records the run's best (the latest improvement). No message
+    waits in the broker for the window to end; one that is lost is sent again by the next
+    generation. A completed run's final best is recorded by the step that completes it
+    (`persist_generation`'s `final_recording`); what is left here is a final best that step
+    could not record.
     """
-    if not (outcome["improved"] or outcome["completed"]):
-        return None
     generation = run.best_generation
     if generation is None or has_recording(session, run.id, generation):
         return None
     if outcome["completed"]:
-        return generation, 0.0
+        return generation
     last = session.scalar(select(func.max(Recording.created_at)).where(Recording.run_id == run.id))
-    if last is None:
-        return generation, 0.0
-    return generation, max(0.0, every_s - (now - last).total_seconds())
+    if last is None or now - last >= dt.timedelta(seconds=every_s):
+        return generation
+    return None
 
 
 def unrecorded_best(session: Session, run_id: int) -> int | None:

@@ -334,8 +334,9 @@ class RunService:
             unrecorded = pipeline.unrecorded_best(session, run_id)
         if action is Action.RESUME:
             self.queue.send(ADVANCE_RUN, run_id)
-        if action is Action.CANCEL and unrecorded is not None:
-            # the cancelled run's best gait is recorded by a worker (the API runs no
-            # simulation), so its `recording` event follows the terminal state event
+        if action in (Action.PAUSE, Action.CANCEL) and unrecorded is not None:
+            # no generation will be told for a while (or ever) to record the latest best: a
+            # worker records it now (the API runs no simulation); a cancelled run's `recording`
+            # event therefore follows its terminal state event
             self.queue.send(RECORD, run_id, unrecorded)
         return self.get(run_id)

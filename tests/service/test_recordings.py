@@ -1,16 +1,19 @@
 """The best gait's recording: an improvement inside the `record_every_s` window is deferred to
-the window's end and records the run's latest best; a completed run's final best is recorded
+the first generation told after it, which records the run's latest best; a completed run's final best is recorded
 before its terminal state event (so that the event stream delivers it); a cancelled run's
-best is recorded after the cancel. The worker's own steps, run in this process on a real
+or paused run's best is recorded at once. The worker's own steps, run in this process on a real
 database, with the broker replaced by a list of the messages sent."""
 
 from __future__ import annotations
 
+import datetime as dt
 from typing import Any
 
 import pytest
+from sqlalchemy import update
 
 from backend.client import Client
+from backend.models import Recording, utcnow
 from backend.queue import TaskQueue
 from backend.tasknames import RECORD
 
@@ -24,20 +27,19 @@ RUN = {**SMALL_RUN, "duration": 0.3, "sigma0": 0.5, "seed": 5}
 
 
 class Sent:
-    """Every message sent through a TaskQueue, the API's and the worker's: (name, args,
-    countdown)."""
+    """Every message sent through a TaskQueue, the API's and the worker's: (name, args)."""
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch):
-        self.messages: list[tuple[str, tuple[Any, ...], float | None]] = []
+        self.messages: list[tuple[str, tuple[Any, ...]]] = []
 
-        def send(_queue: TaskQueue, name: str, *args: Any, countdown: float | None = None) -> bool:
-            self.messages.append((name, args, countdown))
+        def send(_queue: TaskQueue, name: str, *args: Any) -> bool:
+            self.messages.append((name, args))
             return True
 
         monkeypatch.setattr(TaskQueue, "send", send)
 
-    def take(self, name: str) -> list[tuple[tuple[Any, ...], float | None]]:
-        taken = [(args, countdown) for n, args, countdown in self.messages if n == name]
+    def take(self, name: str) -> list[tuple[Any, ...]]:
+        taken = [args for n, args in self.messages if n == name]
         self.messages = [m for m in self.messages if m[0] != name]
         return taken
 
@@ -54,15 +56,11 @@ def sent(monkeypatch: pytest.MonkeyPatch, settings) -> Sent:  # type: ignore[no-
 
 
 def tell(rid: int, generation: int, sent: Sent) -> None:
-    """Evaluate and tell one generation; recordings due now (no countdown) are made at once,
-    deferred ones stay in `sent`."""
+    """Evaluate and tell one generation; the recordings it asks for are made at once."""
     assert runner.evaluate(rid, generation, [0, 1, 2, 3]) == 4
     runner.tell_generation(rid, generation)
-    for args, countdown in sent.take(RECORD):
-        if countdown:
-            sent.messages.append((RECORD, args, countdown))
-        else:
-            runner.record_best(*args)
+    for args in sent.take(RECORD):
+        runner.record_best(*args)
 
 
 def recorded(client, users, rid: int) -> list[int]:  # type: ignore[no-untyped-def]
@@ -70,7 +68,7 @@ def recorded(client, users, rid: int) -> list[int]:  # type: ignore[no-untyped-d
     return sorted(r["generation"] for r in items)
 
 
-def test_an_improvement_inside_the_window_is_recorded_at_its_end(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+def test_an_improvement_inside_the_window_is_recorded_after_it(client, users, db, sent) -> None:  # type: ignore[no-untyped-def]
     rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
     assert runner.start_run(rid) == "started"
     for generation in range(6):
@@ -78,17 +76,34 @@ def test_an_improvement_inside_the_window_is_recorded_at_its_end(client, users, 
     run = client.get(f"/api/runs/{rid}", headers=users.ana).json()
     best = run["best_generation"]
     assert run["state"] == "RUNNING" and best > 0, run  # improved after the first recording
-    assert recorded(client, users, rid) == [0]  # the window is not over: nothing recorded yet
-    deferred = sent.take(RECORD)
-    assert deferred, "the improvement inside the window was dropped"
-    assert all(countdown and 3000 < countdown <= 3600 for _, countdown in deferred), deferred
-    for args, _ in deferred:  # the window ends: the deferred recordings run
-        runner.record_best(*args)
-    # the latest best is recorded, once, whichever improvement each message was sent for
+    assert recorded(client, users, rid) == [0]  # inside the window: not recorded yet
+    with db.write() as session:  # the window ends
+        session.execute(
+            update(Recording)
+            .where(Recording.run_id == rid)
+            .values(created_at=utcnow() - dt.timedelta(seconds=3601))
+        )
+    tell(rid, 6, sent)
+    after = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    assert after["best_generation"] == best  # generation 6 did not improve: no new best
+    # the next generation told records the improvement the window held back
     assert recorded(client, users, rid) == [0, best]
     latest = client.get(f"/api/runs/{rid}/recordings/latest", headers=users.ana).json()
     assert latest["generation"] == best
     assert latest["cost"] == pytest.approx(run["best_cost"])
+
+
+def test_the_recording_step_records_the_latest_best(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+    rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    for generation in range(6):
+        tell(rid, generation, sent)
+    best = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_generation"]
+    assert best > 1
+    # a message sent for an older improvement records the run's best at the time it runs
+    assert runner.record_best(rid, 1) == f"recorded {best}"
+    assert recorded(client, users, rid) == [0, best]
+    assert runner.record_best(rid, 1) == "nothing to do"
 
 
 def test_the_final_best_is_recorded_before_the_terminal_event(client, users, sent) -> None:  # type: ignore[no-untyped-def]
@@ -112,7 +127,7 @@ def test_the_final_best_is_recorded_before_the_terminal_event(client, users, sen
     # the best metrics carry the recording's human-likeness figures
     assert "human" in run["best_metrics"]
     # recorded by the step that completed the run: nothing left for a later task
-    assert [args for args, _ in sent.take(RECORD) if args[1] == run["best_generation"]] == []
+    assert [args for args in sent.take(RECORD) if args[1] == run["best_generation"]] == []
 
 
 def test_a_cancelled_run_records_its_best(client, users, sent) -> None:  # type: ignore[no-untyped-def]
@@ -120,16 +135,26 @@ def test_a_cancelled_run_records_its_best(client, users, sent) -> None:  # type:
     assert runner.start_run(rid) == "started"
     for generation in range(6):
         tell(rid, generation, sent)
-    sent.take(RECORD)  # the deferred recordings are lost (say, the worker holding them died)
     best = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_generation"]
-    assert best > 0 and recorded(client, users, rid) == [0]
+    assert best > 0 and recorded(client, users, rid) == [0]  # held back by the window
     res = client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
     assert res.status_code == 200 and res.json()["state"] == "CANCELLED"
     messages = sent.take(RECORD)
-    assert [args for args, _ in messages] == [(rid, best)]
-    for args, _ in messages:
+    assert messages == [(rid, best)]
+    for args in messages:
         runner.record_best(*args)
     assert recorded(client, users, rid) == [0, best]
+
+
+def test_a_paused_run_records_its_best(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+    rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    for generation in range(6):
+        tell(rid, generation, sent)
+    best = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_generation"]
+    assert best > 0 and recorded(client, users, rid) == [0]
+    assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).json()["state"] == "PAUSED"
+    assert sent.take(RECORD) == [(rid, best)]
 
 
 def test_a_failed_run_records_its_best_before_the_terminal_event(client, users, db, sent) -> None:  # type: ignore[no-untyped-def]
@@ -141,7 +166,6 @@ def test_a_failed_run_records_its_best_before_the_terminal_event(client, users, 
     assert runner.start_run(rid) == "started"
     for generation in range(6):
         tell(rid, generation, sent)
-    sent.take(RECORD)
     best = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_generation"]
     assert best > 0 and recorded(client, users, rid) == [0]
     with db.write() as session:  # generation 6 can be neither evaluated nor asked again
