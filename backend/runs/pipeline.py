@@ -13,7 +13,11 @@ is unique. The join of a generation is a query (`missing`), not a counter. The c
 the optimizer's state only; the generations' history is the `generations` table.
 
 The recording policy is here too (`recording_due`): the best gait is re-simulated with
-recording on when it improved, at most every `record_every_s` seconds, and always at the end.
+recording on when it improved, at most every `record_every_s` seconds (an improvement inside
+that window is deferred to the first generation told after it, never dropped), and always at
+the end: a completed run's
+final best is stored with the generation that ends it, before its terminal state event
+(`persist_generation`'s `final_recording`).
 """
 
 from __future__ import annotations
@@ -235,12 +239,17 @@ def persist_generation(
     blob: bytes,
     stop_reason: str | None,
     next_population: Sequence[tuple[list[float], dict[str, float]]] | None,
+    final_recording: dict[str, Any] | None = None,
+    recordings_kept: int = 3,
 ) -> dict[str, Any]:
     """Write a told generation, its checkpoint, the run's progress and the next population.
 
     `improved`: whether the run's best improved in this generation (the optimizer's record
-    says). Returns what happened: `improved`, `completed`, `dispatched` (the next
-    generation's candidates were stored).
+    says). `final_recording` ({generation, cost, document}), when the run ends here: the
+    recording of its best gait, stored after the generation's event and before the terminal
+    state event, so that a stream (which ends with that event) delivers it. Returns what
+    happened: `improved`, `completed`, `dispatched` (the next generation's candidates were
+    stored), `recorded` (the final recording was stored by this call).
     """
     now = utcnow()
     row = Generation(
@@ -264,8 +273,20 @@ def persist_generation(
     session.flush()
     payload = generation_event(run, row)
     append_event(session, run.id, "generation", payload)
-    outcome = {"improved": improved, "completed": False, "dispatched": False}
+    outcome = {"improved": improved, "completed": False, "dispatched": False, "recorded": False}
     if stop_reason is not None:
+        if final_recording is not None and not has_recording(
+            session, run.id, int(final_recording["generation"])
+        ):
+            store_recording(
+                session,
+                run.id,
+                int(final_recording["generation"]),
+                float(final_recording["cost"]),
+                final_recording["document"],
+                recordings_kept,
+            )
+            outcome["recorded"] = True
         transition(session, run, Action.COMPLETE, stop_reason=stop_reason)
         outcome["completed"] = True
     elif run.state == RunState.RUNNING.value and next_population is not None:
@@ -273,9 +294,29 @@ def persist_generation(
     return outcome
 
 
-def fail(session: Session, run_id: int, error: str) -> None:
+def fail(
+    session: Session,
+    run_id: int,
+    error: str,
+    *,
+    final_recording: dict[str, Any] | None = None,
+    recordings_kept: int = 3,
+) -> None:
+    """The run FAILED; with `final_recording` (as `persist_generation` takes it), its best
+    gait's recording is stored first, before the terminal state event."""
     run = lock_run(session, run_id)
     if run is not None and run.state in {RunState.QUEUED.value, *EVALUATING}:
+        if final_recording is not None and not has_recording(
+            session, run_id, int(final_recording["generation"])
+        ):
+            store_recording(
+                session,
+                run_id,
+                int(final_recording["generation"]),
+                float(final_recording["cost"]),
+                final_recording["document"],
+                recordings_kept,
+            )
         transition(session, run, Action.FAIL, error=error)
 
 
@@ -373,11 +414,15 @@ def recording_due(
 ) -> int | None:
     """The generation whose best gait to record after `persist_generation`'s `outcome`, or None.
 
-    A recording is one more rollout (the evaluations keep no trajectories), so the best gait is
-    recorded when it improved, at most every `every_s` seconds, and always when the run ends.
+    A recording is one more rollout (the evaluations keep no trajectories), so while a run goes
+    its best gait is recorded at most every `every_s` seconds. An improvement inside that
+    window is not dropped but deferred: every told generation looks again, so the first one
+    told after the window's end records the run's best (the latest improvement). No message
+    waits in the broker for the window to end; one that is lost is sent again by the next
+    generation. A completed run's final best is recorded by the step that completes it
+    (`persist_generation`'s `final_recording`); what is left here is a final best that step
+    could not record.
     """
-    if not (outcome["improved"] or outcome["completed"]):
-        return None
     generation = run.best_generation
     if generation is None or has_recording(session, run.id, generation):
         return None
@@ -387,6 +432,28 @@ def recording_due(
     if last is None or now - last >= dt.timedelta(seconds=every_s):
         return generation
     return None
+
+
+def unrecorded_best(session: Session, run_id: int) -> int | None:
+    """The run's best generation when it has no recording yet, else None."""
+    generation = session.scalar(select(Run.best_generation).where(Run.id == run_id))
+    if generation is None or has_recording(session, run_id, generation):
+        return None
+    return int(generation)
+
+
+def best_of_run(
+    session: Session, run_id: int, *, unrecorded: bool = False
+) -> tuple[int, dict[str, float]] | None:
+    """The run's best generation so far and its best candidate's values, or None (no
+    generation told yet; with `unrecorded`, also when that best is recorded already)."""
+    generation = session.scalar(select(Run.best_generation).where(Run.id == run_id))
+    if generation is None or (unrecorded and has_recording(session, run_id, generation)):
+        return None
+    best = best_candidate(session, run_id, generation)
+    if best is None:
+        return None
+    return int(generation), dict(best.values)
 
 
 def best_candidate(session: Session, run_id: int, generation: int) -> Candidate | None:

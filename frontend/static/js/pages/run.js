@@ -111,10 +111,17 @@ export async function runPage(main, { runId, shareToken }) {
       const lastIndex = await loadHistory();
       if (stream && lastIndex > stream.lastIndex) stream.lastIndex = lastIndex;
     } else {
-      await optimization.extend(batch, gens, run.generation);
+      await optimization.extend(batch, gens, run.generation, !fmt.TERMINAL.has(run.state));
     }
     header.update();
     if (!recording) showSummary();
+    else if (bestGen && bestGen.index > recording.generation) renderRecordingNotes();
+  }
+
+  /** The summary and the replay's note, when the best moved on from the recording shown. */
+  function renderRecordingNotes() {
+    showSummary();
+    replay.note(recording, bestGen);
   }
 
   function openStream() {
@@ -131,6 +138,7 @@ export async function runPage(main, { runId, shareToken }) {
       },
       onState: async (data) => {
         run.state = String(data.state).toLowerCase();
+        if (fmt.TERMINAL.has(run.state)) optimization.ended(gens.length ? gens[gens.length - 1].index + 1 : 0);
         if (data.stop_reason) run.stopReason = data.stop_reason;
         if (data.error) run.error = data.error;
         run.allowedActions = []; // until the API says what the new state allows
@@ -168,8 +176,8 @@ export async function runPage(main, { runId, shareToken }) {
     await renderRecording();
   }
 
-  // The best's last recording is made when the run ends, after the stream has closed: look for
-  // it a few times.
+  // A completed run's last recording comes before its terminal event; a cancelled run's best
+  // is recorded after it, once the stream has closed: look for it a few times.
   async function awaitFinalRecording() {
     for (let attempt = 0; attempt < 10 && !disposed; attempt += 1) {
       if (recording && run.bestGeneration !== null && recording.generation >= run.bestGeneration) return;
@@ -190,7 +198,7 @@ export async function runPage(main, { runId, shareToken }) {
     await gait.show(run, recording, apiBands);
     await muscles.show(recording);
     showSummary();
-    replay.show(recording, modelXml);
+    replay.show(recording, modelXml, bestGen);
   }
 
   // ---- start -------------------------------------------------------------------------------
