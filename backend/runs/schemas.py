@@ -308,6 +308,16 @@ class RecordingList(BaseModel):
     items: list[RecordingSummary]
 
 
+def progress_of(run: Any, done: int) -> Progress:
+    """A run's progress once `done` generations are told."""
+    return Progress(
+        generation=done,
+        max_generations=run.max_generations,
+        fraction=min(1.0, done / run.max_generations) if run.max_generations else 0.0,
+        evaluations=run.evaluations,
+    )
+
+
 def generation_out(g: Any) -> GenerationOut:
     """A told generation (a `Generation` row, or anything with its attributes) as the API lists
     it."""
@@ -322,11 +332,6 @@ def generation_event(run: Any, row: Any) -> dict[str, Any]:
     return GenerationEvent(
         run_id=run.id,
         generation=generation_out(row),
-        progress=Progress(
-            generation=done,
-            max_generations=run.max_generations,
-            fraction=min(1.0, done / run.max_generations) if run.max_generations else 0.0,
-            evaluations=run.evaluations,
-        ),
+        progress=progress_of(run, done),
         best_cost=row.run_best_cost,
     ).model_dump(mode="json")

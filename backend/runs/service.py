@@ -26,6 +26,7 @@ from backend.runs.schemas import (  # noqa: F401  (generation_out/_event: re-exp
     RunOut,
     generation_event,
     generation_out,
+    progress_of,
 )
 from backend.runs.state import Action, RunState, TransitionError, transition, user_actions
 from backend.tasknames import ADVANCE as ADVANCE_RUN
@@ -66,12 +67,7 @@ def run_out(run: Run, user: User | None = None) -> RunOut:
         started_at=run.started_at,
         finished_at=run.finished_at,
         updated_at=run.updated_at,
-        progress=Progress(
-            generation=done,
-            max_generations=run.max_generations,
-            fraction=min(1.0, done / run.max_generations) if run.max_generations else 0.0,
-            evaluations=run.evaluations,
-        ),
+        progress=progress_of(run, done),
         best_cost=run.best_cost,
         best_generation=run.best_generation,
         best_metrics=run.best_metrics,

@@ -173,3 +173,9 @@ def test_muscle_rate_sums_all_four_terms():
 def test_basal_rate():
     # 1.51 W/kg × 72 kg
     assert me.basal_rate(72.0) == pytest.approx(108.72, rel=REL)
+
+
+def test_servo_work_is_charged_at_a_muscles_efficiency():
+    # model 2 (docs/model.md): a servo's positive work costs it / 0.25, the efficiency of muscle
+    # doing positive work (Margaria 1968); the loop reads this constant
+    assert me.SERVO_WORK_EFFICIENCY == 0.25
