@@ -158,6 +158,7 @@ def plot_grf(gait_cycle: Mapping[str, Any], bands: Bands | None, path: Path, tit
 def plot_moments(gait_cycle: Mapping[str, Any], path: Path, title: str) -> Path:
     """Net hip, knee and ankle moments over the gait cycle (N·m/kg, extension +)."""
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), sharex=True)
+    plotted = False
     for ax, (signal, label) in zip(
         axes,
         (
@@ -167,11 +168,21 @@ def plot_moments(gait_cycle: Mapping[str, Any], path: Path, title: str) -> Path:
         ),
         strict=True,
     ):
-        _plot_sides(ax, gait_cycle, signal)
+        plotted = _plot_sides(ax, gait_cycle, signal) or plotted
         ax.axhline(0.0, color="0.7", lw=0.8)
         ax.set_title(label, fontsize=10)
         ax.set_xlabel("gait cycle [%]")
-    axes[0].legend(fontsize=8, loc="best")
+    if plotted:
+        axes[0].legend(fontsize=8, loc="best")
+    else:  # a recording from before the moments were recorded
+        axes[1].text(
+            0.5,
+            0.5,
+            "no joint moments in this recording",
+            ha="center",
+            va="center",
+            transform=axes[1].transAxes,
+        )
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
