@@ -22,6 +22,7 @@ import numpy as np
 
 from worker.optimize.library import (
     ControllerError,
+    controller_path,
     list_controllers,
     load_controller,
     validate_controller,
@@ -196,10 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     HUMAN_STRICT[0] = args.human
-    paths = [
-        Path(c) if c.endswith(".json") else Path("data/controllers") / f"{c}.json"
-        for c in args.controllers
-    ] or list_controllers()
+    paths = [controller_path(c) for c in args.controllers] or list_controllers()
     if not paths:
         print("no controllers in data/controllers/")
         return 1

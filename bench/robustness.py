@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from worker.optimize.library import list_controllers, load_controller
+from worker.optimize.library import controller_path, list_controllers, load_controller
 
 PUSH_TIMES = tuple(float(t) for t in np.round(np.linspace(6.0, 6.9, 6), 3))
 PUSH_DURATION = 0.1  # s
@@ -132,10 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--markdown", action="store_true", help="print the table in Markdown")
     args = parser.parse_args(argv)
-    paths = [
-        Path(c) if c.endswith(".json") else Path("data/controllers") / f"{c}.json"
-        for c in args.controllers
-    ] or list_controllers()
+    paths = [controller_path(c) for c in args.controllers] or list_controllers()
     if not paths:
         print("no controllers in data/controllers/")
         return 1

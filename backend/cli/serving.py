@@ -182,8 +182,9 @@ def _settings(args: argparse.Namespace) -> Any:
     return base.model_copy(update={"host": args.host or base.host, "port": args.port or base.port})
 
 
-def cmd_api(args: argparse.Namespace) -> int:
-    settings = _settings(args)
+def _refused_bind(settings: Any) -> int | None:
+    """The exit status when the API may not or cannot bind its address, after saying why in
+    one line; None when it can."""
     try:
         settings.check_bind()
     except ValueError as exc:
@@ -191,6 +192,14 @@ def cmd_api(args: argparse.Namespace) -> int:
     problem = port_problem(settings.host, settings.port)
     if problem:
         return fail(f"{problem}: choose another with --port or GAITLAB_PORT", 1)
+    return None
+
+
+def cmd_api(args: argparse.Namespace) -> int:
+    settings = _settings(args)
+    refused = _refused_bind(settings)
+    if refused is not None:
+        return refused
     make_server(settings, settings.host, settings.port).run()
     return 0
 
@@ -220,13 +229,9 @@ def cmd_up(args: argparse.Namespace) -> int:
     from backend.db import upgrade
 
     settings = _settings(args)
-    try:
-        settings.check_bind()
-    except ValueError as exc:
-        return fail(str(exc))
-    problem = port_problem(settings.host, settings.port)
-    if problem:  # before anything is printed or started
-        return fail(f"{problem}: choose another with --port or GAITLAB_PORT", 1)
+    refused = _refused_bind(settings)  # before anything is printed or started
+    if refused is not None:
+        return refused
     upgrade(str(settings.database_url))
     token = local_admin(settings)
     env = dict(os.environ)

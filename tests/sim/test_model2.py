@@ -50,10 +50,10 @@ def test_capped_thigh_target_feeds_back_the_speed_error():
     space = param_space(SimConfig())
     par = space.vector(space.initial)
     # (π − 2.8) + 0.5 × 0.1 + 0.2 × (1.35 − 1.25) = 0.3415927 + 0.05 + 0.02
-    assert servos.thigh_target_capped(par, 0.1, 1.35, 1.25) == pytest.approx(math.pi - 2.8 + 0.07)
+    assert servos.thigh_target(2, par, 0.1, 1.35, 1.25) == pytest.approx(math.pi - 2.8 + 0.07)
     # far ahead and fast: capped at 0.6 rad; far behind: at −0.35 rad
-    assert servos.thigh_target_capped(par, 2.0, 3.0, 1.25) == servos.THIGH_TARGET_MAX
-    assert servos.thigh_target_capped(par, -3.0, 0.0, 1.25) == servos.THIGH_TARGET_MIN
+    assert servos.thigh_target(2, par, 2.0, 3.0, 1.25) == servos.THIGH_TARGET_MAX
+    assert servos.thigh_target(2, par, -3.0, 0.0, 1.25) == servos.THIGH_TARGET_MIN
 
 
 def test_servo_counts_its_positive_power_and_its_whole_torque():

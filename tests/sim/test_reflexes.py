@@ -108,7 +108,7 @@ def test_stance_preparation_servos_hip_and_knee_with_muscles():
 
 def test_simbicon_thigh_target():
     # θ_d0 + c_d d + c_v v = (π − 2.8) + 0.5 × 0.1 + 0.2 × 1.25
-    assert servos.thigh_target(PAR, 0.1, 1.25) == pytest.approx(np.pi - 2.8 + 0.05 + 0.25)
+    assert servos.thigh_target(1, PAR, 0.1, 1.25, 1.25) == pytest.approx(np.pi - 2.8 + 0.05 + 0.25)
 
 
 def _next(st, **kw):

@@ -190,7 +190,27 @@ def plot_moments(gait_cycle: Mapping[str, Any], path: Path, title: str) -> Path:
     return path
 
 
-def human_table(human: Mapping[str, Any], gait: str, target_speed: float) -> str:
+def _bounds(controller: Controller) -> tuple[list[str], list[str]] | None:
+    """(free parameters on a bound, terms turned off) of a controller's values."""
+    from worker.sim import param_space
+    from worker.sim.humanlike import gains_on_bounds
+
+    try:
+        space = param_space(controller.config())
+        return (
+            gains_on_bounds(controller.values, space),
+            gains_on_bounds(controller.values, space, floors=True),
+        )
+    except Exception:  # values that do not fit their space: nothing to say about bounds
+        return None
+
+
+def human_table(
+    human: Mapping[str, Any],
+    gait: str,
+    target_speed: float,
+    bounds: tuple[list[str], list[str]] | None = None,
+) -> str:
     """Markdown: the human-likeness figures and the human-like criteria."""
     from worker.sim.humanlike import criteria
 
@@ -202,6 +222,17 @@ def human_table(human: Mapping[str, Any], gait: str, target_speed: float) -> str
     ]
     for text, passed in criteria(human, gait, target_speed):
         lines.append(f"| {text} | {'PASS' if passed else 'FAIL'} |")
+    if bounds is not None:
+        on, off = bounds
+        lines.append(
+            f"| free parameters on a bound: {', '.join(on) or 'none'}"
+            + (
+                f" (terms turned off, at 0 or the excitation minimum: {', '.join(off)})"
+                if off
+                else ""
+            )
+            + f" | {'PASS' if not on else 'FAIL'} |"
+        )
     peaks = human.get("peak_moments_nm_kg") or {}
     if peaks:
         lines += [
@@ -407,7 +438,7 @@ def write_report(
         "",
         "## Human-likeness",
         "",
-        human_table(human, gait, float(getattr(config, "target_speed", 0.0)))
+        human_table(human, gait, float(getattr(config, "target_speed", 0.0)), _bounds(controller))
         if human
         else "No human-likeness figures (the recording lacks them).",
         "",

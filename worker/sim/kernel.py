@@ -62,7 +62,8 @@ from .layout import (  # noqa: F401  (re-exported: the rollout reads the layout 
     TOE,
     joint_names,
 )
-from .metabolics import SERVO_WORK_EFFICIENCY, muscle_rate, muscle_rate_delivered
+from .metabolics import SERVO_WORK_EFFICIENCY
+from .metabolics import rate as metabolic_rate
 from .objective import (  # noqa: F401  (re-exported)
     A_ACT2,
     A_FALL,
@@ -71,7 +72,6 @@ from .objective import (  # noqa: F401  (re-exported)
     A_HEADV,
     A_METAB,
     A_NEVAL,
-    A_SERVO_W,
     A_TAU2,
     A_TORSO,
     A_VEL,
@@ -458,7 +458,11 @@ def run_steps(
                 buf_sig[SIG_LOAD_L, r_hip],
                 buf_sig[SIG_LOAD_R, r_hip],
             )
-            ox = xpos[bid[B_FOOT_L + o], 0] * ch + xpos[bid[B_FOOT_L + o], 1] * sh
+            # the placement target, for a leg preparing to land
+            target = 0.0
+            if leg[s] == STANCE_PREP:
+                ox = xpos[bid[B_FOOT_L + o], 0] * ch + xpos[bid[B_FOOT_L + o], 1] * sh
+                target = servos.thigh_target(model, par, com_along - ox, v_along, F[F_TARGET_V])
             rx.stimulate(
                 u,
                 leg[s],
@@ -473,11 +477,7 @@ def run_steps(
                 pitch_d,
                 buf_sig[SIG_THIGH_L + 2 * s, r_hip],
                 buf_sig[SIG_DTHIGH_L + 2 * s, r_hip],
-                servos.thigh_target(par, comx * ch + comy * sh - ox, v_along)
-                if model < 2
-                else servos.thigh_target_capped(
-                    par, comx * ch + comy * sh - ox, v_along, F[F_TARGET_V]
-                ),
+                target,
             )
             if motor_noisy:
                 for i in range(nm):
@@ -512,21 +512,17 @@ def run_steps(
                 fse, fc = mu.mtu_forces(new_l, lmtu, act[k], f0, lopt, lsl, v)
                 fmtu[k] = fse
                 fce[k] = fc
-                if model < 2:
-                    metab[k] = muscle_rate(
-                        exc[k], act[k], new_l / lopt, fc, v, mp[k, mu.P_MASS], mp[k, mu.P_LAMBDA]
-                    )
-                else:
-                    metab[k] = muscle_rate_delivered(
-                        exc[k],
-                        act[k],
-                        new_l / lopt,
-                        fc,
-                        v,
-                        mp[k, mu.P_MASS],
-                        mp[k, mu.P_LAMBDA],
-                        mp[k, mu.P_RHO],
-                    )
+                metab[k] = metabolic_rate(
+                    model,
+                    exc[k],
+                    act[k],
+                    new_l / lopt,
+                    fc,
+                    v,
+                    mp[k, mu.P_MASS],
+                    mp[k, mu.P_LAMBDA],
+                    mp[k, mu.P_RHO],
+                )
                 buf_f[k, w] = fse / f0
                 buf_l[k, w] = new_l / lopt
                 if sensor_noisy:
@@ -591,7 +587,6 @@ def run_steps(
             # the servos stand for muscles the model lacks: their positive work at a muscle's
             # efficiency
             e += pw[0] / SERVO_WORK_EFFICIENCY
-        A[A_SERVO_W] += pw[0] * dt
         A[A_METAB] += e * dt
         A[A_ACT2] += a2 * dt
         A[A_TAU2] += tau2 * dt

@@ -95,5 +95,14 @@ def muscle_rate_delivered(u, a, l_ce_norm, f_ce, v_ce, mass, lam, rho):
     )
 
 
+@njit(cache=True)
+def rate(model, u, a, l_ce_norm, f_ce, v_ce, mass, lam, rho):
+    """The rate of the given model revision: model 1 charges the fibre's work, model 2 the
+    joint's (`muscle_rate_delivered`)."""
+    if model < 2:
+        return muscle_rate(u, a, l_ce_norm, f_ce, v_ce, mass, lam)
+    return muscle_rate_delivered(u, a, l_ce_norm, f_ce, v_ce, mass, lam, rho)
+
+
 def basal_rate(body_mass: float) -> float:
     return BASAL_W_PER_KG * body_mass

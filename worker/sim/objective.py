@@ -29,8 +29,7 @@ from numba import njit
     A_TORSO,
     A_FOOT,
     A_NEVAL,
-    A_SERVO_W,  # the PD servos' positive work (J)
-) = range(11)
+) = range(10)
 N_A = 12
 
 EVAL_INTERVAL_S = 0.01  # supplement §4: every 20 physics steps of 0.5 ms

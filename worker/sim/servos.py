@@ -46,18 +46,15 @@ THIGH_TARGET_MAX = 0.6
 
 
 @njit(cache=True)
-def thigh_target(par, d_off, v_along):
-    """SIMBICON's swing-thigh target θ_d = θ_d0 + c_d d + c_v v (rad from vertical, + forward):
-    d the COM's offset ahead of the stance ankle, v the COM's velocity along the heading."""
-    return par[P.hip_target_sp] + par[P.c_d_sp] * d_off + par[P.c_v_sp] * v_along
+def thigh_target(model, par, d_off, v_along, target_speed):
+    """SIMBICON's swing-thigh target (rad from vertical, + forward): d_off the COM's offset ahead
+    of the stance ankle, v_along the COM's velocity along the heading.
 
-
-@njit(cache=True)
-def thigh_target_capped(par, d_off, v_along, target_speed):
-    """Model 2: θ_d = θ_d0 + c_d d + c_v (v − ṽ), within [THIGH_TARGET_MIN, THIGH_TARGET_MAX].
-
-    Fed back on the speed error, c_v is a balance gain (a step longer when too fast) rather than
-    an offset that grows with the speed itself."""
+    Model 1: θ_d = θ_d0 + c_d d + c_v v. Model 2: θ_d = θ_d0 + c_d d + c_v (v − ṽ) within
+    [THIGH_TARGET_MIN, THIGH_TARGET_MAX]: fed back on the speed error, c_v is a balance gain (a
+    step longer when too fast) rather than an offset that grows with the speed itself."""
+    if model < 2:
+        return par[P.hip_target_sp] + par[P.c_d_sp] * d_off + par[P.c_v_sp] * v_along
     x = par[P.hip_target_sp] + par[P.c_d_sp] * d_off + par[P.c_v_sp] * (v_along - target_speed)
     return min(max(x, THIGH_TARGET_MIN), THIGH_TARGET_MAX)
 
@@ -65,11 +62,13 @@ def thigh_target_capped(par, d_off, v_along, target_speed):
 @njit(cache=True)
 def _counted(tq, kd, dq, full, pw):
     """The torque counted in the torque effort; adds the servo's positive power to pw[0]."""
+    if not full:  # model 1: the proportional part only, and no servo work charged
+        return tq
     whole = tq - kd * dq
     p = whole * dq
     if p > 0.0:
         pw[0] += p
-    return whole if full else tq
+    return whole
 
 
 @njit(cache=True)
@@ -152,35 +151,29 @@ def hip_frontal_and_heading(
     a_inv = qadr[base + ANKLE_INV]
     d_inv = dadr[base + ANKLE_INV]
     if stance_side:
-        # explicit on the pelvis' world roll; the joint's damping (implicit) damps it
+        # the adduction levels the pelvis (explicit on its world roll; the joint's implicit
+        # damping damps it), the rotation turns it toward the heading
         tq = -sgn * par[P.kp_hip_adduction_stance] * p_roll
-        qfrc[d_add] += tq
-        damping[d_add] = par[P.kd_hip_adduction_stance]
         tr = -sgn * par[P.a_hip] * par[P.kp_hip_rotation_stance] * p_yaw
-        qfrc[d_rot] += tr
-        damping[d_rot] = par[P.kd_hip_rotation_stance]
         ti = -par[P.kp_ankle_inversion_stance] * qpos[a_inv]
-        qfrc[d_inv] += ti
-        damping[d_inv] = par[P.kd_ankle_inversion_stance]
         kd_add = par[P.kd_hip_adduction_stance]
         kd_rot = par[P.kd_hip_rotation_stance]
         kd_inv = par[P.kd_ankle_inversion_stance]
     else:
         alpha_d = par[P.c_d_cor] * d_lat + par[P.c_v_cor] * v_across
-        target = sgn * (p_roll - alpha_d)
-        tq = par[P.kp_hip_adduction_swing] * (target - qpos[a_add])
-        qfrc[d_add] += tq
-        damping[d_add] = par[P.kd_hip_adduction_swing]
-        target_r = sgn * p_yaw  # the swing foot points along the heading
-        tr = par[P.kp_hip_rotation_swing] * (target_r - qpos[a_rot])
-        qfrc[d_rot] += tr
-        damping[d_rot] = par[P.kd_hip_rotation_swing]
+        tq = par[P.kp_hip_adduction_swing] * (sgn * (p_roll - alpha_d) - qpos[a_add])
+        # the swing foot points along the heading
+        tr = par[P.kp_hip_rotation_swing] * (sgn * p_yaw - qpos[a_rot])
         ti = -par[P.kp_ankle_inversion_swing] * qpos[a_inv]
-        qfrc[d_inv] += ti
-        damping[d_inv] = par[P.kd_ankle_inversion_swing]
         kd_add = par[P.kd_hip_adduction_swing]
         kd_rot = par[P.kd_hip_rotation_swing]
         kd_inv = par[P.kd_ankle_inversion_swing]
+    qfrc[d_add] += tq
+    qfrc[d_rot] += tr
+    qfrc[d_inv] += ti
+    damping[d_add] = kd_add
+    damping[d_rot] = kd_rot
+    damping[d_inv] = kd_inv
     ca = _counted(tq, kd_add, qvel[d_add], full, pw)
     cr = _counted(tr, kd_rot, qvel[d_rot], full, pw)
     ci = _counted(ti, kd_inv, qvel[d_inv], full, pw)
