@@ -214,13 +214,22 @@ def human_table(
     """Markdown: the human-likeness figures and the human-like criteria."""
     from worker.sim.humanlike import criteria
 
+    checks = criteria(human, gait, target_speed)
+    failing = [text.split(" (")[0] for text, passed in checks if not passed]
+    verdict = (
+        "human-like by every criterion"
+        if not failing
+        else "not human-like yet; failing: " + "; ".join(failing)
+    )
     lines = [
-        f"Human-likeness score: **{human.get('score', 0):.0f}/100** (docs/model.md).",
+        f"Human-likeness score: **{human.get('score', 0):.0f}/100** (docs/model.md). "
+        f"{len(checks) - len(failing)} of {len(checks)} criteria pass against the human figures "
+        f"(Bovi et al. 2011 bands, BENCHMARKS.md): {verdict}.",
         "",
         "| criterion | result |",
         "|---|---|",
     ]
-    for text, passed in criteria(human, gait, target_speed):
+    for text, passed in checks:
         lines.append(f"| {text} | {'PASS' if passed else 'FAIL'} |")
     if bounds is not None:
         on, off = bounds
