@@ -21,6 +21,8 @@ class RunState(enum.StrEnum):
     QUEUED = "QUEUED"
     RUNNING = "RUNNING"
     PAUSED = "PAUSED"
+    # cancelled by its user, its best gait being recorded; CANCELLED once that is stored
+    CANCELLING = "CANCELLING"
     COMPLETED = "COMPLETED"
     CANCELLED = "CANCELLED"
     FAILED = "FAILED"

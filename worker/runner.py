@@ -7,7 +7,8 @@
                                    and population g+1 stored in one transaction; the next
                                    evaluations dispatched; the best recorded when it is due
     advance(run)                   re-drive a run from what the database holds (resume, watchdog)
-    record_best(run, g)            the best gait re-simulated with recording on
+    record_best(run, g)            the best gait re-simulated with recording on (a CANCELLING
+                                   run becomes CANCELLED with it)
     watchdog_pass()                re-drive the runs that made no progress for a while
 
 The database side (every query, the recording policy) is backend.runs.pipeline; the reading of
@@ -257,17 +258,29 @@ def tell_generation(run_id: int, generation: int) -> str:
 
 
 def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
-    """Re-drive a run from the database: prepare, evaluate or tell whatever is due."""
+    """Re-drive a run from the database: prepare, evaluate or tell whatever is due, or end a
+    cancel whose recording was lost."""
     with db().read() as session:
         run = session.get(Run, run_id)
         if run is None:
             return "no such run"
         if run.state == RunState.QUEUED.value:
             return _sent(queue().send(tasknames.START_RUN, run_id), "start")
-        if run.state != RunState.RUNNING.value:
+        cancelling = run.state == RunState.CANCELLING.value
+        best_generation = run.best_generation
+        if not cancelling and run.state != RunState.RUNNING.value:
             return f"run is {run.state}"
-        if not pipeline.has_started(session, run_id):
+        if not cancelling and not pipeline.has_started(session, run_id):
             return _sent(queue().send(tasknames.START_RUN, run_id), "start")
+    if cancelling:
+        # the recording that ends the cancel was lost, or its worker died: ask for it again
+        if best_generation is None:
+            return finish_cancel(run_id, None)
+        return _sent(queue().send(tasknames.RECORD, run_id, best_generation), "record")
+    with db().read() as session:
+        run = session.get(Run, run_id)
+        if run is None or run.state != RunState.RUNNING.value:
+            return "not running"
         generation = run.generation
         run_config = dict(run.config)
         prepared = pipeline.has_candidates(session, run_id, generation)
@@ -334,22 +347,30 @@ def recording_of(
 
 def record_best(run_id: int, generation: int) -> str:
     """Record the run's best gait: the best of `generation`, or of a later generation if the
-    best improved since this was sent (a deferred recording records the latest improvement)."""
+    best improved since this was sent (a deferred recording records the latest improvement).
+    A CANCELLING run becomes CANCELLED in the transaction that stores it (and without it when
+    there is nothing to record or its rollout failed: a cancel always ends)."""
     with db().read() as session:
         run = session.get(Run, run_id)
         if run is None:
             return "nothing to do"
+        cancelling = run.state == RunState.CANCELLING.value
         if run.best_generation is not None and run.best_generation > generation:
             generation = run.best_generation
-        if pipeline.has_recording(session, run_id, generation):
-            return "nothing to do"
-        if pipeline.generation_row(session, run_id, generation) is None:
-            return "no such generation"
-        best = pipeline.best_candidate(session, run_id, generation)
-        if best is None:
-            return "no candidate"
-        run_config, values = dict(run.config), dict(best.values)
+        best = None
+        if not pipeline.has_recording(session, run_id, generation):
+            if pipeline.generation_row(session, run_id, generation) is None:
+                return finish_cancel(run_id, None) if cancelling else "no such generation"
+            best = pipeline.best_candidate(session, run_id, generation)
+            if best is None:
+                return finish_cancel(run_id, None) if cancelling else "no candidate"
+        run_config = dict(run.config)
+        values = dict(best.values) if best is not None else None
+    if values is None:
+        return finish_cancel(run_id, None) if cancelling else "nothing to do"
     recording = recording_of(run_id, run_config, generation, values)
+    if cancelling:
+        return finish_cancel(run_id, recording)
     if recording is None:
         return "failed"
     with db().write() as session:
@@ -366,9 +387,22 @@ def record_best(run_id: int, generation: int) -> str:
     return f"recorded {generation}"
 
 
+def finish_cancel(run_id: int, recording: dict[str, Any] | None) -> str:
+    """End a CANCELLING run's cancel, storing `recording` (its best gait) before the terminal
+    state event."""
+    with db().write() as session:
+        done = pipeline.finish_cancel(
+            session, run_id, final_recording=recording, recordings_kept=settings().recordings_kept
+        )
+    if not done:
+        return "not cancelling"
+    return f"cancelled, recorded {recording['generation']}" if recording else "cancelled"
+
+
 # ---------------------------------------------------------------------- the watchdog
 def watchdog_pass() -> list[tuple[int, str]]:
-    """Re-drive every QUEUED or RUNNING run that made no progress for `stale_after_s`.
+    """Re-drive every QUEUED, RUNNING or CANCELLING run that made no progress for
+    `stale_after_s`.
 
     A lost message (a worker killed before acknowledging it on a broker that does not
     redeliver, a Redis restart) leaves a generation with candidates nobody evaluates, or a

@@ -17,7 +17,8 @@ recording on when it improved, at most every `record_every_s` seconds (an improv
 that window is deferred to the first generation told after it, never dropped), and always at
 the end: a completed run's
 final best is stored with the generation that ends it, before its terminal state event
-(`persist_generation`'s `final_recording`).
+(`persist_generation`'s `final_recording`), a failed run's by `fail`, and a cancelled run's by
+`finish_cancel`, which ends its CANCELLING state in the transaction that stores it.
 """
 
 from __future__ import annotations
@@ -320,6 +321,34 @@ def fail(
         transition(session, run, Action.FAIL, error=error)
 
 
+def finish_cancel(
+    session: Session,
+    run_id: int,
+    *,
+    final_recording: dict[str, Any] | None = None,
+    recordings_kept: int = 3,
+) -> bool:
+    """A CANCELLING run becomes CANCELLED; with `final_recording` (as `persist_generation`
+    takes it), its best gait's recording is stored first, before the terminal state event.
+    False when the run is no longer CANCELLING (another worker ended the cancel)."""
+    run = lock_run(session, run_id)
+    if run is None or run.state != RunState.CANCELLING.value:
+        return False
+    if final_recording is not None and not has_recording(
+        session, run_id, int(final_recording["generation"])
+    ):
+        store_recording(
+            session,
+            run_id,
+            int(final_recording["generation"]),
+            float(final_recording["cost"]),
+            final_recording["document"],
+            recordings_kept,
+        )
+    transition(session, run, Action.FINISH_CANCEL)
+    return True
+
+
 def has_recording(session: Session, run_id: int, generation: int) -> bool:
     return (
         session.scalar(
@@ -360,7 +389,9 @@ def stale_runs(session: Session, threshold: dt.datetime) -> list[int]:
     return list(
         session.scalars(
             select(Run.id).where(
-                Run.state.in_([RunState.QUEUED.value, RunState.RUNNING.value]),
+                Run.state.in_(
+                    [RunState.QUEUED.value, RunState.RUNNING.value, RunState.CANCELLING.value]
+                ),
                 Run.progress_at < threshold,
                 (Run.watchdog_at.is_(None)) | (Run.watchdog_at < threshold),
             )

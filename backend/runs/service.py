@@ -307,11 +307,14 @@ class RunService:
             except TransitionError as exc:
                 raise conflict(str(exc)) from exc
             unrecorded = pipeline.unrecorded_best(session, run_id)
+            if run.state == RunState.CANCELLING.value and unrecorded is None:
+                # nothing to record: the cancel ends in the same transaction
+                transition(session, run, Action.FINISH_CANCEL)
         if action is Action.RESUME:
             self.queue.send(ADVANCE_RUN, run_id)
         if action in (Action.PAUSE, Action.CANCEL) and unrecorded is not None:
             # no generation will be told for a while (or ever) to record the latest best: a
-            # worker records it now (the API runs no simulation); a cancelled run's `recording`
-            # event therefore follows its terminal state event
+            # worker records it now (the API runs no simulation); a CANCELLING run becomes
+            # CANCELLED in the transaction that stores it, so its `recording` event comes first
             self.queue.send(RECORD, run_id, unrecorded)
         return self.get(run_id)

@@ -1,6 +1,11 @@
 """The run state machine: every change of a run's state goes through `transition`.
 
-    QUEUED → RUNNING ⇄ PAUSED → COMPLETED | CANCELLED | FAILED
+    QUEUED → RUNNING ⇄ PAUSED → COMPLETED | CANCELLING → CANCELLED | FAILED
+
+A run cancelled after a generation was told passes through CANCELLING: its best gait is
+recorded there (a worker re-simulates it; the API runs no simulation), and the recording is
+stored in the transaction that makes the run CANCELLED, so every event stream (which ends with
+the terminal state event) delivers it. With nothing to record, the API makes both steps at once.
 
 A transition is a compare-and-set on the stored state (`UPDATE … WHERE state = :old`), so
 concurrent writers (the API pausing, a worker completing) never overwrite each other: the loser
@@ -30,6 +35,7 @@ class Action(enum.StrEnum):
     COMPLETE = "complete"
     CANCEL = "cancel"
     FAIL = "fail"
+    FINISH_CANCEL = "finish_cancel"
 
 
 S, A = RunState, Action
@@ -40,13 +46,16 @@ TRANSITIONS: dict[tuple[RunState, Action], RunState] = {
     (S.QUEUED, A.FAIL): S.FAILED,
     (S.RUNNING, A.PAUSE): S.PAUSED,
     (S.RUNNING, A.COMPLETE): S.COMPLETED,
-    (S.RUNNING, A.CANCEL): S.CANCELLED,
+    (S.RUNNING, A.CANCEL): S.CANCELLING,
     (S.RUNNING, A.FAIL): S.FAILED,
     (S.PAUSED, A.RESUME): S.RUNNING,
     # the generation in flight when the run was paused may be its last one
     (S.PAUSED, A.COMPLETE): S.COMPLETED,
-    (S.PAUSED, A.CANCEL): S.CANCELLED,
+    (S.PAUSED, A.CANCEL): S.CANCELLING,
     (S.PAUSED, A.FAIL): S.FAILED,
+    # the best gait recorded (or nothing to record): the cancel ends
+    (S.CANCELLING, A.FINISH_CANCEL): S.CANCELLED,
+    (S.CANCELLING, A.FAIL): S.FAILED,
 }
 
 #: the catalogue's terminal states (a run never leaves one)
@@ -107,8 +116,8 @@ def transition(
         values["error"] = error[:10_000]
     if stop_reason is not None:
         values["stop_reason"] = stop_reason
-    if new is S.RUNNING:
-        values["progress_at"] = now  # a resumed run is not stale
+    if new in (S.RUNNING, S.CANCELLING):
+        values["progress_at"] = now  # a resumed run is not stale, nor one just cancelled
     result = session.execute(
         update(Run)
         .where(Run.id == run.id, Run.state == old.value)

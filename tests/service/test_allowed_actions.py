@@ -20,6 +20,7 @@ PATHS = {  # a way into every state from QUEUED
     RunState.RUNNING: [Action.START],
     RunState.PAUSED: [Action.START, Action.PAUSE],
     RunState.COMPLETED: [Action.START, Action.COMPLETE],
+    RunState.CANCELLING: [Action.START, Action.CANCEL],
     RunState.CANCELLED: [Action.CANCEL],
     RunState.FAILED: [Action.FAIL],
 }

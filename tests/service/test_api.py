@@ -199,11 +199,12 @@ def test_pause_resume_cancel_rules(client, users, db) -> None:  # type: ignore[n
     assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).json()["state"] == "PAUSED"
     assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).status_code == 409
     assert client.post(f"/api/runs/{rid}/resume", headers=users.ana).json()["state"] == "RUNNING"
+    # its best is not recorded yet: CANCELLING until a worker has recorded it
     assert (
-        client.post(f"/api/runs/{rid}/cancel", headers=users.admin).json()["state"] == "CANCELLED"
+        client.post(f"/api/runs/{rid}/cancel", headers=users.admin).json()["state"] == "CANCELLING"
     )
     response = client.post(f"/api/runs/{rid}/resume", headers=users.ana)
-    assert response.status_code == 409 and "CANCELLED" in response.json()["detail"]
+    assert response.status_code == 409 and "CANCELLING" in response.json()["detail"]
     assert client.post("/api/runs/999/cancel", headers=users.ana).status_code == 404
 
 
@@ -358,9 +359,16 @@ def test_generations_since_and_downsampled(client, users, db) -> None:  # type: 
     assert run["best_metrics"]["distance_m"] > 0
     # subscribing to the events from last_event_id misses no generation after these
     assert small["last_event_id"] == everything["last_event_id"] == 31  # RUNNING + 30 generations
-    client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
+    assert client.post(f"/api/runs/{rid}/cancel", headers=users.ana).json()["state"] == (
+        "CANCELLING"
+    )
+    with db.write() as session:  # as the worker that records the best would
+        assert pipeline.finish_cancel(session, rid)
     events = list(Client("", users.ana_token, http=client).events(rid, small["last_event_id"]))
-    assert [(e.id, e.kind) for e in events] == [(32, "state")]
+    assert [(e.id, e.kind, e.data["state"]) for e in events] == [
+        (32, "state", "CANCELLING"),
+        (33, "state", "CANCELLED"),
+    ]
 
 
 def test_candidates_best_export_and_model(client, users, db) -> None:  # type: ignore[no-untyped-def]

@@ -257,15 +257,22 @@ def test_pause_resume_cancel(production: Stack) -> None:
     assert api.run(run_id)["state"] == "PAUSED"
     assert api.resume(run_id)["state"] == "RUNNING"
     wait_for(lambda: len(production.told(run_id)) >= paused_at + 2, "progress after resume")
-    assert api.cancel(run_id)["state"] == "CANCELLED"
+    # CANCELLING while a worker records the best, then CANCELLED
+    assert api.cancel(run_id)["state"] in ("CANCELLING", "CANCELLED")
+    wait_for(lambda: api.run(run_id)["state"] == "CANCELLED", "the cancel to end")
     time.sleep(1.0)
     settled = len(production.told(run_id))
     time.sleep(2.0)
     assert len(production.told(run_id)) == settled
     told = production.told(run_id)
     assert told == list(range(len(told)))
-    states = [e.data["state"] for e in api.events(run_id) if e.kind == "state"]
-    assert states == ["RUNNING", "PAUSED", "RUNNING", "CANCELLED"]
+    events = list(api.events(run_id))
+    states = [e.data["state"] for e in events if e.kind == "state"]
+    assert states == ["RUNNING", "PAUSED", "RUNNING", "CANCELLING", "CANCELLED"]
+    # the best is recorded before the terminal event, and the stream delivers it
+    best = api.run(run_id)["best_generation"]
+    assert [e.data["generation"] for e in events if e.kind == "recording"][-1] == best
+    assert events[-1].terminal
 
 
 def test_a_paced_run_from_a_library_controller_optimizes_the_paced_objective(

@@ -36,7 +36,9 @@ def test_live_events_arrive_in_order(client, users, db) -> None:  # type: ignore
     def produce() -> None:
         grow_history(db, rid, 4)
         with db.write() as session:
-            transition(session, session.get(Run, rid), Action.CANCEL)
+            run = session.get(Run, rid)
+            transition(session, run, Action.CANCEL)
+            transition(session, run, Action.FINISH_CANCEL)
 
     producer = threading.Thread(target=produce)
 
@@ -53,6 +55,7 @@ def test_live_events_arrive_in_order(client, users, db) -> None:  # type: ignore
         ("generation", 1),
         ("generation", 2),
         ("generation", 3),
+        ("state", "CANCELLING"),
         ("state", "CANCELLED"),
     ]
 

@@ -176,7 +176,9 @@ def test_watchers_of_a_real_database_get_every_event_in_order(db, users) -> None
     def produce(run_id: int) -> None:
         grow_history(db, run_id, 6, seed=run_id)
         with db.write() as session:
-            transition(session, session.get(Run, run_id), Action.CANCEL)
+            run = session.get(Run, run_id)
+            transition(session, run, Action.CANCEL)
+            transition(session, run, Action.FINISH_CANCEL)
 
     async def main() -> dict[int, list[list[int]]]:
         listener = Listener(None, poll_interval_s=0.02)
@@ -195,7 +197,7 @@ def test_watchers_of_a_real_database_get_every_event_in_order(db, users) -> None
     for rid, seen in results.items():
         with db.read() as session:
             last = session.get(Run, rid).event_seq
-        assert last == 8  # RUNNING, six generations, CANCELLED
+        assert last == 9  # RUNNING, six generations, CANCELLING, CANCELLED
         assert all(seqs == list(range(1, last + 1)) for seqs in seen)
 
 

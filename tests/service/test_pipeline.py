@@ -83,5 +83,9 @@ def test_one_watchdog_claims_a_stale_run(client, users, db) -> None:  # type: ig
         # once the claim itself is stale, the run can be claimed again
         assert pipeline.stale_runs(session, utcnow() + dt.timedelta(seconds=1)) == [rid]
     client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
+    with db.read() as session:  # CANCELLING: its best to record, which the watchdog re-asks
+        assert pipeline.stale_runs(session, utcnow() + dt.timedelta(days=1)) == [rid]
+    with db.write() as session:
+        assert pipeline.finish_cancel(session, rid)
     with db.read() as session:  # finished runs are never stale
         assert pipeline.stale_runs(session, utcnow() + dt.timedelta(days=1)) == []

@@ -1,7 +1,7 @@
 """The best gait's recording: an improvement inside the `record_every_s` window is deferred to
 the first generation told after it, which records the run's latest best; a completed run's final best is recorded
-before its terminal state event (so that the event stream delivers it); a cancelled run's
-or paused run's best is recorded at once. The worker's own steps, run in this process on a real
+before its terminal state event (so that the event stream delivers it), and so is a cancelled
+run's (it is CANCELLING until then); a paused run's best is recorded at once. The worker's own steps, run in this process on a real
 database, with the broker replaced by a list of the messages sent."""
 
 from __future__ import annotations
@@ -130,7 +130,7 @@ def test_the_final_best_is_recorded_before_the_terminal_event(client, users, sen
     assert [args for args in sent.take(RECORD) if args[1] == run["best_generation"]] == []
 
 
-def test_a_cancelled_run_records_its_best(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+def test_a_cancelled_run_records_its_best_before_the_terminal_event(client, users, sent) -> None:  # type: ignore[no-untyped-def]
     rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
     assert runner.start_run(rid) == "started"
     for generation in range(6):
@@ -138,11 +138,59 @@ def test_a_cancelled_run_records_its_best(client, users, sent) -> None:  # type:
     best = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_generation"]
     assert best > 0 and recorded(client, users, rid) == [0]  # held back by the window
     res = client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
-    assert res.status_code == 200 and res.json()["state"] == "CANCELLED"
+    # the best is being recorded: not terminal yet, nothing left to ask of it
+    assert res.status_code == 200 and res.json()["state"] == "CANCELLING"
+    assert res.json()["allowed_actions"] == ["clone", "share"]
+    assert client.post(f"/api/runs/{rid}/cancel", headers=users.ana).status_code == 409
     messages = sent.take(RECORD)
     assert messages == [(rid, best)]
-    for args in messages:
+    assert runner.tell_generation(rid, 6) == "not running"  # a generation in flight: dropped
+    assert runner.record_best(*messages[0]) == f"cancelled, recorded {best}"
+    assert client.get(f"/api/runs/{rid}", headers=users.ana).json()["state"] == "CANCELLED"
+    assert recorded(client, users, rid) == [0, best]
+    events = list(Client("", users.ana_token, http=client).events(rid))  # ends at the terminal
+    kinds = [(e.kind, e.data.get("state") or e.data.get("generation")) for e in events]
+    assert kinds[-3:] == [("state", "CANCELLING"), ("recording", best), ("state", "CANCELLED")]
+    assert events[-1].terminal
+    assert runner.record_best(rid, best) == "nothing to do"
+
+
+def test_a_cancel_with_nothing_to_record_ends_at_once(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+    rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    tell(rid, 0, sent)  # generation 0's best is recorded at once (no recording before it)
+    assert recorded(client, users, rid) == [0]
+    res = client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
+    assert res.status_code == 200 and res.json()["state"] == "CANCELLED"
+    assert sent.take(RECORD) == []
+    states = [
+        e.data["state"]
+        for e in Client("", users.ana_token, http=client).events(rid)
+        if e.kind == "state"
+    ]
+    assert states == ["RUNNING", "CANCELLING", "CANCELLED"]
+
+
+def test_the_watchdog_ends_a_cancel_whose_recording_was_lost(client, users, db, sent) -> None:  # type: ignore[no-untyped-def]
+    from backend.models import Run
+
+    rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    for generation in range(6):
+        tell(rid, generation, sent)
+    best = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_generation"]
+    assert client.post(f"/api/runs/{rid}/cancel", headers=users.ana).json()["state"] == (
+        "CANCELLING"
+    )
+    assert sent.take(RECORD) == [(rid, best)]  # ... and lost
+    with db.write() as session:  # no progress for an hour
+        session.execute(
+            update(Run).where(Run.id == rid).values(progress_at=utcnow() - dt.timedelta(hours=1))
+        )
+    assert runner.watchdog_pass() == [(rid, "record sent")]
+    for args in sent.take(RECORD):
         runner.record_best(*args)
+    assert client.get(f"/api/runs/{rid}", headers=users.ana).json()["state"] == "CANCELLED"
     assert recorded(client, users, rid) == [0, best]
 
 

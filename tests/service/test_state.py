@@ -29,13 +29,17 @@ EXPECTED = {
     RunState.RUNNING: {
         Action.PAUSE: RunState.PAUSED,
         Action.COMPLETE: RunState.COMPLETED,
-        Action.CANCEL: RunState.CANCELLED,
+        Action.CANCEL: RunState.CANCELLING,
         Action.FAIL: RunState.FAILED,
     },
     RunState.PAUSED: {
         Action.RESUME: RunState.RUNNING,
         Action.COMPLETE: RunState.COMPLETED,
-        Action.CANCEL: RunState.CANCELLED,
+        Action.CANCEL: RunState.CANCELLING,
+        Action.FAIL: RunState.FAILED,
+    },
+    RunState.CANCELLING: {
+        Action.FINISH_CANCEL: RunState.CANCELLED,
         Action.FAIL: RunState.FAILED,
     },
     RunState.COMPLETED: {},

@@ -144,7 +144,9 @@ export async function runPage(main, { runId, shareToken }) {
         run.allowedActions = []; // until the API says what the new state allows
         header.update();
         try { run = normalizeRun(await api.run(runId)); header.update(); } catch { /* keep what the event said */ }
-        if (fmt.TERMINAL.has(run.state)) awaitFinalRecording();
+        // a run's final best is recorded before its terminal event (a cancelled run's while
+        // it is CANCELLING): the recording event came first, read it now
+        if (fmt.TERMINAL.has(run.state)) { clearTimeout(recordingTimer); await loadRecording(); }
       },
       onRecording: () => scheduleRecording(),
       onStatus: (s) => header.status(s),
@@ -174,24 +176,6 @@ export async function runPage(main, { runId, shareToken }) {
     if (disposed) return;
     if (recording) await readModel();
     await renderRecording();
-  }
-
-  // A completed run's last recording comes before its terminal event; a cancelled run's best
-  // is recorded after it, once the stream has closed: look for it a few times.
-  async function awaitFinalRecording() {
-    for (let attempt = 0; attempt < 10 && !disposed; attempt += 1) {
-      if (recording && run.bestGeneration !== null && recording.generation >= run.bestGeneration) return;
-      await new Promise((resolve) => { setTimeout(resolve, 3000); });
-      if (disposed) return;
-      let latest = null;
-      try { latest = await api.recording(runId, 'latest'); } catch { latest = null; }
-      if (disposed || !latest) continue;
-      if (!recording || latest.generation !== recording.generation) {
-        recording = latest;
-        await readModel();
-        await renderRecording();
-      }
-    }
   }
 
   async function renderRecording() {
