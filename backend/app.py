@@ -75,7 +75,7 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
         version=code_version(),
         description=DESCRIPTION,
         openapi_url="/api/openapi.json",
-        docs_url="/docs",
+        docs_url=None,  # /docs is the dashboard's, with Swagger UI's own copy (no CDN)
         redoc_url=None,
         lifespan=lifespan,
     )

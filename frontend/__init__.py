@@ -8,10 +8,3 @@ STATIC_DIR = FRONTEND_DIR / "static"
 
 # Paths of the single-page app; the API answers each with INDEX_HTML.
 SPA_ROUTES = ("/", "/new", "/runs/{run_id}", "/share/{token}")
-
-
-def plotly_js_path() -> Path:
-    """The Plotly bundle shipped inside the `plotly` package (served as /static/vendor/plotly.min.js)."""
-    import plotly
-
-    return Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"

@@ -450,7 +450,17 @@ def test_a_share_link_shows_the_run_read_only_until_revoked(
         assert guest.locator("nav.mainnav").is_hidden()
         assert guest.evaluate("() => localStorage.getItem('gaitlab.token')") is None
         assert not guest.problems.errors, guest.problems.errors  # type: ignore[attr-defined]
+        # Revoking asks first (as cancelling a run does): dismissed, nothing is revoked
+        asked: list[str] = []
+        page.once("dialog", lambda d: (asked.append(d.message), d.dismiss()))
+        page.locator("#share-list [data-action='revoke']").first.click()
+        wait_for(lambda: asked, 10, what="the confirmation")
+        assert "Revoke the share link" in asked[0] and "cannot be undone" in asked[0]
+        assert page.locator("#share-list li[data-revoked='true']").count() == 0
+        guest.reload()
+        guest.wait_for_selector(f"h1:text('Run #{finished_run['id']}')")
         # Revoked: the same link is refused at once.
+        page.once("dialog", lambda d: d.accept())
         page.locator("#share-list [data-action='revoke']").first.click()
         page.wait_for_selector("#share-list li[data-revoked='true']")
         guest.reload()

@@ -6,6 +6,7 @@ import csv
 import gzip
 import io
 import json
+import re
 
 import pytest
 
@@ -419,8 +420,15 @@ def test_recordings(client, users, db) -> None:  # type: ignore[no-untyped-def]
 
 
 def test_dashboard_pages_and_headers(client, users) -> None:  # type: ignore[no-untyped-def]
-    js = client.get("/static/vendor/plotly.min.js")
-    assert js.status_code == 200 and len(js.content) > 1_000_000
+    js = client.get("/static/vendor/plotly-basic.min.js")
+    assert js.status_code == 200 and 500_000 < len(js.content) < 2_000_000  # the partial bundle
+    assert client.get("/static/vendor/plotly.min.js").status_code == 404  # not the full one
+    page = client.get("/")
+    # no Plotly before the app starts; every module preloaded at once
+    assert "plotly" not in page.text
+    preloads = re.findall(r'<link rel="modulepreload" href="([^"]+)">', page.text)
+    assert "/static/js/api.js" in preloads and "/static/js/pages/run.js" in preloads
+    assert all(client.get(url).status_code == 200 for url in preloads)
     for path in ("/", "/new", "/runs/3", "/share/gls_abc"):
         page = client.get(path)
         assert page.headers["x-content-type-options"] == "nosniff"
@@ -448,3 +456,49 @@ def test_the_best_gaits_recording_brings_its_human_likeness_figures(client, user
         pipeline.store_recording(session, rid, best_generation, 5.0, {"human": human}, kept=3)
     metrics = client.get(f"/api/runs/{rid}", headers=users.ana).json()["best_metrics"]
     assert metrics["human"] == human
+
+
+def test_static_files_are_compressed_and_revalidated(client) -> None:  # type: ignore[no-untyped-def]
+    gz = {"Accept-Encoding": "gzip"}
+    first = client.get("/static/js/api.js", headers=gz)
+    assert first.status_code == 200 and first.headers["content-encoding"] == "gzip"
+    assert first.headers["content-type"].startswith("text/javascript")
+    assert first.headers["vary"] == "Accept-Encoding"
+    assert first.headers["cache-control"] == "no-cache"
+    etag, modified = first.headers["etag"], first.headers["last-modified"]
+    assert "export" in first.text  # httpx decompressed it
+    plain = client.get("/static/js/api.js", headers={"Accept-Encoding": "identity"})
+    assert "content-encoding" not in plain.headers and plain.content == first.content
+    assert plain.headers["etag"] != etag  # each encoding its own validator
+    again = client.get("/static/js/api.js", headers={**gz, "If-None-Match": etag})
+    assert again.status_code == 304 and again.content == b"" and again.headers["etag"] == etag
+    since = client.get("/static/js/api.js", headers={**gz, "If-Modified-Since": modified})
+    assert since.status_code == 304
+    assert (
+        client.get("/static/js/api.js", headers={**gz, "If-None-Match": '"other"'}).status_code
+        == 200
+    )
+    # the vendored Plotly bundle goes over the wire in under a third of its size
+    raw = client.get("/static/vendor/plotly-basic.min.js", headers={"Accept-Encoding": "identity"})
+    with client.stream("GET", "/static/vendor/plotly-basic.min.js", headers=gz) as res:
+        wire = b"".join(res.iter_raw())
+    assert res.headers["content-encoding"] == "gzip"
+    assert len(wire) < len(raw.content) / 3
+    for bad in (
+        "/static/../backend/app.py",
+        "/static/%2e%2e/backend/app.py",
+        "/static/js",
+        "/static/nope.js",
+    ):
+        assert client.get(bad).status_code == 404, bad
+
+
+def test_the_api_docs_serve_swagger_ui_from_the_dashboard(client) -> None:  # type: ignore[no-untyped-def]
+    docs = client.get("/docs")
+    assert docs.status_code == 200
+    urls = re.findall(r'(?:src|href)="([^"]+)"', docs.text)
+    assert "/static/vendor/swagger-ui/swagger-ui-bundle.js" in urls
+    assert "/static/vendor/swagger-ui/swagger-ui.css" in urls
+    assert not [u for u in urls if u.startswith(("http:", "https:", "//"))], urls
+    for url in urls:
+        assert client.get(url).status_code == 200, url

@@ -153,6 +153,7 @@ export const api = {
   action: (id, name) => request(`/runs/${enc(id)}/${name}`, { method: 'POST' }),
   clone: (id, changes) => request(`/runs/${enc(id)}/clone`, { method: 'POST', body: changes }),
   generations: (id, query) => request(`/runs/${enc(id)}/generations`, { query }),
+  recordings: (id) => request(`/runs/${enc(id)}/recordings`).then((d) => d.items || []),
   recording: (id, which = 'latest') => request(`/runs/${enc(id)}/recordings/${enc(which)}`),
   model: (id) => request(`/runs/${enc(id)}/model`, { raw: true }).then((r) => r.text()),
   bestParams: (id) => request(`/runs/${enc(id)}/best`, { raw: true }),

@@ -79,6 +79,7 @@ function markNav(path) {
 }
 
 function renderLogin(main) {
+  document.title = 'Sign in · gaitlab';
   const input = h('input', { id: 'login-token', name: 'token', type: 'password', required: true, autocomplete: 'current-password', spellcheck: 'false' });
   const error = h('p', { class: 'field-error', id: 'login-token-error', 'aria-live': 'polite' });
   input.setAttribute('aria-describedby', 'login-token-hint login-token-error');

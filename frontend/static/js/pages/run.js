@@ -12,6 +12,8 @@ import { replayPanel } from '../panels/replay.js';
 import { sharesPanel } from '../panels/shares.js';
 import { summaryPanel } from '../panels/summary.js';
 import { RunStream } from '../stream.js';
+import { imageDownload } from '../plots/export.js';
+import { loadPlotly } from '../plots/common.js';
 
 const HISTORY_POINTS = 1000; // points of a history read at once (the server downsamples)
 const REDRAW_AFTER = 4000; // live points appended before the history is re-read downsampled
@@ -65,6 +67,7 @@ export async function runPage(main, { runId, shareToken }) {
 
   replace(main,
     header.element,
+    h('div', { class: 'page-tools' }, imageDownload(main, `run-${run.id}-charts.png`)),
     shares ? shares.element : null,
     h('div', { class: 'run-grid' }, optimization.element, summary.element),
     replay.element,
@@ -157,7 +160,7 @@ export async function runPage(main, { runId, shareToken }) {
   // ---- recording: gait plots, summary, replay ----------------------------------------------
   function scheduleRecording() {
     clearTimeout(recordingTimer);
-    recordingTimer = setTimeout(loadRecording, 300);
+    recordingTimer = setTimeout(() => loadRecording({ known: true }), 300);
   }
 
   async function readModel() {
@@ -166,9 +169,12 @@ export async function runPage(main, { runId, shareToken }) {
     try { modelXml = await api.model(runId); } catch { modelXml = null; }
   }
 
-  async function loadRecording() {
+  /** The latest recording; `known`: a recording event said there is one (else the list is
+   * asked first, so that a run without a recording yet costs no failed request). */
+  async function loadRecording({ known = false } = {}) {
     try {
-      recording = await api.recording(runId, 'latest');
+      const exists = known || (await api.recordings(runId)).length > 0;
+      recording = exists ? await api.recording(runId, 'latest') : null;
     } catch (err) {
       if (err.status !== 404) replay.error(`Could not read the recording: ${err.message}`);
       recording = null;
@@ -188,6 +194,7 @@ export async function runPage(main, { runId, shareToken }) {
   // ---- start -------------------------------------------------------------------------------
   header.update();
   if (shares) shares.render();
+  await loadPlotly();
   if (!bandsCache) bandsCache = api.bands().then(bandsFromApi).catch(() => null);
   apiBands = await bandsCache;
   await loadHistory();

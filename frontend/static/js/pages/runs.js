@@ -9,7 +9,7 @@ const REFRESH_MS = 3000;
 
 // Columns: label, the API's sort key (null: not sortable), cell renderer.
 const COLUMNS = [
-  { key: 'id', label: 'Run', sort: 'id', cell: (r) => [h('a', { href: `/runs/${r.id}`, text: `#${r.id}` }), r.name ? h('span', { class: 'muted small run-name', text: ` ${r.name}` }) : null] },
+  { key: 'id', label: 'Run', sort: 'id', cell: (r) => [h('a', { href: `/runs/${r.id}`, text: `#${r.id}` }), r.name ? h('span', { class: 'muted small run-name', title: r.name, text: ` ${r.name}` }) : null] },
   { key: 'state', label: 'State', sort: null, cell: (r) => stateBadge(r.state) },
   { key: 'preset', label: 'Preset', sort: null, cell: (r) => [r.preset || '–', h('span', { class: 'muted small', text: r.planar ? ' planar' : ' 3D' })] },
   { key: 'target', label: 'Target speed', sort: null, cell: (r) => fmt.withUnit(r.targetSpeed, 'm/s') },
@@ -46,7 +46,9 @@ export async function runsPage(main) {
   stateSelect.value = view.state;
   ownerSelect.value = view.owner;
 
+  // the live region says what changed (a run's new state, runs added or gone), nothing else
   const status = h('p', { class: 'muted small', 'aria-live': 'polite', id: 'runs-status' });
+  const updated = h('p', { class: 'muted small', id: 'runs-updated' });
   const thead = h('thead');
   const tbody = h('tbody');
   const table = h('table', { class: 'runs-table', id: 'runs-table' },
@@ -65,7 +67,7 @@ export async function runsPage(main) {
       field('filter-owner', 'Owner', ownerSelect),
       field('filter-sort', 'Sort', sortSelect)),
     h('div', { class: 'table-wrap' }, table),
-    h('div', { class: 'pager' }, prev, pageInfo, next, status));
+    h('div', { class: 'pager' }, prev, pageInfo, next, updated, status));
 
   api.presets().then((presets) => {
     for (const p of presetList(presets)) presetSelect.append(h('option', { value: p.name, text: p.name }));
@@ -75,6 +77,7 @@ export async function runsPage(main) {
   let timer = null;
   let inflight = null;
   let disposed = false;
+  let userQuery = true; // the next answer follows a change of the query: redrawn, not announced
 
   function renderHead() {
     sortSelect.value = sortParam();
@@ -125,22 +128,69 @@ export async function runsPage(main) {
     if (ctl.signal.aborted || disposed) return;
     const items = (Array.isArray(data) ? data : data.items || data.runs || []).map(normalizeRun);
     const total = Array.isArray(data) ? items.length : (data.total ?? items.length);
-    if (items.length === 0) {
-      replace(tbody, h('tr', {}, h('td', { colspan: COLUMNS.length, class: 'empty', text: 'No runs match these filters.' })));
-    } else {
-      replace(tbody, items.map((r) => h('tr', { dataset: { runId: r.id, state: r.state } },
-        COLUMNS.map((c) => h('td', { dataset: { label: c.label, col: c.key } }, h('span', { class: 'cell' }, c.cell(r)))))));
-    }
+    const changes = syncRows(items, userQuery);
+    userQuery = false;
     const first = total ? view.offset + 1 : 0;
     const last = view.offset + items.length;
-    pageInfo.textContent = `${first}–${last} of ${total}`;
+    const info = `${first}–${last} of ${total}`;
+    if (pageInfo.textContent !== info) pageInfo.textContent = info;
     prev.disabled = view.offset <= 0;
     next.disabled = last >= total;
-    status.textContent = `Updated ${new Date().toLocaleTimeString()}`;
+    updated.textContent = `Updated ${new Date().toLocaleTimeString()}`;
+    if (changes.length) status.textContent = changes.join(' ');
+  }
+
+  /**
+   * Brings the table to `items` in place: a row per run, kept from one refresh to the next (so
+   * focus stays where it is); a cell is rewritten only when its text changed, rows move only
+   * when the order changed. Returns what a screen reader should hear (nothing after a new
+   * query the user asked for, which redraws what they asked to see).
+   */
+  function syncRows(items, quiet) {
+    const said = [];
+    const old = new Map([...tbody.querySelectorAll('tr[data-run-id]')].map((tr) => [tr.dataset.runId, tr]));
+    tbody.querySelector('tr.empty-row')?.remove();
+    const wanted = [];
+    for (const r of items) {
+      const key = String(r.id);
+      let tr = old.get(key);
+      if (!tr) {
+        tr = h('tr', { dataset: { runId: r.id, state: r.state } },
+          COLUMNS.map((c) => h('td', { dataset: { label: c.label, col: c.key } }, h('span', { class: 'cell' }, c.cell(r)))));
+        if (!quiet && old.size) said.push(`Run #${r.id} added.`);
+      } else {
+        old.delete(key);
+        if (tr.dataset.state !== r.state) {
+          if (!quiet) said.push(`Run #${r.id} is ${r.state}.`);
+          tr.dataset.state = r.state;
+        }
+        COLUMNS.forEach((c, i) => {
+          const fresh = h('span', { class: 'cell' }, c.cell(r));
+          const cell = tr.cells[i].firstElementChild;
+          if (c.key === 'age') { // a minute older every minute: the text only, never announced
+            const time = cell.querySelector('time');
+            const now = fresh.querySelector('time');
+            if (time && now && time.textContent !== now.textContent) time.textContent = now.textContent;
+            return;
+          }
+          if (!cell || cell.innerHTML !== fresh.innerHTML) tr.cells[i].replaceChildren(fresh);
+        });
+      }
+      wanted.push(tr);
+    }
+    for (const [id, tr] of old) { tr.remove(); if (!quiet) said.push(`Run #${id} is no longer listed.`); }
+    const current = [...tbody.children];
+    if (current.length !== wanted.length || wanted.some((tr, i) => current[i] !== tr)) {
+      wanted.forEach((tr, i) => { if (tbody.children[i] !== tr) tbody.insertBefore(tr, tbody.children[i] || null); });
+    }
+    if (!items.length) {
+      tbody.append(h('tr', { class: 'empty-row' }, h('td', { colspan: COLUMNS.length, class: 'empty', text: 'No runs match these filters.' })));
+    }
+    return said;
   }
 
   async function update(userAction = false) {
-    if (userAction) { renderHead(); syncUrl(); }
+    if (userAction) { renderHead(); syncUrl(); userQuery = true; }
     try {
       await load();
     } catch (err) {

@@ -25,7 +25,7 @@ export function optimizationPanel() {
     /** Generations appended to `gens` (which already holds them); `live`: whether the run
      * still goes (a finished run's last generations arrive after it ended). */
     async extend(batch, gens, total, live = true) {
-      const ok = await plots.extend(batch);
+      const ok = await plots.extend(batch, gens);
       if (!ok) await plots.render(gens);
       note.textContent = live ? `${total} generations; live.` : countText(total);
     },

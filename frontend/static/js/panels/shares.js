@@ -41,6 +41,8 @@ export function sharesPanel({ runId }) {
           aria: { label: `Revoke share link ${s.label || s.id}` },
           on: {
             click: async () => {
+              // like cancelling a run, revoking cannot be undone: ask first
+              if (!window.confirm(`Revoke the share link "${s.label || `link ${s.id}`}"? Anyone who has it loses access at once; this cannot be undone.`)) return;
               try { await api.revokeShare(s.id); toast('Share link revoked'); render(); } catch (err) { toast(err.message, 'error'); }
             },
           },

@@ -1,6 +1,7 @@
 // Cost per generation (best, median, worst, the best's terms; log scale) and CMA-ES step size.
 // Live generations are appended with Plotly.extendTraces; a long history is re-read downsampled.
-import { COLORS, CONFIG, axis, baseLayout, plotly, positive } from './common.js';
+import { COLORS, CONFIG, axis, baseLayout, describe, extent, generationAxis, legendBelow, plotly, positive } from './common.js';
+import { cost as fmtCost } from '../format.js';
 
 export const TERM_ORDER = ['effort', 'fall', 'vel', 'head', 'headv', 'torso', 'foot'];
 const TERM_LABELS = {
@@ -38,12 +39,11 @@ export class CostPlots {
     const narrow = (this.costEl.clientWidth || 800) < 560;
     const layout = baseLayout({
       title: { text: 'Cost per generation', x: 0, xanchor: 'left', font: { size: 14 } },
-      xaxis: axis('generation', { rangemode: 'tozero' }),
+      xaxis: generationAxis(gens.length),
       yaxis: axis('cost (log scale)', { type: 'log', exponentformat: 'power' }),
-      legend: {
-        orientation: 'h', traceorder: 'normal', x: 0, y: -0.22, xanchor: 'left', yanchor: 'top',
-        font: { size: narrow ? 10 : 11 }, entrywidthmode: 'fraction', entrywidth: narrow ? 0.5 : 0.25,
-      },
+      legend: legendBelow(this.costEl, 380, { t: 36, b: 48 }, {
+        traceorder: 'normal', font: { size: narrow ? 10 : 11 }, entrywidthmode: 'fraction', entrywidth: narrow ? 0.5 : 0.25,
+      }),
       margin: { l: 60, r: 16, t: 36, b: 48 },
       uirevision: 'cost',
     });
@@ -53,16 +53,30 @@ export class CostPlots {
       line: { color: COLORS.sigma, width: 1.8 },
     }], baseLayout({
       title: { text: 'CMA-ES step size', x: 0, xanchor: 'left', font: { size: 14 } },
-      xaxis: axis('generation', { rangemode: 'tozero' }),
+      xaxis: generationAxis(gens.length),
       yaxis: axis('σ (normalized, log scale)', { type: 'log', exponentformat: 'power' }),
+      legend: legendBelow(this.sigmaEl, 240, { t: 36, b: 48 }),
       showlegend: true,
       uirevision: 'sigma',
     }), CONFIG);
     this.points = gens.length;
+    this.describe(gens);
+  }
+
+  /** Each chart's one-line summary (and its data table, when open). */
+  describe(gens) {
+    const n = gens.length;
+    const best = extent(gens.map((g) => (Number.isFinite(g.runBest) ? g.runBest : g.best)));
+    describe(this.costEl, !n || !best ? 'No generation yet.'
+      : n === 1 ? `Best cost ${fmtCost(best.first)} in the first generation.`
+        : `Best cost ${best.last < best.first ? 'fell' : 'stayed'} from ${fmtCost(best.first)} to ${fmtCost(best.last)} over ${n} generations.`, 'generation');
+    const sigma = extent(gens.map((g) => g.sigma));
+    describe(this.sigmaEl, !sigma ? 'No step size yet.'
+      : `Step size σ went from ${sigma.first.toPrecision(3)} to ${sigma.last.toPrecision(3)} over ${n} generation${n === 1 ? '' : 's'}.`, 'generation');
   }
 
   /** Appends generations (in index order) to the drawn traces. */
-  async extend(gens) {
+  async extend(gens, all = null) {
     if (!gens.length) return;
     const P = plotly();
     const newTerms = termsOf(gens).filter((t) => !this.terms.includes(t));
@@ -75,6 +89,13 @@ export class CostPlots {
     await P.extendTraces(this.costEl, { x: xs, y: ys }, xs.map((_, i) => i));
     await P.extendTraces(this.sigmaEl, { x: [x], y: [gens.map((g) => positive(g.sigma))] }, [0]);
     this.points += gens.length;
+    if (this.points <= 11) {
+      const ticks = generationAxis(this.points);
+      const update = { 'xaxis.dtick': ticks.dtick ?? null, 'xaxis.tick0': ticks.tick0 ?? null };
+      await P.relayout(this.costEl, update);
+      await P.relayout(this.sigmaEl, update);
+    }
+    if (all) this.describe(all);
     return true;
   }
 

@@ -1,6 +1,6 @@
 // Gait plots of the current best over the normalized gait cycle, against human bands:
 // joint and pelvis angles, vertical GRF, muscle activations, metabolic power per muscle.
-import { COLORS, CONFIG, axis, baseLayout, plotly } from './common.js';
+import { COLORS, CONFIG, SIDE_DASH, SIDE_PATTERN, axis, baseLayout, describe, extent, plotly } from './common.js';
 
 export const GAIT_SIGNALS = [
   { key: 'hip_flexion_deg', title: 'Hip flexion (+) / extension', unit: 'angle (deg)' },
@@ -45,7 +45,7 @@ function sideTraces(cycle, key, showlegend, extra = {}) {
     out.push({
       type: 'scatter', mode: 'lines', x: percent.slice(0, s.mean.length), y: s.mean,
       name: `simulation, ${side}`, legendgroup: side, showlegend,
-      line: { color: COLORS[side], width: 2, dash: side === 'left' ? 'solid' : 'solid' },
+      line: { color: COLORS[side], width: 2, dash: SIDE_DASH[side] },
       ...extra,
     });
   }
@@ -72,9 +72,14 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
       div = document.createElement('div');
       div.className = 'plot gait-plot';
       div.dataset.signal = sig.key;
+      div.id = `gait-${sig.key}`;
       div.setAttribute('role', 'img');
       div.setAttribute('aria-label', `${sig.title} over the gait cycle, simulation against human reference`);
-      container.append(div);
+      const item = document.createElement('div');
+      item.className = 'gait-item';
+      item.dataset.item = sig.key;
+      item.append(div);
+      container.append(item);
     }
     const band = bandFor(bands, sig.key);
     const traces = [...bandTraces(band, bands ? bands.source : '', true), ...sideTraces(cycle, sig.key, true)];
@@ -88,13 +93,30 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
       height: 300,
       uirevision: sig.key,
     });
-    jobs.push(P.react(div, traces, layout, { ...CONFIG, responsive: true }));
+    jobs.push(P.react(div, traces, layout, { ...CONFIG, responsive: true })
+      .then(() => describe(div, gaitSummary(sig, cycle, band), 'gait cycle (%)')));
     if (i === 0) div.dataset.first = 'true';
   });
   for (const div of container.querySelectorAll('[data-signal]')) {
-    if (!signals.some((s) => s.key === div.dataset.signal)) { P.purge(div); div.remove(); }
+    if (!signals.some((s) => s.key === div.dataset.signal)) { P.purge(div); div.closest('.gait-item').remove(); }
   }
   await Promise.all(jobs);
+}
+
+const fmt1 = (v) => (Math.abs(v) >= 10 ? v.toFixed(0) : v.toFixed(1));
+
+/** "Knee flexion: right leg 5 to 60 angle (deg), left leg …; human mean 3 to 58." */
+function gaitSummary(sig, cycle, band) {
+  const unit = sig.unit.replace(/^.*\((.*)\)$/, '$1');
+  const parts = [];
+  for (const side of ['right', 'left']) {
+    const e = extent(cycle && cycle[side] && cycle[side][sig.key] && cycle[side][sig.key].mean);
+    if (e) parts.push(`${side} leg from ${fmt1(e.min)} to ${fmt1(e.max)} ${unit}`);
+  }
+  const human = band ? extent(band.mean) : null;
+  if (human) parts.push(`human mean from ${fmt1(human.min)} to ${fmt1(human.max)} ${unit}`);
+  if (!parts.length) return `${sig.title}: no data yet.`;
+  return `${sig.title}: ${parts.join('; ')}.`;
 }
 
 /**
@@ -170,11 +192,18 @@ export async function renderActivations(div, cycle, trajectories = null) {
   div.dataset.muscles = String(muscles.length);
   if (!muscles.length) { emptyPlot(div, 'No muscle activations recorded yet.'); return; }
   await P.react(div, traces, layout, CONFIG);
+  const peaks = muscles.map((m) => {
+    const e = extent(['right', 'left'].flatMap((side) => (cycle[side] && cycle[side][`activation_${m}`] && cycle[side][`activation_${m}`].mean) || []));
+    return e ? `${m} ${e.max.toFixed(2)}` : null;
+  }).filter(Boolean);
+  describe(div, `Peak activation per muscle (0–1): ${peaks.join(', ')}.`, xTitle);
 }
 
 /** Replaces a plot by a line of text (no data yet). */
 function emptyPlot(div, text) {
   if (window.Plotly) window.Plotly.purge(div);
+  document.getElementById(`${div.id}-text`)?.remove();
+  div.removeAttribute('aria-describedby');
   div.replaceChildren(Object.assign(document.createElement('p'), { className: 'muted plot-empty', textContent: text }));
   div.classList.add('empty');
 }
@@ -200,7 +229,7 @@ export async function renderMetabolic(div, cycle, trajectories = null) {
   const traces = ['right', 'left'].map((side) => ({
     type: 'bar', name: `${side} leg`, x: muscles,
     y: muscles.map((m) => mean(cycle[side] && cycle[side][`metabolic_power_${m}`] && cycle[side][`metabolic_power_${m}`].mean)),
-    marker: { color: COLORS[side] },
+    marker: { color: COLORS[side], pattern: { shape: SIDE_PATTERN[side], fgcolor: '#ffffff', size: 6 } },
     hovertemplate: '%{x}: %{y:.1f} W<extra>%{fullData.name}</extra>',
   }));
   const layout = baseLayout({
@@ -214,6 +243,10 @@ export async function renderMetabolic(div, cycle, trajectories = null) {
   div.dataset.muscles = String(muscles.length);
   if (!muscles.length) { emptyPlot(div, 'No metabolic power recorded yet.'); return; }
   await P.react(div, traces, layout, CONFIG);
+  const totals = traces.map((t) => `${t.name} ${t.y.reduce((a, v) => a + (Number.isFinite(v) ? v : 0), 0).toFixed(0)} W in all`);
+  let top = null;
+  for (const t of traces) t.y.forEach((v, i) => { if (Number.isFinite(v) && (!top || v > top.v)) top = { v, m: muscles[i], side: t.name }; });
+  describe(div, `Metabolic power: ${totals.join(', ')}${top ? `; the most, ${top.v.toFixed(0)} W, in ${top.m} (${top.side})` : ''}.`, 'muscle');
 }
 
 function hasSignal(cycle, key) {
