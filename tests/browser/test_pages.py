@@ -98,12 +98,16 @@ def plotly_loaded(page) -> bool:  # type: ignore[no-untyped-def]
 
 
 @pytest.fixture(scope="module")
-def fresh_run(stack: LiveApp) -> Iterator[dict]:
-    """A run just created: no generation, no recording yet (cancelled at the end)."""
-    run = create_run(stack, generations=400, seed=21, name="fresh")
-    yield run
-    with stack.client() as c:
-        c.post(f"/api/runs/{run['id']}/cancel")
+def fresh_run(stack: LiveApp) -> dict:
+    """A run with no generation and no recording: cancelled before a worker started it (a run
+    the worker started first is cancelled too, and another one tried)."""
+    for seed in range(21, 26):
+        run = create_run(stack, generations=400, seed=seed, name="fresh")
+        with stack.client() as c:
+            c.post(f"/api/runs/{run['id']}/cancel")
+            if not c.get(f"/api/runs/{run['id']}/recordings").json()["items"]:
+                return run
+    raise AssertionError("every run was started before it could be cancelled")
 
 
 @pytest.fixture(scope="module")
