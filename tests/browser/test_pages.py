@@ -290,6 +290,12 @@ def test_charts_have_a_summary_a_data_table_and_distinct_legs(
     # (a 1 s rollout has no complete stride: the band alone is drawn and summed up)
     knee = page.locator("#gait-knee_flexion_deg-text .chart-summary").inner_text()
     assert knee.startswith("Knee flexion (+): ") and "human mean from" in knee, knee
+    # one image of every chart of the page
+    with page.expect_download() as download:
+        page.click("#download-charts")
+    assert download.value.suggested_filename == f"run-{finished_run['id']}-charts.png"
+    png = Path(download.value.path()).read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 10_000
     # the data on demand
     page.locator("#cost-plot-text summary").click()
     table = page.locator("#cost-plot-text table")
