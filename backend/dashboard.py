@@ -170,7 +170,7 @@ def install(app: FastAPI, *, hsts: bool = False) -> None:
     for path in PAGES:
         app.add_api_route(path, page, methods=["GET"], include_in_schema=False)
 
-    @app.get("/static/{path:path}", include_in_schema=False)
+    @app.api_route("/static/{path:path}", methods=["GET", "HEAD"], include_in_schema=False)
     async def static(request: Request, path: str) -> Response:
         if not SAFE_PATH.match(path) or ".." in path.split("/"):
             return PlainTextResponse("Not Found", 404)

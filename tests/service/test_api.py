@@ -474,6 +474,8 @@ def test_static_files_are_compressed_and_revalidated(client) -> None:  # type: i
     assert again.status_code == 304 and again.content == b"" and again.headers["etag"] == etag
     since = client.get("/static/js/api.js", headers={**gz, "If-Modified-Since": modified})
     assert since.status_code == 304
+    head = client.head("/static/js/api.js", headers=gz)
+    assert head.status_code == 200 and head.headers["etag"] == etag
     assert (
         client.get("/static/js/api.js", headers={**gz, "If-None-Match": '"other"'}).status_code
         == 200
