@@ -366,7 +366,7 @@ def test_focus_borders_and_disabled_buttons(open_page, stack: LiveApp, finished_
 
 
 def test_at_phone_width_the_hidden_sort_buttons_are_out_of_the_tab_order(
-    open_page, stack: LiveApp, finished_run: dict
+    open_page, stack: LiveApp
 ) -> None:  # type: ignore[no-untyped-def]
     watched = open_page(stack.admin_token, PHONE)
     page = watched.page
@@ -377,21 +377,33 @@ def test_at_phone_width_the_hidden_sort_buttons_are_out_of_the_tab_order(
         page.keyboard.press("Tab")
         reached.append(page.evaluate("() => document.activeElement.className"))
     assert "sort-btn" not in reached, reached
-    # the plots' legends do not cover the axis titles or the chart titles on a phone
+    assert not watched.errors, watched.errors
+
+
+@pytest.mark.parametrize("viewport", [DESKTOP, PHONE], ids=["desktop", "phone"])
+def test_legends_and_axis_titles_leave_the_titles_clear(
+    open_page, stack: LiveApp, finished_run: dict, viewport
+) -> None:  # type: ignore[no-untyped-def]
+    watched = open_page(stack.admin_token, viewport)
+    page = watched.page
     page.goto(f"/runs/{finished_run['id']}")
     page.wait_for_selector("#gait-plots [data-signal='hip_flexion_deg'] .main-svg")
     page.wait_for_selector("#metabolic-plot .main-svg")
     overlaps = page.evaluate(
         """() => {
           const hit = (a, b) => a.left < b.right && b.left < a.right && a.top < b.bottom && b.top < a.bottom;
+          const box = (el) => el.getBoundingClientRect();
           const out = [];
           for (const div of document.querySelectorAll('.js-plotly-plot')) {
+            const title = div.querySelector('.gtitle');
+            for (const y of div.querySelectorAll('.ytitle')) {
+              if (title && hit(box(y), box(title))) out.push(`${div.id}: y title over the title`);
+            }
             const legend = div.querySelector('.legend');
             if (!legend) continue;
-            const l = legend.getBoundingClientRect();
             for (const sel of ['.xtitle', '.gtitle', '.xtick text']) {
               for (const el of div.querySelectorAll(sel)) {
-                if (hit(l, el.getBoundingClientRect())) out.push(`${div.id}: legend over ${sel}`);
+                if (hit(box(legend), box(el))) out.push(`${div.id}: legend over ${sel}`);
               }
             }
           }

@@ -52,10 +52,10 @@ export class CostPlots {
       type: 'scatter', mode: 'lines', name: 'step size σ', x, y: gens.map((g) => positive(g.sigma)),
       line: { color: COLORS.sigma, width: 1.8 },
     }], baseLayout({
-      title: { text: 'CMA-ES step size', x: 0, xanchor: 'left', font: { size: 14 } },
+      title: { text: 'CMA-ES step size σ (normalized)', x: 0, xanchor: 'left', font: { size: 14 } },
       xaxis: generationAxis(gens.length),
-      yaxis: axis('σ (normalized, log scale)', { type: 'log', exponentformat: 'power' }),
-      legend: legendBelow(this.sigmaEl, 240, { t: 36, b: 48 }),
+      yaxis: axis('σ (log scale)', { type: 'log', exponentformat: 'power' }),
+      legend: legendBelow(this.sigmaEl, 280, { t: 36, b: 48 }),
       showlegend: true,
       uirevision: 'sigma',
     }), CONFIG);
