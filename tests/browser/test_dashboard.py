@@ -428,6 +428,20 @@ def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[n
     page.wait_for_selector("#run-state .badge:text('cancelled')")
     assert run_state(stack, run["id"]) == "CANCELLED"
     assert page.locator("[data-action='resume']").is_disabled()
+    # the final best was recorded before the terminal event: the page shows it, unasked
+    with stack.client() as c:
+        best = c.get(f"/api/runs/{run['id']}").json()["best_generation"]
+        latest = c.get(f"/api/runs/{run['id']}/recordings/latest").json()["generation"]
+    assert latest == best
+    wait_for(
+        lambda: (
+            page.locator("#recording-note")
+            .inner_text()
+            .startswith(f"Best of generation {best}, cost ")
+        ),
+        20,
+        what="the final best's recording on the page",
+    )
 
 
 def test_a_share_link_shows_the_run_read_only_until_revoked(
