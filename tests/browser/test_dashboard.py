@@ -361,6 +361,19 @@ def test_the_best_gait_is_summarised_and_replayed(
         "() => document.querySelector(\"[data-signal='hip_flexion_deg']\").data.map(t => t.name)"
     )
     assert any((n or "").startswith("simulation") for n in names) == (strides > 0)
+    if strides > 0:
+        # the hip and pelvis are drawn in the lab's pelvis frame, as the bands were measured
+        for key, lab in (
+            ("hip_flexion_deg", "hip_flexion_lab_deg"),
+            ("pelvis_tilt_deg", "pelvis_tilt_lab_deg"),
+        ):
+            drawn = page.evaluate(
+                "k => document.querySelector(`[data-signal='${k}']`).data"
+                ".find(t => t.name === 'simulation, right').y",
+                key,
+            )
+            assert drawn == cycle["right"][lab]["mean"]
+            assert drawn != cycle["right"][key]["mean"]
     # Each muscle's activation (both legs), over the gait cycle or, without a stride, over time;
     # and each muscle's metabolic power.
     act = page.evaluate(

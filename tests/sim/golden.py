@@ -21,7 +21,14 @@ GOLDEN = Path(__file__).parent / "data" / "golden.json"
 #: Recorded signals added after the numbers were held: left out of the digests, so that a new
 #: signal does not hide a change of the old ones (tests of their own cover the new ones).
 NEW_TRAJECTORY_KEYS = {"com", "joint_moments_nm", "stop_torques_nm"}
-NEW_CYCLE_SIGNALS = {"hip_moment_nm_kg", "knee_moment_nm_kg", "ankle_moment_nm_kg", "com_z_m"}
+NEW_CYCLE_SIGNALS = {
+    "hip_moment_nm_kg",
+    "knee_moment_nm_kg",
+    "ankle_moment_nm_kg",
+    "com_z_m",
+    "hip_flexion_lab_deg",
+    "pelvis_tilt_lab_deg",
+}
 
 
 def cases() -> list[tuple[str, str, dict]]:

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from worker.sim import SimConfig, param_space, simulate
+from worker.sim import SimConfig, gaitcycle, param_space, simulate
 from worker.sim import humanlike as hl
+from worker.sim.muscles import MUSCLES
 
 BANDS = hl.load_bands()
 
@@ -24,16 +25,64 @@ def test_band_coverage_counts_the_samples_inside_the_band():
     inside = hip["mean"]
     # the band's mean is inside everywhere; 100° off is inside nowhere
     cov = hl.band_coverage(
-        _cycle({"hip_flexion_deg": inside, "knee_flexion_deg": inside + 100}), BANDS
+        _cycle({"hip_flexion_lab_deg": inside, "knee_flexion_deg": inside + 100}), BANDS
     )
     assert cov["hip"] == 1.0
     assert cov["knee"] == 0.0
     assert cov["ankle"] is None  # no curve, no figure
     # inside for the first 40 of 101 samples only
     half = np.where(np.arange(101) < 40, inside, inside + 100)
-    assert hl.band_coverage(_cycle({"hip_flexion_deg": half}), BANDS)["hip"] == pytest.approx(
+    assert hl.band_coverage(_cycle({"hip_flexion_lab_deg": half}), BANDS)["hip"] == pytest.approx(
         40 / 101
     )
+
+
+def test_the_lab_pelvis_frame_is_the_bands_mean_pelvis_tilt():
+    # the lab's pelvis frame is the model's pitched forward by the bands' cycle-mean tilt
+    tilt = BANDS["pelvis_tilt_deg"]["mean"]
+    assert abs(gaitcycle.LAB_PELVIS_PITCH_DEG + float(np.mean(tilt))) < 0.05
+
+
+def test_hip_and_pelvis_are_judged_in_the_lab_frame_and_the_pelvis_is_not_scored():
+    # a model whose thigh swings like the human's, with its pelvis upright: in its own frame the
+    # hip reads 9° less flexed than the band's mean and the pelvis 9° less anteriorly tilted
+    t = np.round(np.arange(0, 4.001, 0.01), 6)
+    alpha = gaitcycle.LAB_PELVIS_PITCH_DEG
+    hip_band = BANDS["hip_flexion_deg"]["mean"]
+    tilt_band = BANDS["pelvis_tilt_deg"]["mean"]
+    phase = (t % 1.0) * 100.0
+    hip = np.interp(phase, np.arange(101), hip_band) - alpha
+    tilt = np.interp(phase, np.arange(101), tilt_band) + alpha
+    zeros = np.zeros_like(t)
+    traj = {
+        "time": t.tolist(),
+        "joint_angles_deg": {
+            **{
+                f"{j}_{s}": zeros.tolist()
+                for j in ("knee_flexion", "ankle_dorsiflexion")
+                for s in "lr"
+            },
+            "hip_flexion_l": hip.tolist(),
+            "hip_flexion_r": hip.tolist(),
+            "pelvis_tilt": tilt.tolist(),
+            "pelvis_list": zeros.tolist(),
+            "pelvis_rotation": zeros.tolist(),
+        },
+        "grf_bw": {"left_vertical": zeros.tolist(), "right_vertical": zeros.tolist()},
+        "muscles": {
+            kind: {f"{m}_{s}": zeros.tolist() for m in MUSCLES for s in "lr"}
+            for kind in ("activation", "metabolic_power")
+        },
+    }
+    strikes = {"left": [0.0, 1.0, 2.0, 3.0], "right": [0.0, 1.0, 2.0, 3.0]}
+    cycle = gaitcycle.gait_cycle_averages(traj, strikes)
+    events = {"heel_strikes": strikes, "toe_offs": {"left": [], "right": []}}
+    f = hl.figures(traj, cycle, events, {}, gait="walk", target_speed=1.25, mass=70.0, bands=BANDS)
+    assert f["band_coverage"]["hip"] > 0.97
+    assert f["band_coverage"]["pelvis_tilt"] > 0.97
+    assert f["band_coverage_model_frame"]["hip"] < 0.5
+    assert f["band_coverage_model_frame"]["pelvis_tilt"] < 0.5
+    assert "band_hip" in f["score_parts"] and "band_pelvis_tilt" not in f["score_parts"]
 
 
 def test_closeness():

@@ -32,10 +32,13 @@ BANDS_CSV = REPO_ROOT / "data" / "reference" / "walking_normative_bands.csv"
 BANDS_CITATION = "Bovi et al. 2011, Gait & Posture 33(1):6-13"
 SIDES = ("left", "right")
 SIDE_COLOURS = {"left": "tab:blue", "right": "tab:red"}
+#: (gait-cycle signal, band variable, axis label); the hip in the lab's pelvis frame, as the
+#: band was measured (``worker.sim.gaitcycle.LAB_PELVIS_PITCH_DEG``; recordings made before
+#: that signal existed fall back to the model's frame)
 JOINTS = (
-    ("hip_flexion_deg", "hip flexion [deg]"),
-    ("knee_flexion_deg", "knee flexion [deg]"),
-    ("ankle_dorsiflexion_deg", "ankle dorsiflexion [deg]"),
+    ("hip_flexion_lab_deg", "hip_flexion_deg", "hip flexion, lab pelvis frame [deg]"),
+    ("knee_flexion_deg", "knee_flexion_deg", "knee flexion [deg]"),
+    ("ankle_dorsiflexion_deg", "ankle_dorsiflexion_deg", "ankle dorsiflexion [deg]"),
 )
 MUSCLES = ("SOL", "TA", "GAS", "VAS", "HAM", "RF", "GLU", "HFL")
 MUSCLE_NAMES = {
@@ -124,9 +127,11 @@ def plot_joint_angles(
 ) -> Path:
     """Hip, knee and ankle angles over the gait cycle against the human band."""
     fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
-    for ax, (signal, label) in zip(axes, JOINTS, strict=True):
-        _plot_band(ax, bands, signal)
-        _plot_sides(ax, gait_cycle, signal)
+    for ax, (signal, variable, label) in zip(axes, JOINTS, strict=True):
+        _plot_band(ax, bands, variable)
+        if not _plot_sides(ax, gait_cycle, signal) and signal != variable:
+            _plot_sides(ax, gait_cycle, variable)
+            label = label.replace("lab pelvis frame", "model pelvis frame")
         ax.set_xlabel("gait cycle [%] (heel strike to heel strike)")
         ax.set_ylabel(label)
         ax.set_xlim(0, 100)
@@ -242,6 +247,19 @@ def human_table(
             )
             + f" | {'PASS' if not on else 'FAIL'} |"
         )
+    lab = human.get("band_coverage") or {}
+    own = human.get("band_coverage_model_frame") or {}
+    if lab and own:
+        lines += [
+            "",
+            "Hip and pelvis tilt are compared in the gait lab's pelvis frame, pitched 9° forward"
+            " of the model's (docs/model.md): inside the band "
+            + ", ".join(
+                f"{j.replace('_', ' ')} {_percent(lab.get(j))} (model frame {_percent(own.get(j))})"
+                for j in ("hip", "pelvis_tilt")
+            )
+            + " of the cycle; the pelvis tilt is not scored.",
+        ]
     peaks = human.get("peak_moments_nm_kg") or {}
     if peaks:
         lines += [
@@ -326,6 +344,10 @@ def human_figures(gait: str, speed: float | None) -> dict[str, HumanFigure]:
             "peak vertical GRF [BW]", "≈ 1.05 and 1.15 (trough ≈ 0.8)", "Bovi et al. 2011 band"
         ),
     }
+
+
+def _percent(x: Any) -> str:
+    return "–" if x is None else f"{100 * float(x):.0f} %"
 
 
 def _number(value: Any, digits: int = 2) -> str:

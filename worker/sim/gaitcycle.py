@@ -8,6 +8,13 @@ import numpy as np
 from .muscles import MUSCLES
 
 N_SAMPLES = 101
+#: How far the gait lab's pelvis frame (built on the ASIS and PSIS markers) is pitched forward of
+#: the model's pelvis frame, whose vertical axis runs from the hip joints up the spine: the
+#: Bovi et al. 2011 bands' cycle-mean pelvis tilt, −9.0° (anterior), for a trunk held upright.
+#: The lab's hip flexion is the thigh against that frame, so the model's hip reads this much
+#: more flexed and its pelvis this much more anteriorly tilted in the lab's convention (the
+#: ``*_lab_deg`` signals, which are what the bands are compared with; docs/model.md).
+LAB_PELVIS_PITCH_DEG = 9.0
 
 
 def _side_signals(traj: dict, side: str, mass: float | None) -> dict[str, np.ndarray]:
@@ -19,6 +26,8 @@ def _side_signals(traj: dict, side: str, mass: float | None) -> dict[str, np.nda
         "knee_flexion_deg": np.asarray(j[f"knee_flexion_{s}"]),
         "ankle_dorsiflexion_deg": np.asarray(j[f"ankle_dorsiflexion_{s}"]),
         "pelvis_tilt_deg": np.asarray(j["pelvis_tilt"]),
+        "hip_flexion_lab_deg": np.asarray(j[f"hip_flexion_{s}"]) + LAB_PELVIS_PITCH_DEG,
+        "pelvis_tilt_lab_deg": np.asarray(j["pelvis_tilt"]) - LAB_PELVIS_PITCH_DEG,
         "pelvis_list_deg": -sign * np.asarray(j["pelvis_list"]),
         "pelvis_rotation_deg": sign * np.asarray(j["pelvis_rotation"]),
         "grf_vertical_bw": np.asarray(traj["grf_bw"][f"{side}_vertical"]),

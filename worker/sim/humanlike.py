@@ -22,13 +22,22 @@ BANDS_CSV = (
     Path(__file__).resolve().parents[2] / "data" / "reference" / "walking_normative_bands.csv"
 )
 BANDS_CITATION = "Bovi et al. 2011, Gait & Posture 33(1):6-13"
-#: the joints whose band coverage is reported: (figure name, gait-cycle signal)
+#: the joints whose band coverage is reported: (figure name, gait-cycle signal, band variable).
+#: Hip and pelvis are compared in the lab's pelvis frame (``gaitcycle.LAB_PELVIS_PITCH_DEG``).
 BAND_JOINTS = (
-    ("hip", "hip_flexion_deg"),
-    ("knee", "knee_flexion_deg"),
-    ("ankle", "ankle_dorsiflexion_deg"),
-    ("pelvis_tilt", "pelvis_tilt_deg"),
+    ("hip", "hip_flexion_lab_deg", "hip_flexion_deg"),
+    ("knee", "knee_flexion_deg", "knee_flexion_deg"),
+    ("ankle", "ankle_dorsiflexion_deg", "ankle_dorsiflexion_deg"),
+    ("pelvis_tilt", "pelvis_tilt_lab_deg", "pelvis_tilt_deg"),
 )
+#: the same two in the model's own pelvis frame, reported beside them (not scored)
+MODEL_FRAME_JOINTS = (
+    ("hip", "hip_flexion_deg", "hip_flexion_deg"),
+    ("pelvis_tilt", "pelvis_tilt_deg", "pelvis_tilt_deg"),
+)
+#: band coverages that enter the score: the pelvis tilt's mean defines the lab frame, so its
+#: coverage there tests only its swing over the cycle and is reported, not scored
+SCORED_BANDS = ("hip", "knee", "ankle")
 GRF_CUTOFF_HZ = 15.0  # the human GRF data's low-pass (Bovi et al. 2011 filter their force plates)
 #: samples before this (s) are the start's transient and not judged [ours]
 SETTLE_S = 1.0
@@ -115,12 +124,14 @@ def closeness(x: float | None, lo: float, hi: float) -> float:
 
 
 # --- the figures ----------------------------------------------------------------------------
-def band_coverage(gait_cycle: Mapping[str, Any], bands: Bands) -> dict[str, float | None]:
+def band_coverage(
+    gait_cycle: Mapping[str, Any], bands: Bands, joints: tuple = BAND_JOINTS
+) -> dict[str, float | None]:
     """Per joint, the fraction of the cycle's 101 samples where the mean curve lies inside the
     band (mean over the legs with strides)."""
     out: dict[str, float | None] = {}
-    for name, signal in BAND_JOINTS:
-        band = bands.get(signal)
+    for name, signal, variable in joints:
+        band = bands.get(variable)
         fractions = []
         for side in SIDES:
             data = (gait_cycle.get(side) or {}).get(signal)
@@ -178,6 +189,9 @@ def figures(
     if bands is None:
         bands = load_bands()
     out["band_coverage"] = band_coverage(gait_cycle, bands) if gait == "walk" else None
+    out["band_coverage_model_frame"] = (
+        band_coverage(gait_cycle, bands, MODEL_FRAME_JOINTS) if gait == "walk" else None
+    )
 
     freq = metrics.get("stride_frequency_hz")
     out["cadence_steps_per_min"] = None if freq is None else 120.0 * float(freq)
@@ -231,7 +245,8 @@ def figures(
     ranges = human_ranges(gait, target_speed)
     parts = {name: closeness(out.get(name), lo, hi) for name, (lo, hi) in ranges.items()}
     if out["band_coverage"] is not None:
-        for name, value in out["band_coverage"].items():
+        for name in SCORED_BANDS:
+            value = out["band_coverage"].get(name)
             parts[f"band_{name}"] = 0.0 if value is None else float(value)
     out["score_parts"] = parts
     out["score"] = 100.0 * float(np.mean(list(parts.values())))

@@ -3,10 +3,12 @@
 import { COLORS, CONFIG, axis, baseLayout, plotly } from './common.js';
 
 export const GAIT_SIGNALS = [
-  { key: 'hip_flexion_deg', title: 'Hip flexion (+) / extension', unit: 'angle (deg)' },
+  // hip and pelvis drawn in the gait lab's pelvis frame (`data`), as the bands were measured
+  // (docs/model.md); a recording made before those signals existed shows the model's own frame
+  { key: 'hip_flexion_deg', data: 'hip_flexion_lab_deg', title: 'Hip flexion (+) / extension', unit: 'angle (deg)' },
   { key: 'knee_flexion_deg', title: 'Knee flexion (+)', unit: 'angle (deg)' },
   { key: 'ankle_dorsiflexion_deg', title: 'Ankle dorsiflexion (+) / plantarflexion', unit: 'angle (deg)' },
-  { key: 'pelvis_tilt_deg', title: 'Pelvis tilt (+ posterior)', unit: 'angle (deg)' },
+  { key: 'pelvis_tilt_deg', data: 'pelvis_tilt_lab_deg', title: 'Pelvis tilt (+ posterior)', unit: 'angle (deg)' },
   { key: 'pelvis_list_deg', title: 'Pelvis list (+ toward the leg)', unit: 'angle (deg)', planar: false },
   { key: 'pelvis_rotation_deg', title: 'Pelvis rotation (+ forward)', unit: 'angle (deg)', planar: false },
   { key: 'grf_vertical_bw', title: 'Vertical ground reaction force', unit: 'force (body weights)' },
@@ -77,7 +79,8 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
       container.append(div);
     }
     const band = bandFor(bands, sig.key);
-    const traces = [...bandTraces(band, bands ? bands.source : '', true), ...sideTraces(cycle, sig.key, true)];
+    const key = sig.data && hasSignal(cycle, sig.data) ? sig.data : sig.key;
+    const traces = [...bandTraces(band, bands ? bands.source : '', true), ...sideTraces(cycle, key, true)];
     div.dataset.hasBand = band ? 'true' : 'false';
     const layout = baseLayout({
       title: { text: sig.title, x: 0, xanchor: 'left', font: { size: 13 } },
