@@ -76,3 +76,18 @@ def test_a_seed_out_of_range_is_refused_before_any_stage(tmp_path: Path, capsys)
     code = curriculum.main([*STAGE, "--stages", "paper:1:2:0.2", "--seed", "-1", "--out", str(out)])
     assert code == 2 and not out.exists()
     assert "seed" in capsys.readouterr().err
+
+
+def test_a_robust_chain_records_its_objective(tmp_path: Path, capsys) -> None:
+    robust = ["--robust", "2", "--push", "60", "--seed", "3"]
+    a = run(tmp_path, "robust", *robust)["metadata"]
+    assert a["robust"]["k"] == 2 and a["robust"]["mix"] == {"push_force_n": [60.0, 60.0]}
+    assert "--robust 2 --push 60" in a["command"]
+    assert a["metrics"]["robust_k"] == 2
+    plain = run(tmp_path, "plain", "--seed", "3")["metadata"]
+    assert plain["robust"] is None and plain["cost"] != a["cost"]
+    out = tmp_path / "bad.json"
+    code = curriculum.main(
+        [*STAGE, "--stages", "bootstrap:0.3:2:0.3", "--slope", "2", "--out", str(out)]
+    )
+    assert code == 2 and "--slope needs --robust K" in capsys.readouterr().err

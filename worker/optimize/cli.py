@@ -27,6 +27,7 @@ from typing import Any, NoReturn
 
 from catalogue.choices import EFFORTS, OBJECTIVES
 from worker.argtypes import nonnegative_int, positive_float, positive_int
+from worker.optimize import robust
 from worker.optimize.engine import CheckpointError, Optimization
 from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
@@ -107,6 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--time-budget", type=positive_float, metavar="S", help="stop after S s of generations"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
+    robust.add_arguments(parser)
     return parser
 
 
@@ -151,6 +153,7 @@ def reproduce_command(opt: Optimization) -> str:
         parts += ["--objective", str(cfg["objective"])]
     if cfg.get("planar") and not meta.get("preset_planar"):
         parts.append("--planar")
+    parts += robust.to_flags(meta.get("robust"))
     if meta.get("from"):
         parts += ["--from", str(meta["from"])]
     if meta.get("out"):
@@ -196,6 +199,7 @@ def best_document(opt: Optimization) -> dict[str, Any]:
         "breakdown": best.get("breakdown"),
         "metrics": best.get("metrics"),
         "stop_reason": opt.stop_reason,
+        "robust": opt.metadata.get("robust"),
         "written": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "config": cfg,
     }
@@ -253,6 +257,7 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
     """The optimization to run and its directory, from the parsed arguments."""
     if args.resume is not None:
         given = [name for name in DEFINING if getattr(args, name) is not None]
+        given += [flag[2:] for flag, attr in robust.FLAGS if getattr(args, attr) is not None]
         if args.planar:
             given.append("planar")
         if given:
@@ -308,6 +313,10 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         stagnation_generations=defaults.stagnation_generations,
         time_budget_s=args.time_budget,
     )
+    try:
+        robust_settings = robust.settings_from_args(args, settings.seed)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
     start = None
     lineage: dict[str, Any] = {}
     if args.from_ is not None:
@@ -332,6 +341,8 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         "out": str(args.out),
         "commit": code_commit(),
     }
+    if robust_settings is not None:
+        metadata["robust"] = robust_settings.to_dict()
     opt = Optimization.create(config, settings, start=start, metadata=metadata)
     return opt, args.out
 
@@ -388,7 +399,11 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
     if opt.stop_reason is not None:
         out_console.print(_summary(opt, out))
         return 0
-    evaluator = InProcessEvaluator() if workers == 1 else ProcessPoolEvaluator(workers)
+    evaluator: Any = InProcessEvaluator() if workers == 1 else ProcessPoolEvaluator(workers)
+    if opt.metadata.get("robust"):
+        evaluator = robust.RobustEvaluator(
+            evaluator, robust.RobustSettings.from_dict(opt.metadata["robust"])
+        )
     live = not quiet and err.is_terminal
     progress = Progress(
         TextColumn("generation"),

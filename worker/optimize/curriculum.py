@@ -21,6 +21,7 @@ first; stage ``si`` is seeded with ``--seed + si``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import shlex
 import subprocess
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from worker.argtypes import positive_int
+from worker.optimize import robust
 from worker.optimize.engine import Optimization
 from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
@@ -120,8 +122,10 @@ def main(argv: list[str] | None = None) -> int:
         "--model", type=int, choices=MODELS, default=1, help="model revision (docs/model.md)"
     )
     p.add_argument("--out", type=Path, required=True)
+    robust.add_arguments(p)
     a = p.parse_args(argv)
     try:
+        robust_settings = robust.settings_from_args(a, a.seed)
         preset = PRESETS[a.preset]
         stages = parse_stages(a.stages)
         target = a.target_speed if a.target_speed is not None else preset.config.target_speed
@@ -154,11 +158,15 @@ def main(argv: list[str] | None = None) -> int:
     best_cost: float | None = None
     best_metrics: dict[str, Any] | None = None
     generations = 0
-    evaluator = InProcessEvaluator() if a.workers == 1 else ProcessPoolEvaluator(a.workers)
+    evaluator: Any = InProcessEvaluator() if a.workers == 1 else ProcessPoolEvaluator(a.workers)
+    if robust_settings is not None:
+        evaluator = robust.RobustEvaluator(evaluator, robust_settings)
     with evaluator:
         for si, (objective, duration, _, _) in enumerate(stages):
             stage_config = cfg.replace(duration=duration, objective=objective)
             opt = Optimization.create(stage_config, settings[si], start=best_values, space=space)
+            if robust_settings is not None:  # each stage meets its own worlds, as its seed
+                evaluator.settings = dataclasses.replace(robust_settings, seed=a.seed + si)
 
             def progress(
                 opt: Optimization,
@@ -211,6 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         "commit": _commit(),
         "cost": best_cost,
         "metrics": best_metrics,
+        "robust": None if robust_settings is None else robust_settings.to_dict(),
     }
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(

@@ -466,6 +466,9 @@ class Optimization:
     def step(self, evaluator: Any) -> list[Evaluation]:
         """Run one generation through ``evaluator`` (anything with ``evaluate``)."""
         zs = self.ask()
+        at_generation = getattr(evaluator, "at_generation", None)
+        if at_generation is not None:  # the robust objective draws the generation's worlds
+            at_generation(self.generation)
         evaluations = list(evaluator.evaluate(self.config, [self.to_values(z) for z in zs]))
         self.tell(zs, [e.cost for e in evaluations], evaluations)
         return evaluations

@@ -82,6 +82,12 @@ class InProcessEvaluator(_EvaluatorBase):
     ) -> list[Evaluation]:
         return [evaluate_candidate(config, v) for v in values]
 
+    def evaluate_pairs(
+        self, pairs: Sequence[tuple[ConfigLike, Mapping[str, float]]]
+    ) -> list[Evaluation]:
+        """Candidates each under its own configuration (the robust objective's worlds)."""
+        return [evaluate_candidate(c, v) for c, v in pairs]
+
 
 # ---------------------------------------------------------------------- process pool
 _WARMED: set[str] = set()
@@ -183,16 +189,29 @@ class ProcessPoolEvaluator(_EvaluatorBase):
         self, config: ConfigLike, values: Sequence[Mapping[str, float]]
     ) -> list[Evaluation]:
         config_dict = config_to_dict(config)
-        duration = config_duration(config_dict)
-        timeout = self.timeout_s if self.timeout_s is not None else task_timeout_s(duration)
-        self.start(config_dict)
+        return self.evaluate_pairs([(config_dict, v) for v in values])
+
+    def evaluate_pairs(
+        self, pairs: Sequence[tuple[ConfigLike, Mapping[str, float]]]
+    ) -> list[Evaluation]:
+        """Candidates each under its own configuration, all spread over the processes at once
+        (the robust objective's worlds)."""
+        dicts = [(config_to_dict(c), dict(v)) for c, v in pairs]
+        if not dicts:
+            return []
+        self.start(dicts[0][0])
         assert self._pool is not None
-        futures = [
-            self._pool.schedule(self._function, args=(config_dict, dict(v)), timeout=timeout)
-            for v in values
-        ]
+        futures = []
+        durations = []
+        for config_dict, v in dicts:
+            duration = config_duration(config_dict)
+            timeout = self.timeout_s if self.timeout_s is not None else task_timeout_s(duration)
+            durations.append((duration, timeout))
+            futures.append(
+                self._pool.schedule(self._function, args=(config_dict, v), timeout=timeout)
+            )
         results: list[Evaluation] = []
-        for future in futures:
+        for future, (duration, timeout) in zip(futures, durations, strict=True):
             try:
                 results.append(future.result())
                 continue

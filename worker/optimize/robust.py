@@ -1,0 +1,319 @@
+"""The robust objective in the optimizer: each candidate judged on K perturbed worlds.
+
+``RobustEvaluator`` wraps any evaluator (in-process, process pool, Celery). Before each
+generation the optimizer tells it the generation (``at_generation``); it then draws that
+generation's K worlds with ``worker.sim.robust.perturbed_configs`` (common random numbers: every
+candidate of the generation meets the same K worlds; fresh ones each generation, deterministic
+in (seed, generation), so a resumed run meets the worlds it would have met), sends every
+(candidate, world) pair to the inner evaluator as one batch where the evaluator can take mixed
+configs (``evaluate_pairs``: the pool spreads them over its processes like any evaluations),
+and gives each candidate the mean, or a chosen quantile, of its K costs.
+
+With ``nominal`` (the default) world 0 is the unperturbed configuration, so that what the
+optimizer keeps still walks well in the world the gait's figures are measured in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from worker.optimize.evaluate import Evaluation, json_safe
+from worker.optimize.simconfig import ConfigLike, as_sim_config, config_to_dict
+
+
+@dataclass(frozen=True)
+class RobustSettings:
+    """K worlds a candidate, what they may hold, and how their costs are pooled."""
+
+    k: int
+    mix: Mapping[str, Any]  # a worker.sim.robust.PerturbationMix as a dict
+    quantile: float | None = None
+    nominal: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        from worker.sim.robust import PerturbationMix
+
+        if isinstance(self.k, bool) or not isinstance(self.k, int) or not 1 <= self.k <= 64:
+            raise ValueError(f"robust.k: expected an integer in [1, 64], got {self.k!r}")
+        if self.quantile is not None and not (
+            isinstance(self.quantile, int | float) and 0.0 <= self.quantile <= 1.0
+        ):
+            raise ValueError(f"robust.quantile: expected a number in [0, 1], got {self.quantile!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"robust.seed: expected an integer >= 0, got {self.seed!r}")
+        PerturbationMix.from_dict(self.mix)  # raises ConfigError naming the field
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "k": self.k,
+            "mix": dict(self.mix),
+            "quantile": self.quantile,
+            "nominal": self.nominal,
+            "seed": self.seed,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RobustSettings:
+        unknown = set(data) - {"k", "mix", "quantile", "nominal", "seed"}
+        if unknown:
+            raise ValueError(f"robust: unknown field {sorted(unknown)[0]!r}")
+        if "k" not in data:
+            raise ValueError("robust.k: required")
+        return cls(
+            k=data["k"],
+            mix=dict(data.get("mix") or {}),
+            quantile=data.get("quantile"),
+            nominal=bool(data.get("nominal", True)),
+            seed=int(data.get("seed", 0)),
+        )
+
+
+def worlds_of(config: ConfigLike, settings: RobustSettings, generation: int) -> list[dict]:
+    """The generation's K world configurations (as dicts), world 0 the nominal one if asked."""
+    from worker.sim.robust import PerturbationMix, perturbed_configs
+
+    base = as_sim_config(config)
+    mix = PerturbationMix.from_dict(settings.mix)
+    drawn = settings.k - 1 if settings.nominal else settings.k
+    worlds = [base] if settings.nominal else []
+    if drawn:
+        worlds += perturbed_configs(base, mix, drawn, seed=settings.seed, generation=generation)
+    return [config_to_dict(w) for w in worlds]
+
+
+def pool(evaluations: Sequence[Evaluation], quantile: float | None) -> Evaluation:
+    """One candidate's K evaluations as one: the mean (or quantile) cost, mean breakdown and
+    numeric metrics, ``fell`` if any world fell, and the share of worlds survived."""
+    from worker.sim.robust import robust_cost
+
+    costs = [e.cost for e in evaluations]
+    breakdown: dict[str, float] = {}
+    for key in {k for e in evaluations for k in e.breakdown}:
+        values = [e.breakdown[key] for e in evaluations if key in e.breakdown]
+        breakdown[key] = float(sum(values) / len(values))
+    metrics: dict[str, Any] = {}
+    keys = [k for e in evaluations for k in e.metrics]
+    for key in dict.fromkeys(keys):
+        values = [e.metrics[key] for e in evaluations if key in e.metrics]
+        if all(isinstance(v, bool) for v in values):
+            metrics[key] = any(values)
+        elif all(isinstance(v, int | float) and math.isfinite(v) for v in values):
+            metrics[key] = float(sum(values) / len(values))
+        else:
+            metrics[key] = values[0]
+    fell = [bool(e.metrics.get("fell")) or e.failed for e in evaluations]
+    metrics["robust_k"] = len(evaluations)
+    metrics["robust_survived"] = 1.0 - sum(fell) / len(fell)
+    metrics["robust_costs"] = costs
+    errors = [e.error for e in evaluations if e.error]
+    return Evaluation(
+        cost=robust_cost(costs, quantile),
+        breakdown=breakdown,
+        metrics=json_safe(metrics),
+        error=errors[0] if len(errors) == len(evaluations) else None,
+        wall_time_s=sum(e.wall_time_s for e in evaluations),
+    )
+
+
+class RobustEvaluator:
+    """Judges each candidate on the generation's K worlds through ``inner``."""
+
+    def __init__(self, inner: Any, settings: RobustSettings) -> None:
+        self.inner = inner
+        self.settings = settings
+        self.generation = 0
+        self.workers = getattr(inner, "workers", 1)
+
+    def at_generation(self, generation: int) -> None:
+        self.generation = int(generation)
+
+    def evaluate(
+        self, config: ConfigLike, values: Sequence[Mapping[str, float]]
+    ) -> list[Evaluation]:
+        worlds = worlds_of(config, self.settings, self.generation)
+        pairs = [(w, dict(v)) for v in values for w in worlds]
+        if hasattr(self.inner, "evaluate_pairs"):
+            flat = list(self.inner.evaluate_pairs(pairs))
+        else:  # one batch a world
+            by_world = [list(self.inner.evaluate(w, [dict(v) for v in values])) for w in worlds]
+            flat = [by_world[j][i] for i in range(len(values)) for j in range(len(worlds))]
+        k = len(worlds)
+        return [pool(flat[i * k : (i + 1) * k], self.settings.quantile) for i in range(len(values))]
+
+    def close(self) -> None:
+        self.inner.close()
+
+    def __enter__(self) -> RobustEvaluator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# ---------------------------------------------------------------------- command line
+#: (flag, attribute): the options that define the robust objective, for --resume checks
+FLAGS = (
+    ("--robust", "robust"),
+    ("--robust-quantile", "robust_quantile"),
+    ("--push", "push"),
+    ("--push-directions", "push_directions"),
+    ("--slope", "slope"),
+    ("--mass-fraction", "mass_fraction"),
+    ("--timesteps", "timesteps"),
+    ("--sensor-noise", "sensor_noise"),
+    ("--motor-noise", "motor_noise"),
+    ("--no-nominal", "no_nominal"),
+)
+
+
+def _range(text: str) -> tuple[float, float]:
+    parts = text.split(":")
+    try:
+        numbers = [float(x) for x in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected N or LO:HI newtons, got {text!r}") from None
+    if len(numbers) == 1:
+        return numbers[0], numbers[0]
+    if len(numbers) != 2 or numbers[0] > numbers[1]:
+        raise argparse.ArgumentTypeError(f"expected N or LO:HI with LO <= HI, got {text!r}")
+    return numbers[0], numbers[1]
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected numbers separated by commas, got {text!r}"
+        ) from None
+
+
+def _words(text: str) -> tuple[str, ...]:
+    return tuple(w.strip() for w in text.split(",") if w.strip())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The robust objective's options (off unless --robust K is given)."""
+    group = parser.add_argument_group(
+        "robust objective",
+        "judge each candidate on K perturbed rollouts (common to a generation, fresh each one)",
+    )
+    group.add_argument("--robust", type=int, metavar="K", help="rollouts a candidate (1-64)")
+    group.add_argument(
+        "--robust-quantile",
+        type=float,
+        metavar="Q",
+        help="cost = this quantile of the K costs (default: their mean)",
+    )
+    group.add_argument(
+        "--push", type=_range, metavar="N|LO:HI", help="torso push force, newtons, 0.1 s"
+    )
+    group.add_argument(
+        "--push-directions",
+        type=_words,
+        metavar="LIST",
+        help="forward,backward,sideways (default all)",
+    )
+    group.add_argument("--slope", type=float, metavar="DEG", help="ground slope up to ± DEG")
+    group.add_argument("--mass-fraction", type=float, metavar="F", help="body mass × (1 ± F)")
+    group.add_argument(
+        "--timesteps", type=_floats, metavar="LIST", help="time steps to draw from, s"
+    )
+    group.add_argument("--sensor-noise", type=float, metavar="SD", help="sensor noise SD")
+    group.add_argument("--motor-noise", type=float, metavar="SD", help="excitation noise SD")
+    group.add_argument(
+        "--no-nominal", action="store_true", default=None, help="no unperturbed world among the K"
+    )
+
+
+def settings_from_args(args: argparse.Namespace, seed: int) -> RobustSettings | None:
+    """The robust settings the options give, or None without --robust; raises ValueError (or
+    ConfigError) naming the option."""
+    given = [flag for flag, attr in FLAGS[1:] if getattr(args, attr, None) is not None]
+    if args.robust is None:
+        if given:
+            raise ValueError(f"{given[0]} needs --robust K")
+        return None
+    mix: dict[str, Any] = {}
+    if args.push is not None:
+        mix["push_force_n"] = list(args.push)
+    if args.push_directions is not None:
+        mix["push_directions"] = list(args.push_directions)
+    for attr, key in (
+        ("slope", "slope_deg"),
+        ("mass_fraction", "mass_fraction"),
+        ("sensor_noise", "sensor_noise"),
+        ("motor_noise", "motor_noise"),
+    ):
+        if getattr(args, attr) is not None:
+            mix[key] = float(getattr(args, attr))
+    if args.timesteps is not None:
+        mix["timesteps"] = list(args.timesteps)
+    try:
+        return RobustSettings(
+            k=args.robust,
+            mix=mix,
+            quantile=args.robust_quantile,
+            nominal=not args.no_nominal,
+            seed=seed,
+        )
+    except ValueError as exc:
+        text = str(exc)
+        for field, flag in (
+            ("robust.k", "--robust"),
+            ("robust.quantile", "--robust-quantile"),
+            ("mix.push_force_n", "--push"),
+            ("mix.push_directions", "--push-directions"),
+            ("mix.slope_deg", "--slope"),
+            ("mix.mass_fraction", "--mass-fraction"),
+            ("mix.timesteps", "--timesteps"),
+            ("mix.sensor_noise", "--sensor-noise"),
+            ("mix.motor_noise", "--motor-noise"),
+        ):
+            if text.startswith(field):
+                raise ValueError(f"{flag}: {text[len(field) :].lstrip(': ')}") from exc
+        raise
+
+
+def to_flags(settings: Mapping[str, Any] | None) -> list[str]:
+    """The command-line options that give these robust settings (for a reproduce command)."""
+    if not settings:
+        return []
+    out = ["--robust", str(settings["k"])]
+    if settings.get("quantile") is not None:
+        out += ["--robust-quantile", repr(float(settings["quantile"]))]
+    mix = settings.get("mix") or {}
+    if "push_force_n" in mix:
+        lo, hi = mix["push_force_n"]
+        out += ["--push", f"{lo:g}:{hi:g}"]
+    if "push_directions" in mix:
+        out += ["--push-directions", ",".join(mix["push_directions"])]
+    for key, flag in (
+        ("slope_deg", "--slope"),
+        ("mass_fraction", "--mass-fraction"),
+        ("sensor_noise", "--sensor-noise"),
+        ("motor_noise", "--motor-noise"),
+    ):
+        if key in mix:
+            out += [flag, repr(float(mix[key]))]
+    if "timesteps" in mix:
+        out += ["--timesteps", ",".join(repr(float(t)) for t in mix["timesteps"])]
+    if not settings.get("nominal", True):
+        out.append("--no-nominal")
+    return out
+
+
+__all__ = [
+    "RobustEvaluator",
+    "RobustSettings",
+    "add_arguments",
+    "pool",
+    "settings_from_args",
+    "to_flags",
+    "worlds_of",
+]
