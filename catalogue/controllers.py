@@ -39,7 +39,22 @@ CONTROLLERS_DIR = REPO_ROOT / "data" / "controllers"
 NAME_PATTERN = r"^[A-Za-z0-9._-]{1,100}$"
 NAME = re.compile(NAME_PATTERN)
 #: metadata keys that override the preset's configuration, and the SimConfig field they set
-CONFIG_KEYS = ("target_speed", "duration", "effort", "planar", "objective", "w_effort", "model")
+#: metadata keys that set the replay's configuration over the preset's (the body's for a what-if
+#: study: a weaker muscle group, another stature or mass, a load)
+CONFIG_KEYS = (
+    "target_speed",
+    "duration",
+    "effort",
+    "planar",
+    "objective",
+    "w_effort",
+    "model",
+    "strength",
+    "stature",
+    "mass",
+    "extra_mass_torso",
+    "extra_mass_legs",
+)
 
 
 class ControllerError(ValueError):

@@ -27,7 +27,7 @@ from typing import Any, NoReturn
 
 from catalogue.choices import EFFORTS, OBJECTIVES
 from worker.argtypes import nonnegative_int, positive_float, positive_int
-from worker.optimize import robust
+from worker.optimize import robust, whatif
 from worker.optimize.engine import CheckpointError, Optimization
 from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
@@ -108,6 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--time-budget", type=positive_float, metavar="S", help="stop after S s of generations"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
+    whatif.add_arguments(parser)
     robust.add_arguments(parser)
     return parser
 
@@ -134,6 +135,12 @@ def code_commit() -> str:
     return f"{commit}-dirty" if status else commit
 
 
+def _presets() -> Any:
+    from worker.sim import PRESETS
+
+    return PRESETS
+
+
 def reproduce_command(opt: Optimization) -> str:
     """The command line that reproduces this run's result from scratch.
 
@@ -153,6 +160,8 @@ def reproduce_command(opt: Optimization) -> str:
         parts += ["--objective", str(cfg["objective"])]
     if cfg.get("planar") and not meta.get("preset_planar"):
         parts.append("--planar")
+    if meta.get("preset") in _presets():
+        parts += whatif.to_flags(cfg, config_to_dict(_presets()[meta["preset"]].config))
     parts += robust.to_flags(meta.get("robust"))
     if meta.get("from"):
         parts += ["--from", str(meta["from"])]
@@ -257,7 +266,11 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
     """The optimization to run and its directory, from the parsed arguments."""
     if args.resume is not None:
         given = [name for name in DEFINING if getattr(args, name) is not None]
-        given += [flag[2:] for flag, attr in robust.FLAGS if getattr(args, attr) is not None]
+        given += [
+            flag[2:]
+            for flag, attr in (*whatif.FLAGS, *robust.FLAGS)
+            if getattr(args, attr) is not None
+        ]
         if args.planar:
             given.append("planar")
         if given:
@@ -292,6 +305,11 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
     preset_config = PRESETS[preset_name].config
     preset_dict = config_to_dict(preset_config)
     try:
+        body = whatif.changes_from_args(args)
+        whatif.check(body, lambda **c: replace_config(preset_config, **c))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+    try:
         config = replace_config(
             preset_config,
             duration=args.duration,
@@ -299,6 +317,7 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
             effort=args.effort,
             objective=args.objective,
             planar=True if args.planar else None,
+            **body,
         )
     except (TypeError, ValueError) as exc:
         raise UsageError(f"configuration: {exc}") from exc

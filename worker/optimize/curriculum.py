@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from worker.argtypes import positive_int
-from worker.optimize import robust
+from worker.optimize import robust, whatif
 from worker.optimize.engine import Optimization
 from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
@@ -122,15 +122,20 @@ def main(argv: list[str] | None = None) -> int:
         "--model", type=int, choices=MODELS, default=1, help="model revision (docs/model.md)"
     )
     p.add_argument("--out", type=Path, required=True)
+    whatif.add_arguments(p)
     robust.add_arguments(p)
     a = p.parse_args(argv)
     try:
         robust_settings = robust.settings_from_args(a, a.seed)
+        body = whatif.changes_from_args(a)
         preset = PRESETS[a.preset]
         stages = parse_stages(a.stages)
         target = a.target_speed if a.target_speed is not None else preset.config.target_speed
-        cfg = preset.config.replace(
-            target_speed=target, effort=a.effort, w_effort=a.w_effort, model=a.model
+        cfg = whatif.check(
+            body,
+            lambda **c: preset.config.replace(
+                target_speed=target, effort=a.effort, w_effort=a.w_effort, model=a.model, **c
+            ),
         )
         space = param_space(cfg)
         base = dict(space.initial)
@@ -220,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         "cost": best_cost,
         "metrics": best_metrics,
         "robust": None if robust_settings is None else robust_settings.to_dict(),
+        **body,  # a what-if body's changes, read back by the controller's config
     }
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(
