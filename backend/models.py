@@ -118,6 +118,10 @@ class Run(Base):
     progress_at: Mapped[dt.datetime] = mapped_column(UTCDateTime(), default=utcnow)
     watchdog_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     event_seq: Mapped[int] = mapped_column(Integer, default=0)
+    # stages (a run without stages is one): the current one, and the generation each began
+    # with (null: [0], a run stored before stages existed); changed by backend/runs/state.py
+    stage: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+    stage_starts: Mapped[list[int] | None] = mapped_column(JSON, nullable=True)
     model_mjcf: Mapped[str | None] = mapped_column(Text, nullable=True, deferred=True)
 
     owner: Mapped[User] = relationship(lazy="joined", innerjoin=True)
@@ -167,6 +171,7 @@ class Generation(Base):
     wall_time_s: Mapped[float] = mapped_column(Float)
     worker: Mapped[str | None] = mapped_column(String(200), nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    stage: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
 
 
 class Checkpoint(Base):

@@ -7,7 +7,9 @@ the dashboard (through `GET /api/catalogue`) all read.
 - `parameters`: the controller's parameter definitions (names, bounds, initial values, the free
   set, the 3D-only ones);
 - `runs`: a run's numeric options with their ranges and defaults, and the run states;
-- `controllers`: the one reader of controller files (the gait library's format).
+- `controllers`: the one reader of controller files (the gait library's format);
+- `stages`: what a stage of a run sets, the rules that end one early, a stored run as stages;
+- `templates`: named staged runs, the curricula that made the library.
 
 It imports the standard library only: no MuJoCo, numba or numpy, nothing of `backend` or `worker`
 (`tests/service/test_boundaries.py`).
@@ -46,6 +48,16 @@ from catalogue.runs import (
     RunState,
     is_terminal,
 )
+from catalogue.stages import (
+    MAX_STAGES,
+    RUN_STAGE_FIELDS,
+    STAGE_FIELDS,
+    STOP_RULE_NAMES,
+    STOP_RULES,
+    run_stages,
+    stage_name,
+)
+from catalogue.templates import TEMPLATE_NAMES, TEMPLATES, Template
 
 __all__ = [
     "CONTROLLERS_DIR",
@@ -54,6 +66,7 @@ __all__ = [
     "DEFAULT_PRESET",
     "DEFINITIONS",
     "EFFORTS",
+    "MAX_STAGES",
     "EFFORT_CHOICES",
     "GAITS",
     "GAIT_CHOICES",
@@ -64,7 +77,13 @@ __all__ = [
     "PRESETS",
     "RUN_DEFAULTS",
     "RUN_OPTIONS",
+    "RUN_STAGE_FIELDS",
     "RUN_STATES",
+    "STAGE_FIELDS",
+    "STOP_RULES",
+    "STOP_RULE_NAMES",
+    "TEMPLATES",
+    "TEMPLATE_NAMES",
     "TERMINAL_STATES",
     "THREE_D_ONLY",
     "Choice",
@@ -75,9 +94,12 @@ __all__ = [
     "Preset",
     "RunOption",
     "RunState",
+    "Template",
     "gait",
     "is_terminal",
     "list_controllers",
     "load_controller",
     "parse_controller",
+    "run_stages",
+    "stage_name",
 ]

@@ -5,7 +5,10 @@
                                    the step that finds g complete enqueues the tell
     tell_generation(run, g)        one generation step: CMA-ES told; generation, checkpoint g+1
                                    and population g+1 stored in one transaction; the next
-                                   evaluations dispatched; the best recorded when it is due
+                                   evaluations dispatched; the best recorded when it is due.
+                                   When g ends its stage and another follows, checkpoint g+1
+                                   and population g+1 are the next stage's: a fresh CMA-ES
+                                   whose mean is the ending stage's best, with its σ₀
     advance(run)                   re-drive a run from what the database holds (resume, watchdog)
     record_best(run, g)            the best gait re-simulated with recording on
     watchdog_pass()                re-drive the runs that made no progress for a while
@@ -84,6 +87,30 @@ def restore(run_config: dict[str, Any], blob: bytes) -> Any:
     return Optimization.restore(blob, space=run_setup(run_config).space)
 
 
+def create_stage(
+    run_id: int, run_config: dict[str, Any], stage: int, start: dict[str, float] | None
+) -> Any:
+    """Stage `stage`'s optimization: CMA-ES on the stage's config and settings, its mean at
+    `start` (the run's start values for stage 0, the previous stage's best after)."""
+    from worker.optimize import Optimization
+
+    setup = run_setup(run_config)
+    stage_setup = setup.stage(stage)
+    return Optimization.create(
+        stage_setup.config,
+        stage_setup.settings,
+        start=start,
+        space=setup.space,
+        metadata={"run_id": run_id, "stage": stage},
+    )
+
+
+def stage_stop(stage_setup: Any, record: dict[str, Any]) -> str | None:
+    """The stop reason of the stage's own rule (`until`) after a generation's record, or None."""
+    walks_on = (record.get("best_metrics") or {}).get("fell") is False
+    return "no_fall" if stage_setup.until == "no_fall" and walks_on else None
+
+
 def dispatch(run_id: int, generation: int, indices: Sequence[int], popsize: int) -> bool:
     """Send the evaluations of `indices`; True if every message went out."""
     size = settings().eval_chunk_size or max(1, math.ceil(popsize / (2 * (os.cpu_count() or 1))))
@@ -114,16 +141,8 @@ def start_run(run_id: int) -> str:
     if started:
         return advance(run_id)
     try:
-        from worker.optimize import Optimization
-
         setup = run_setup(run_config)
-        opt = Optimization.create(
-            setup.config,
-            setup.settings,
-            start=setup.start_values,
-            space=setup.space,
-            metadata={"run_id": run_id},
-        )
+        opt = create_stage(run_id, run_config, 0, setup.start_values)
         mjcf = model_mjcf(setup.config)
         blob = opt.checkpoint()
         first = population(opt)
@@ -153,11 +172,12 @@ def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
         if run is None or run.state not in EVALUATING:
             return 0
         run_config = dict(run.config)
+        stage = pipeline.stage_of(run, generation)
         todo = [
             (c.index, dict(c.values))
             for c in pipeline.pending(session, run_id, generation, indices)
         ]
-    config = run_setup(run_config).config_dict
+    config = run_setup(run_config).stage(stage).config_dict
     warm_up(config)
     done = 0
     for index, values in todo:
@@ -179,7 +199,8 @@ def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
 
 
 def tell_generation(run_id: int, generation: int) -> str:
-    """One generation step: restore, tell, persist, dispatch, record."""
+    """One generation step: restore, tell, persist, dispatch, record; at the end of a stage
+    that another follows, the next stage's optimization is created from this one's best."""
     from worker.optimize import Evaluation
 
     with db().read() as session:
@@ -195,8 +216,10 @@ def tell_generation(run_id: int, generation: int) -> str:
         if blob is None:
             return "no checkpoint"
         run_config = dict(run.config)
+        stage = pipeline.stage_of(run, generation)
         elapsed = pipeline.elapsed_s(session, run_id)
         previous_best = pipeline.best_of_run(session, run_id, unrecorded=True)
+    setup = run_setup(run_config)
     opt = restore(run_config, blob)
     zs = opt.ask()
     evaluations = [
@@ -207,15 +230,32 @@ def tell_generation(run_id: int, generation: int) -> str:
     ]
     record = opt.tell(zs, [e.cost for e in evaluations], evaluations)
     summary = pipeline.summarize(rows, record, utcnow())
-    stop_reason = opt.stop_reason
-    budget = run_setup(run_config).time_budget_s
-    if stop_reason is None and budget is not None and elapsed + summary["wall_time_s"] >= budget:
-        stop_reason = "time_budget"
-    next_population = population(opt) if stop_reason is None else None
+    stage_reason = opt.stop_reason or stage_stop(setup.stage(stage), record)
+    budget = setup.time_budget_s
+    out_of_time = budget is not None and elapsed + summary["wall_time_s"] >= budget
+    next_stage = None
+    if out_of_time:
+        stop_reason: str | None = "time_budget"  # the run's budget ends every stage
+    elif stage_reason is not None and stage < setup.last_stage:
+        stop_reason = None
+        next_stage = {"stage": stage + 1, "name": setup.stage(stage + 1).name}
+        next_stage["reason"] = stage_reason
+    else:
+        stop_reason = stage_reason
+    blob_next = opt.checkpoint()
+    next_population = None
+    if next_stage is not None:
+        # the next stage's CMA-ES: its mean at this stage's best, its own σ₀ and settings
+        following = create_stage(run_id, run_config, stage + 1, opt.best_values)
+        blob_next = following.checkpoint()
+        next_population = population(following)
+    elif stop_reason is None:
+        next_population = population(opt)
     final_recording = None
-    if stop_reason is not None:
-        # the run ends here: its best gait is recorded now and stored with this generation,
-        # before the terminal state event (which ends every event stream)
+    if stop_reason is not None or next_stage is not None:
+        # the run (or the stage) ends here: its best gait is recorded now and stored with this
+        # generation, before the terminal state event (which ends every event stream) or the
+        # next stage's first generation (whose best becomes the run's)
         if record["improved"]:
             best_at: tuple[int, dict[str, float]] | None = (
                 generation,
@@ -224,7 +264,7 @@ def tell_generation(run_id: int, generation: int) -> str:
         else:
             best_at = previous_best
         if best_at is not None:
-            final_recording = recording_of(run_id, run_config, *best_at)
+            final_recording = recording_of(run_id, run_config, *best_at, stage=stage)
     with db().write() as session:
         run = pipeline.lock_run(session, run_id)
         if run is None or run.state not in EVALUATING:
@@ -240,11 +280,13 @@ def tell_generation(run_id: int, generation: int) -> str:
             sigma=float(record["sigma"]),
             run_best_cost=float(record["best_so_far"]),
             run_best_values=opt.best_values,
-            blob=opt.checkpoint(),
+            blob=blob_next,
             stop_reason=stop_reason,
             next_population=next_population,
             final_recording=final_recording,
             recordings_kept=settings().recordings_kept,
+            stage=stage,
+            next_stage=next_stage,
         )
         to_record = pipeline.recording_due(
             session, run, outcome, settings().record_every_s, utcnow()
@@ -253,7 +295,9 @@ def tell_generation(run_id: int, generation: int) -> str:
         dispatch(run_id, generation + 1, range(len(next_population)), len(next_population))
     if to_record is not None:
         queue().send(tasknames.RECORD, run_id, to_record)
-    return "completed" if outcome["completed"] else "told"
+    if outcome["completed"]:
+        return "completed"
+    return f"stage {stage + 1}" if outcome["stage_entered"] else "told"
 
 
 def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
@@ -270,10 +314,11 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
             return _sent(queue().send(tasknames.START_RUN, run_id), "start")
         generation = run.generation
         run_config = dict(run.config)
+        stage = pipeline.stage_of(run, generation)
         prepared = pipeline.has_candidates(session, run_id, generation)
         missing = pipeline.missing(session, run_id, generation) if prepared else []
         blob = None if prepared else pipeline.checkpoint(session, run_id, generation)
-    popsize = run_setup(run_config).settings.popsize
+    popsize = run_setup(run_config).stage(stage).settings.popsize
     if prepared and missing:
         if redispatch_missing:
             if dispatch(run_id, generation, missing, popsize):
@@ -285,7 +330,13 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
     if blob is None:
         with db().read() as session:
             best_at = pipeline.best_of_run(session, run_id, unrecorded=True)
-        final = recording_of(run_id, run_config, *best_at) if best_at is not None else None
+            run = session.get(Run, run_id)
+            best_stage = pipeline.stage_of(run, best_at[0]) if run and best_at else 0
+        final = (
+            recording_of(run_id, run_config, *best_at, stage=best_stage)
+            if best_at is not None
+            else None
+        )
         with db().write() as session:
             pipeline.fail(
                 session,
@@ -314,21 +365,27 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
 
 
 def recording_of(
-    run_id: int, run_config: dict[str, Any], generation: int, values: dict[str, float]
+    run_id: int,
+    run_config: dict[str, Any],
+    generation: int,
+    values: dict[str, float],
+    *,
+    stage: int = 0,
 ) -> dict[str, Any] | None:
-    """The best gait of `generation` (its `values`) re-simulated with recording on, as
-    {generation, cost, document}; None (logged) if the rollout raised."""
+    """The best gait of `generation` (its `values`) re-simulated with recording on under its
+    stage's configuration, as {generation, cost, document}; None (logged) if the rollout
+    raised."""
     from worker.optimize.evaluate import json_safe
     from worker.sim import simulate
 
     try:
-        config = run_setup(run_config).config.replace(record=True)
+        config = run_setup(run_config).stage(stage).config.replace(record=True)
         result = simulate(values, config)
         document = json_safe(result.to_dict())
     except Exception:
         log.exception("run %s: the recording of generation %s failed", run_id, generation)
         return None
-    document.update({"run_id": run_id, "generation": generation, "values": values})
+    document.update({"run_id": run_id, "generation": generation, "stage": stage, "values": values})
     return {"generation": generation, "cost": float(result.cost), "document": document}
 
 
@@ -349,7 +406,8 @@ def record_best(run_id: int, generation: int) -> str:
         if best is None:
             return "no candidate"
         run_config, values = dict(run.config), dict(best.values)
-    recording = recording_of(run_id, run_config, generation, values)
+        stage = pipeline.stage_of(run, generation)
+    recording = recording_of(run_id, run_config, generation, values, stage=stage)
     if recording is None:
         return "failed"
     with db().write() as session:

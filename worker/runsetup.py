@@ -10,6 +10,13 @@ values. Every task reads a run through ``run_setup``; nothing else reads those f
     setup.settings      OptimizerSettings           (no time budget: the service counts it
     setup.time_budget_s                              over its generation rows, across workers)
     setup.start_values  the warm start (a full or partial parameter set) or None
+    setup.stages        one StageSetup per stage (one for a run without stages): its
+                        SimConfig and dict (the run's, with the stage's objective, duration
+                        and target speed), its OptimizerSettings (popsize, σ₀, generations,
+                        stopping rules, seed + stage index) and its stop rule (`until`)
+    setup.stage(k)      stage k's; setup.config/config_dict/settings are stage 0's
+
+Stage k's CMA-ES starts at stage k-1's best with the stage's σ₀ (worker.runner).
 """
 
 from __future__ import annotations
@@ -20,9 +27,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from catalogue import run_stages
 from worker.optimize.settings import OptimizerSettings
 from worker.optimize.simconfig import config_to_dict
 from worker.optimize.space import restrict
+
+
+@dataclass(frozen=True)
+class StageSetup:
+    index: int
+    name: str
+    config: Any  # worker.sim.SimConfig
+    config_dict: dict[str, Any]
+    settings: OptimizerSettings
+    until: str | None  # a stop rule of catalogue.STOP_RULES, or None
 
 
 @dataclass(frozen=True)
@@ -33,6 +51,23 @@ class RunSetup:
     settings: OptimizerSettings
     time_budget_s: float | None
     start_values: dict[str, float] | None
+    stages: tuple[StageSetup, ...] = ()
+
+    def stage(self, index: int) -> StageSetup:
+        """Stage `index`'s setup, its config_dict the caller's to change."""
+        stage = self.stages[index]
+        return StageSetup(
+            index=stage.index,
+            name=stage.name,
+            config=stage.config,
+            config_dict=dict(stage.config_dict),
+            settings=stage.settings,
+            until=stage.until,
+        )
+
+    @property
+    def last_stage(self) -> int:
+        return len(self.stages) - 1
 
 
 def sim_config(run_config: Mapping[str, Any]) -> Any:
@@ -51,15 +86,30 @@ def sim_config(run_config: Mapping[str, Any]) -> Any:
     )
 
 
-def optimizer_settings(run_config: Mapping[str, Any]) -> OptimizerSettings:
+def optimizer_settings(run_config: Mapping[str, Any], stage: int = 0) -> OptimizerSettings:
+    """A stage's optimizer settings (`run_config` the stage's fields over the run's); stage k
+    draws from seed + k, as the curriculum's stages do."""
     return OptimizerSettings(
         popsize=int(run_config["popsize"]),
         sigma0=float(run_config["sigma0"]),
-        seed=int(run_config["seed"]),
+        seed=int(run_config["seed"]) + stage,
         max_generations=int(run_config["generations"]),
         tolfun=float(run_config["tolfun"]),
         stagnation_generations=run_config.get("stagnation_generations"),
         time_budget_s=None,  # counted by the service over generations (see worker.runner)
+    )
+
+
+def _stage_setup(run_config: Mapping[str, Any], index: int, stage: Mapping[str, Any]) -> StageSetup:
+    fields = {**run_config, **stage}
+    config = sim_config(fields)
+    return StageSetup(
+        index=index,
+        name=str(stage["name"]),
+        config=config,
+        config_dict=config_to_dict(config),
+        settings=optimizer_settings(fields, index),
+        until=stage.get("until"),
     )
 
 
@@ -71,13 +121,16 @@ def _setup(frozen: str) -> RunSetup:
     config = sim_config(run_config)
     budget = run_config.get("time_budget_s")
     start = run_config.get("start_values")
+    stages = tuple(_stage_setup(run_config, i, s) for i, s in enumerate(run_stages(run_config)))
     return RunSetup(
-        config=config,
-        config_dict=config_to_dict(config),
+        config=stages[0].config,
+        config_dict=dict(stages[0].config_dict),
+        # every stage is on the run's model (planar or 3D) with its free subset: one space
         space=restrict(param_space(config), run_config.get("free")),
-        settings=optimizer_settings(run_config),
+        settings=stages[0].settings,
         time_budget_s=None if budget is None else float(budget),
         start_values=None if start is None else {str(k): float(v) for k, v in start.items()},
+        stages=stages,
     )
 
 
@@ -92,4 +145,5 @@ def run_setup(run_config: Mapping[str, Any]) -> RunSetup:
         settings=setup.settings,
         time_budget_s=setup.time_budget_s,
         start_values=None if setup.start_values is None else dict(setup.start_values),
+        stages=setup.stages,
     )

@@ -14,7 +14,7 @@ from fastapi import Path as PathParam
 
 from backend.catalogue import schemas
 from backend.catalogue.library import LIBRARY, NAME_PATTERN, ControllerDetail, ControllerList
-from backend.catalogue.schemas import Catalogue, PresetList
+from backend.catalogue.schemas import Catalogue, PresetList, TemplateList
 from backend.kit.deps import CurrentUser
 from backend.kit.errors import USER, not_found, responses
 from catalogue.controllers import REPO_ROOT
@@ -42,6 +42,14 @@ def read_catalogue() -> Catalogue:
 @router.get("/presets", response_model=PresetList)
 def presets() -> PresetList:
     return PresetList(items=schemas.presets())
+
+
+@router.get("/templates", response_model=TemplateList)
+def list_templates() -> TemplateList:
+    """The templates of staged runs, the curricula that made the gait library, each with its
+    preset, start and stages; a run takes one as `template`. No credential, as the
+    catalogue."""
+    return TemplateList(items=schemas.templates())
 
 
 @router.get("/controllers", response_model=ControllerList, responses=USER)

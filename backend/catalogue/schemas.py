@@ -57,6 +57,37 @@ class RunOptionOut(BaseModel):
     )
 
 
+class StageTemplateOut(BaseModel):
+    """A stage of a template: what it sets (a field it leaves out takes the run's value)."""
+
+    name: str
+    objective: str
+    duration: float = Field(description="s of simulated time per rollout")
+    popsize: int
+    sigma0: float = Field(description="the step size its CMA-ES starts with, around the best")
+    generations: int = Field(description="the stage's generations (maximum)")
+    tolfun: float
+    stagnation_generations: int | None = Field(description="null: no stagnation rule")
+    until: str | None = Field(description="a stop rule that ends the stage early, or null")
+    target_speed: float | None = Field(default=None, description="null: the run's")
+
+
+class TemplateOut(BaseModel):
+    name: str = Field(description="what a run's `template` takes")
+    label: str
+    description: str
+    preset: str = Field(description="the run's preset unless the request gives one")
+    fields: dict[str, Any] = Field(
+        description="the run's fields the template sets unless the request does (its start)"
+    )
+    stages: list[StageTemplateOut]
+    source: str = Field(description="the library chain its stages come from")
+
+
+class TemplateList(BaseModel):
+    items: list[TemplateOut]
+
+
 class Catalogue(BaseModel):
     """Everything a new run chooses from, with the ranges the API enforces."""
 
@@ -72,6 +103,12 @@ class Catalogue(BaseModel):
     )
     run_states: list[str]
     terminal_states: list[str] = Field(description="the states a run never leaves")
+    stop_rules: list[ChoiceOut] = Field(
+        default_factory=list, description="the rules that end a stage early (`until`)"
+    )
+    templates: list[str] = Field(
+        default_factory=list, description="the templates' names (GET /api/templates)"
+    )
 
 
 def _choice(c: Choice) -> ChoiceOut:
@@ -104,4 +141,10 @@ def build() -> Catalogue:
         run_options=options,
         run_states=list(catalogue.RUN_STATES),
         terminal_states=[s for s in catalogue.RUN_STATES if s in catalogue.TERMINAL_STATES],
+        stop_rules=[_choice(c) for c in catalogue.STOP_RULES],
+        templates=list(catalogue.TEMPLATE_NAMES),
     )
+
+
+def templates() -> list[TemplateOut]:
+    return [TemplateOut.model_validate(t.as_dict()) for t in catalogue.TEMPLATES.values()]

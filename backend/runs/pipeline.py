@@ -8,6 +8,14 @@ A generation g of a run lives in these rows:
 - `generations (run, g)`: written once, when g is told, with checkpoint g+1 and the
   candidates of g+1 in the same transaction.
 
+A staged run numbers its generations across its stages (0, 1, … over the whole run); the
+run row holds its current stage and the generation each stage began with (`stage_of`), and
+each told generation row its stage. The generation that ends a stage (not the last) is
+persisted with the next stage's fresh checkpoint and first population, the recording of the
+ending stage's best and the run's entry into the next stage (`backend.runs.state
+.enter_stage`), in one transaction: a worker killed on either side of it finds either the old
+stage's last generation untold or the new stage's first one stored.
+
 Every write is idempotent: a cost is set only while it is NULL, a generation or checkpoint row
 is unique. The join of a generation is a query (`missing`), not a counter. The checkpoint holds
 the optimizer's state only; the generations' history is the `generations` table.
@@ -36,7 +44,7 @@ from backend.events.store import append_event
 from backend.models import Candidate, Checkpoint, Generation, Recording, Run, utcnow
 from backend.runs.repository import candidates as candidates  # a generation's, in order
 from backend.runs.schemas import generation_event
-from backend.runs.state import EVALUATING, Action, RunState, transition
+from backend.runs.state import EVALUATING, Action, RunState, enter_stage, transition
 
 CHECKPOINTS_KEPT = 2
 
@@ -44,6 +52,12 @@ CHECKPOINTS_KEPT = 2
 def lock_run(session: Session, run_id: int) -> Run | None:
     """The run, row-locked until commit on PostgreSQL (SQLite's write transaction is the lock)."""
     return session.get(Run, run_id, with_for_update={"of": Run}, populate_existing=True)
+
+
+def stage_of(run: Run, generation: int) -> int:
+    """The stage of the run's `generation` (told, or the one being evaluated)."""
+    starts = list(run.stage_starts or [0])
+    return max(i for i, start in enumerate(starts) if start <= generation or i == 0)
 
 
 def checkpoint(session: Session, run_id: int, generation: int) -> bytes | None:
@@ -241,20 +255,29 @@ def persist_generation(
     next_population: Sequence[tuple[list[float], dict[str, float]]] | None,
     final_recording: dict[str, Any] | None = None,
     recordings_kept: int = 3,
+    stage: int = 0,
+    next_stage: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Write a told generation, its checkpoint, the run's progress and the next population.
+
+    `stage`: the stage the generation belongs to. `next_stage` ({stage, name, reason}), when
+    the generation ends its stage and the run goes on: `blob` and `next_population` are the
+    next stage's, `final_recording` the ending stage's best gait (stored with this
+    generation), and the run enters that stage with generation + 1.
 
     `improved`: whether the run's best improved in this generation (the optimizer's record
     says). `final_recording` ({generation, cost, document}), when the run ends here: the
     recording of its best gait, stored after the generation's event and before the terminal
     state event, so that a stream (which ends with that event) delivers it. Returns what
     happened: `improved`, `completed`, `dispatched` (the next generation's candidates were
-    stored), `recorded` (the final recording was stored by this call).
+    stored), `recorded` (the final recording was stored by this call), `stage_entered` (the
+    run entered its next stage).
     """
     now = utcnow()
     row = Generation(
         run_id=run.id,
         index=generation,
+        stage=stage,
         sigma=sigma,
         run_best_cost=run_best_cost,
         created_at=now,
@@ -273,23 +296,43 @@ def persist_generation(
     session.flush()
     payload = generation_event(run, row)
     append_event(session, run.id, "generation", payload)
-    outcome = {"improved": improved, "completed": False, "dispatched": False, "recorded": False}
+    outcome = {
+        "improved": improved,
+        "completed": False,
+        "dispatched": False,
+        "recorded": False,
+        "stage_entered": False,
+    }
+    ends = stop_reason is not None or next_stage is not None
+    if (
+        ends
+        and final_recording is not None
+        and not has_recording(session, run.id, int(final_recording["generation"]))
+    ):
+        store_recording(
+            session,
+            run.id,
+            int(final_recording["generation"]),
+            float(final_recording["cost"]),
+            final_recording["document"],
+            recordings_kept,
+        )
+        outcome["recorded"] = True
     if stop_reason is not None:
-        if final_recording is not None and not has_recording(
-            session, run.id, int(final_recording["generation"])
-        ):
-            store_recording(
-                session,
-                run.id,
-                int(final_recording["generation"]),
-                float(final_recording["cost"]),
-                final_recording["document"],
-                recordings_kept,
-            )
-            outcome["recorded"] = True
         transition(session, run, Action.COMPLETE, stop_reason=stop_reason)
         outcome["completed"] = True
-    elif run.state == RunState.RUNNING.value and next_population is not None:
+        return outcome
+    if next_stage is not None:
+        enter_stage(
+            session,
+            run,
+            int(next_stage["stage"]),
+            generation + 1,
+            name=str(next_stage["name"]),
+            reason=str(next_stage["reason"]),
+        )
+        outcome["stage_entered"] = True
+    if run.state == RunState.RUNNING.value and next_population is not None:
         outcome["dispatched"] = insert_candidates(session, run.id, generation + 1, next_population)
     return outcome
 
@@ -426,7 +469,7 @@ def recording_due(
     generation = run.best_generation
     if generation is None or has_recording(session, run.id, generation):
         return None
-    if outcome["completed"]:
+    if outcome["completed"] or outcome.get("stage_entered"):
         return generation
     last = session.scalar(select(func.max(Recording.created_at)).where(Recording.run_id == run.id))
     if last is None or now - last >= dt.timedelta(seconds=every_s):

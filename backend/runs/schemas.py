@@ -13,11 +13,14 @@ from backend.kit.text import Text
 from catalogue import (
     EFFORTS,
     GAITS,
+    MAX_STAGES,
     NAME_PATTERN,
     OBJECTIVES,
     PARAMETER_NAMES,
     PRESETS,
     RUN_OPTIONS,
+    STOP_RULE_NAMES,
+    TEMPLATE_NAMES,
 )
 
 PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
@@ -57,6 +60,17 @@ Objective = Annotated[
         "paper (the default): effort plus the paper's task terms; bootstrap: a shaped cost for "
         "a controller that does not walk yet; paced: the paper's plus a penalty for falling "
         "short of the target speed on average (GET /api/catalogue describes each)",
+    ),
+]
+
+
+StopRule = Annotated[
+    str,
+    _member(STOP_RULE_NAMES),
+    _enum(
+        STOP_RULE_NAMES,
+        "a rule that ends the stage early; no_fall: after the first generation whose best "
+        "rollout does not fall (GET /api/catalogue describes each)",
     ),
 ]
 
@@ -108,6 +122,43 @@ class WarmStart(BaseModel):
         return self
 
 
+class StageOptions(BaseModel):
+    """One stage of a run as a request gives it: every field optional (a field left out takes
+    the run's value; `stagnation_generations: null` turns the stagnation rule off)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    name: Text | None = Field(default=None, max_length=100)
+    objective: Objective | None = None
+    duration: float | None = _ranged("duration", "s of simulated time per rollout")
+    target_speed: float | None = _ranged(
+        "target_speed", "m/s; each gait takes its own range (GET /api/catalogue)"
+    )
+    popsize: int | None = _ranged("popsize")
+    sigma0: float | None = _ranged(
+        "sigma0", "the step size the stage's CMA-ES starts with, around the previous best"
+    )
+    generations: int | None = _ranged("generations", "the stage's generations (maximum)")
+    tolfun: float | None = _ranged("tolfun")
+    stagnation_generations: int | None = _ranged("stagnation_generations")
+    until: StopRule | None = None
+
+
+class Stage(BaseModel):
+    """A stage as stored, every field filled in."""
+
+    name: str
+    objective: Objective
+    duration: float
+    target_speed: float
+    popsize: int
+    sigma0: float
+    generations: int
+    tolfun: float
+    stagnation_generations: int | None
+    until: StopRule | None
+
+
 class RunOptions(BaseModel):
     """Everything a run can be configured with; all optional so that a clone can change a few.
     NaN and infinities are refused (JSON parsers accept them), so a stored config is JSON."""
@@ -134,6 +185,29 @@ class RunOptions(BaseModel):
     stagnation_generations: int | None = _ranged("stagnation_generations")
     free: list[str] | None = Field(default=None, min_length=1, max_length=1000)
     warm_start: WarmStart | None = None
+    template: str | None = Field(
+        default=None,
+        max_length=100,
+        description="a staged run's template (GET /api/templates): its preset, start and "
+        "stages, unless given; a run field given applies to every stage of the template",
+        json_schema_extra={"enum": list(TEMPLATE_NAMES)},
+    )
+    stages: list[StageOptions] | None = Field(
+        default=None,
+        min_length=1,
+        max_length=MAX_STAGES,
+        description="the run's stages, in order, each warm-started from the previous one's "
+        "best; a field a stage leaves out takes the run's value",
+    )
+
+    @field_validator("template")
+    @classmethod
+    def _known_template(cls, value: str | None) -> str | None:
+        if value is not None and value not in TEMPLATE_NAMES:
+            raise ValueError(
+                f"unknown template {_shown(value)}; known: {', '.join(TEMPLATE_NAMES)}"
+            )
+        return value
 
     @field_validator("preset")
     @classmethod
@@ -160,8 +234,10 @@ class RunOptions(BaseModel):
 
 
 class RunCreate(RunOptions):
-    preset: str = Field(  # type: ignore[assignment]
-        description="a name from GET /api/presets", json_schema_extra={"enum": list(PRESETS)}
+    preset: str | None = Field(  # type: ignore[assignment]
+        default=None,
+        description="a name from GET /api/presets; required unless a template gives it",
+        json_schema_extra={"enum": list(PRESETS)},
     )
 
 
@@ -185,6 +261,8 @@ class RunConfig(BaseModel):
     stagnation_generations: int
     free: list[str] | None
     warm_start: WarmStart | None
+    template: str | None = None
+    stages: list[Stage] | None = None
 
     def sim(self) -> dict[str, Any]:
         return {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}
@@ -213,6 +291,13 @@ class Progress(BaseModel):
     evaluations: int
 
 
+class StageOut(Stage):
+    index: int
+    first_generation: int | None = Field(
+        description="the run's generation the stage began with; null until it begins"
+    )
+
+
 class RunOut(BaseModel):
     id: int
     name: str
@@ -235,6 +320,11 @@ class RunOut(BaseModel):
     error: str | None
     parent_id: int | None
     has_model: bool
+    stage: int = Field(description="the index of the stage the run is in (0 for one stage)")
+    stages: list[StageOut] = Field(
+        description="the run's stages (one for a run without stages), each with the "
+        "generation it began with"
+    )
     allowed_actions: list[Literal["pause", "resume", "cancel", "clone", "share"]] = Field(
         description="what the credential that asked may do with the run now: the state "
         "changes its state allows (pause, resume, cancel; owner or admin), clone (an API "
@@ -262,6 +352,7 @@ class GenerationOut(BaseModel):
     worker: str | None
     created_at: dt.datetime
     run_best_cost: float
+    stage: int = Field(default=0, description="the index of the stage it belongs to")
 
 
 class GenerationEvent(BaseModel):

@@ -24,6 +24,7 @@ from backend.runs.schemas import (  # noqa: F401  (generation_out/_event: re-exp
     RunCreate,
     RunOptions,
     RunOut,
+    StageOut,
     generation_event,
     generation_out,
     progress_of,
@@ -32,7 +33,16 @@ from backend.runs.state import Action, RunState, TransitionError, transition, us
 from backend.tasknames import ADVANCE as ADVANCE_RUN
 from backend.tasknames import RECORD, START_RUN
 from backend.version import code_version
-from catalogue import PRESETS, RUN_DEFAULTS, RUN_OPTIONS, gait
+from catalogue import (
+    PRESETS,
+    RUN_DEFAULTS,
+    RUN_OPTIONS,
+    RUN_STAGE_FIELDS,
+    TEMPLATES,
+    gait,
+    run_stages,
+    stage_name,
+)
 
 
 def allowed_actions(run: Run, user: User | None) -> list[str]:
@@ -48,6 +58,15 @@ def allowed_actions(run: Run, user: User | None) -> list[str]:
     if user_may_change(user, run):
         actions.append("share")
     return actions
+
+
+def stages_out(run: Run) -> list[StageOut]:
+    """A run's stages (one for a run without stages) with the generation each began with."""
+    starts = list(run.stage_starts or [0])
+    return [
+        StageOut(**stage, index=i, first_generation=starts[i] if i < len(starts) else None)
+        for i, stage in enumerate(run_stages(run.config))
+    ]
 
 
 def run_out(run: Run, user: User | None = None) -> RunOut:
@@ -75,33 +94,91 @@ def run_out(run: Run, user: User | None = None) -> RunOut:
         error=run.error,
         parent_id=run.parent_id,
         has_model=bool(run.has_model),
+        stage=run.stage or 0,
+        stages=stages_out(run),
         allowed_actions=allowed_actions(run, user),  # type: ignore[arg-type]
     )
 
 
 def resolve_config(fields: dict[str, Any]) -> RunConfig:
-    """The complete configuration: defaults, then the preset, then the given fields; the target
-    speed must be in its gait's range (the catalogue's, which the dashboard's form checks too)."""
-    preset = PRESETS[fields["preset"]]
+    """The complete configuration: defaults, then the template (its preset, start and stages),
+    then the preset, then the given fields; every stage filled in; each target speed in its
+    gait's range (the catalogue's, which the dashboard's form checks too).
+
+    A template's stages take the run's fields the request gives (they apply to every stage),
+    then their own values, then the run's defaults; stages the request gives take their own
+    values first, then the run's."""
+    template = TEMPLATES.get(fields["template"]) if fields.get("template") else None
+    given = {key: value for key, value in fields.items() if value is not None}
+    given.pop("stages", None)
+    preset_name = given.get("preset") or (template.preset if template is not None else None)
+    if preset_name is None:
+        raise invalid("preset", "give a preset (GET /api/presets) or a template")
+    preset = PRESETS[preset_name]
     data: dict[str, Any] = dict(RUN_DEFAULTS)
     data.update({key: getattr(preset, key) for key in SIM_FIELDS})
-    given = {key: value for key, value in fields.items() if value is not None}
-    if given.get("warm_start") is not None:  # a run from a working gait explores around it
+    if template is not None:
+        data.update({k: v for k, v in template.fields.items() if k not in given})
+        data["preset"] = preset_name
+    warm = given.get("warm_start", data.get("warm_start"))
+    if warm is not None:  # a run from a working gait explores around it
         for name, option in RUN_OPTIONS.items():
             if option.warm_start_default is not None and name in data:
                 data[name] = option.warm_start_default
     data.update(given)
     if data.get("seed") is None:
         data["seed"] = secrets.randbelow(2**31)
+    requested = fields.get("stages")
+    if requested is not None:
+        data["stages"] = [_stage(i, dict(stage), {}, data) for i, stage in enumerate(requested)]
+    elif template is not None:
+        # a template's stages give way to the run's fields the request gives
+        data["stages"] = [
+            _stage(i, dict(stage), given, data) for i, stage in enumerate(template.stages)
+        ]
+    if data.get("stages"):
+        last = data["stages"][-1]
+        # the run's own fields are its last stage's (what its result is optimized for), its
+        # generations the sum of its stages'
+        for key in ("objective", "duration", "target_speed", "popsize", "sigma0"):
+            data[key] = last[key]
+        data["generations"] = sum(int(stage["generations"]) for stage in data["stages"])
     config = RunConfig.model_validate(data)
-    walk_or_run = gait(config.gait)
-    if not walk_or_run.speed_min <= config.target_speed <= walk_or_run.speed_max:
-        raise invalid(
-            "target_speed",
-            f"a {config.gait} run takes a target speed from {walk_or_run.speed_min:g} to "
-            f"{walk_or_run.speed_max:g} m/s, got {config.target_speed:g}",
-        )
+    for i, stage in enumerate(config.stages or []):
+        _check_speed(f"stages.{i}.target_speed", config.gait, stage.target_speed)
+    _check_speed("target_speed", config.gait, config.target_speed)
     return config
+
+
+#: the stage fields whose null is a value (no stagnation rule, no stop rule)
+NULLABLE_STAGE_FIELDS = ("stagnation_generations", "until")
+
+
+def _stage(
+    index: int, stage: dict[str, Any], overrides: dict[str, Any], run: dict[str, Any]
+) -> dict[str, Any]:
+    """A stage with every field: `overrides` first, then the stage's own (a None given
+    explicitly stays: `stagnation_generations: null` means no stagnation rule), then the
+    run's."""
+    out = {key: run.get(key) for key in RUN_STAGE_FIELDS}
+    out.update({"name": None, "until": None})
+    out.update({k: v for k, v in stage.items() if v is not None or k in NULLABLE_STAGE_FIELDS})
+    out.update({k: v for k, v in overrides.items() if k in RUN_STAGE_FIELDS})
+    if not out["name"]:
+        out["name"] = stage_name(out) if out["objective"] else f"stage {index + 1}"
+    if out["generations"] is None:
+        raise invalid(f"stages.{index}.generations", "a stage needs a number of generations")
+    return out
+
+
+def _check_speed(field: str, gait_name: str, speed: float) -> None:
+    walk_or_run = gait(gait_name)
+    if not walk_or_run.speed_min <= speed <= walk_or_run.speed_max:
+        raise invalid(
+            field,
+            f"a {gait_name} run takes a target speed from {walk_or_run.speed_min:g} to "
+            f"{walk_or_run.speed_max:g} m/s, got {speed:g}",
+        )
 
 
 class RunService:
@@ -231,6 +308,12 @@ class RunService:
         if isinstance(base.get("warm_start"), dict):  # stored with its unset keys as null
             base["warm_start"] = {k: v for k, v in base["warm_start"].items() if v is not None}
         delta = changes.model_dump(exclude_unset=True)
+        if base.get("stages") and "stages" not in delta:
+            if delta.get("template"):  # the new template's stages
+                base.pop("stages")
+            else:  # a run field changed applies to every stage, as it does to a template's
+                changed = {k: v for k, v in delta.items() if k in RUN_STAGE_FIELDS}
+                base["stages"] = [{**stage, **changed} for stage in base["stages"]]
         if "preset" in delta and delta["preset"] != base["preset"]:
             for key in SIM_FIELDS:  # the new preset's own values unless changed too
                 base.pop(key, None)

@@ -5,6 +5,11 @@
 A transition is a compare-and-set on the stored state (`UPDATE … WHERE state = :old`), so
 concurrent writers (the API pausing, a worker completing) never overwrite each other: the loser
 gets `TransitionError` with the state it lost to. Each transition appends a `state` event.
+
+Stages go the same way: a run in RUNNING or PAUSED moves from its stage k to k + 1 only, by
+`enter_stage`, a compare-and-set on the stored stage (`UPDATE … WHERE stage = :k`) that
+records the generation the stage begins with and appends a `stage` event; the run's state is
+not changed by it (a paused run enters its next stage paused, and goes on in it when resumed).
 The states themselves, and which are terminal, are the catalogue's (`catalogue/runs.py`).
 """
 
@@ -133,3 +138,53 @@ def transition(
         },
     )
     return new
+
+
+class StageError(Exception):
+    """The run cannot enter that stage (not the next one, another writer got there first, or
+    the run is not evaluating)."""
+
+
+def enter_stage(
+    session: Session,
+    run: Run,
+    stage: int,
+    generation: int,
+    *,
+    name: str,
+    reason: str,
+) -> None:
+    """`run` enters `stage` (its current stage + 1) with `generation`, inside the caller's
+    transaction: the previous stage ended for `reason` (its stop reason)."""
+    old = int(run.stage or 0)
+    if stage != old + 1:
+        raise StageError(f"cannot enter stage {stage} from stage {old}")
+    if RunState(run.state) not in EVALUATING:
+        raise StageError(f"cannot enter stage {stage} of a run that is {run.state}")
+    starts = [*(run.stage_starts or [0]), int(generation)]
+    now = utcnow()
+    values: dict[str, Any] = {"stage": stage, "stage_starts": starts, "updated_at": now}
+    result = session.execute(
+        update(Run)
+        .where(Run.id == run.id, Run.stage == old, Run.state.in_([s.value for s in EVALUATING]))
+        .values(**values)
+        .execution_options(synchronize_session=False)
+    )
+    if rowcount(result) != 1:
+        session.refresh(run)
+        raise StageError(f"cannot enter stage {stage}: the run is in stage {run.stage}")
+    for key, value in values.items():
+        set_committed_value(run, key, value)
+    append_event(
+        session,
+        run.id,
+        "stage",
+        {
+            "run_id": run.id,
+            "stage": stage,
+            "previous": old,
+            "name": name,
+            "generation": int(generation),
+            "reason": reason,
+        },
+    )

@@ -1,0 +1,73 @@
+"""A run's stages as plain data: what a stage sets, the rules that can end one early, and how
+a stored run's configuration reads as its list of stages.
+
+A run is a sequence of stages; each is one CMA-ES optimization with its own objective,
+rollout duration, target speed, population, σ₀ and stopping rules, whose mean starts at the
+previous stage's best (the first stage starts at the run's start values). A run without
+stages is one stage made of its own fields, as every run was before stages existed, so a run
+stored then reads the same.
+
+    run_stages(run_config)   [{name, objective, duration, target_speed, popsize, sigma0,
+                               generations, tolfun, stagnation_generations, until}, ...]
+
+The worker (`worker/runsetup.py`) turns each into a simulation config and optimizer settings;
+the API (`backend/runs/schemas.py`) validates them and reports them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from catalogue.choices import Choice
+
+#: what a stage sets; a field a stage leaves out takes the run's value
+STAGE_FIELDS: tuple[str, ...] = (
+    "name",
+    "objective",
+    "duration",
+    "target_speed",
+    "popsize",
+    "sigma0",
+    "generations",
+    "tolfun",
+    "stagnation_generations",
+    "until",
+)
+#: the stage fields that are also fields of a run (the run's value is their default)
+RUN_STAGE_FIELDS: tuple[str, ...] = tuple(f for f in STAGE_FIELDS if f not in ("name", "until"))
+#: the most stages a run takes
+MAX_STAGES = 20
+
+#: rules that end a stage before its generations are spent (besides CMA-ES's own criteria and
+#: the stagnation rule); the stage's stop reason is the rule's name
+STOP_RULES: tuple[Choice, ...] = (
+    Choice(
+        "no_fall",
+        "Until it walks on",
+        "The stage ends after the first generation whose best rollout does not fall over the "
+        "stage's whole duration.",
+    ),
+)
+STOP_RULE_NAMES: tuple[str, ...] = tuple(r.name for r in STOP_RULES)
+
+
+def stage_name(stage: Mapping[str, Any]) -> str:
+    """A stage's default name: its objective and duration, e.g. "bootstrap 3 s"."""
+    return f"{stage['objective']} {float(stage['duration']):g} s"
+
+
+def run_stages(run_config: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The stages of a stored run's configuration, every field filled in.
+
+    A run stored with `stages` has them as they were resolved at creation; a run without (or
+    stored before stages existed) is one stage of its own fields.
+    """
+    stored = run_config.get("stages")
+    if stored:
+        return [dict(stage) for stage in stored]
+    stage = {key: run_config.get(key) for key in RUN_STAGE_FIELDS}
+    stage["objective"] = stage["objective"] or "paper"  # runs stored before it was an option
+    stage["until"] = None
+    stage["name"] = stage_name(stage)
+    return [stage]
