@@ -1,0 +1,272 @@
+"""Staged runs, driven by the worker's own steps in this process on a real database: each
+stage warm-started from the previous one's best, its generations persisted with their stage,
+a stage's stop rule, and pause, resume and cancel across a stage boundary. (Real workers,
+SIGKILL at a boundary, backup and share: test_stages_e2e.py.)"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sqlalchemy import select
+from sqlalchemy.orm.attributes import set_committed_value
+
+from backend.models import Candidate, Event, Generation, Run
+from backend.runs import pipeline
+from backend.runs.state import StageError, enter_stage
+
+runner = pytest.importorskip("worker.runner")
+runsetup = pytest.importorskip("worker.runsetup")
+
+pytestmark = pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+
+# two short stages on the planar walker: the paper's objective over 0.3 s, then the paced one
+# over 0.5 s at another speed, with another population and σ₀
+STAGED = {
+    "preset": "planar-walk-1.25",
+    "seed": 5,
+    "stages": [
+        {"name": "short", "duration": 0.3, "popsize": 4, "sigma0": 0.3, "generations": 2},
+        {
+            "name": "long",
+            "objective": "paced",
+            "duration": 0.5,
+            "target_speed": 1.1,
+            "popsize": 6,
+            "sigma0": 0.1,
+            "generations": 2,
+        },
+    ],
+}
+
+
+@pytest.fixture
+def local(settings, monkeypatch):  # type: ignore[no-untyped-def]
+    """The worker's steps in this process, on the test's database."""
+    monkeypatch.setattr(
+        runner, "_state", {"settings": settings.model_copy(update={"warm_up": False})}
+    )
+
+
+def submit(client, users, body):  # type: ignore[no-untyped-def]
+    response = client.post("/api/runs", json=body, headers=users.ana)
+    assert response.status_code == 201, response.text
+    return response.json()["id"]
+
+
+def step(db, rid: int) -> str:  # type: ignore[no-untyped-def]
+    """Evaluate the run's current generation and tell it (what the tasks do)."""
+    with db.read() as session:
+        generation = session.get(Run, rid).generation
+        missing = pipeline.missing(session, rid, generation)
+    runner.evaluate(rid, generation, missing)
+    return runner.tell_generation(rid, generation)
+
+
+def drive(db, rid: int, limit: int = 20) -> list[str]:  # type: ignore[no-untyped-def]
+    outcomes = []
+    for _ in range(limit):
+        with db.read() as session:
+            state = session.get(Run, rid).state
+        if state != "RUNNING":
+            break
+        outcomes.append(step(db, rid))
+    return outcomes
+
+
+def generation_rows(db, rid: int) -> list[Generation]:  # type: ignore[no-untyped-def]
+    with db.read() as session:
+        return list(
+            session.scalars(
+                select(Generation).where(Generation.run_id == rid).order_by(Generation.index)
+            )
+        )
+
+
+def events(db, rid: int) -> list[tuple[str, dict]]:  # type: ignore[no-untyped-def]
+    with db.read() as session:
+        rows = session.scalars(select(Event).where(Event.run_id == rid).order_by(Event.seq))
+        return [(e.kind, e.payload) for e in rows]
+
+
+def test_each_stage_starts_at_the_previous_stages_best(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    from worker.optimize import Optimization
+
+    rid = submit(client, users, STAGED)
+    assert runner.start_run(rid) == "started"
+    assert step(db, rid) == "told"
+    # the generation that ends stage 0 stores stage 1's fresh CMA-ES as checkpoint 2
+    assert step(db, rid) == "stage 1"
+    with db.read() as session:
+        run = session.get(Run, rid)
+        assert (run.stage, run.stage_starts, run.generation, run.state) == (1, [0, 2], 2, "RUNNING")
+        blob = pipeline.checkpoint(session, rid, 2)
+        stage0_best = dict(run.best_values)
+        first = pipeline.candidates(session, rid, 2)
+    setup = runsetup.run_setup(dict(run.config))
+    opt = Optimization.restore(blob, space=setup.space)
+    # its mean is stage 0's best, its step size the stage's σ₀, its settings the stage's
+    assert np.allclose(opt.mean_z, setup.space.to_normalized(stage0_best))
+    assert opt.sigma == pytest.approx(0.1)
+    assert (opt.settings.popsize, opt.settings.max_generations, opt.settings.seed) == (6, 2, 6)
+    assert opt.metadata["stage"] == 1 and opt.generation == 0
+    assert opt.config["duration"] == 0.5 and opt.config["objective"] == "paced"
+    assert opt.config["target_speed"] == 1.1
+    assert len(first) == 6
+    assert drive(db, rid) == ["told", "completed"]
+    rows = generation_rows(db, rid)
+    assert [(g.index, g.stage) for g in rows] == [(0, 0), (1, 0), (2, 1), (3, 1)]
+    with db.read() as session:
+        candidates = session.scalars(select(Candidate).where(Candidate.run_id == rid)).all()
+        final = session.get(Run, rid)
+    # each stage's candidates ran under its own configuration
+    for c in candidates:
+        stage = 0 if c.generation < 2 else 1
+        assert c.metrics["duration_s"] == pytest.approx([0.3, 0.5][stage]), c.metrics
+        assert ("progress" in c.breakdown) == (stage == 1)  # the paced objective's own term
+    assert [sum(c.generation == g for c in candidates) for g in range(4)] == [4, 4, 6, 6]
+    # the run's best is its last stage's (costs of different stages do not compare)
+    assert final.state == "COMPLETED" and final.best_generation in (2, 3)
+    assert final.best_cost == min(g.best_cost for g in rows[2:])
+    kinds = [(k, p.get("generation"), p.get("stage")) for k, p in events(db, rid)]
+    boundary = kinds.index(("stage", 2, 1))
+    # the ending stage's best is recorded with its last generation, before the next begins
+    assert kinds[boundary - 1][0] == "recording" and kinds[boundary - 1][1] in (0, 1)
+    assert kinds[boundary - 2][0] == "generation"
+    # the API reports the stages and where each began
+    body = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    assert body["stage"] == 1
+    assert [(s["name"], s["first_generation"]) for s in body["stages"]] == [
+        ("short", 0),
+        ("long", 2),
+    ]
+    history = client.get(f"/api/runs/{rid}/generations", headers=users.ana).json()["items"]
+    assert [g["stage"] for g in history] == [0, 0, 1, 1]
+    assert body["progress"]["max_generations"] == 4 and body["progress"]["fraction"] == 1.0
+
+
+def test_a_stop_rule_ends_a_stage_early(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    # the shipped planar walker walks on over 0.3 s at once: the no_fall rule ends stage 0
+    # after its first generation of five
+    body = {
+        "preset": "planar-walk-1.25",
+        "seed": 2,
+        "warm_start": {"controller": "planar-walk-1.25"},
+        "stages": [
+            {
+                "objective": "bootstrap",
+                "duration": 0.3,
+                "popsize": 4,
+                "generations": 5,
+                "until": "no_fall",
+            },
+            {"duration": 0.3, "popsize": 4, "generations": 1},
+        ],
+    }
+    rid = submit(client, users, body)
+    runner.start_run(rid)
+    assert drive(db, rid) == ["stage 1", "completed"]
+    assert [(g.index, g.stage) for g in generation_rows(db, rid)] == [(0, 0), (1, 1)]
+    stage_events = [p for k, p in events(db, rid) if k == "stage"]
+    assert stage_events == [
+        {
+            "run_id": rid,
+            "stage": 1,
+            "previous": 0,
+            "name": "paper 0.3 s",
+            "generation": 1,
+            "reason": "no_fall",
+        }
+    ]
+
+
+def test_pause_at_a_stage_boundary_then_resume_and_cancel(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    rid = submit(client, users, {**STAGED, "stages": [*STAGED["stages"], {"generations": 3}]})
+    runner.start_run(rid)
+    assert step(db, rid) == "told"
+    with db.read() as session:
+        missing = pipeline.missing(session, rid, 1)
+    runner.evaluate(rid, 1, missing)
+    # paused while the stage's last generation is in flight: it is told, the run enters the
+    # next stage, paused, and nothing of that stage is evaluated until it is resumed
+    assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).json()["state"] == "PAUSED"
+    assert runner.tell_generation(rid, 1) == "stage 1"
+    with db.read() as session:
+        run = session.get(Run, rid)
+        assert (run.state, run.stage, run.generation) == ("PAUSED", 1, 2)
+        assert not pipeline.has_candidates(session, rid, 2)
+        assert pipeline.has_checkpoint(session, rid, 2)
+    assert client.post(f"/api/runs/{rid}/resume", headers=users.ana).json()["state"] == "RUNNING"
+    assert runner.advance(rid) == "dispatched"  # what the resume message does
+    with db.read() as session:
+        assert len(pipeline.candidates(session, rid, 2)) == 6  # stage 1's population
+    assert [step(db, rid), step(db, rid), step(db, rid)] == ["told", "stage 2", "told"]
+    assert client.post(f"/api/runs/{rid}/cancel", headers=users.ana).json()["state"] == "CANCELLED"
+    assert drive(db, rid) == []
+    rows = generation_rows(db, rid)
+    assert [(g.index, g.stage) for g in rows] == [(0, 0), (1, 0), (2, 1), (3, 1), (4, 2)]
+    states = [p["state"] for k, p in events(db, rid) if k == "state"]
+    assert states == ["RUNNING", "PAUSED", "RUNNING", "CANCELLED"]
+    body = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    assert body["stage"] == 2 and [s["first_generation"] for s in body["stages"]] == [0, 2, 4]
+
+
+def test_a_stage_is_entered_once_and_only_the_next(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    rid = submit(client, users, STAGED)
+    runner.start_run(rid)
+    with db.write() as session:
+        run = pipeline.lock_run(session, rid)
+        with pytest.raises(StageError, match="from stage 0"):
+            enter_stage(session, run, 2, 5, name="x", reason="test")
+        enter_stage(session, run, 1, 2, name="long", reason="max_generations")
+    with db.write() as session:
+        stale = session.get(Run, rid)
+        # a writer that read the run before the stage changed
+        set_committed_value(stale, "stage", 0)
+        set_committed_value(stale, "stage_starts", [0])
+        with pytest.raises(StageError, match="in stage 1"):
+            enter_stage(session, stale, 1, 2, name="long", reason="again")
+    with db.read() as session:
+        run = session.get(Run, rid)
+        assert (run.stage, run.stage_starts) == (1, [0, 2])
+        assert pipeline.stage_of(run, 0) == 0 and pipeline.stage_of(run, 1) == 0
+        assert pipeline.stage_of(run, 2) == 1 and pipeline.stage_of(run, 9) == 1
+    assert [p["stage"] for k, p in events(db, rid) if k == "stage"] == [1]
+    client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
+    with db.write() as session:
+        run = pipeline.lock_run(session, rid)
+        with pytest.raises(StageError, match="CANCELLED"):
+            enter_stage(session, run, 2, 4, name="x", reason="test")
+
+
+def test_a_run_without_stages_is_one_stage_as_before(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    rid = submit(
+        client,
+        users,
+        {"preset": "planar-walk-1.25", "popsize": 4, "generations": 2, "duration": 0.3, "seed": 1},
+    )
+    with db.read() as session:
+        config = dict(session.get(Run, rid).config)
+    assert config["stages"] is None and config["template"] is None
+    setup = runsetup.run_setup(config)
+    assert len(setup.stages) == 1 and setup.stage(0).settings == setup.settings
+    assert setup.settings.seed == 1 and setup.settings.max_generations == 2
+    runner.start_run(rid)
+    assert drive(db, rid) == ["told", "completed"]
+    assert [(g.index, g.stage) for g in generation_rows(db, rid)] == [(0, 0), (1, 0)]
+    assert not [k for k, _ in events(db, rid) if k == "stage"]
+    body = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    assert body["stage"] == 0 and len(body["stages"]) == 1
+    assert body["stages"][0] | {"index": 0} == {
+        "name": "paper 0.3 s",
+        "objective": "paper",
+        "duration": 0.3,
+        "target_speed": 1.25,
+        "popsize": 4,
+        "sigma0": 0.3,
+        "generations": 2,
+        "tolfun": 1e-6,
+        "stagnation_generations": 30,
+        "until": None,
+        "index": 0,
+        "first_generation": 0,
+    }
