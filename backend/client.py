@@ -126,6 +126,9 @@ class Client:
     def controller(self, name: str) -> dict[str, Any]:
         return self._json("GET", f"/api/controllers/{quote(name, safe='')}")  # type: ignore[no-any-return]
 
+    def templates(self) -> list[dict[str, Any]]:
+        return list(self._json("GET", "/api/templates")["items"])
+
     def submit(self, config: dict[str, Any]) -> dict[str, Any]:
         return self._json("POST", "/api/runs", json=config)  # type: ignore[no-any-return]
 

@@ -1,5 +1,5 @@
-"""The remote client: `gaitlab submit`, `presets`, `runs`, `watch`, `pause`, `resume`,
-`cancel`, `download`, through the HTTP API (backend.client)."""
+"""The remote client: `gaitlab submit`, `presets`, `templates`, `runs`, `watch`, `pause`,
+`resume`, `cancel`, `download`, through the HTTP API (backend.client)."""
 
 from __future__ import annotations
 
@@ -58,13 +58,18 @@ def cmd_submit(args: argparse.Namespace) -> int:
             raise UsageError(f"{args.file}: expected a JSON object")
     if args.preset:
         config["preset"] = args.preset
+    if args.template:
+        config["template"] = args.template
     for item in args.set or []:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise UsageError(f"--set {item!r}: expected KEY=VALUE")
         config[key] = _value(value)
-    if "preset" not in config:
-        raise UsageError("give a preset (--preset NAME); `gaitlab presets` lists them")
+    if "preset" not in config and "template" not in config:
+        raise UsageError(
+            "give a preset (--preset NAME) or a template (--template NAME); "
+            "`gaitlab presets` and `gaitlab templates` list them"
+        )
     with api_client(args) as api:
         run = api.submit(config)
         say(run["id"])
@@ -96,6 +101,25 @@ def cmd_presets(args: argparse.Namespace) -> int:
             }
             for p in presets
         ],
+    )
+    return 0
+
+
+def cmd_templates(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        items = api.templates()
+    rows = [
+        [
+            t["name"],
+            t["preset"],
+            len(t["stages"]),
+            sum(s["generations"] for s in t["stages"]),
+            ", ".join(s["name"] for s in t["stages"]),
+        ]
+        for t in items
+    ]
+    print_listing(
+        args.format, ["name", "preset", "stages", "generations", "stage names"], rows, items
     )
     return 0
 
@@ -221,8 +245,17 @@ def register(sub: Any) -> None:
     add_format_options(p)
     p.set_defaults(func=cmd_presets)
 
+    p = sub.add_parser("templates", help="list the templates of staged runs")
+    add_format_options(p)
+    client_options(p)
+    p.set_defaults(func=cmd_templates)
+
     p = sub.add_parser("submit", help="submit a run; prints its id")
     p.add_argument("--preset")
+    p.add_argument(
+        "--template",
+        help="a staged run's template (`gaitlab templates`); --set applies to every stage",
+    )
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a run option (JSON value)")
     p.add_argument("--file", help="a JSON file of run options")
     p.add_argument("--watch", action="store_true", help="then watch it")

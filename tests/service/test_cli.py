@@ -301,3 +301,53 @@ def test_up_opens_the_signed_in_dashboard_and_stops_its_worker(env, capsys, monk
     assert f"/?token={token}" in capsys.readouterr().out
     (worker,) = started
     assert worker.poll() is not None  # type: ignore[attr-defined]
+
+
+def test_submit_a_template(server, capsys) -> None:  # type: ignore[no-untyped-def]
+    url, token = server
+    common = ["--url", url, "--token", token]
+    argv = ["submit", "--template", "discover-walk", "--set", "target_speed=1.4", *common]
+    assert cli.main(argv) == 0
+    run_id = int(capsys.readouterr().out.strip())
+    from backend.client import Client
+
+    with Client(url, token) as api:
+        run = api.run(run_id)
+    assert run["preset"] == "walk-1.25" and run["config"]["template"] == "discover-walk"
+    assert [s["name"] for s in run["stages"]] == [
+        "bootstrap 3 s",
+        "bootstrap 5 s",
+        "paper 10 s",
+        "paper 20 s",
+        "paced 20 s",
+    ]
+    assert {s["target_speed"] for s in run["stages"]} == {1.4}
+    assert [s["sigma0"] for s in run["stages"]] == [0.6, 0.4, 0.2, 0.12, 0.05]
+    assert run["config"]["start_values"] == {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
+    # a run field given applies to every stage, the template's own values otherwise
+    argv = ["submit", "--template", "re-tune", "--set", "generations=2", *common]
+    assert cli.main(argv) == 0
+    with Client(url, token) as api:
+        run = api.run(int(capsys.readouterr().out.strip()))
+    assert [(s["generations"], s["duration"]) for s in run["stages"]] == [(2, 10.0), (2, 20.0)]
+    assert run["progress"]["max_generations"] == 4
+    # bad input: one line naming the field, a non-zero exit, nothing stored
+    for argv, field in [
+        (["--template", "discover-nothing"], "template"),
+        (["--template", "discover-walk", "--set", "target_speed=9"], "target_speed"),
+        (
+            ["--preset", "walk-1.0", "--set", 'stages=[{"duration": 0.5}, {"popsize": 1}]'],
+            "stages.1.popsize",
+        ),
+        (["--preset", "walk-1.0", "--set", 'stages=[{"until": "never"}]'], "stages.0.until"),
+        (["--preset", "walk-1.0", "--set", "stages=[]"], "stages"),
+    ]:
+        assert cli.main(["submit", *argv, *common]) == 1, argv
+        assert field in one_line_error(capsys), argv
+    assert cli.main(["submit", "--set", "popsize=4", *common]) == 2
+    assert "--template" in one_line_error(capsys)
+    assert cli.main(["runs", "--json", *common]) == 0
+    assert len(json.loads(capsys.readouterr().out)) == 2
+    assert cli.main(["templates", "--json", *common]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert [t["name"] for t in listed] == ["discover-walk", "discover-run", "re-tune"]
