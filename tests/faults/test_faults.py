@@ -19,10 +19,10 @@ from collections.abc import Callable
 from typing import Any
 
 import pytest
-from sqlalchemy import select
+from sqlalchemy import func, select
 
 from backend.client import Client, Event
-from backend.models import Candidate, utcnow
+from backend.models import Candidate, Generation, utcnow
 
 from .conftest import SMALL, ServiceProcess, Stack, wait_for
 
@@ -127,6 +127,60 @@ def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack
     kill_mid_generation(second, first, two)
     stack.wait_finished([two])
     stack.check_history(two, generations, popsize)
+
+
+def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(stack: Stack) -> None:
+    """kill -9 of the only worker while the last generation of a stage is half evaluated (its
+    tell, which starts the next stage, never ran), and again just after the run entered the
+    next stage: restarted, the worker's watchdog re-drives the run, which completes with every
+    generation once and in its stage, the stage entered once, the streams whole."""
+    _, (worker,) = stack.up(workers=1, concurrency=2)
+    client = stack.client()
+    body = {
+        **SMALL,
+        "stagnation_generations": 1000,
+        "stages": [
+            {"name": "first", "duration": 0.5, "generations": 2},
+            {"name": "second", "objective": "paced", "popsize": 6, "sigma0": 0.1, "generations": 2},
+        ],
+    }
+    run_id = client.submit(body)["id"]
+    watcher = Watcher(client, run_id)
+    wait_for(
+        lambda: stack.run_row(run_id).generation == 1 and 0 < stack.evaluated(run_id, 1) < 4,
+        "stage 0's last generation half evaluated",
+        120,
+        0.02,
+    )
+    worker.kill()
+    assert stack.run_row(run_id).stage == 0
+    worker.start()
+    wait_for(lambda: stack.run_row(run_id).stage == 1, "the run in stage 1", 120, 0.02)
+    worker.kill()
+    worker.start()
+    stack.wait_finished([run_id])
+    run = stack.run_row(run_id)
+    assert (run.state, run.stage, run.stage_starts, run.evaluations) == ("COMPLETED", 1, [0, 2], 20)
+    with stack.db.read() as session:
+        rows = session.execute(
+            select(Generation.index, Generation.stage)
+            .where(Generation.run_id == run_id)
+            .order_by(Generation.index)
+        ).all()
+        sizes = session.execute(
+            select(Candidate.generation, func.count(Candidate.cost))
+            .where(Candidate.run_id == run_id)
+            .group_by(Candidate.generation)
+            .order_by(Candidate.generation)
+        ).all()
+    assert [tuple(r) for r in rows] == [(0, 0), (1, 0), (2, 1), (3, 1)]
+    assert [tuple(r) for r in sizes] == [(0, 4), (1, 4), (2, 6), (3, 6)]
+    events = watcher.result()
+    check_stream(events, 4)
+    assert [(e.data["stage"], e.data["generation"]) for e in events if e.kind == "stage"] == [
+        (1, 2)
+    ]
+    assert [line for line in stack.watchdog_actions() if f"run {run_id} " in line]
 
 
 def test_broker_restart_mid_run(stack: Stack) -> None:
