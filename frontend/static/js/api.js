@@ -146,6 +146,7 @@ export const api = {
   presets: () => request('/presets').then((d) => (Array.isArray(d) ? d : d.items || [])),
   bands: () => request('/reference/bands'),
   controllers: () => request('/controllers').then((d) => (Array.isArray(d) ? d : d.items || [])),
+  templates: () => request('/templates').then((d) => d.items || []),
   listRuns: (query) => request('/runs', { query }),
   createRun: (body) => request('/runs', { method: 'POST', body }),
   run: (id) => request(`/runs/${enc(id)}`),
@@ -204,6 +205,9 @@ export function normalizeRun(run) {
     codeVersion: run.code_version,
     hasModel: run.has_model,
     allowedActions: run.allowed_actions,
+    stage: run.stage ?? 0,
+    stages: (run.stages || []).map((s) => ({ index: s.index, name: s.name, firstGeneration: s.first_generation })),
+    template: config.template ?? null,
     config,
   };
 }
@@ -226,5 +230,6 @@ export function normalizeGeneration(g) {
     wallTime: g.wall_time_s,
     worker: g.worker,
     runBest: g.run_best_cost,
+    stage: g.stage ?? 0,
   };
 }

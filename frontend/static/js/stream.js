@@ -91,6 +91,7 @@ export class RunStream {
     const kind = ev.event || 'message';
     if (kind === 'generation') this.enqueue(ev, (data) => this.onGeneration(data));
     else if (kind === 'recording') this.enqueue(ev, (data) => this.handlers.onRecording?.(data));
+    else if (kind === 'stage') this.enqueue(ev, (data) => this.handlers.onStage?.(data));
     else if (kind === 'state') {
       this.enqueue(ev, (data) => {
         this.handlers.onState?.(data);

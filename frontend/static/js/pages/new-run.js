@@ -15,14 +15,18 @@ const SIGMA_HINT = {
 
 // The numeric fields of the form, each with the catalogue's run option of the same name.
 const RANGED = ['target_speed', 'duration', 'popsize', 'generations', 'sigma0', 'seed'];
+// The fields each stage of a template (or of a staged run cloned) sets for itself: not sent
+// with one, since a run field given applies to every stage.
+const STAGE_FIELDS = ['objective', 'duration', 'popsize', 'generations', 'sigma0'];
 
 export async function newRunPage(main) {
   const params = new URLSearchParams(window.location.search);
   const cloneId = params.get('clone');
-  const [, source, controllers] = await Promise.all([
+  const [, source, controllers, templates] = await Promise.all([
     loadCatalogue(),
     cloneId ? api.run(cloneId).then(normalizeRun) : Promise.resolve(null),
     api.controllers().catch(() => []),
+    api.templates().catch(() => []),
   ]);
   const presets = catalogue.presets;
   const DEFAULTS = {
@@ -85,6 +89,15 @@ export async function newRunPage(main) {
     });
   }
 
+  // A template of staged runs (GET /api/templates), or one stage with the fields below; a
+  // clone of a staged run without a template keeps its source's stages ('keep:').
+  const templateSelect = h('select', {},
+    h('option', { value: '', text: 'None: one stage, with the fields below' }),
+    templates.map((t) => h('option', { value: t.name, text: t.label, title: t.description })));
+  const sourceStaged = Boolean(source && source.stages.length > 1);
+  if (sourceStaged && !source.template) {
+    templateSelect.append(h('option', { value: 'keep:', text: `As run #${source.id}: its ${source.stages.length} stages` }));
+  }
   const presetSelect = h('select', {}, presets.map((p) => h('option', { value: p.name, text: presetLabel(p) })));
   const speed = ranged('target_speed');
   const effort = h('select', {}, catalogue.efforts.map((e) => h('option', { value: e.name, text: e.label, title: e.description })));
@@ -110,6 +123,7 @@ export async function newRunPage(main) {
     source ? h('p', { class: 'muted', text: `Starts a new run from run #${source.id}’s configuration with the changes made here.` }) : null,
     formError,
     h('fieldset', { class: 'group' }, h('legend', { text: 'Gait' }),
+      control('template', 'Template', templateSelect, 'A staged run: each stage starts from the previous stage’s best.'),
       control('warm_start', 'Start from', warm, 'A controller of the gait library fills the preset and speed below (they can still be changed); or another run’s best.'),
       control('preset', 'Preset', presetSelect, 'Fills the fields below; any of them can then be changed.'),
       radios('gait', 'Gait', catalogue.gaits.map((g) => [g.name, `${g.label} (${speedText(g.target_speed.minimum)}–${speedText(g.target_speed.maximum)} m/s)`])),
@@ -144,6 +158,9 @@ export async function newRunPage(main) {
   setValues(initial);
   applySpeedRange();
   showObjectiveHelp();
+  if (sourceStaged) templateSelect.value = source.template || 'keep:';
+  applyTemplate(false);
+  templateSelect.addEventListener('change', () => applyTemplate(true));
   const sourceWarm = source && source.warmStart ? warmValue(source.warmStart) : '';
   const wanted = params.get('controller') ? `controller:${params.get('controller')}`
     : params.get('warm_start') ? `run:${params.get('warm_start')}` : sourceWarm;
@@ -165,6 +182,31 @@ export async function newRunPage(main) {
       if (!runsGroup.parentNode && kind === 'run') warm.append(runsGroup);
     }
     warm.value = value;
+  }
+
+  /** A template chosen: its stages set the per-stage fields (shown in the hint, the fields
+   * disabled); `fill`: the user chose it, so its preset fills the form. */
+  function applyTemplate(fill) {
+    const t = templates.find((x) => x.name === templateSelect.value);
+    const staged = templateSelect.value !== '';
+    for (const name of STAGE_FIELDS) {
+      inputs[name].disabled = staged;
+      clearError(name);
+    }
+    const hint = document.getElementById('f-template-hint');
+    if (t) {
+      if (fill) {
+        const p = presets.find((x) => x.name === t.preset);
+        if (p) setValues(fromPreset(p));
+        applySpeedRange();
+      }
+      const list = t.stages.map((s) => `${s.name} (${s.generations} generations, population ${s.popsize}, σ₀ ${s.sigma0})`);
+      hint.textContent = `${t.description} Stages: ${list.join('; ')}. The target speed, effort and seed below apply to every stage.`;
+    } else if (staged && source) {
+      hint.textContent = `The stages of run #${source.id}: ${source.stages.map((s) => s.name).join('; ')}.`;
+    } else {
+      hint.textContent = 'A staged run: each stage starts from the previous stage’s best.';
+    }
   }
 
   function showObjectiveHelp() {
@@ -340,6 +382,14 @@ export async function newRunPage(main) {
     else if (kind === 'controller') out.warm_start = { controller: key };
     else if (source && kind !== 'keep') out.warm_start = null; // a clone otherwise keeps its source's warm start
     if (nameIn.value.trim()) out.name = nameIn.value.trim();
+    if (templateSelect.value) {
+      for (const name of STAGE_FIELDS) delete out[name]; // the stages set them
+      if (templateSelect.value !== 'keep:' && templateSelect.value !== source?.template) out.template = templateSelect.value;
+      if (!source && kind !== 'run' && kind !== 'controller') delete out.warm_start; // the template's start
+    } else if (sourceStaged) {
+      out.template = null; // one stage, with these fields
+      out.stages = null;
+    }
     return out;
   }
 

@@ -83,6 +83,7 @@ export async function runPage(main, { runId, shareToken }) {
     gens = (res.items || []).map(normalizeGeneration);
     appended = 0;
     trackBest(gens);
+    await optimization.stages(run.stages);
     await optimization.history(gens, res);
     return gens.length ? gens[gens.length - 1].index : -1;
   }
@@ -147,6 +148,13 @@ export async function runPage(main, { runId, shareToken }) {
         if (fmt.TERMINAL.has(run.state)) awaitFinalRecording();
       },
       onRecording: () => scheduleRecording(),
+      onStage: async (data) => {
+        run.stage = data.stage;
+        const known = run.stages.find((s) => s.index === data.stage);
+        if (known) known.firstGeneration = data.generation;
+        await optimization.stages(run.stages);
+        header.update();
+      },
       onStatus: (s) => header.status(s),
     }, { lastIndex });
     stream.start();

@@ -99,6 +99,7 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
       ['Target speed', fmt.withUnit(run.targetSpeed, 'm/s')],
       ['Effort model', fmt.EFFORT_LABELS[run.effort] || run.effort || '–'],
       ['Objective', fmt.OBJECTIVE_LABELS[run.objective] || run.objective || '–'],
+      ...(run.stages && run.stages.length > 1 ? [['Stage', stageText(run)]] : []),
       ['Warm start', warmStartText(run.warmStart, readOnly)],
       ['Duration', fmt.withUnit(run.duration, 's', 1)],
       ['Population', run.popsize ?? '–'],
@@ -131,4 +132,11 @@ function warmStartText(warm, readOnly) {
   }
   if (warm.values) return `given values (${Object.keys(warm.values).length} parameters)`;
   return '–';
+}
+
+/** "2 of 5: paper 10 s" (the run's stage, counted from 1), and its template when it has one. */
+function stageText(run) {
+  const current = run.stages.find((s) => s.index === run.stage);
+  const text = `${run.stage + 1} of ${run.stages.length}${current ? `: ${current.name}` : ''}`;
+  return run.template ? `${text} (template ${run.template})` : text;
 }

@@ -29,6 +29,8 @@ export function optimizationPanel() {
       if (!ok) await plots.render(gens);
       note.textContent = live ? `${total} generations; live.` : countText(total);
     },
+    /** The run's stages: their boundaries marked on the cost curve. */
+    async stages(list) { await plots.setStages(list); },
     /** The run ended: the history is complete, no longer live. */
     ended(total) { note.textContent = countText(total); },
     purge() { plots.purge(); },

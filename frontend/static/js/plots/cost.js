@@ -1,5 +1,6 @@
 // Cost per generation (best, median, worst, the best's terms; log scale) and CMA-ES step size.
 // Live generations are appended with Plotly.extendTraces; a long history is re-read downsampled.
+// A staged run's stage boundaries are vertical lines with the stage's name (setStages).
 import { COLORS, CONFIG, axis, baseLayout, plotly, positive } from './common.js';
 
 export const TERM_ORDER = ['effort', 'fall', 'vel', 'head', 'headv', 'torso', 'foot'];
@@ -19,6 +20,14 @@ export class CostPlots {
     this.sigmaEl = sigmaEl;
     this.terms = [];
     this.points = 0;
+    this.stages = [];
+  }
+
+  /** The run's stages ({index, name, firstGeneration}): a line and a label where each began. */
+  async setStages(stages) {
+    this.stages = stages || [];
+    if (!this.points) return;
+    await plotly().relayout(this.costEl, stageMarks(this.stages));
   }
 
   /** Draws from scratch from a list of normalized generations. */
@@ -46,6 +55,7 @@ export class CostPlots {
       },
       margin: { l: 60, r: 16, t: 36, b: 48 },
       uirevision: 'cost',
+      ...stageMarks(this.stages),
     });
     await P.react(this.costEl, traces, layout, CONFIG);
     await P.react(this.sigmaEl, [{
@@ -84,6 +94,21 @@ export class CostPlots {
     P.purge(this.costEl);
     P.purge(this.sigmaEl);
   }
+}
+
+/** Plotly shapes and annotations marking where each stage after the first began. */
+export function stageMarks(stages) {
+  const begun = (stages || []).filter((s) => s.index > 0 && Number.isInteger(s.firstGeneration));
+  return {
+    shapes: begun.map((s) => ({
+      type: 'line', xref: 'x', yref: 'paper', x0: s.firstGeneration - 0.5, x1: s.firstGeneration - 0.5,
+      y0: 0, y1: 1, line: { color: '#888', width: 1, dash: 'dash' },
+    })),
+    annotations: begun.map((s) => ({
+      xref: 'x', yref: 'paper', x: s.firstGeneration - 0.5, y: 1, xanchor: 'left', yanchor: 'top',
+      text: s.name, showarrow: false, font: { size: 10, color: '#555' },
+    })),
+  };
 }
 
 function termsOf(gens) {
