@@ -7,6 +7,7 @@ generation is in its stage."""
 from __future__ import annotations
 
 import sqlite3
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -196,3 +197,56 @@ def test_a_run_restored_in_its_second_stage_goes_on_there(tmp_path: Path, kind: 
             b.close()
         for name in names:
             drop_pg_database(name)
+
+
+def test_pause_on_a_stage_boundary_resume_and_cancel_on_real_workers(embedded: Stack) -> None:
+    api = embedded.api
+    body = staged(
+        {"duration": 1.0, "popsize": 4, "generations": 2},
+        {"name": "second", "duration": 0.5, "popsize": 6, "generations": 50, "sigma0": 0.1},
+    )
+    run_id = api.submit(body)["id"]
+    wait_for(
+        lambda: embedded.run_row(run_id).generation == 1 and 0 < evaluated(embedded, run_id, 1) < 4,
+        "stage 0's last generation half evaluated",
+    )
+    assert api.pause(run_id)["state"] == "PAUSED"
+    # the generation in flight is told and the run enters stage 1, paused: nothing of the new
+    # stage is evaluated until it is resumed
+    wait_for(lambda: embedded.run_row(run_id).stage == 1, "the paused run in stage 1")
+    time.sleep(2.0)
+    paused = embedded.run_row(run_id)
+    assert (paused.state, paused.generation, paused.stage_starts) == ("PAUSED", 2, [0, 2])
+    with embedded.db.read() as session:
+        assert not session.scalar(
+            select(func.count()).where(Candidate.run_id == run_id, Candidate.generation == 2)
+        )
+    view = api.run(run_id)
+    assert view["stage"] == 1 and view["stages"][1]["first_generation"] == 2
+    assert api.resume(run_id)["state"] == "RUNNING"
+    wait_for(lambda: len(embedded.told(run_id)) >= 4, "two generations of stage 1")
+    assert api.cancel(run_id)["state"] == "CANCELLED"
+    time.sleep(1.5)
+    settled = stage_rows(embedded.db, run_id)
+    time.sleep(1.5)
+    assert stage_rows(embedded.db, run_id) == settled
+    assert settled[:2] == [(0, 0), (1, 0)] and all(s == 1 for _, s in settled[2:])
+    assert [g for g, _ in settled] == list(range(len(settled)))
+    with embedded.db.read() as session:
+        sizes = session.execute(
+            select(Candidate.generation, func.count())
+            .where(Candidate.run_id == run_id)
+            .group_by(Candidate.generation)
+            .order_by(Candidate.generation)
+        ).all()
+    assert [n for _, n in sizes][:3] == [4, 4, 6]
+    events = list(api.events(run_id))
+    assert [e.data["state"] for e in events if e.kind == "state"] == [
+        "RUNNING",
+        "PAUSED",
+        "RUNNING",
+        "CANCELLED",
+    ]
+    assert [(e.data["stage"], e.data["generation"]) for e in events if e.kind == "stage"] == [
+        (1, 2)
+    ]
