@@ -331,3 +331,49 @@ def test_the_kit_and_the_client_import_no_domain_above_them() -> None:
         assert not {m for m in imports if m.startswith(("backend.runs", "backend.shares"))}, path
     client = _imports("backend/client.py")
     assert not {m for m in client if m.startswith("backend.")}, client
+
+
+def _writes_of_run_fields(source: str, fields: set[str]) -> list[int]:
+    """Lines that assign an attribute named one of `fields` (`run.stage = …`; an object's own,
+    `self.state = …`, is not a run's) or pass one as a keyword of a `.values(…)` call
+    (`update(Run).values(stage=…)`)."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        targets: list[ast.expr] = []
+        if isinstance(node, ast.Assign):
+            targets = list(node.targets)
+        elif isinstance(node, ast.AugAssign | ast.AnnAssign):
+            targets = [node.target]
+        lines += [
+            t.lineno
+            for t in targets
+            if isinstance(t, ast.Attribute)
+            and t.attr in fields
+            and not (isinstance(t.value, ast.Name) and t.value.id == "self")
+        ]
+        if (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "values"
+        ):
+            lines += [node.lineno for k in node.keywords if k.arg in fields]
+    return lines
+
+
+def test_only_the_state_machine_changes_a_runs_state_or_stage() -> None:
+    """backend/runs/state.py is the one writer of a run's state and of its stage
+    (docs/architecture.md): no other module of the backend or the worker assigns them."""
+    fields = {"state", "stage", "stage_starts"}
+    offenders = {}
+    for path in sorted([*ROOT.glob("backend/**/*.py"), *ROOT.glob("worker/*.py")]):
+        if path == ROOT / "backend/runs/state.py":
+            continue
+        lines = _writes_of_run_fields(path.read_text(), fields)
+        if lines:
+            offenders[str(path.relative_to(ROOT))] = lines
+    assert offenders == {}, offenders
+    # the check finds such writes where they are
+    assert _writes_of_run_fields("run.stage = 2\nupdate(Run).values(stage_starts=[0])", fields) == [
+        1,
+        2,
+    ]
