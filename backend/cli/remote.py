@@ -154,6 +154,12 @@ def watch(api: Any, run_id: int) -> int:
     run = api.run(run_id)
     total = run["progress"]["max_generations"]
     state = clean(run["state"])
+    stages = run.get("stages") or []
+    stage = (
+        f", stage {run['stage'] + 1}: {clean(stages[run['stage']]['name'])}"
+        if len(stages) > 1
+        else ""
+    )
     with Progress(
         TextColumn("run {task.fields[run]} {task.fields[state]}", markup=False),
         BarColumn(),
@@ -166,7 +172,7 @@ def watch(api: Any, run_id: int) -> int:
             total=total,
             completed=run["progress"]["generation"],
             run=run_id,
-            state=state,
+            state=state + stage,
             best=_cost(run["best_cost"]),
         )
         for event in api.events(run_id):
@@ -178,7 +184,10 @@ def watch(api: Any, run_id: int) -> int:
                 )
             elif event.kind == "state":
                 state = clean(event.data["state"])
-                bar.update(task, state=state)
+                bar.update(task, state=state + stage)
+            elif event.kind == "stage":
+                stage = f", stage {event.data['stage'] + 1}: {clean(event.data['name'])}"
+                bar.update(task, state=state + stage)
     final = api.run(run_id)
     say(
         f"run {run_id} {final['state']}"

@@ -332,6 +332,7 @@ def export_history(
         "wall_time_s",
         "worker",
         "created_at",
+        "stage",
     ]
     rows = []
     extra: dict[str, None] = {}

@@ -5,6 +5,9 @@ SIGKILL at a boundary, backup and share: test_stages_e2e.py.)"""
 
 from __future__ import annotations
 
+import csv
+import io
+
 import numpy as np
 import pytest
 from sqlalchemy import select
@@ -142,6 +145,8 @@ def test_each_stage_starts_at_the_previous_stages_best(client, users, db, local)
     history = client.get(f"/api/runs/{rid}/generations", headers=users.ana).json()["items"]
     assert [g["stage"] for g in history] == [0, 0, 1, 1]
     assert body["progress"]["max_generations"] == 4 and body["progress"]["fraction"] == 1.0
+    exported = client.get(f"/api/runs/{rid}/export?format=csv", headers=users.ana).text
+    assert [row["stage"] for row in csv.DictReader(io.StringIO(exported))] == ["0", "0", "1", "1"]
 
 
 def test_a_stop_rule_ends_a_stage_early(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
