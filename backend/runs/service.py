@@ -317,6 +317,11 @@ class RunService:
         if "preset" in delta and delta["preset"] != base["preset"]:
             for key in SIM_FIELDS:  # the new preset's own values unless changed too
                 base.pop(key, None)
+            if base.get("stages") and "stages" not in delta:  # and its target speed
+                base["stages"] = [
+                    {k: v for k, v in stage.items() if k != "target_speed" or k in delta}
+                    for stage in base["stages"]
+                ]
         base.update(delta)
         if "name" not in delta:
             base["name"] = f"clone of {source.name or f'run {source.id}'}"[:200]

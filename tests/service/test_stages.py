@@ -275,3 +275,53 @@ def test_a_run_without_stages_is_one_stage_as_before(client, users, db, local) -
         "index": 0,
         "first_generation": 0,
     }
+
+
+def test_a_template_runs_through_every_stage(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    # discover-walk on the 3D walker, shrunk by run fields that apply to every stage
+    rid = submit(
+        client,
+        users,
+        {"template": "discover-walk", "popsize": 4, "generations": 1, "duration": 0.3, "seed": 1},
+    )
+    runner.start_run(rid)
+    with db.read() as session:
+        first = pipeline.candidates(session, rid, 0)
+    assert len(first) == 4 and not pipeline.stage_of(session.get(Run, rid), 0)
+    with db.read() as session:
+        start = dict(session.get(Run, rid).config["start_values"])
+    # the template's start: the supplement's values with the chains' three changes
+    assert start == {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
+    assert drive(db, rid) == ["stage 1", "stage 2", "stage 3", "stage 4", "completed"]
+    assert [(g.index, g.stage) for g in generation_rows(db, rid)] == [(i, i) for i in range(5)]
+    stage_events = [p for k, p in events(db, rid) if k == "stage"]
+    assert [(p["name"], p["reason"]) for p in stage_events] == [
+        ("bootstrap 5 s", "max_generations"),
+        ("paper 10 s", "max_generations"),
+        ("paper 20 s", "max_generations"),
+        ("paced 20 s", "max_generations"),
+    ]
+    with db.read() as session:
+        rows = session.scalars(select(Candidate).where(Candidate.run_id == rid)).all()
+        run = session.get(Run, rid)
+    # each stage's objective: bootstrap (no head term), paper (no progress term), paced (both)
+    terms = {
+        g: {
+            (("head" in c.breakdown), ("progress" in c.breakdown))
+            for c in rows
+            if c.generation == g
+        }
+        for g in range(5)
+    }
+    assert terms == {
+        0: {(False, True)},
+        1: {(False, True)},
+        2: {(True, False)},
+        3: {(True, False)},
+        4: {(True, True)},
+    }
+    assert {c.metrics["duration_s"] for c in rows} == {0.3}  # the run's duration, every stage
+    assert run.state == "COMPLETED" and run.stage == 4 and run.stage_starts == [0, 1, 2, 3, 4]
+    # each stage's best was recorded when it ended (the latest kept)
+    recorded = [p["generation"] for k, p in events(db, rid) if k == "recording"]
+    assert recorded == [0, 1, 2, 3, 4]

@@ -130,6 +130,13 @@ def test_a_clone_changes_every_stage_or_takes_another_template(client, users) ->
         (1.5, 8, 10.0),
         (1.5, 8, 20.0),
     ]
+    running = client.post(
+        f"/api/runs/{source['id']}/clone", json={"preset": "run-3.0"}, headers=users.ana
+    ).json()  # the new preset's target speed, in every stage
+    assert [(s["target_speed"], s["duration"]) for s in running["stages"]] == [
+        (3.0, 10.0),
+        (3.0, 20.0),
+    ]
     walk = client.post(
         f"/api/runs/{source['id']}/clone", json={"template": "discover-walk"}, headers=users.ana
     ).json()
