@@ -246,9 +246,17 @@ def tell_generation(run_id: int, generation: int) -> str:
     next_population = None
     if next_stage is not None:
         # the next stage's CMA-ES: its mean at this stage's best, its own σ₀ and settings
-        following = create_stage(run_id, run_config, stage + 1, opt.best_values)
-        blob_next = following.checkpoint()
-        next_population = population(following)
+        try:
+            following = create_stage(run_id, run_config, stage + 1, opt.best_values)
+            blob_next = following.checkpoint()
+            next_population = population(following)
+        except Exception as exc:  # as start_run: a stage that cannot start fails the run
+            log.exception("run %s: stage %s cannot start", run_id, stage + 1)
+            with db().write() as session:
+                pipeline.fail(
+                    session, run_id, f"stage {stage + 1} cannot start: {type(exc).__name__}: {exc}"
+                )
+            return "failed"
     elif stop_reason is None:
         next_population = population(opt)
     final_recording = None
