@@ -163,9 +163,11 @@ def _stage(
     out = {key: run.get(key) for key in RUN_STAGE_FIELDS}
     out.update({"name": None, "until": None})
     out.update({k: v for k, v in stage.items() if v is not None or k in NULLABLE_STAGE_FIELDS})
+    # a name that only says the objective and duration ("bootstrap 3 s") follows them
+    named = bool(out["name"]) and out["name"] != stage_name(out)
     out.update({k: v for k, v in overrides.items() if k in RUN_STAGE_FIELDS})
-    if not out["name"]:
-        out["name"] = stage_name(out) if out["objective"] else f"stage {index + 1}"
+    if not named:
+        out["name"] = stage_name(out)
     if out["generations"] is None:
         raise invalid(f"stages.{index}.generations", "a stage needs a number of generations")
     return out

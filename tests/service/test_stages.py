@@ -295,11 +295,12 @@ def test_a_template_runs_through_every_stage(client, users, db, local) -> None: 
     assert drive(db, rid) == ["stage 1", "stage 2", "stage 3", "stage 4", "completed"]
     assert [(g.index, g.stage) for g in generation_rows(db, rid)] == [(i, i) for i in range(5)]
     stage_events = [p for k, p in events(db, rid) if k == "stage"]
+    # the stages' names follow the duration the run gave them all
     assert [(p["name"], p["reason"]) for p in stage_events] == [
-        ("bootstrap 5 s", "max_generations"),
-        ("paper 10 s", "max_generations"),
-        ("paper 20 s", "max_generations"),
-        ("paced 20 s", "max_generations"),
+        ("bootstrap 0.3 s", "max_generations"),
+        ("paper 0.3 s", "max_generations"),
+        ("paper 0.3 s", "max_generations"),
+        ("paced 0.3 s", "max_generations"),
     ]
     with db.read() as session:
         rows = session.scalars(select(Candidate).where(Candidate.run_id == rid)).all()
