@@ -83,6 +83,8 @@ def sim_config(run_config: Mapping[str, Any]) -> Any:
         effort=run_config["effort"],
         planar=bool(run_config["planar"]),
         objective=run_config.get("objective") or "paper",  # runs stored before it was an option
+        model=int(run_config.get("model") or 1),  # runs stored before it was an option: 1
+        **dict(run_config.get("body") or {}),  # a what-if body (catalogue.bodies)
     )
 
 

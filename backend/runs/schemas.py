@@ -22,6 +22,7 @@ from catalogue import (
     STOP_RULE_NAMES,
     TEMPLATE_NAMES,
 )
+from catalogue.bodies import DEFAULT_MODEL, MODELS, MUSCLE_GROUPS, check_body
 
 PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
 SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
@@ -159,6 +160,28 @@ class Stage(BaseModel):
     until: StopRule | None
 
 
+class BodyOptions(BaseModel):
+    """A what-if body: a weaker (or stronger) muscle or group, another stature or mass, a load
+    (docs/model.md, Perturbations). Fields left out keep the preset's body."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    strength: dict[str, float] | None = Field(
+        default=None,
+        description="factor on each named muscle's or group's force (and mass), e.g. "
+        '{"plantarflexors": 0.6} or {"SOL_l": 0.8}; groups: ' + ", ".join(MUSCLE_GROUPS),
+    )
+    stature: float | None = Field(default=None, description="m")
+    mass: float | None = Field(default=None, description="kg")
+    extra_mass_torso: float | None = Field(default=None, description="kg added to the torso")
+    extra_mass_legs: float | None = Field(default=None, description="kg added to each leg")
+
+    @model_validator(mode="after")
+    def _in_range(self) -> BodyOptions:
+        check_body(self.model_dump(exclude_none=True))
+        return self
+
+
 class RunOptions(BaseModel):
     """Everything a run can be configured with; all optional so that a clone can change a few.
     NaN and infinities are refused (JSON parsers accept them), so a stored config is JSON."""
@@ -185,6 +208,17 @@ class RunOptions(BaseModel):
     stagnation_generations: int | None = _ranged("stagnation_generations")
     free: list[str] | None = Field(default=None, min_length=1, max_length=1000)
     warm_start: WarmStart | None = None
+    model: int | None = Field(
+        default=None,
+        description="the model revision (docs/model.md); default: the warm start's (a library "
+        f"controller's or a run's), else {DEFAULT_MODEL}",
+        json_schema_extra={"enum": list(MODELS)},
+    )
+    body: BodyOptions | None = Field(
+        default=None,
+        description="a what-if body the run optimizes under; default: the warm start's (a "
+        "controller made on a changed body), else the preset's",
+    )
     template: str | None = Field(
         default=None,
         max_length=100,
@@ -199,6 +233,15 @@ class RunOptions(BaseModel):
         description="the run's stages, in order, each warm-started from the previous one's "
         "best; a field a stage leaves out takes the run's value",
     )
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, value: int | None) -> int | None:
+        if value is not None and value not in MODELS:
+            raise ValueError(
+                f"unknown model revision {value}; known: {', '.join(map(str, MODELS))}"
+            )
+        return value
 
     @field_validator("template")
     @classmethod
@@ -263,9 +306,15 @@ class RunConfig(BaseModel):
     warm_start: WarmStart | None
     template: str | None = None
     stages: list[Stage] | None = None
+    model: int = DEFAULT_MODEL  # runs stored before it was an option ran on revision 1
+    body: dict[str, Any] | None = None  # checked (catalogue.bodies.check_body) when given
 
     def sim(self) -> dict[str, Any]:
-        return {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}
+        out = {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}
+        out["model"] = self.model
+        if self.body:
+            out.update(self.body)
+        return out
 
     def optimizer(self) -> dict[str, Any]:
         return {

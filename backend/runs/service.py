@@ -43,6 +43,7 @@ from catalogue import (
     run_stages,
     stage_name,
 )
+from catalogue.bodies import BODY_FIELDS, DEFAULT_MODEL, check_body
 
 
 def allowed_actions(run: Run, user: User | None) -> list[str]:
@@ -126,6 +127,8 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
             if option.warm_start_default is not None and name in data:
                 data[name] = option.warm_start_default
     data.update(given)
+    if data.get("body") is not None:  # only the fields given, checked; an empty body is none
+        data["body"] = check_body(data["body"]) or None
     if data.get("seed") is None:
         data["seed"] = secrets.randbelow(2**31)
     requested = fields.get("stages")
@@ -210,9 +213,11 @@ class RunService:
     ) -> Run:
         """Validate the run completely, then `admit` it (the rate limit: it raises to refuse),
         then store and queue it: a request refused for its input takes no slot."""
-        config = resolve_config(body.model_dump(exclude_unset=True))
+        fields = body.model_dump(exclude_unset=True)
+        config = resolve_config(fields)
         with self.db.read() as session:
             start_values = self._start_values(session, user, config)
+            config = self._inherit_model(session, config, fields)
         if admit is not None:
             admit()
         with self.db.write() as session:
@@ -262,6 +267,32 @@ class RunService:
                 f"{active} runs of this user are queued or running, the most allowed "
                 f"(GAITLAB_MAX_ACTIVE_RUNS={cap}); wait for one to finish, or pause or cancel one"
             )
+
+    def _inherit_model(self, session: Any, config: RunConfig, given: dict[str, Any]) -> RunConfig:
+        """A run from a working gait runs on the model revision and the body that gait was made
+        on, unless the request says otherwise: a revision-2 controller on revision 1's stops, or
+        a what-if controller on the preset's body, would not be the gait it started from."""
+        warm = config.warm_start
+        if warm is None or ("model" in given and "body" in given):
+            return config
+        if warm.controller is not None:
+            controller = self.library.get(warm.controller)
+            meta = dict(controller.metadata) if controller is not None else {}
+            model = meta.get("model", DEFAULT_MODEL)
+            source_body = {k: meta[k] for k in BODY_FIELDS if meta.get(k) is not None}
+        elif warm.run_id is not None:
+            source = repository.get_run(session, int(warm.run_id))
+            stored = dict(source.config) if source is not None else {}
+            model = stored.get("model", DEFAULT_MODEL)
+            source_body = dict(stored.get("body") or {})
+        else:
+            return config
+        update: dict[str, Any] = {}
+        if "model" not in given:
+            update["model"] = int(model)
+        if "body" not in given and source_body:
+            update["body"] = check_body(source_body)
+        return config.model_copy(update=update)
 
     def _start_values(self, session: Any, user: User, config: RunConfig) -> dict[str, float] | None:
         warm = config.warm_start

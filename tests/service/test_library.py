@@ -181,3 +181,84 @@ def test_the_library_reads_a_file_again_only_when_it_changes(tmp_path: Path) -> 
     path.unlink()
     assert library.controllers() == {} and library.get("a") is None
     assert library.get("../a") is None
+
+
+def test_a_run_from_a_controller_runs_on_its_model_and_body(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    from worker.runsetup import sim_config
+
+    rev2 = create(
+        client, users.ana, preset="walk-1.25", warm_start={"controller": "walk-1.25-rev2"}
+    )
+    assert rev2.status_code == 201, rev2.text
+    run = rev2.json()
+    assert run["config"]["model"] == 2 and run["sim"]["model"] == 2
+    with db.read() as session:
+        stored = session.get(Run, run["id"]).config
+    assert sim_config(stored).model == 2  # what the worker simulates
+    # the request may say otherwise; a run without a warm start is on revision 1
+    one = create(
+        client, users.ana, preset="walk-1.25", model=1, warm_start={"controller": "walk-1.25-rev2"}
+    )
+    assert one.json()["config"]["model"] == 1
+    assert create(client, users.ana).json()["config"]["model"] == 1
+    # a what-if body: given, stored, simulated; a clone keeps it
+    weak = create(
+        client,
+        users.ana,
+        preset="walk-1.25",
+        model=2,
+        body={"strength": {"plantarflexors": 0.6}, "mass": 60},
+    ).json()
+    assert weak["config"]["body"] == {"strength": {"plantarflexors": 0.6}, "mass": 60.0}
+    with db.read() as session:
+        config = sim_config(session.get(Run, weak["id"]).config)
+    assert config.strength == (("plantarflexors", 0.6),) and config.mass == 60.0
+    clone = client.post(f"/api/runs/{weak['id']}/clone", json={}, headers=users.ana).json()
+    assert clone["config"]["body"] == weak["config"]["body"] and clone["config"]["model"] == 2
+
+
+def test_a_run_from_a_what_if_controller_takes_its_body(
+    client, users, tmp_path, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    from backend.catalogue.library import LIBRARY
+
+    # a library holding a controller made on a body with weaker plantarflexors
+    name = "walk-1.25-plantarflexors-0.6"
+    (tmp_path / f"{name}.json").write_text(
+        (CONTROLLERS_DIR / "whatif" / f"{name}.json").read_text()
+    )
+    monkeypatch.setattr(LIBRARY, "directory", tmp_path)
+    run = create(client, users.ana, preset="walk-1.25", warm_start={"controller": name})
+    assert run.status_code == 201, run.text
+    assert run.json()["config"]["body"] == {"strength": {"plantarflexors": 0.6}}
+    assert run.json()["config"]["model"] == 2
+    # an explicit body (none) wins
+    plain = create(client, users.ana, preset="walk-1.25", body={}, warm_start={"controller": name})
+    assert plain.json()["config"]["body"] is None
+
+
+@pytest.mark.parametrize(
+    ("changes", "field", "reason"),
+    [
+        ({"model": 3}, "model", "unknown model revision 3"),
+        (
+            {"body": {"strength": {"calf": 0.5}}},
+            "body",
+            "body.strength.calf: unknown muscle or group",
+        ),
+        (
+            {"body": {"strength": {"SOL": 0}}},
+            "body",
+            "body.strength.SOL: 0.0 is outside [0.01, 5.0]",
+        ),
+        ({"body": {"mass": 500}}, "body", "body.mass: 500.0 is outside [30.0, 200.0]"),
+        ({"body": {"height": 1.6}}, "body.height", ""),
+    ],
+)
+def test_a_bad_model_or_body_is_a_422_naming_it(client, users, changes, field, reason) -> None:  # type: ignore[no-untyped-def]
+    before = client.get("/api/runs", headers=users.admin).json()["total"]
+    res = create(client, users.ana, **changes)
+    assert res.status_code == 422, res.text
+    (error,) = res.json()["errors"]
+    assert error["field"] == field and reason in error["reason"], error
+    assert client.get("/api/runs", headers=users.admin).json()["total"] == before

@@ -6,6 +6,17 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from catalogue.bodies import (  # noqa: F401  (MODELS and the body's names are read from here too)
+    MASS_RANGE_KG,
+    MAX_EXTRA_MASS_KG,
+    MAX_STRENGTH,
+    MIN_STRENGTH,
+    MODELS,
+    MUSCLE_GROUPS,
+    MUSCLE_NAMES,
+    STATURE_RANGE_M,
+    known_muscle,
+)
 from catalogue.choices import DEFAULT_EFFORT, DEFAULT_OBJECTIVE, EFFORTS, GAITS, OBJECTIVES
 from catalogue.presets import PRESETS as PRESET_CATALOGUE
 
@@ -14,14 +25,13 @@ from .layout import BODY_NAMES
 # The names a configuration takes (and what each means, in a line) are the catalogue's; the
 # objectives' reasons are written there (catalogue/choices.py).
 
-#: Model revisions (docs/model.md, "Model revisions"). 1: the model as first built (the gait
+# Model revisions (catalogue.bodies.MODELS; docs/model.md, "Model revisions"). 1: the model as first built (the gait
 #: library's controllers were made on it). 2: Geyer & Herr's velocity-dependent soft joint stops
 #: at their angles, with the hard ranges only as a last guard; SIMBICON's swing-thigh target as
 #: a balance feedback on the speed error, capped to a physiological range; the fibres' work
 #: terms of the metabolic rate charged for the work the joints receive (1/ρ times the fibre's,
 #: Geyer & Herr's geometry); the PD servos' positive work charged to the metabolic effort and
 #: their full torque (kp and kd parts) to the torque effort.
-MODELS = (1, 2)
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of
@@ -34,25 +44,9 @@ class ConfigError(ValueError):
     """A configuration that cannot be simulated; the message names the field."""
 
 
-#: The muscles (muscles.MUSCLES, one leg) and the groups a strength factor may name; a factor
-#: applies to both legs unless the name ends in _l or _r (SOL_l, plantarflexors_r). Factors multiply ("all" × a group ×
-#: a muscle).
-MUSCLE_NAMES = ("SOL", "TA", "GAS", "VAS", "HAM", "RF", "GLU", "HFL")
-MUSCLE_GROUPS: dict[str, tuple[str, ...]] = {
-    "all": MUSCLE_NAMES,
-    "plantarflexors": ("SOL", "GAS"),
-    "dorsiflexors": ("TA",),
-    "knee_extensors": ("VAS", "RF"),
-    "knee_flexors": ("HAM", "GAS"),
-    "hip_extensors": ("GLU", "HAM"),
-    "hip_flexors": ("HFL", "RF"),
-}
 PUSH_FRAMES = ("heading", "world")
 MAX_PUSH_N = 5000.0  # |force| of one push [N]
 MAX_SLOPE_DEG = 20.0
-MIN_STRENGTH = 0.01  # F0 divides the feedback signals: a muscle cannot vanish
-MAX_STRENGTH = 5.0
-MAX_EXTRA_MASS_KG = 100.0
 MAX_NOISE = 1.0
 MAX_ROUGHNESS_M = 0.03
 
@@ -131,11 +125,7 @@ def _strength(value: Any) -> tuple[tuple[str, float], ...]:
             f"strength: expected a mapping of muscle or group to factor, got {value!r}"
         ) from None
     for key, factor in pairs:
-        known = isinstance(key, str) and (
-            key in MUSCLE_GROUPS
-            or (key[:-2] if key[-2:] in ("_l", "_r") else key) in (*MUSCLE_NAMES, *MUSCLE_GROUPS)
-        )
-        if not known:
+        if not known_muscle(key):
             raise ConfigError(
                 f"strength.{key}: unknown muscle or group; choose a muscle "
                 f"({', '.join(MUSCLE_NAMES)}) or a group ({', '.join(MUSCLE_GROUPS)}), "
@@ -211,8 +201,8 @@ class SimConfig:
         num("target_speed", 0.0, 8.0)
         num("duration", 0.05, 120.0)
         num("w_effort", 0.0, 100.0)
-        num("stature", 1.0, 2.3)
-        num("mass", 30.0, 200.0)
+        num("stature", *STATURE_RANGE_M)
+        num("mass", *MASS_RANGE_KG)
         num("timestep", 0.0001, 0.002)
         num("heading", -math.pi, math.pi)
         pushes = self.pushes

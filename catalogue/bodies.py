@@ -1,0 +1,108 @@
+"""The model revisions and the bodies a run may simulate: the what-if changes (a weaker muscle
+or group, another stature or mass, a load on the torso or the legs), their names and ranges, and
+the one check of a body change that the API, the command lines and the simulation share."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+#: The model revisions (docs/model.md, "Model revisions"); a controller names the one it was made on.
+MODELS = (1, 2)
+DEFAULT_MODEL = 1
+
+#: The muscles (one leg) and the groups a strength factor may name; a factor applies to both
+#: legs unless the name ends in _l or _r (SOL_l, plantarflexors_r). Factors multiply ("all" ×
+#: a group × a muscle).
+MUSCLE_NAMES = ("SOL", "TA", "GAS", "VAS", "HAM", "RF", "GLU", "HFL")
+MUSCLE_GROUPS: dict[str, tuple[str, ...]] = {
+    "all": MUSCLE_NAMES,
+    "plantarflexors": ("SOL", "GAS"),
+    "dorsiflexors": ("TA",),
+    "knee_extensors": ("VAS", "RF"),
+    "knee_flexors": ("HAM", "GAS"),
+    "hip_extensors": ("GLU", "HAM"),
+    "hip_flexors": ("HFL", "RF"),
+}
+MIN_STRENGTH = 0.01  # F0 divides the feedback signals: a muscle cannot vanish
+MAX_STRENGTH = 5.0
+MAX_EXTRA_MASS_KG = 100.0
+STATURE_RANGE_M = (1.0, 2.3)
+MASS_RANGE_KG = (30.0, 200.0)
+
+#: the body fields of a run or a simulation, with their ranges (strength is a mapping)
+BODY_FIELDS: dict[str, tuple[float, float] | None] = {
+    "strength": None,
+    "stature": STATURE_RANGE_M,
+    "mass": MASS_RANGE_KG,
+    "extra_mass_torso": (0.0, MAX_EXTRA_MASS_KG),
+    "extra_mass_legs": (0.0, MAX_EXTRA_MASS_KG),
+}
+
+
+def known_muscle(name: Any) -> bool:
+    """A muscle or group a strength factor may name, optionally with _l or _r."""
+    if not isinstance(name, str):
+        return False
+    base = name[:-2] if name[-2:] in ("_l", "_r") else name
+    return name in MUSCLE_GROUPS or base in (*MUSCLE_NAMES, *MUSCLE_GROUPS)
+
+
+def _number(field: str, value: Any, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{field}: expected a finite number, got {value!r}")
+    if not lo <= value <= hi:
+        raise ValueError(f"{field}: {value} is outside [{lo}, {hi}]")
+    return float(value)
+
+
+def check_body(body: Mapping[str, Any], prefix: str = "body.") -> dict[str, Any]:
+    """A body change, checked: ``{"strength": {name: factor}, "stature": m, ...}`` with only the
+    fields given. Raises ValueError naming the field (``body.strength.SOL: ...``)."""
+    out: dict[str, Any] = {}
+    for field, value in body.items():
+        if field not in BODY_FIELDS:
+            raise ValueError(
+                f"{prefix}{field}: not a body field; choose from {', '.join(BODY_FIELDS)}"
+            )
+        if value is None:
+            continue
+        if field == "strength":
+            if not isinstance(value, Mapping):
+                raise ValueError(
+                    f"{prefix}strength: expected a mapping of muscle or group to factor"
+                )
+            factors = {}
+            for name, factor in value.items():
+                if not known_muscle(name):
+                    raise ValueError(
+                        f"{prefix}strength.{name}: unknown muscle or group; choose a muscle "
+                        f"({', '.join(MUSCLE_NAMES)}) or a group ({', '.join(MUSCLE_GROUPS)}), "
+                        "either optionally with _l or _r"
+                    )
+                factors[name] = _number(
+                    f"{prefix}strength.{name}", factor, MIN_STRENGTH, MAX_STRENGTH
+                )
+            if factors:
+                out["strength"] = factors
+            continue
+        lo, hi = BODY_FIELDS[field]  # type: ignore[misc]
+        out[field] = _number(f"{prefix}{field}", value, lo, hi)
+    return out
+
+
+__all__ = [
+    "BODY_FIELDS",
+    "DEFAULT_MODEL",
+    "MASS_RANGE_KG",
+    "MAX_EXTRA_MASS_KG",
+    "MAX_STRENGTH",
+    "MIN_STRENGTH",
+    "MODELS",
+    "MUSCLE_GROUPS",
+    "MUSCLE_NAMES",
+    "STATURE_RANGE_M",
+    "check_body",
+    "known_muscle",
+]
