@@ -163,8 +163,26 @@ def start_run(run_id: int) -> str:
     return "started"
 
 
-def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
+def _judge(run_config: dict[str, Any], stage: int, generation: int) -> Any:
+    """How one candidate is evaluated: one rollout, or with the run's robust objective its K
+    perturbed worlds of this generation (drawn from the run's seed + stage, the same for every
+    candidate of the generation, so the candidates a worker holds and those of another worker
+    meet the same worlds), pooled into one evaluation."""
     from worker.optimize import evaluate_candidate
+
+    robust = run_config.get("robust")
+    if not robust:
+        return evaluate_candidate
+    from worker.optimize.evaluators import InProcessEvaluator
+    from worker.optimize.robust import RobustEvaluator, RobustSettings
+
+    settings = RobustSettings.from_dict({**robust, "seed": int(run_config["seed"]) + stage})
+    evaluator = RobustEvaluator(InProcessEvaluator(), settings)
+    evaluator.at_generation(generation)
+    return lambda config, values: evaluator.evaluate(config, [values])[0]
+
+
+def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
     from worker.optimize.evaluators import warm_up
 
     with db().read() as session:
@@ -179,13 +197,14 @@ def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
         ]
     config = run_setup(run_config).stage(stage).config_dict
     warm_up(config)
+    judge = _judge(run_config, stage, generation)
     done = 0
     for index, values in todo:
         with db().read() as session:
             state = pipeline.run_state(session, run_id)
         if state not in EVALUATING:
             return done
-        evaluation = evaluate_candidate(config, values).to_dict()
+        evaluation = judge(config, values).to_dict()
         with db().write() as session:
             done += pipeline.record_evaluation(
                 session, run_id, generation, index, evaluation, worker_name()

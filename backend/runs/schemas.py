@@ -23,6 +23,7 @@ from catalogue import (
     TEMPLATE_NAMES,
 )
 from catalogue.bodies import DEFAULT_MODEL, MODELS, MUSCLE_GROUPS, check_body
+from catalogue.perturbations import check_robust
 
 PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
 SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
@@ -182,6 +183,28 @@ class BodyOptions(BaseModel):
         return self
 
 
+class RobustOptions(BaseModel):
+    """The robust objective: each candidate's cost over K perturbed rollouts, common to a
+    generation and fresh each one (docs/model.md, Perturbations; worker/optimize/robust.py)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    k: int = Field(description="rollouts a candidate, world 0 unperturbed unless nominal is false")
+    mix: dict[str, Any] | None = Field(
+        default=None,
+        description="what the perturbed worlds may hold: push_force_n [lo, hi] N (0.1 s on the "
+        "torso, push_directions of forward, backward, sideways), slope_deg (±), mass_fraction "
+        "(±), timesteps [s], sensor_noise, motor_noise",
+    )
+    quantile: float | None = Field(default=None, description="pool by this quantile, not the mean")
+    nominal: bool = True
+
+    @model_validator(mode="after")
+    def _in_range(self) -> RobustOptions:
+        check_robust(self.model_dump(exclude_none=True))
+        return self
+
+
 class RunOptions(BaseModel):
     """Everything a run can be configured with; all optional so that a clone can change a few.
     NaN and infinities are refused (JSON parsers accept them), so a stored config is JSON."""
@@ -218,6 +241,9 @@ class RunOptions(BaseModel):
         default=None,
         description="a what-if body the run optimizes under; default: the warm start's (a "
         "controller made on a changed body), else the preset's",
+    )
+    robust: RobustOptions | None = Field(
+        default=None, description="judge each candidate on K perturbed rollouts (none: one)"
     )
     template: str | None = Field(
         default=None,
@@ -308,6 +334,7 @@ class RunConfig(BaseModel):
     stages: list[Stage] | None = None
     model: int = DEFAULT_MODEL  # runs stored before it was an option ran on revision 1
     body: dict[str, Any] | None = None  # checked (catalogue.bodies.check_body) when given
+    robust: dict[str, Any] | None = None  # checked (catalogue.perturbations.check_robust)
 
     def sim(self) -> dict[str, Any]:
         out = {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}

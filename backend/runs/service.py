@@ -44,6 +44,7 @@ from catalogue import (
     stage_name,
 )
 from catalogue.bodies import BODY_FIELDS, DEFAULT_MODEL, check_body
+from catalogue.perturbations import check_robust
 
 
 def allowed_actions(run: Run, user: User | None) -> list[str]:
@@ -129,6 +130,8 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
     data.update(given)
     if data.get("body") is not None:  # only the fields given, checked; an empty body is none
         data["body"] = check_body(data["body"]) or None
+    if data.get("robust") is not None:
+        data["robust"] = check_robust(data["robust"])
     if data.get("seed") is None:
         data["seed"] = secrets.randbelow(2**31)
     requested = fields.get("stages")

@@ -27,11 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from catalogue.perturbations import MIX_RANGES, PUSH_DIRECTIONS
+
 from .config import ConfigError, SimConfig, _finite
 from .result import Result
 from .rollout import simulate
 
-DIRECTIONS = ("forward", "backward", "sideways")
+DIRECTIONS = PUSH_DIRECTIONS
 
 
 @dataclass(frozen=True)
@@ -57,22 +59,27 @@ class PerturbationMix:
     motor_noise: float = 0.0
 
     def __post_init__(self):
-        lo, hi = (_finite("mix.push_force_n", f, 0.0, 5000.0) for f in self.push_force_n)
+        lo, hi = (
+            _finite("mix.push_force_n", f, *MIX_RANGES["push_force_n"]) for f in self.push_force_n
+        )
         if lo > hi:
             raise ConfigError("mix.push_force_n: lower bound above the upper")
         if not self.push_directions or any(d not in DIRECTIONS for d in self.push_directions):
             raise ConfigError(f"mix.push_directions: expected some of {', '.join(DIRECTIONS)}")
         if self.push_window_s is not None:
-            a, b = (_finite("mix.push_window_s", t, 0.0, 120.0) for t in self.push_window_s)
+            a, b = (
+                _finite("mix.push_window_s", t, *MIX_RANGES["push_window_s"])
+                for t in self.push_window_s
+            )
             if a > b:
                 raise ConfigError("mix.push_window_s: start after end")
-        _finite("mix.push_duration_s", self.push_duration_s, 1e-3, 10.0)
-        _finite("mix.slope_deg", self.slope_deg, 0.0, 20.0)
-        _finite("mix.mass_fraction", self.mass_fraction, 0.0, 0.5)
+        _finite("mix.push_duration_s", self.push_duration_s, *MIX_RANGES["push_duration_s"])
+        _finite("mix.slope_deg", self.slope_deg, *MIX_RANGES["slope_deg"])
+        _finite("mix.mass_fraction", self.mass_fraction, *MIX_RANGES["mass_fraction"])
         for dt in self.timesteps:
-            _finite("mix.timesteps", dt, 0.0001, 0.002)
-        _finite("mix.sensor_noise", self.sensor_noise, 0.0, 1.0)
-        _finite("mix.motor_noise", self.motor_noise, 0.0, 1.0)
+            _finite("mix.timesteps", dt, *MIX_RANGES["timesteps"])
+        _finite("mix.sensor_noise", self.sensor_noise, *MIX_RANGES["sensor_noise"])
+        _finite("mix.motor_noise", self.motor_noise, *MIX_RANGES["motor_noise"])
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> PerturbationMix:

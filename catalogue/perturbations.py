@@ -1,0 +1,107 @@
+"""The robust objective's options as a run stores them: K perturbed worlds a candidate and what
+they may hold (``worker.sim.robust.PerturbationMix``), with the ranges the API, the command
+lines and the simulation share, and the one check of them."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+PUSH_DIRECTIONS = ("forward", "backward", "sideways")
+MAX_ROBUST_K = 64
+#: the mix's numeric fields and their ranges
+MIX_RANGES: dict[str, tuple[float, float]] = {
+    "push_force_n": (0.0, 5000.0),  # each of [lo, hi]
+    "push_window_s": (0.0, 120.0),  # each of [start, end]
+    "push_duration_s": (1e-3, 10.0),
+    "slope_deg": (0.0, 20.0),
+    "mass_fraction": (0.0, 0.5),
+    "timesteps": (0.0001, 0.002),  # each
+    "sensor_noise": (0.0, 1.0),
+    "motor_noise": (0.0, 1.0),
+}
+MIX_FIELDS = (*MIX_RANGES, "push_directions")
+ROBUST_FIELDS = ("k", "mix", "quantile", "nominal")
+
+
+def _number(field: str, value: Any, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{field}: expected a finite number, got {value!r}")
+    if not lo <= value <= hi:
+        raise ValueError(f"{field}: {value} is outside [{lo}, {hi}]")
+    return float(value)
+
+
+def _pair(field: str, value: Any, lo: float, hi: float) -> list[float]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ValueError(f"{field}: expected [low, high]")
+    a, b = (_number(field, v, lo, hi) for v in value)
+    if a > b:
+        raise ValueError(f"{field}: the first value is above the second")
+    return [a, b]
+
+
+def check_mix(mix: Mapping[str, Any], prefix: str = "mix.") -> dict[str, Any]:
+    """A perturbation mix, checked (only the fields given); ValueError names the field."""
+    out: dict[str, Any] = {}
+    for field, value in mix.items():
+        name = f"{prefix}{field}"
+        if field not in MIX_FIELDS:
+            raise ValueError(f"{name}: unknown perturbation; choose from {', '.join(MIX_FIELDS)}")
+        if field == "push_directions":
+            if (
+                not isinstance(value, list | tuple)
+                or not value
+                or any(d not in PUSH_DIRECTIONS for d in value)
+            ):
+                raise ValueError(f"{name}: expected some of {', '.join(PUSH_DIRECTIONS)}")
+            out[field] = list(value)
+        elif field in ("push_force_n", "push_window_s"):
+            out[field] = _pair(name, value, *MIX_RANGES[field])
+        elif field == "timesteps":
+            if not isinstance(value, list | tuple):
+                raise ValueError(f"{name}: expected a list of time steps in s")
+            out[field] = [_number(name, v, *MIX_RANGES[field]) for v in value]
+        else:
+            out[field] = _number(name, value, *MIX_RANGES[field])
+    return out
+
+
+def check_robust(robust: Mapping[str, Any], prefix: str = "robust.") -> dict[str, Any]:
+    """The robust objective's options, checked and filled in (quantile None: the mean; nominal:
+    world 0 unperturbed); ValueError names the field."""
+    unknown = sorted(set(robust) - set(ROBUST_FIELDS))
+    if unknown:
+        raise ValueError(
+            f"{prefix}{unknown[0]}: unknown field; choose from {', '.join(ROBUST_FIELDS)}"
+        )
+    k = robust.get("k")
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_ROBUST_K:
+        raise ValueError(f"{prefix}k: expected an integer in [1, {MAX_ROBUST_K}], got {k!r}")
+    quantile = robust.get("quantile")
+    if quantile is not None:
+        quantile = _number(f"{prefix}quantile", quantile, 0.0, 1.0)
+    nominal = robust.get("nominal", True)
+    if not isinstance(nominal, bool):
+        raise ValueError(f"{prefix}nominal: expected true or false")
+    mix = robust.get("mix") or {}
+    if not isinstance(mix, Mapping):
+        raise ValueError(f"{prefix}mix: expected an object")
+    return {
+        "k": k,
+        "mix": check_mix(mix, f"{prefix}mix."),
+        "quantile": quantile,
+        "nominal": nominal,
+    }
+
+
+__all__ = [
+    "MAX_ROBUST_K",
+    "MIX_FIELDS",
+    "MIX_RANGES",
+    "PUSH_DIRECTIONS",
+    "ROBUST_FIELDS",
+    "check_mix",
+    "check_robust",
+]
