@@ -606,3 +606,30 @@ def test_the_event_stream_drops_duplicates_and_fills_gaps(
         1,
         2,
     ]
+
+
+def test_a_what_if_run_shows_its_body_model_and_robust_objective(
+    admin_page, stack: LiveApp
+) -> None:  # type: ignore[no-untyped-def]
+    run = create_run(
+        stack,
+        model=2,
+        body={"strength": {"plantarflexors": 0.6}, "extra_mass_torso": 5},
+        robust={"k": 2, "mix": {"push_force_n": [50, 100], "slope_deg": 5}},
+        generations=1,
+        duration=0.3,
+    )
+    page = admin_page
+    page.goto(f"/runs/{run['id']}")
+    page.wait_for_selector("dl.meta dt:text('Body')")
+    meta = run_meta(page)
+    assert meta["Model revision"] == "2"
+    assert meta["Body"] == "changed: plantarflexors at 60 %, +5 kg on the torso"
+    assert meta["Robust objective"] == (
+        "2 rollouts a candidate (mean, one unperturbed): pushes 50–100 N, slopes ±5°"
+    )
+    plain = create_run(stack, generations=1, duration=0.3)
+    page.goto(f"/runs/{plain['id']}")
+    page.wait_for_selector("dl.meta dt:text('Body')")
+    meta = run_meta(page)
+    assert meta["Body"] == "the preset’s" and "Robust objective" not in meta

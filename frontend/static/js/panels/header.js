@@ -101,6 +101,9 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
       ['Objective', fmt.OBJECTIVE_LABELS[run.objective] || run.objective || '–'],
       ...(run.stages && run.stages.length > 1 ? [['Stage', stageText(run)]] : []),
       ['Warm start', warmStartText(run.warmStart, readOnly)],
+      ['Model revision', String(run.model ?? 1)],
+      ['Body', bodyText(run.body)],
+      ...(run.robust ? [['Robust objective', robustText(run.robust)]] : []),
       ['Duration', fmt.withUnit(run.duration, 's', 1)],
       ['Population', run.popsize ?? '–'],
       ['Seed', run.seed ?? '–'],
@@ -120,6 +123,32 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
   }
 
   return { element, update, status };
+}
+
+/** A what-if body in words: what differs from the preset's. */
+export function bodyText(body) {
+  if (!body) return 'the preset’s';
+  const parts = [];
+  for (const [name, factor] of Object.entries(body.strength || {})) parts.push(`${name.replace(/_/g, ' ')} at ${Math.round(factor * 100)} %`);
+  if (body.stature != null) parts.push(`stature ${body.stature} m`);
+  if (body.mass != null) parts.push(`mass ${body.mass} kg`);
+  if (body.extra_mass_torso) parts.push(`+${body.extra_mass_torso} kg on the torso`);
+  if (body.extra_mass_legs) parts.push(`+${body.extra_mass_legs} kg on each leg`);
+  return parts.length ? `changed: ${parts.join(', ')}` : 'the preset’s';
+}
+
+/** The robust objective in words: K worlds and what they hold. */
+export function robustText(robust) {
+  const mix = robust.mix || {};
+  const parts = [];
+  if (mix.push_force_n) parts.push(`pushes ${mix.push_force_n[0]}–${mix.push_force_n[1]} N`);
+  if (mix.slope_deg) parts.push(`slopes ±${mix.slope_deg}°`);
+  if (mix.mass_fraction) parts.push(`mass ±${Math.round(mix.mass_fraction * 100)} %`);
+  if (mix.timesteps) parts.push(`steps ${mix.timesteps.map((t) => `${t * 1000} ms`).join(' / ')}`);
+  if (mix.sensor_noise) parts.push(`sensor noise ${mix.sensor_noise}`);
+  if (mix.motor_noise) parts.push(`motor noise ${mix.motor_noise}`);
+  const pool = robust.quantile == null ? 'mean' : `${robust.quantile} quantile`;
+  return `${robust.k} rollouts a candidate (${pool}${robust.nominal === false ? '' : ', one unperturbed'})${parts.length ? `: ${parts.join(', ')}` : ''}`;
 }
 
 /** How a run's warm start reads on its page: a library controller, a run's best, or values. */
