@@ -13,12 +13,17 @@ from backend.kit.text import Text
 from catalogue import (
     EFFORTS,
     GAITS,
+    MAX_STAGES,
     NAME_PATTERN,
     OBJECTIVES,
     PARAMETER_NAMES,
     PRESETS,
     RUN_OPTIONS,
+    STOP_RULE_NAMES,
+    TEMPLATE_NAMES,
 )
+from catalogue.bodies import DEFAULT_MODEL, MODELS, MUSCLE_GROUPS, check_body
+from catalogue.perturbations import check_robust
 
 PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
 SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
@@ -57,6 +62,17 @@ Objective = Annotated[
         "paper (the default): effort plus the paper's task terms; bootstrap: a shaped cost for "
         "a controller that does not walk yet; paced: the paper's plus a penalty for falling "
         "short of the target speed on average (GET /api/catalogue describes each)",
+    ),
+]
+
+
+StopRule = Annotated[
+    str,
+    _member(STOP_RULE_NAMES),
+    _enum(
+        STOP_RULE_NAMES,
+        "a rule that ends the stage early; no_fall: after the first generation whose best "
+        "rollout does not fall (GET /api/catalogue describes each)",
     ),
 ]
 
@@ -108,6 +124,87 @@ class WarmStart(BaseModel):
         return self
 
 
+class StageOptions(BaseModel):
+    """One stage of a run as a request gives it: every field optional (a field left out takes
+    the run's value; `stagnation_generations: null` turns the stagnation rule off)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    name: Text | None = Field(default=None, max_length=100)
+    objective: Objective | None = None
+    duration: float | None = _ranged("duration", "s of simulated time per rollout")
+    target_speed: float | None = _ranged(
+        "target_speed", "m/s; each gait takes its own range (GET /api/catalogue)"
+    )
+    popsize: int | None = _ranged("popsize")
+    sigma0: float | None = _ranged(
+        "sigma0", "the step size the stage's CMA-ES starts with, around the previous best"
+    )
+    generations: int | None = _ranged("generations", "the stage's generations (maximum)")
+    tolfun: float | None = _ranged("tolfun")
+    stagnation_generations: int | None = _ranged("stagnation_generations")
+    until: StopRule | None = None
+
+
+class Stage(BaseModel):
+    """A stage as stored, every field filled in."""
+
+    name: str
+    objective: Objective
+    duration: float
+    target_speed: float
+    popsize: int
+    sigma0: float
+    generations: int
+    tolfun: float
+    stagnation_generations: int | None
+    until: StopRule | None
+
+
+class BodyOptions(BaseModel):
+    """A what-if body: a weaker (or stronger) muscle or group, another stature or mass, a load
+    (docs/model.md, Perturbations). Fields left out keep the preset's body."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    strength: dict[str, float] | None = Field(
+        default=None,
+        description="factor on each named muscle's or group's force (and mass), e.g. "
+        '{"plantarflexors": 0.6} or {"SOL_l": 0.8}; groups: ' + ", ".join(MUSCLE_GROUPS),
+    )
+    stature: float | None = Field(default=None, description="m")
+    mass: float | None = Field(default=None, description="kg")
+    extra_mass_torso: float | None = Field(default=None, description="kg added to the torso")
+    extra_mass_legs: float | None = Field(default=None, description="kg added to each leg")
+
+    @model_validator(mode="after")
+    def _in_range(self) -> BodyOptions:
+        check_body(self.model_dump(exclude_none=True))
+        return self
+
+
+class RobustOptions(BaseModel):
+    """The robust objective: each candidate's cost over K perturbed rollouts, common to a
+    generation and fresh each one (docs/model.md, Perturbations; worker/optimize/robust.py)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    k: int = Field(description="rollouts a candidate, world 0 unperturbed unless nominal is false")
+    mix: dict[str, Any] | None = Field(
+        default=None,
+        description="what the perturbed worlds may hold: push_force_n [lo, hi] N (0.1 s on the "
+        "torso, push_directions of forward, backward, sideways), slope_deg (±), mass_fraction "
+        "(±), timesteps [s], sensor_noise, motor_noise",
+    )
+    quantile: float | None = Field(default=None, description="pool by this quantile, not the mean")
+    nominal: bool = True
+
+    @model_validator(mode="after")
+    def _in_range(self) -> RobustOptions:
+        check_robust(self.model_dump(exclude_none=True))
+        return self
+
+
 class RunOptions(BaseModel):
     """Everything a run can be configured with; all optional so that a clone can change a few.
     NaN and infinities are refused (JSON parsers accept them), so a stored config is JSON."""
@@ -134,6 +231,52 @@ class RunOptions(BaseModel):
     stagnation_generations: int | None = _ranged("stagnation_generations")
     free: list[str] | None = Field(default=None, min_length=1, max_length=1000)
     warm_start: WarmStart | None = None
+    model: int | None = Field(
+        default=None,
+        description="the model revision (docs/model.md); default: the warm start's (a library "
+        f"controller's or a run's), else {DEFAULT_MODEL}",
+        json_schema_extra={"enum": list(MODELS)},
+    )
+    body: BodyOptions | None = Field(
+        default=None,
+        description="a what-if body the run optimizes under; default: the warm start's (a "
+        "controller made on a changed body), else the preset's",
+    )
+    robust: RobustOptions | None = Field(
+        default=None, description="judge each candidate on K perturbed rollouts (none: one)"
+    )
+    template: str | None = Field(
+        default=None,
+        max_length=100,
+        description="a staged run's template (GET /api/templates): its preset, start and "
+        "stages, unless given; a run field given applies to every stage of the template",
+        json_schema_extra={"enum": list(TEMPLATE_NAMES)},
+    )
+    stages: list[StageOptions] | None = Field(
+        default=None,
+        min_length=1,
+        max_length=MAX_STAGES,
+        description="the run's stages, in order, each warm-started from the previous one's "
+        "best; a field a stage leaves out takes the run's value",
+    )
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, value: int | None) -> int | None:
+        if value is not None and value not in MODELS:
+            raise ValueError(
+                f"unknown model revision {value}; known: {', '.join(map(str, MODELS))}"
+            )
+        return value
+
+    @field_validator("template")
+    @classmethod
+    def _known_template(cls, value: str | None) -> str | None:
+        if value is not None and value not in TEMPLATE_NAMES:
+            raise ValueError(
+                f"unknown template {_shown(value)}; known: {', '.join(TEMPLATE_NAMES)}"
+            )
+        return value
 
     @field_validator("preset")
     @classmethod
@@ -160,8 +303,10 @@ class RunOptions(BaseModel):
 
 
 class RunCreate(RunOptions):
-    preset: str = Field(  # type: ignore[assignment]
-        description="a name from GET /api/presets", json_schema_extra={"enum": list(PRESETS)}
+    preset: str | None = Field(  # type: ignore[assignment]
+        default=None,
+        description="a name from GET /api/presets; required unless a template gives it",
+        json_schema_extra={"enum": list(PRESETS)},
     )
 
 
@@ -185,9 +330,18 @@ class RunConfig(BaseModel):
     stagnation_generations: int
     free: list[str] | None
     warm_start: WarmStart | None
+    template: str | None = None
+    stages: list[Stage] | None = None
+    model: int = DEFAULT_MODEL  # runs stored before it was an option ran on revision 1
+    body: dict[str, Any] | None = None  # checked (catalogue.bodies.check_body) when given
+    robust: dict[str, Any] | None = None  # checked (catalogue.perturbations.check_robust)
 
     def sim(self) -> dict[str, Any]:
-        return {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}
+        out = {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}
+        out["model"] = self.model
+        if self.body:
+            out.update(self.body)
+        return out
 
     def optimizer(self) -> dict[str, Any]:
         return {
@@ -213,6 +367,13 @@ class Progress(BaseModel):
     evaluations: int
 
 
+class StageOut(Stage):
+    index: int
+    first_generation: int | None = Field(
+        description="the run's generation the stage began with; null until it begins"
+    )
+
+
 class RunOut(BaseModel):
     id: int
     name: str
@@ -235,6 +396,11 @@ class RunOut(BaseModel):
     error: str | None
     parent_id: int | None
     has_model: bool
+    stage: int = Field(description="the index of the stage the run is in (0 for one stage)")
+    stages: list[StageOut] = Field(
+        description="the run's stages (one for a run without stages), each with the "
+        "generation it began with"
+    )
     allowed_actions: list[Literal["pause", "resume", "cancel", "clone", "share"]] = Field(
         description="what the credential that asked may do with the run now: the state "
         "changes its state allows (pause, resume, cancel; owner or admin), clone (an API "
@@ -262,6 +428,7 @@ class GenerationOut(BaseModel):
     worker: str | None
     created_at: dt.datetime
     run_best_cost: float
+    stage: int = Field(default=0, description="the index of the stage it belongs to")
 
 
 class GenerationEvent(BaseModel):
