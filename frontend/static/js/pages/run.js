@@ -12,6 +12,8 @@ import { replayPanel } from '../panels/replay.js';
 import { sharesPanel } from '../panels/shares.js';
 import { summaryPanel } from '../panels/summary.js';
 import { RunStream } from '../stream.js';
+import { imageDownload } from '../plots/export.js';
+import { loadPlotly } from '../plots/common.js';
 
 const HISTORY_POINTS = 1000; // points of a history read at once (the server downsamples)
 const REDRAW_AFTER = 4000; // live points appended before the history is re-read downsampled
@@ -65,6 +67,7 @@ export async function runPage(main, { runId, shareToken }) {
 
   replace(main,
     header.element,
+    h('div', { class: 'page-tools' }, imageDownload(main, `run-${run.id}-charts.png`)),
     shares ? shares.element : null,
     h('div', { class: 'run-grid' }, optimization.element, summary.element),
     replay.element,
@@ -145,7 +148,9 @@ export async function runPage(main, { runId, shareToken }) {
         run.allowedActions = []; // until the API says what the new state allows
         header.update();
         try { run = normalizeRun(await api.run(runId)); header.update(); } catch { /* keep what the event said */ }
-        if (fmt.TERMINAL.has(run.state)) awaitFinalRecording();
+        // a run's final best is recorded before its terminal event (a cancelled run's while
+        // it is CANCELLING): the recording event came first, read it now
+        if (fmt.TERMINAL.has(run.state)) { clearTimeout(recordingTimer); await loadRecording(); }
       },
       onRecording: () => scheduleRecording(),
       onStage: async (data) => {
@@ -163,7 +168,7 @@ export async function runPage(main, { runId, shareToken }) {
   // ---- recording: gait plots, summary, replay ----------------------------------------------
   function scheduleRecording() {
     clearTimeout(recordingTimer);
-    recordingTimer = setTimeout(loadRecording, 300);
+    recordingTimer = setTimeout(() => loadRecording({ known: true }), 300);
   }
 
   async function readModel() {
@@ -172,9 +177,12 @@ export async function runPage(main, { runId, shareToken }) {
     try { modelXml = await api.model(runId); } catch { modelXml = null; }
   }
 
-  async function loadRecording() {
+  /** The latest recording; `known`: a recording event said there is one (else the list is
+   * asked first, so that a run without a recording yet costs no failed request). */
+  async function loadRecording({ known = false } = {}) {
     try {
-      recording = await api.recording(runId, 'latest');
+      const exists = known || (await api.recordings(runId)).length > 0;
+      recording = exists ? await api.recording(runId, 'latest') : null;
     } catch (err) {
       if (err.status !== 404) replay.error(`Could not read the recording: ${err.message}`);
       recording = null;
@@ -182,24 +190,6 @@ export async function runPage(main, { runId, shareToken }) {
     if (disposed) return;
     if (recording) await readModel();
     await renderRecording();
-  }
-
-  // A completed run's last recording comes before its terminal event; a cancelled run's best
-  // is recorded after it, once the stream has closed: look for it a few times.
-  async function awaitFinalRecording() {
-    for (let attempt = 0; attempt < 10 && !disposed; attempt += 1) {
-      if (recording && run.bestGeneration !== null && recording.generation >= run.bestGeneration) return;
-      await new Promise((resolve) => { setTimeout(resolve, 3000); });
-      if (disposed) return;
-      let latest = null;
-      try { latest = await api.recording(runId, 'latest'); } catch { latest = null; }
-      if (disposed || !latest) continue;
-      if (!recording || latest.generation !== recording.generation) {
-        recording = latest;
-        await readModel();
-        await renderRecording();
-      }
-    }
   }
 
   async function renderRecording() {
@@ -212,6 +202,7 @@ export async function runPage(main, { runId, shareToken }) {
   // ---- start -------------------------------------------------------------------------------
   header.update();
   if (shares) shares.render();
+  await loadPlotly();
   if (!bandsCache) bandsCache = api.bands().then(bandsFromApi).catch(() => null);
   apiBands = await bandsCache;
   await loadHistory();
