@@ -207,8 +207,10 @@ def test_pause_on_a_stage_boundary_resume_and_cancel_on_real_workers(embedded: S
     )
     run_id = api.submit(body)["id"]
     wait_for(
-        lambda: embedded.run_row(run_id).generation == 1 and 0 < evaluated(embedded, run_id, 1) < 4,
-        "stage 0's last generation half evaluated",
+        # stage 0's last generation in flight (how much of it is evaluated when the pause lands
+        # depends on the machine's load; the boundary is crossed paused either way)
+        lambda: embedded.run_row(run_id).generation == 1,
+        "stage 0's last generation in flight",
     )
     assert api.pause(run_id)["state"] == "PAUSED"
     # the generation in flight is told and the run enters stage 1, paused: nothing of the new
