@@ -49,7 +49,8 @@ def known_muscle(name: Any) -> bool:
     return name in MUSCLE_GROUPS or base in (*MUSCLE_NAMES, *MUSCLE_GROUPS)
 
 
-def _number(field: str, value: Any, lo: float, hi: float) -> float:
+def check_number(field: str, value: Any, lo: float, hi: float) -> float:
+    """A finite number within [lo, hi]; ValueError naming the field otherwise."""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ValueError(f"{field}: expected a finite number, got {value!r}")
     if not lo <= value <= hi:
@@ -81,14 +82,14 @@ def check_body(body: Mapping[str, Any], prefix: str = "body.") -> dict[str, Any]
                         f"({', '.join(MUSCLE_NAMES)}) or a group ({', '.join(MUSCLE_GROUPS)}), "
                         "either optionally with _l or _r"
                     )
-                factors[name] = _number(
+                factors[name] = check_number(
                     f"{prefix}strength.{name}", factor, MIN_STRENGTH, MAX_STRENGTH
                 )
             if factors:
                 out["strength"] = factors
             continue
         lo, hi = BODY_FIELDS[field]  # type: ignore[misc]
-        out[field] = _number(f"{prefix}{field}", value, lo, hi)
+        out[field] = check_number(f"{prefix}{field}", value, lo, hi)
     return out
 
 
@@ -104,5 +105,6 @@ __all__ = [
     "MUSCLE_NAMES",
     "STATURE_RANGE_M",
     "check_body",
+    "check_number",
     "known_muscle",
 ]

@@ -4,9 +4,10 @@ lines and the simulation share, and the one check of them."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
+
+from catalogue.bodies import check_number
 
 PUSH_DIRECTIONS = ("forward", "backward", "sideways")
 MAX_ROBUST_K = 64
@@ -25,18 +26,10 @@ MIX_FIELDS = (*MIX_RANGES, "push_directions")
 ROBUST_FIELDS = ("k", "mix", "quantile", "nominal")
 
 
-def _number(field: str, value: Any, lo: float, hi: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{field}: expected a finite number, got {value!r}")
-    if not lo <= value <= hi:
-        raise ValueError(f"{field}: {value} is outside [{lo}, {hi}]")
-    return float(value)
-
-
 def _pair(field: str, value: Any, lo: float, hi: float) -> list[float]:
     if not isinstance(value, list | tuple) or len(value) != 2:
         raise ValueError(f"{field}: expected [low, high]")
-    a, b = (_number(field, v, lo, hi) for v in value)
+    a, b = (check_number(field, v, lo, hi) for v in value)
     if a > b:
         raise ValueError(f"{field}: the first value is above the second")
     return [a, b]
@@ -62,9 +55,9 @@ def check_mix(mix: Mapping[str, Any], prefix: str = "mix.") -> dict[str, Any]:
         elif field == "timesteps":
             if not isinstance(value, list | tuple):
                 raise ValueError(f"{name}: expected a list of time steps in s")
-            out[field] = [_number(name, v, *MIX_RANGES[field]) for v in value]
+            out[field] = [check_number(name, v, *MIX_RANGES[field]) for v in value]
         else:
-            out[field] = _number(name, value, *MIX_RANGES[field])
+            out[field] = check_number(name, value, *MIX_RANGES[field])
     return out
 
 
@@ -81,7 +74,7 @@ def check_robust(robust: Mapping[str, Any], prefix: str = "robust.") -> dict[str
         raise ValueError(f"{prefix}k: expected an integer in [1, {MAX_ROBUST_K}], got {k!r}")
     quantile = robust.get("quantile")
     if quantile is not None:
-        quantile = _number(f"{prefix}quantile", quantile, 0.0, 1.0)
+        quantile = check_number(f"{prefix}quantile", quantile, 0.0, 1.0)
     nominal = robust.get("nominal", True)
     if not isinstance(nominal, bool):
         raise ValueError(f"{prefix}nominal: expected true or false")

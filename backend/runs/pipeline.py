@@ -350,18 +350,26 @@ def fail(
     gait's recording is stored first, before the terminal state event."""
     run = lock_run(session, run_id)
     if run is not None and run.state in {RunState.QUEUED.value, *EVALUATING}:
-        if final_recording is not None and not has_recording(
-            session, run_id, int(final_recording["generation"])
-        ):
-            store_recording(
-                session,
-                run_id,
-                int(final_recording["generation"]),
-                float(final_recording["cost"]),
-                final_recording["document"],
-                recordings_kept,
-            )
+        _store_final(session, run_id, final_recording, recordings_kept)
         transition(session, run, Action.FAIL, error=error)
+
+
+def _store_final(
+    session: Session, run_id: int, final_recording: dict[str, Any] | None, recordings_kept: int
+) -> None:
+    """Store a run's final recording (as `persist_generation` takes it) unless it is there."""
+    if final_recording is None:
+        return
+    generation = int(final_recording["generation"])
+    if not has_recording(session, run_id, generation):
+        store_recording(
+            session,
+            run_id,
+            generation,
+            float(final_recording["cost"]),
+            final_recording["document"],
+            recordings_kept,
+        )
 
 
 def finish_cancel(
@@ -377,17 +385,7 @@ def finish_cancel(
     run = lock_run(session, run_id)
     if run is None or run.state != RunState.CANCELLING.value:
         return False
-    if final_recording is not None and not has_recording(
-        session, run_id, int(final_recording["generation"])
-    ):
-        store_recording(
-            session,
-            run_id,
-            int(final_recording["generation"]),
-            float(final_recording["cost"]),
-            final_recording["document"],
-            recordings_kept,
-        )
+    _store_final(session, run_id, final_recording, recordings_kept)
     transition(session, run, Action.FINISH_CANCEL)
     return True
 
