@@ -90,9 +90,11 @@ def embedded(tmp_path: Path) -> Iterator[Stack]:
 
 
 def test_worker_killed_at_a_stage_boundary_goes_on_in_the_right_stage(embedded: Stack) -> None:
-    stages = [(2, 4), (2, 6)]
+    stages = [(2, 12), (2, 6)]
+    # stage 0 long enough to catch half evaluated: twelve candidates near a walking gait, each
+    # walking its whole 2 s (the supplement's values fall within a second and are done at once)
     body = staged(
-        {"name": "first", "duration": 1.0, "popsize": 4, "generations": 2},
+        {"name": "first", "duration": 2.0, "popsize": 12, "generations": 2, "sigma0": 0.02},
         {
             "name": "second",
             "objective": "paced",
@@ -102,12 +104,15 @@ def test_worker_killed_at_a_stage_boundary_goes_on_in_the_right_stage(embedded: 
             "sigma0": 0.1,
         },
     )
+    body["warm_start"] = {"controller": "planar-walk-1.25"}
     run_id = embedded.api.submit(body)["id"]
     share = embedded.api.share(run_id, "watcher")
     viewer = Client("", share["token"], http=embedded.http)
     # the last generation of stage 0 half evaluated: the worker dies before its tell
     wait_for(
-        lambda: embedded.run_row(run_id).generation == 1 and 0 < evaluated(embedded, run_id, 1) < 4,
+        lambda: (
+            embedded.run_row(run_id).generation == 1 and 0 < evaluated(embedded, run_id, 1) < 12
+        ),
         "stage 0's last generation half evaluated",
     )
     embedded.kill_worker()
