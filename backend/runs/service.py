@@ -102,6 +102,23 @@ def run_out(run: Run, user: User | None = None) -> RunOut:
     )
 
 
+def inherit_model(
+    config: RunConfig, source: tuple[int, dict[str, Any]] | None, given: dict[str, Any]
+) -> RunConfig:
+    """A run from a working gait runs on the model revision and the body that gait was made
+    on (`source`), unless the request says otherwise: a revision-2 controller on revision 1's
+    stops, or a what-if controller on the preset's body, would not be the gait it started from."""
+    if source is None:
+        return config
+    model, body = source
+    update: dict[str, Any] = {}
+    if "model" not in given:
+        update["model"] = model
+    if "body" not in given and body:
+        update["body"] = check_body(body)
+    return config.model_copy(update=update)
+
+
 def resolve_config(fields: dict[str, Any]) -> RunConfig:
     """The complete configuration: defaults, then the template (its preset, start and stages),
     then the preset, then the given fields; every stage filled in; each target speed in its
@@ -219,8 +236,8 @@ class RunService:
         fields = body.model_dump(exclude_unset=True)
         config = resolve_config(fields)
         with self.db.read() as session:
-            start_values = self._start_values(session, user, config)
-            config = self._inherit_model(session, config, fields)
+            start_values, source = self._start_values(session, user, config)
+            config = inherit_model(config, source, fields)
         if admit is not None:
             admit()
         with self.db.write() as session:
@@ -271,45 +288,25 @@ class RunService:
                 f"(GAITLAB_MAX_ACTIVE_RUNS={cap}); wait for one to finish, or pause or cancel one"
             )
 
-    def _inherit_model(self, session: Any, config: RunConfig, given: dict[str, Any]) -> RunConfig:
-        """A run from a working gait runs on the model revision and the body that gait was made
-        on, unless the request says otherwise: a revision-2 controller on revision 1's stops, or
-        a what-if controller on the preset's body, would not be the gait it started from."""
-        warm = config.warm_start
-        if warm is None or ("model" in given and "body" in given):
-            return config
-        if warm.controller is not None:
-            controller = self.library.get(warm.controller)
-            meta = dict(controller.metadata) if controller is not None else {}
-            model = meta.get("model", DEFAULT_MODEL)
-            source_body = {k: meta[k] for k in BODY_FIELDS if meta.get(k) is not None}
-        elif warm.run_id is not None:
-            source = repository.get_run(session, int(warm.run_id))
-            stored = dict(source.config) if source is not None else {}
-            model = stored.get("model", DEFAULT_MODEL)
-            source_body = dict(stored.get("body") or {})
-        else:
-            return config
-        update: dict[str, Any] = {}
-        if "model" not in given:
-            update["model"] = int(model)
-        if "body" not in given and source_body:
-            update["body"] = check_body(source_body)
-        return config.model_copy(update=update)
-
-    def _start_values(self, session: Any, user: User, config: RunConfig) -> dict[str, float] | None:
+    def _start_values(
+        self, session: Any, user: User, config: RunConfig
+    ) -> tuple[dict[str, float] | None, tuple[int, dict[str, Any]] | None]:
+        """The warm start's values, and the (model revision, body) of the gait they come from
+        (None for given values or no warm start)."""
         warm = config.warm_start
         if warm is None:
-            return None
+            return None, None
         if warm.values is not None:
-            return dict(warm.values)
+            return dict(warm.values), None
         if warm.controller is not None:  # resolved now: the stored config needs no file later
             controller = self.library.get(warm.controller)
             if controller is None:
                 known = ", ".join(self.library.controllers()) or "none"
                 reason = f"no controller {warm.controller!r} in the library; known: {known}"
                 raise invalid("warm_start.controller", reason)
-            return dict(controller.values)
+            meta = controller.metadata
+            body = {k: meta[k] for k in BODY_FIELDS if meta.get(k) is not None}
+            return dict(controller.values), (int(meta.get("model", DEFAULT_MODEL)), body)
         source = repository.get_run(session, int(warm.run_id or 0))
         if source is None or not user_may_read(user, source, self.visibility):
             raise invalid("warm_start.run_id", f"run {warm.run_id} does not exist")
@@ -326,7 +323,9 @@ class RunService:
                 f"is {models[config.planar]}: choose a preset of the same model "
                 f"(run {warm.run_id}'s preset is {source.preset})",
             )
-        return dict(source.best_values)
+        stored = dict(source.config)
+        source_model = int(stored.get("model", DEFAULT_MODEL))
+        return dict(source.best_values), (source_model, dict(stored.get("body") or {}))
 
     def clone(
         self,

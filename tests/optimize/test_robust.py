@@ -91,7 +91,7 @@ def test_the_pool_spreads_the_pairs_and_gives_what_one_process_gives():
         (["--robust", "2", "--push-directions", "up"], "--push-directions: expected some of"),
         (
             ["--robust", "2", "--robust-quantile", "2"],
-            "--robust-quantile: expected a number in [0, 1]",
+            "--robust-quantile: 2.0 is outside [0.0, 1.0]",
         ),
     ],
 )

@@ -7,7 +7,7 @@ import pytest
 
 from worker.optimize.library import load_controller
 from worker.sim import ConfigError, SimConfig, simulate
-from worker.sim.robust import PerturbationMix, evaluate_robust, perturbed_configs, robust_cost
+from worker.sim.robust import PerturbationMix, perturbed_configs, robust_cost
 
 MIX = PerturbationMix(
     push_force_n=(50.0, 150.0),
@@ -56,17 +56,21 @@ def test_an_empty_mix_leaves_the_world_as_it_is():
 
 
 def test_the_robust_cost_is_the_mean_of_its_rollouts_or_their_quantile(walker):
+    from worker.optimize.evaluate import evaluate_candidate
+    from worker.optimize.robust import pool
+
     values, config = walker
     worlds = perturbed_configs(config, MIX, 3, seed=0, generation=0)
     costs = [simulate(values, w).cost for w in worlds]
-    mean = evaluate_robust(values, worlds)
-    assert mean.costs == costs
+    evaluations = [evaluate_candidate(w, values) for w in worlds]
+    mean = pool(evaluations, None)
+    assert mean.metrics["robust_costs"] == costs
     assert mean.cost == pytest.approx(sum(costs) / 3, rel=1e-12)
-    q = evaluate_robust(values, worlds, quantile=0.9)
+    q = pool(evaluations, 0.9)
     assert q.cost == pytest.approx(float(np.quantile(costs, 0.9)), rel=1e-12)
     assert q.cost > mean.cost or len(set(costs)) == 1
-    assert evaluate_robust(values, worlds, quantile=1.0).cost == max(costs)
-    assert 0.0 <= mean.survived <= 1.0
+    assert pool(evaluations, 1.0).cost == max(costs)
+    assert 0.0 <= mean.metrics["robust_survived"] <= 1.0
 
 
 def test_robust_cost_of_plain_numbers():

@@ -37,7 +37,6 @@ from worker.optimize.report import (  # noqa: E402
 
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 STYLES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1)))
-BODY_KEYS = ("strength", "stature", "mass", "extra_mass_torso", "extra_mass_legs")
 
 
 def body_of(config: Any) -> str:
@@ -128,7 +127,7 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 def plot_overlay(
-    runs: Sequence[tuple[str, Mapping[str, Any]]], out: Path, bands: Any, planar_only: bool
+    runs: Sequence[tuple[str, Mapping[str, Any]]], out: Path, bands: Any
 ) -> list[Path]:
     """Joint angles with GRF, and joint moments, one colour and dash per controller."""
     paths = []
@@ -197,7 +196,7 @@ def compare(
         cycles.append((c.name, result.gait_cycle or {}))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        plot_overlay(cycles, out, load_bands(), False)
+        plot_overlay(cycles, out, load_bands())
     return rows
 
 

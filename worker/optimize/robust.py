@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from catalogue.perturbations import check_robust
 from worker.optimize.evaluate import Evaluation, json_safe
 from worker.optimize.simconfig import ConfigLike, as_sim_config, config_to_dict
 
@@ -36,17 +37,12 @@ class RobustSettings:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        from worker.sim.robust import PerturbationMix
-
-        if isinstance(self.k, bool) or not isinstance(self.k, int) or not 1 <= self.k <= 64:
-            raise ValueError(f"robust.k: expected an integer in [1, 64], got {self.k!r}")
-        if self.quantile is not None and not (
-            isinstance(self.quantile, int | float) and 0.0 <= self.quantile <= 1.0
-        ):
-            raise ValueError(f"robust.quantile: expected a number in [0, 1], got {self.quantile!r}")
+        # the one check of the robust options (catalogue.perturbations), as a run's are checked
+        check_robust(
+            {"k": self.k, "mix": dict(self.mix), "quantile": self.quantile, "nominal": self.nominal}
+        )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"robust.seed: expected an integer >= 0, got {self.seed!r}")
-        PerturbationMix.from_dict(self.mix)  # raises ConfigError naming the field
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -267,13 +263,13 @@ def settings_from_args(args: argparse.Namespace, seed: int) -> RobustSettings | 
         for field, flag in (
             ("robust.k", "--robust"),
             ("robust.quantile", "--robust-quantile"),
-            ("mix.push_force_n", "--push"),
-            ("mix.push_directions", "--push-directions"),
-            ("mix.slope_deg", "--slope"),
-            ("mix.mass_fraction", "--mass-fraction"),
-            ("mix.timesteps", "--timesteps"),
-            ("mix.sensor_noise", "--sensor-noise"),
-            ("mix.motor_noise", "--motor-noise"),
+            ("robust.mix.push_force_n", "--push"),
+            ("robust.mix.push_directions", "--push-directions"),
+            ("robust.mix.slope_deg", "--slope"),
+            ("robust.mix.mass_fraction", "--mass-fraction"),
+            ("robust.mix.timesteps", "--timesteps"),
+            ("robust.mix.sensor_noise", "--sensor-noise"),
+            ("robust.mix.motor_noise", "--motor-noise"),
         ):
             if text.startswith(field):
                 raise ValueError(f"{flag}: {text[len(field) :].lstrip(': ')}") from exc

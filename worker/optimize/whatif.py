@@ -41,16 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def changes_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The SimConfig changes the options give (empty without any); ValueError names the flag."""
+    from worker.sim.cli import name_values
+
     changes: dict[str, Any] = {}
-    for item in getattr(args, "strength", None) or []:
-        key, sep, value = item.partition("=")
-        try:
-            if not sep or not key.strip():
-                raise ValueError
-            factor = float(value)
-        except ValueError:
-            raise ValueError(f"--strength: expected NAME=NUMBER, got {item!r}") from None
-        changes.setdefault("strength", {})[key.strip()] = factor
+    if getattr(args, "strength", None):
+        changes["strength"] = name_values("--strength", args.strength)
     for _flag, attr, field in FIELDS:
         value = getattr(args, attr, None)
         if value is not None:

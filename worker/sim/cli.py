@@ -43,7 +43,8 @@ def _push(text: str) -> dict:
     return push
 
 
-def _pairs(flag: str, items: list[str]) -> dict[str, float]:
+def name_values(flag: str, items: list[str]) -> dict[str, float]:
+    """`NAME=NUMBER` options as a mapping; ValueError naming the flag for a malformed one."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -110,7 +111,7 @@ def simulate_main(argv: list[str]) -> int:
         if a.push:
             changes["pushes"] = [_push(x) for x in a.push]
         if a.strength:
-            changes["strength"] = _pairs("--strength", a.strength)
+            changes["strength"] = name_values("--strength", a.strength)
     except ValueError as e:
         return _fail("simulate", str(e))
     for flag, field in (

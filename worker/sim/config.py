@@ -15,7 +15,7 @@ from catalogue.bodies import (  # noqa: F401  (MODELS and the body's names are r
     MUSCLE_GROUPS,
     MUSCLE_NAMES,
     STATURE_RANGE_M,
-    known_muscle,
+    check_body,
 )
 from catalogue.choices import DEFAULT_EFFORT, DEFAULT_OBJECTIVE, EFFORTS, GAITS, OBJECTIVES
 from catalogue.presets import PRESETS as PRESET_CATALOGUE
@@ -117,21 +117,19 @@ class Push:
 
 def _strength(value: Any) -> tuple[tuple[str, float], ...]:
     items = value.items() if isinstance(value, dict) else value
-    out = []
     try:
         pairs = [(k, f) for k, f in items]
     except (TypeError, ValueError):
         raise ConfigError(
             f"strength: expected a mapping of muscle or group to factor, got {value!r}"
         ) from None
-    for key, factor in pairs:
-        if not known_muscle(key):
-            raise ConfigError(
-                f"strength.{key}: unknown muscle or group; choose a muscle "
-                f"({', '.join(MUSCLE_NAMES)}) or a group ({', '.join(MUSCLE_GROUPS)}), "
-                "either optionally with _l or _r"
-            )
-        out.append((key, _finite(f"strength.{key}", factor, MIN_STRENGTH, MAX_STRENGTH)))
+    out = []
+    for key, factor in pairs:  # each pair on its own: a name given twice multiplies
+        try:
+            checked = check_body({"strength": {key: factor}}, prefix="")
+        except ValueError as exc:  # the body's one check (catalogue.bodies), as runs are checked
+            raise ConfigError(str(exc)) from None
+        out.extend(checked["strength"].items())
     return tuple(sorted(out))
 
 

@@ -7,20 +7,15 @@ random numbers, so that a candidate does not win by luck of its draw), and each 
 draws fresh ones (so that the optimizer cannot learn K particular worlds). The cost is the mean
 over the K rollouts, or a chosen quantile of them (e.g. 0.9: the cost of the worst tenth).
 
-How the optimizer uses it (worker/optimize is not changed here):
-
-    worlds = perturbed_configs(config, mix, k, seed=run_seed, generation=g)   # once per generation
-    # either one task per candidate:
-    robust = evaluate_robust(values, worlds, quantile=None)                   # robust.cost
-    # or (candidate, world) pairs spread over the workers like any evaluations, then:
-    cost = robust_cost([simulate(values, w).cost for w in worlds], quantile=None)
+The optimizer uses it through ``worker.optimize.robust`` (``RobustEvaluator``: it draws the
+generation's worlds with ``perturbed_configs``, sends every (candidate, world) pair to its
+evaluator and pools each candidate's costs with ``robust_cost``).
 
 `worlds` are SimConfigs; `w.to_dict()` / `SimConfig.from_dict` carry them through a task queue.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -30,8 +25,6 @@ import numpy as np
 from catalogue.perturbations import MIX_RANGES, PUSH_DIRECTIONS
 
 from .config import ConfigError, SimConfig, _finite
-from .result import Result
-from .rollout import simulate
 
 DIRECTIONS = PUSH_DIRECTIONS
 
@@ -161,39 +154,8 @@ def robust_cost(costs: Sequence[float], quantile: float | None = None) -> float:
     return float(np.quantile(np.asarray(costs, dtype=float), quantile))
 
 
-@dataclass
-class RobustResult:
-    cost: float
-    costs: list[float]
-    results: list[Result]
-    survived: float  # the share of the rollouts that did not fall
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "cost": self.cost,
-            "costs": list(self.costs),
-            "survived": self.survived,
-            "results": [r.to_dict() for r in self.results],
-        }
-
-
-def evaluate_robust(
-    values: Mapping[str, float], worlds: Sequence[SimConfig], quantile: float | None = None
-) -> RobustResult:
-    """One candidate on each perturbed world; the cost is their mean (or quantile)."""
-    if not worlds:
-        raise ConfigError("worlds: no perturbed configurations")
-    results = [simulate(values, w) for w in worlds]
-    costs = [r.cost for r in results]
-    finite = [c if math.isfinite(c) else 1e9 for c in costs]
-    survived = sum(not r.metrics["fell"] for r in results) / len(results)
-    return RobustResult(robust_cost(finite, quantile), costs, results, survived)
-
-
 __all__ = [
     "PerturbationMix",
-    "RobustResult",
-    "evaluate_robust",
     "perturbed_configs",
     "robust_cost",
 ]
