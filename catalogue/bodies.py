@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 #: The model revisions (docs/model.md, "Model revisions"); a controller names the one it was made on.
-MODELS = (1, 2)
+MODELS = (1, 2, 3)
 DEFAULT_MODEL = 1
 
 #: The muscles (one leg) and the groups a strength factor may name; a factor applies to both

@@ -75,7 +75,9 @@ def model_mjcf(config: Any) -> str:
     """The MJCF text of the run's compiled model (stored so that the API needs no MuJoCo)."""
     from worker.sim import export_mjcf
 
-    return export_mjcf(stature=config.stature, mass=config.mass, planar=config.planar)
+    return export_mjcf(
+        stature=config.stature, mass=config.mass, planar=config.planar, model=config.model
+    )
 
 
 def population(opt: Any) -> list[tuple[list[float], dict[str, float]]]:

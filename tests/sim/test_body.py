@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from worker.sim.body import anthropometry, build_model, export_mjcf
+from worker.sim.body import HEEL_RADIUS, anthropometry, build_model, export_mjcf
 
 HINGES_3D = 30
 
@@ -90,3 +90,43 @@ def test_rejects_absurd_person():
         anthropometry(0.5, 72)
     with pytest.raises(ValueError, match="mass"):
         anthropometry(1.75, 500)
+
+
+def _ball_above_toe_sole(m: mujoco.MjModel, toe_deg: float, side: str = "l") -> float:
+    """With the toes bent up by `toe_deg` (the foot rolled heel-up over toes flat on the
+    floor), the height of the ball cylinder's lowest point above the toe box's sole, in the
+    toes' frame: 0 while the ball stays on the ground."""
+    d = mujoco.MjData(m)
+    d.qpos[m.joint(f"toe_extension_{side}").qposadr[0]] = np.deg2rad(toe_deg)
+    mujoco.mj_kinematics(m, d)
+    toes = m.body(f"toes_{side}").id
+    rot = d.xmat[toes].reshape(3, 3)
+    ball = m.geom(f"ball_{side}").id
+    toe = m.geom(f"toe_{side}").id
+    ball_z = (rot.T @ (d.geom_xpos[ball] - d.xpos[toes]))[2] - m.geom_size[ball][0]
+    sole_z = (rot.T @ (d.geom_xpos[toe] - d.xpos[toes]))[2] - m.geom_size[toe][2]
+    return float(ball_z - sole_z)
+
+
+@pytest.mark.parametrize("toe_deg", [10.0, 20.0, 30.0])
+def test_revision_three_rolls_the_foot_over_the_ball(toe_deg):
+    """From revision 3 the toes' hinge lies on the ball's axis: a heel that rises (the toes
+    bent up against the foot) leaves the ball on the ground beside the toes; before, the hinge
+    at the ball's front edge lifted the ball, so the foot stood on its toe box alone and the
+    single-contact foot term charged every heel-off."""
+    assert _ball_above_toe_sole(build_model(model=3), toe_deg) == pytest.approx(0.0, abs=1e-9)
+    assert _ball_above_toe_sole(build_model(model=2), toe_deg) > 0.005
+
+
+def test_revisions_share_their_geometry_until_it_changes():
+    one, three = build_model(model=1), build_model(model=3)
+    assert build_model(model=2) is one
+    assert three is not one
+    poses = []
+    for m in (one, three):
+        d = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, d)
+        poses.append((d.geom_xpos[m.geom("toe_l").id].copy(), d.xpos[m.body("toes_l").id].copy()))
+    # the toes' box stays where it was; only its hinge moved back by the ball's radius
+    assert poses[1][0] == pytest.approx(poses[0][0], abs=1e-12)
+    assert poses[0][1][0] - poses[1][1][0] == pytest.approx(HEEL_RADIUS, abs=1e-9)

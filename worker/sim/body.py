@@ -266,8 +266,26 @@ def _foot_contact_points() -> tuple[np.ndarray, np.ndarray, float]:
     return rot @ HEEL_OFFSET, rot @ BALL_OFFSET, float(tilt)
 
 
-def build_spec(stature: float = 1.75, mass: float = 72.0, planar: bool = False) -> mujoco.MjSpec:
-    """The whole model as an MjSpec: bodies, joints, contact geometry, touch sensors."""
+#: From this model revision on (docs/model.md, "Model revisions") the toes' hinge, the
+#: metatarsophalangeal joint, lies on the ball cylinder's axis, as a person's lies above the
+#: metatarsal heads: a heel that rises rolls the foot about the ball, which stays on the ground
+#: with the toes. Before it the hinge sat at the ball's front edge, so the ball lifted as soon as
+#: the heel did and the foot stood on its toe box alone.
+TOE_HINGE_AT_BALL_FROM = 3
+
+
+def geometry_revision(model: int) -> int:
+    """The first model revision with the same geometry as ``model`` (revisions 1 and 2 share
+    theirs), so that compiled models are shared between revisions that do not differ."""
+    return TOE_HINGE_AT_BALL_FROM if model >= TOE_HINGE_AT_BALL_FROM else 1
+
+
+def build_spec(
+    stature: float = 1.75, mass: float = 72.0, planar: bool = False, model: int = 1
+) -> mujoco.MjSpec:
+    """The whole model as an MjSpec: bodies, joints, contact geometry, touch sensors, with the
+    geometry of model revision ``model``."""
+    toe_hinge_at_ball = model >= TOE_HINGE_AT_BALL_FROM
     a = anthropometry(stature, mass)
     L = a.lengths
     spec = mujoco.MjSpec()
@@ -428,10 +446,12 @@ def build_spec(stature: float = 1.75, mass: float = 72.0, planar: bool = False) 
             sens.objname = f"{part}_{s}"
         visual(ft, (ft_com + heel).tolist() + (ft_com + ball).tolist(), 0.03)
 
-        # Toes: hinge at the front edge of the ball, box whose bottom rests on the floor.
-        toe_joint = ft_com + ball + np.array([HEEL_RADIUS, 0, 0])
+        # Toes: a box whose bottom rests on the floor from the ball's front edge forward, hinged
+        # at that edge (revisions 1, 2) or on the ball's axis (TOE_HINGE_AT_BALL_FROM on).
+        hinge_back = HEEL_RADIUS if toe_hinge_at_ball else 0.0
+        toe_joint = ft_com + ball + np.array([HEEL_RADIUS - hinge_back, 0, 0])
         tb = body(ft, f"toes_{s}", toe_joint, "toes")
-        box_c = np.array([TOE_BOX[0] / 2, 0, ball[2] - HEEL_RADIUS + TOE_BOX[2] / 2 - 0.0])
+        box_c = np.array([TOE_BOX[0] / 2 + hinge_back, 0, 0.0])
         box_c[2] = (ft_com + ball)[2] - HEEL_RADIUS + TOE_BOX[2] / 2 - toe_joint[2]
         tb.ipos = list(box_c)
         hinge(tb, f"toe_extension_{s}")
@@ -467,10 +487,17 @@ def build_spec(stature: float = 1.75, mass: float = 72.0, planar: bool = False) 
     return spec
 
 
+def build_model(
+    stature: float = 1.75, mass: float = 72.0, planar: bool = False, model: int = 1
+) -> mujoco.MjModel:
+    """The compiled model of revision ``model`` (cached per process: compiling takes
+    milliseconds, not nothing)."""
+    return _compiled(stature, mass, planar, geometry_revision(model))
+
+
 @cache
-def build_model(stature: float = 1.75, mass: float = 72.0, planar: bool = False) -> mujoco.MjModel:
-    """The compiled model (cached per process: compiling takes milliseconds, not nothing)."""
-    return build_spec(stature, mass, planar).compile()
+def _compiled(stature: float, mass: float, planar: bool, geometry: int) -> mujoco.MjModel:
+    return build_spec(stature, mass, planar, geometry).compile()
 
 
 #: The uneven ground's height field (docs/model.md, "Perturbations"): a grid of TERRAIN_CELL m
@@ -490,14 +517,19 @@ def terrain_grid() -> tuple[int, int]:
     return nrow, ncol
 
 
-@cache
 def build_terrain_model(
-    stature: float = 1.75, mass: float = 72.0, planar: bool = False
+    stature: float = 1.75, mass: float = 72.0, planar: bool = False, model: int = 1
 ) -> mujoco.MjModel:
+    """The model of revision ``model`` on uneven ground (cached like `build_model`)."""
+    return _terrain_compiled(stature, mass, planar, geometry_revision(model))
+
+
+@cache
+def _terrain_compiled(stature: float, mass: float, planar: bool, geometry: int) -> mujoco.MjModel:
     """The model on uneven ground: a height-field geom (named "terrain") takes the floor's
     place; the rollout writes its heights and turns it to the heading. The plane stays in the
     model but touches nothing."""
-    spec = build_spec(stature, mass, planar)
+    spec = build_spec(stature, mass, planar, geometry)
     nrow, ncol = terrain_grid()
     half_x = (TERRAIN_AHEAD + TERRAIN_BEHIND) / 2
     spec.add_hfield(
@@ -521,8 +553,11 @@ def build_terrain_model(
     return spec.compile()
 
 
-def export_mjcf(stature: float = 1.75, mass: float = 72.0, planar: bool = False) -> str:
-    """The compiled model as MJCF text, for users who want it outside gaitlab."""
-    spec = build_spec(stature, mass, planar)
+def export_mjcf(
+    stature: float = 1.75, mass: float = 72.0, planar: bool = False, model: int = 1
+) -> str:
+    """The compiled model of revision ``model`` as MJCF text, for users who want it outside
+    gaitlab."""
+    spec = build_spec(stature, mass, planar, model)
     spec.compile()
     return spec.to_xml()

@@ -167,6 +167,7 @@ def simulate_main(argv: list[str]) -> int:
 
 def model_main(argv: list[str]) -> int:
     from .body import export_mjcf
+    from .config import MODELS
 
     p = _Parser(prog="gaitlab model", description="The compiled model.")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -175,9 +176,12 @@ def model_main(argv: list[str]) -> int:
     e.add_argument("--planar", action="store_true")
     e.add_argument("--stature", type=float, default=1.75)
     e.add_argument("--mass", type=float, default=72.0)
+    e.add_argument(
+        "--model", type=int, choices=MODELS, default=1, help="model revision (docs/model.md)"
+    )
     a = p.parse_args(argv)
     try:
-        xml = export_mjcf(a.stature, a.mass, a.planar)
+        xml = export_mjcf(a.stature, a.mass, a.planar, a.model)
     except ValueError as err:
         return _fail("model", str(err))
     a.out.write_text(xml)

@@ -31,7 +31,9 @@ from .layout import BODY_NAMES
 #: a balance feedback on the speed error, capped to a physiological range; the fibres' work
 #: terms of the metabolic rate charged for the work the joints receive (1/ρ times the fibre's,
 #: Geyer & Herr's geometry); the PD servos' positive work charged to the metabolic effort and
-#: their full torque (kp and kd parts) to the torque effort.
+#: their full torque (kp and kd parts) to the torque effort. 3: revision 2 with the toes'
+#: hinge on the ball cylinder's axis (body.TOE_HINGE_AT_BALL_FROM), so a rising heel rolls the
+#: foot over the ball instead of lifting it off the ground.
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of

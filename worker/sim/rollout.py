@@ -79,7 +79,9 @@ def _tables(stature: float, mass: float, planar: bool, terrain: bool = False) ->
 
 def _model(config: SimConfig) -> mujoco.MjModel:
     if config.terrain_roughness > 0.0:
-        m = copy.copy(bd.build_terrain_model(config.stature, config.mass, config.planar))
+        m = copy.copy(
+            bd.build_terrain_model(config.stature, config.mass, config.planar, config.model)
+        )
         h = terrain_heights(config.terrain_roughness, config.terrain_seed)
         m.hfield_data[:] = (h / bd.TERRAIN_RANGE + 0.5).ravel()
         gid = m.geom("terrain").id
@@ -88,7 +90,7 @@ def _model(config: SimConfig) -> mujoco.MjModel:
         m.geom_pos[gid, :2] = (cx * ch, cx * sh)
         m.geom_quat[gid] = (math.cos(config.heading / 2), 0.0, 0.0, math.sin(config.heading / 2))
     else:
-        m = copy.copy(build_model(config.stature, config.mass, config.planar))
+        m = copy.copy(build_model(config.stature, config.mass, config.planar, config.model))
     m.opt.timestep = config.timestep
     if config.model >= 2:
         # the hard ranges of the muscle-driven joints only as a last guard (stops.py)
