@@ -23,9 +23,13 @@ from backend.kit.errors import MAX_ID, READ, USER, invalid, not_found, responses
 from backend.kit.text import Text
 from backend.models import Run
 from backend.runs import repository
+from backend.runs.compare import HISTORY_POINTS, compare_runs
 from backend.runs.schemas import (
+    MAX_COMPARED,
+    RUN_IDS_PATTERN,
     CandidateList,
     CandidateOut,
+    CompareOut,
     GenerationList,
     RecordingList,
     RecordingSummary,
@@ -33,6 +37,7 @@ from backend.runs.schemas import (
     RunList,
     RunOptions,
     RunOut,
+    parse_run_ids,
 )
 from backend.runs.service import RunService, generation_out, run_out
 from backend.runs.state import Action, RunState
@@ -97,6 +102,39 @@ def list_runs(
     )
     body = RunList(items=items, total=total, limit=limit, offset=offset)
     return Response(body.model_dump_json(), media_type="application/json")
+
+
+@router.get(
+    "/compare",
+    response_model=CompareOut,
+    responses=responses(401, 403, 404, 422),
+)
+def compare(
+    ctx: Ctx,
+    user: CurrentUser,
+    runs: Annotated[
+        str,
+        Query(
+            max_length=200,
+            description=f"2 to {MAX_COMPARED} run ids, separated by commas, each once; a run "
+            "the credential may not read fails the whole request (404)",
+            json_schema_extra={"pattern": RUN_IDS_PATTERN},
+            examples=["3,5,9"],
+        ),
+    ],
+    max_points: Annotated[
+        int, Query(ge=3, le=5000, description="the most points of each run's cost curve")
+    ] = HISTORY_POINTS,
+) -> CompareOut:
+    """Runs side by side: each run's cost curve (downsampled), its best gait's figures and
+    gait cycle, and the configuration fields whose values differ between them."""
+    try:
+        run_ids = parse_run_ids(runs, MAX_ID)
+    except ValueError as exc:
+        raise invalid("runs", str(exc)) from None
+    return compare_runs(
+        ctx.db, user, run_ids, visibility=ctx.settings.run_visibility, max_points=max_points
+    )
 
 
 @router.get("/runs/{run_id}", response_model=RunOut, responses=READ)

@@ -73,6 +73,16 @@ def generation_costs(session: Session, run_id: int, since: int = 0) -> list[tupl
     return [(int(i), float(c)) for i, c in rows]
 
 
+def generation_totals(session: Session, run_id: int) -> tuple[int, float]:
+    """How many generations of the run are told, and their wall time added up (s)."""
+    count, wall = session.execute(
+        select(
+            func.count(Generation.id), func.coalesce(func.sum(Generation.wall_time_s), 0.0)
+        ).where(Generation.run_id == run_id)
+    ).one()
+    return int(count), float(wall)
+
+
 def generations(
     session: Session, run_id: int, since: int = 0, indices: Sequence[int] | None = None
 ) -> list[Generation]:

@@ -502,3 +502,132 @@ def generation_event(run: Any, row: Any) -> dict[str, Any]:
         progress=progress_of(run, done),
         best_cost=row.run_best_cost,
     ).model_dump(mode="json")
+
+
+# ---------------------------------------------------------------------------- comparing runs
+
+#: the most runs one comparison takes (a legend, a table column and a replay each)
+MAX_COMPARED = 8
+#: the comma-separated run ids of GET /api/compare, as the OpenAPI schema describes them
+RUN_IDS_PATTERN = rf"^[0-9]{{1,10}}(,[0-9]{{1,10}}){{1,{MAX_COMPARED - 1}}}$"
+_RUN_ID = re.compile(r"[0-9]{1,10}")
+
+
+def parse_run_ids(text: str, max_id: int = 2**31 - 1) -> list[int]:
+    """The run ids of `?runs=3,5,9`, in their order; a ValueError says what is wrong (not a
+    number, too few or too many, a run given twice, an id out of range)."""
+    parts = text.split(",") if text else []
+    for part in parts:
+        if not _RUN_ID.fullmatch(part):
+            raise ValueError(
+                f"expected run ids separated by commas, e.g. 3,5,9; {_shown(part)} is not a run id"
+            )
+    ids = [int(part) for part in parts]
+    if not 2 <= len(ids) <= MAX_COMPARED:
+        raise ValueError(f"a comparison takes 2 to {MAX_COMPARED} runs, got {len(ids)}")
+    for run_id in ids:
+        if not 1 <= run_id <= max_id:
+            raise ValueError(f"run ids are from 1 to {max_id}, got {run_id}")
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:
+        raise ValueError(f"run {', '.join(map(str, twice))} is given more than once")
+    return ids
+
+
+class HumanFigures(BaseModel):
+    """The human-likeness figures of a recorded best gait (worker/sim/humanlike.py,
+    docs/model.md), those the compare view shows."""
+
+    score: float | None = Field(default=None, description="0–100 (docs/model.md)")
+    band_coverage: dict[str, float | None] | None = Field(
+        default=None,
+        description="share of the gait cycle inside the human band (hip, knee, ankle, pelvis "
+        "tilt); null for running, which has no band",
+    )
+    cadence_steps_per_min: float | None = None
+    stance_knee_flexion_min_deg: float | None = None
+    stance_knee_flexion_peak_deg: float | None = None
+    peak_grf_raw_bw: float | None = None
+    peak_grf_filtered_bw: float | None = Field(default=None, description="low-passed at 15 Hz")
+    com_vertical_excursion_m: float | None = None
+
+
+class CompareSummary(BaseModel):
+    """A run's best gait in figures: from its latest recording when there is one (which also
+    brings the human-likeness figures), else from its best generation's metrics."""
+
+    source: Literal["recording", "best", "none"] = Field(
+        description="recording: the latest recording of the best gait; best: the best "
+        "generation's metrics (no recording yet); none: no generation told yet"
+    )
+    generation: int | None = Field(description="the generation the figures come from")
+    cost: float | None
+    mean_speed: float | None = Field(description="m/s")
+    stride_length_m: float | None
+    stride_frequency_hz: float | None
+    cost_of_transport: float | None = Field(description="J/(kg·m), gross")
+    peak_grf_bw: float | None = Field(description="peak vertical GRF, body weights")
+    fall_time: float | None = Field(description="s; null: no fall")
+    human: HumanFigures | None
+    generations: int = Field(description="generations told")
+    evaluations: int
+    wall_time_s: float = Field(description="the told generations' wall time, added up")
+
+
+class ComparePoint(BaseModel):
+    """One generation of a compared run's cost curve."""
+
+    index: int
+    best_cost: float
+    run_best_cost: float
+    sigma: float | None
+    breakdown: dict[str, float] = Field(description="the generation's best's cost terms")
+    stage: int
+
+
+class CompareHistory(BaseModel):
+    total: int = Field(description="generations told")
+    downsampled: bool = Field(description="fewer points than generations (first, last, best kept)")
+    items: list[ComparePoint]
+
+
+class CycleSignal(BaseModel):
+    mean: list[float | None]
+    sd: list[float | None] | None = None
+
+
+class CompareCycle(BaseModel):
+    """The compared signals of the recorded best gait over the gait cycle (101 samples from
+    heel strike to heel strike; docs/architecture.md, Recordings): hip flexion, knee flexion,
+    ankle dorsiflexion, pelvis tilt (the hip and the pelvis also in the gait lab's frame,
+    `*_lab_deg`, when the recording has them) and vertical GRF."""
+
+    generation: int
+    cost: float
+    strides: int | None = Field(description="complete strides averaged; 0: none")
+    right: dict[str, CycleSignal]
+    left: dict[str, CycleSignal]
+
+
+class ConfigDifference(BaseModel):
+    field: str = Field(
+        description="a configuration field, dotted (stages.1.duration, body.mass, "
+        "robust.k), or parameters.NAME for a parameter the runs start from at different values"
+    )
+    values: list[Any] = Field(description="each run's value, in the order of `runs`; null: unset")
+
+
+class ComparedRun(BaseModel):
+    run: RunOut
+    summary: CompareSummary
+    history: CompareHistory
+    gait_cycle: CompareCycle | None = Field(
+        description="the latest recording's gait cycle; null until the best is recorded"
+    )
+
+
+class CompareOut(BaseModel):
+    runs: list[ComparedRun] = Field(description="in the order asked")
+    differences: list[ConfigDifference] = Field(
+        description="the configuration fields whose values differ between the runs, only those"
+    )
