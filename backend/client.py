@@ -154,6 +154,14 @@ class Client:
     def run(self, run_id: int) -> dict[str, Any]:
         return self._json("GET", f"/api/runs/{run_id}")  # type: ignore[no-any-return]
 
+    def compare(self, run_ids: list[int], max_points: int | None = None) -> dict[str, Any]:
+        """Runs side by side (GET /api/compare): each run with its summary, cost curve and
+        gait cycle, and the configuration fields that differ."""
+        params: dict[str, Any] = {"runs": ",".join(str(i) for i in run_ids)}
+        if max_points is not None:
+            params["max_points"] = max_points
+        return self._json("GET", "/api/compare", params=params)  # type: ignore[no-any-return]
+
     def pause(self, run_id: int) -> dict[str, Any]:
         return self._json("POST", f"/api/runs/{run_id}/pause")  # type: ignore[no-any-return]
 

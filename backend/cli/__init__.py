@@ -2,7 +2,7 @@
 
 gaitlab up                      API + worker + watchdog on the embedded default
 gaitlab api | worker | migrate  the pieces one at a time (docker-compose uses these)
-gaitlab submit / runs / watch / pause / resume / cancel / download   through the API
+gaitlab submit / runs / compare / watch / pause / resume / cancel / download   through the API
 gaitlab admin users | create-user NAME | token NAME
 gaitlab backup FILE | restore FILE   a consistent copy of the database, and back
 gaitlab simulate | model | optimize | report    the science (see their --help)

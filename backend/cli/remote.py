@@ -1,5 +1,5 @@
-"""The remote client: `gaitlab submit`, `presets`, `templates`, `runs`, `watch`, `pause`,
-`resume`, `cancel`, `download`, through the HTTP API (backend.client)."""
+"""The remote client: `gaitlab submit`, `presets`, `templates`, `runs`, `compare`, `watch`,
+`pause`, `resume`, `cancel`, `download`, through the HTTP API (backend.client)."""
 
 from __future__ import annotations
 
@@ -148,6 +148,117 @@ def cmd_runs(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fixed(value: Any, digits: int = 2, unit: str = "") -> str:
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return "-"
+    return f"{value:.{digits}f}{' ' + unit if unit else ''}"
+
+
+def _percent(value: Any) -> str:
+    return "-" if not isinstance(value, int | float) else f"{100 * value:.0f} %"
+
+
+def _summary_rows(compared: list[dict[str, Any]]) -> list[list[str]]:
+    """One row per quantity, one column per run (the compare page's summary table)."""
+
+    def row(label: str, cell: Callable[[dict[str, Any]], str]) -> list[str]:
+        return [label, *(cell(c) for c in compared)]
+
+    def human(key: str, digits: int = 1, unit: str = "") -> Callable[[dict[str, Any]], str]:
+        return lambda c: _fixed((c["summary"]["human"] or {}).get(key), digits, unit)
+
+    def band(c: dict[str, Any]) -> str:
+        coverage = (c["summary"]["human"] or {}).get("band_coverage")
+        if not coverage:
+            return "-"
+        return " / ".join(_percent(coverage.get(j)) for j in ("hip", "knee", "ankle"))
+
+    def figures(c: dict[str, Any]) -> str:
+        s = c["summary"]
+        return "-" if s["generation"] is None else f"{s['source']} of generation {s['generation']}"
+
+    return [
+        row("state", lambda c: c["run"]["state"]),
+        row("preset", lambda c: c["run"]["preset"]),
+        row(
+            "effort / objective",
+            lambda c: f"{c['run']['sim']['effort']} / {c['run']['sim']['objective']}",
+        ),
+        row("target speed", lambda c: _fixed(c["run"]["sim"]["target_speed"], 2, "m/s")),
+        row("best cost", lambda c: _cost(c["run"]["best_cost"])),
+        row("figures from", figures),
+        row("speed", lambda c: _fixed(c["summary"]["mean_speed"], 2, "m/s")),
+        row("stride length", lambda c: _fixed(c["summary"]["stride_length_m"], 2, "m")),
+        row("stride frequency", lambda c: _fixed(c["summary"]["stride_frequency_hz"], 2, "Hz")),
+        row(
+            "cost of transport", lambda c: _fixed(c["summary"]["cost_of_transport"], 2, "J/(kg·m)")
+        ),
+        row("peak vertical GRF", lambda c: _fixed(c["summary"]["peak_grf_bw"], 2, "BW")),
+        row(
+            "fall",
+            lambda c: (
+                "-"
+                if c["summary"]["generation"] is None
+                else "none"
+                if c["summary"]["fall_time"] is None
+                else _fixed(c["summary"]["fall_time"], 2, "s")
+            ),
+        ),
+        row("human-likeness", human("score", 0)),
+        row("hip / knee / ankle in band", band),
+        row("cadence", human("cadence_steps_per_min", 0, "steps/min")),
+        row("stance knee min", human("stance_knee_flexion_min_deg", 1, "°")),
+        row("stance knee peak", human("stance_knee_flexion_peak_deg", 1, "°")),
+        row("peak vertical GRF, 15 Hz", human("peak_grf_filtered_bw", 2, "BW")),
+        row(
+            "COM excursion",
+            lambda c: (
+                _fixed(100 * v, 1, "cm")
+                if isinstance(
+                    v := (c["summary"]["human"] or {}).get("com_vertical_excursion_m"), int | float
+                )
+                else "-"
+            ),
+        ),
+        row("generations", lambda c: str(c["summary"]["generations"])),
+        row("evaluations", lambda c: str(c["summary"]["evaluations"])),
+        row("wall time", lambda c: _fixed(c["summary"]["wall_time_s"], 0, "s")),
+    ]
+
+
+def _shown(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, str):
+        return value
+    return json.dumps(value)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        result = api.compare(args.runs)
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    compared = result["runs"]
+    columns = ["", *(f"#{c['run']['id']} {c['run']['name']}".strip() for c in compared)]
+    print_listing("table", columns, _summary_rows(compared), [])
+    differences = result["differences"]
+    if not differences:
+        say("no configuration field differs")
+        return 0
+    rows = [[d["field"], *(_shown(v) for v in d["values"])] for d in differences]
+    print_listing(
+        "table",
+        ["differs", *(f"#{c['run']['id']}" for c in compared)],
+        rows,
+        [],
+        footer=f"{len(differences)} configuration field{' differs' if len(differences) == 1 else 's differ'}",
+    )
+    return 0
+
+
 def watch(api: Any, run_id: int) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -279,6 +390,14 @@ def register(sub: Any) -> None:
     add_format_options(p)
     client_options(p)
     p.set_defaults(func=cmd_runs)
+
+    p = sub.add_parser(
+        "compare", help="runs side by side: their best gaits and the settings that differ"
+    )
+    p.add_argument("runs", nargs="+", type=positive_int, metavar="RUN", help="2 to 8 run ids")
+    p.add_argument("--json", action="store_true", help="the API's answer (GET /api/compare)")
+    client_options(p)
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("watch", help="a live progress bar of a run")
     run_id(p)

@@ -74,6 +74,8 @@ def one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
         ["download", "1", "--what", "nothing"],
         ["admin"],
         ["runs", "--state", "SLEEPING"],
+        ["compare"],
+        ["compare", "3", "x"],
     ],
 )
 def test_bad_input_is_one_line_and_non_zero(argv, capsys, env) -> None:  # type: ignore[no-untyped-def]
@@ -154,6 +156,58 @@ def test_submit_list_cancel_download_watch(server, capsys, tmp_path) -> None:  #
     assert "401" in one_line_error(capsys)
     assert cli.main(["runs", "--url", "http://127.0.0.1:9", "--token", token]) == 1
     assert "cannot reach" in one_line_error(capsys)
+
+
+def test_compare_prints_runs_side_by_side_and_only_what_differs(server, env, capsys) -> None:  # type: ignore[no-untyped-def]
+    from backend.models import Run
+    from backend.runs import pipeline
+    from tests.service.factories import grow_history
+
+    url, token = server
+    common = ["--url", url, "--token", token]
+    ids = []
+    for effort in ("metabolic", "torque"):
+        base = ["submit", "--preset", "walk-1.0", "--set", "seed=4", "--set", f"effort={effort}"]
+        assert cli.main([*base, "--set", f'name="{effort} run"', *common]) == 0
+        ids.append(int(capsys.readouterr().out))
+    database = database_for(env)
+    grow_history(database, ids[1], 2)
+    human = {"score": 47.0, "band_coverage": {"hip": 0.71, "knee": 0.39, "ankle": 0.17}}
+    with database.write() as session:
+        best = session.get(Run, ids[1]).best_generation
+        document = {"metrics": {"stride_length_m": 1.5, "mean_speed": 1.2}, "human": human}
+        pipeline.store_recording(session, ids[1], best, 2.0, document, kept=3)
+    database.dispose()
+    a, b = map(str, ids)
+
+    assert cli.main(["compare", b, a, *common]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    header = next(line for line in lines if "torque run" in line)
+    assert header.index("torque run") < header.index("metabolic run")  # the order asked
+    stride = next(line for line in lines if "stride length" in line)
+    assert "1.50 m" in stride and stride.count(" - ") >= 1  # the unrecorded run has none
+    assert "71 % / 39 % / 17 %" in next(line for line in lines if "in band" in line)
+    assert "47" in next(line for line in lines if "human-likeness" in line)
+    assert "none" in next(line for line in lines if "│ fall" in line).split("│")[2]
+    assert "none" not in next(line for line in lines if "│ fall" in line).split("│")[3]
+    differs = [line for line in lines if "│" in line and ("effort" in line or "seed" in line)]
+    assert any("torque" in line and "metabolic" in line for line in differs), out
+    assert not [line for line in lines if "│ seed" in line or "│ popsize" in line], out
+    assert "1 configuration field differs" in out
+
+    assert cli.main(["compare", a, b, "--json", *common]) == 0
+    body = json.loads(capsys.readouterr().out)
+    assert [r["run"]["id"] for r in body["runs"]] == ids
+    assert body["differences"] == [{"field": "effort", "values": ["metabolic", "torque"]}]
+
+    for argv, said in (
+        ([a, a], f"422: runs: run {a} is given more than once"),
+        ([a], "422: runs: a comparison takes 2 to 8 runs, got 1"),
+        ([a, "99999"], "404: runs: run 99999 not found"),
+    ):
+        assert cli.main(["compare", *argv, *common]) == 1
+        assert one_line_error(capsys).strip() == f"gaitlab: {said}"
 
 
 def test_science_commands_are_dispatched(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
