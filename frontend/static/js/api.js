@@ -148,6 +148,7 @@ export const api = {
   controllers: () => request('/controllers').then((d) => (Array.isArray(d) ? d : d.items || [])),
   templates: () => request('/templates').then((d) => d.items || []),
   listRuns: (query) => request('/runs', { query }),
+  compare: (runs, query = {}) => request('/compare', { query: { ...query, runs } }),
   createRun: (body) => request('/runs', { method: 'POST', body }),
   run: (id) => request(`/runs/${enc(id)}`),
   shareRun: (token) => request(`/share/${enc(token)}`),

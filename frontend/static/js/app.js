@@ -6,10 +6,12 @@ import { h, replace } from './dom.js';
 import { runsPage } from './pages/runs.js';
 import { newRunPage } from './pages/new-run.js';
 import { runPage } from './pages/run.js';
+import { comparePage } from './pages/compare.js';
 
 const routes = [
   { pattern: /^\/$/, page: runsPage, title: 'Runs' },
   { pattern: /^\/new\/?$/, page: newRunPage, title: 'New run' },
+  { pattern: /^\/compare\/?$/, page: comparePage, title: 'Compare runs' },
   { pattern: /^\/runs\/([^/]+)\/?$/, page: (main, m) => runPage(main, { runId: decodeURIComponent(m[1]) }), title: 'Run' },
   { pattern: /^\/share\/([^/]+)\/?$/, page: (main, m) => runPage(main, { shareToken: decodeURIComponent(m[1]) }), title: 'Shared run' },
 ];

@@ -1,11 +1,13 @@
 // The runs list: filter, sort, page, and refresh while the page is open.
 import { api, normalizeRun } from '../api.js';
 import { h, replace } from '../dom.js';
+import { navigate } from '../router.js';
 import { stateBadge } from '../badge.js';
 import * as fmt from '../format.js';
 
 const PAGE_SIZE = 25;
 const REFRESH_MS = 3000;
+const MAX_COMPARED = 8; // as GET /api/compare takes them
 
 // Columns: label, the API's sort key (null: not sortable), cell renderer.
 const COLUMNS = [
@@ -22,6 +24,38 @@ const COLUMNS = [
 
 export async function runsPage(main) {
   const params = new URLSearchParams(window.location.search);
+  // the runs ticked for a comparison, kept over refreshes and pages, in the order ticked
+  const selected = [];
+  const compareBtn = h('button', { type: 'button', class: 'btn', id: 'compare-runs', disabled: true, text: 'Compare' });
+  const compareHint = h('span', { class: 'muted small', id: 'compare-hint', 'aria-live': 'polite' });
+  const selectCell = (r) => {
+    const box = h('input', {
+      type: 'checkbox', class: 'compare-select', value: String(r.id), aria: { label: `Compare run #${r.id}` },
+    });
+    box.checked = selected.includes(r.id);
+    box.addEventListener('change', () => {
+      const at = selected.indexOf(r.id);
+      if (box.checked && at < 0) selected.push(r.id);
+      if (!box.checked && at >= 0) selected.splice(at, 1);
+      syncCompare();
+    });
+    return box;
+  };
+  function syncCompare() {
+    const n = selected.length;
+    compareBtn.disabled = n < 2 || n > MAX_COMPARED;
+    compareBtn.textContent = n ? `Compare ${n} run${n === 1 ? '' : 's'}` : 'Compare';
+    compareHint.textContent = n > MAX_COMPARED ? `At most ${MAX_COMPARED} runs can be compared.`
+      : n === 1 ? 'Tick at least one more run to compare.' : '';
+    for (const box of tbody.querySelectorAll('input.compare-select')) {
+      const ticked = selected.includes(Number(box.value));
+      if (box.checked !== ticked) box.checked = ticked;
+    }
+  }
+  compareBtn.addEventListener('click', () => {
+    if (selected.length >= 2) navigate(`/compare?runs=${selected.join(',')}`);
+  });
+  const columns = [{ key: 'select', label: 'Compare', sort: null, cell: selectCell }, ...COLUMNS];
   const view = {
     state: params.get('state') || '',
     preset: params.get('preset') || '',
@@ -60,7 +94,8 @@ export async function runsPage(main) {
   replace(main,
     h('section', { class: 'page-head' },
       h('h1', { text: 'Runs' }),
-      h('a', { class: 'btn primary', href: '/new', 'data-nav': true, text: 'New run' })),
+      h('div', { class: 'page-actions' }, compareHint, compareBtn,
+        h('a', { class: 'btn primary', href: '/new', 'data-nav': true, text: 'New run' }))),
     h('form', { class: 'filters', role: 'search', 'aria-label': 'Filter runs', on: { submit: (e) => e.preventDefault() } },
       field('filter-state', 'State', stateSelect),
       field('filter-preset', 'Preset', presetSelect),
@@ -81,7 +116,7 @@ export async function runsPage(main) {
 
   function renderHead() {
     sortSelect.value = sortParam();
-    replace(thead, h('tr', {}, COLUMNS.map((c) => {
+    replace(thead, h('tr', {}, columns.map((c) => {
       if (!c.sort) return h('th', { scope: 'col', text: c.label });
       const active = view.sort === c.sort;
       const th = h('th', { scope: 'col', aria: { sort: active ? (view.order === 'asc' ? 'ascending' : 'descending') : 'none' } });
@@ -156,7 +191,7 @@ export async function runsPage(main) {
       let tr = old.get(key);
       if (!tr) {
         tr = h('tr', { dataset: { runId: r.id, state: r.state } },
-          COLUMNS.map((c) => h('td', { dataset: { label: c.label, col: c.key } }, h('span', { class: 'cell' }, c.cell(r)))));
+          columns.map((c) => h('td', { dataset: { label: c.label, col: c.key } }, h('span', { class: 'cell' }, c.cell(r)))));
         if (!quiet && old.size) said.push(`Run #${r.id} added.`);
       } else {
         old.delete(key);
@@ -164,9 +199,10 @@ export async function runsPage(main) {
           if (!quiet) said.push(`Run #${r.id} is ${r.state}.`);
           tr.dataset.state = r.state;
         }
-        COLUMNS.forEach((c, i) => {
+        columns.forEach((c, i) => {
           const fresh = h('span', { class: 'cell' }, c.cell(r));
           const cell = tr.cells[i].firstElementChild;
+          if (c.key === 'select') return; // the user's tick, kept (syncCompare keeps it true)
           if (c.key === 'age') { // a minute older every minute: the text only, never announced
             const time = cell.querySelector('time');
             const now = fresh.querySelector('time');
@@ -184,7 +220,7 @@ export async function runsPage(main) {
       wanted.forEach((tr, i) => { if (tbody.children[i] !== tr) tbody.insertBefore(tr, tbody.children[i] || null); });
     }
     if (!items.length) {
-      tbody.append(h('tr', { class: 'empty-row' }, h('td', { colspan: COLUMNS.length, class: 'empty', text: 'No runs match these filters.' })));
+      tbody.append(h('tr', { class: 'empty-row' }, h('td', { colspan: columns.length, class: 'empty', text: 'No runs match these filters.' })));
     }
     return said;
   }
