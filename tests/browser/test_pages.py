@@ -127,6 +127,7 @@ def pages(stack: LiveApp, finished: dict, fresh: dict, share: str) -> list[tuple
         ("finished run", f"/runs/{finished['id']}", True),
         ("new run page", f"/runs/{fresh['id']}", True),
         ("share page", share.replace(stack.url, ""), True),
+        ("compare", f"/compare?runs={finished['id']},{fresh['id']}", True),
     ]
 
 
@@ -136,6 +137,7 @@ READY = {
     "finished run": "#gait-plots [data-signal='hip_flexion_deg'] .main-svg",
     "new run page": "#cost-plot .main-svg",
     "share page": "#gait-plots [data-signal='hip_flexion_deg'] .main-svg",
+    "compare": "#compare-cycles [data-signal='hip_flexion_deg'] .main-svg",
 }
 
 
