@@ -1,10 +1,12 @@
 """Screenshots of the dashboard's main pages for the README, taken from the real stack.
 
     python -m tests.browser.screenshots [--out docs/screenshots] [--generations 8] [--duration 3]
+        [--pages runs new-run run run-phone share compare]
 
 Starts the API and a worker on the embedded default in a temporary folder, runs a small
-optimization to completion, and saves the runs list, the new run form, the run page (laptop
-and phone) and the share page.
+optimization to completion (and, for the compare page, a second one under another effort
+model), and saves the runs list, the new run form, the run page (laptop and phone), the share
+page and the compare page (`--pages` picks some of them).
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from playwright.sync_api import sync_playwright
 
 from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS
 from tests.browser.live import ROOT, live_app
+
+PAGES = ("runs", "new-run", "run", "run-phone", "share", "compare")
 
 
 def main() -> None:
@@ -33,6 +37,7 @@ def main() -> None:
         type=Path,
         help="start the run from this controller (e.g. data/controllers/planar-walk-1.25.json)",
     )
+    parser.add_argument("--pages", nargs="+", choices=PAGES, default=list(PAGES))
     args = parser.parse_args()
     warm = None
     if args.warm_start:
@@ -64,11 +69,31 @@ def main() -> None:
             },
         ).json()
         api.post(f"/api/runs/{queued['id']}/cancel")
+        finished = [run]
+        if "compare" in args.pages:  # the same run under the minimum-activation effort
+            other = api.post(
+                "/api/runs",
+                json={
+                    **{
+                        k: run["config"][k]
+                        for k in ("preset", "popsize", "generations", "duration")
+                    },
+                    "effort": "activation",
+                    "seed": 7,
+                    "name": "screenshot run, min. activation",
+                    **({"warm_start": warm} if warm else {}),
+                },
+            ).json()
+            finished.append(other)
         deadline = time.monotonic() + args.timeout
-        while api.get(f"/api/runs/{run['id']}").json()["state"] not in {"COMPLETED", "FAILED"}:
-            if time.monotonic() > deadline:
-                raise SystemExit(f"run {run['id']} did not finish\n{stack.logs()}")
-            time.sleep(1)
+        for each in finished:
+            while api.get(f"/api/runs/{each['id']}").json()["state"] not in {
+                "COMPLETED",
+                "FAILED",
+            }:
+                if time.monotonic() > deadline:
+                    raise SystemExit(f"run {each['id']} did not finish\n{stack.logs()}")
+                time.sleep(1)
         share = api.post(f"/api/runs/{run['id']}/shares", json={"label": "screenshots"}).json()
 
         with sync_playwright() as p:
@@ -84,6 +109,8 @@ def main() -> None:
                 wait: str = "main h1",
                 full_page: bool = True,
             ) -> None:
+                if name.removesuffix(".png") not in args.pages:
+                    return
                 context = browser.new_context(
                     viewport={"width": width, "height": height},
                     base_url=stack.url,
@@ -104,6 +131,13 @@ def main() -> None:
             shoot(f"/runs/{run['id']}", "run.png", wait=run_ready)
             shoot(f"/runs/{run['id']}", "run-phone.png", width=390, height=844, wait=run_ready)
             shoot(share["url"], "share.png", token=None, wait=run_ready, full_page=False)
+            if len(finished) > 1:
+                ids = ",".join(str(each["id"]) for each in reversed(finished))
+                shoot(
+                    f"/compare?runs={ids}",
+                    "compare.png",
+                    wait="#compare-replays .compare-replay-item >> nth=1",
+                )
             browser.close()
 
 

@@ -74,7 +74,8 @@ def test_ticked_runs_open_the_compare_page(admin_page, stack: LiveApp, two_walks
         "() => document.getElementById('compare-cost').layout.title.text.includes('effort')"
     )
     assert page.locator("#compare-sigma .main-svg").count() >= 1
-    # each gait cycle over the human band: the band and both runs on every plot
+    # each gait cycle over the human band: the band and both runs on every plot, named above
+    assert page.locator("#compare-cycle-legend li").count() == 2
     for signal in (
         "hip_flexion_deg",
         "knee_flexion_deg",

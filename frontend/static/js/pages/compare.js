@@ -99,6 +99,9 @@ export async function comparePage(main) {
         h('a', { href: `/runs/${run.id}`, text: runLabel(r.run) }), ' ', stateBadge(run.state),
         h('span', { class: 'muted small', text: ` ${run.preset}, ${fmt.EFFORT_LABELS[run.effort] || run.effort}, ${fmt.OBJECTIVE_LABELS[run.objective] || run.objective}` }));
     }));
+  // the same key over the gait cycle plots, which draw no legend of their own for the runs
+  const cycleLegend = h('ul', { class: 'compare-legend', id: 'compare-cycle-legend', 'aria-label': 'Line of each run on the gait cycle plots' },
+    runs.map((r, i) => h('li', { dataset: { run: String(r.run.id) } }, swatch(i), h('span', { text: runLabel(r.run) }))));
 
   // ---- the sections ------------------------------------------------------------------------
   const terms = termsOf(runs);
@@ -145,7 +148,7 @@ export async function comparePage(main) {
     h('section', { class: 'panel', 'aria-labelledby': 'compare-cycle-title' },
       h('h2', { id: 'compare-cycle-title', text: 'Best gaits over the gait cycle' }),
       h('div', { class: 'field inline' }, h('label', { for: 'compare-side', text: 'Leg' }), sideSelect),
-      cycleNote, cycleGrid),
+      cycleNote, cycleLegend, cycleGrid),
     h('section', { class: 'panel summary-panel', 'aria-labelledby': 'compare-summary-title' },
       h('h2', { id: 'compare-summary-title', text: 'Summary of the best gaits' }),
       h('div', { class: 'table-scroll', tabindex: '0', role: 'region', 'aria-label': 'Summary of the best gaits' }, summaryTable)),

@@ -95,7 +95,7 @@ const short = (v) => (Math.abs(v) >= 10 ? v.toFixed(0) : v.toFixed(1));
 
 /**
  * One plot per compared signal in `container`: the human band (when `bands`), and each run's
- * best gait cycle of one leg (`side`).
+ * best gait cycle of one leg (`side`), in its colour and dash (named by the page's legend).
  */
 export async function renderCycleOverlay(container, runs, bands, side = 'right') {
   const P = plotly();
@@ -130,6 +130,7 @@ export async function renderCycleOverlay(container, runs, bands, side = 'right')
       traces.push({
         type: 'scatter', mode: 'lines', x: percent.slice(0, s.mean.length), y: s.mean, name: runLabel(r.run),
         line: { color: runColor(i), width: 2, dash: runDash(i) },
+        showlegend: false, // the section's legend names the runs (eight would fill the plot)
       });
       const e = extent(s.mean);
       said.push(`${runLabel(r.run)} from ${short(e.min)} to ${short(e.max)}`);
@@ -142,7 +143,7 @@ export async function renderCycleOverlay(container, runs, bands, side = 'right')
       yaxis: axis(sig.unit),
       margin: { l: 58, r: 10, t: 32, b: 40 },
       legend: { orientation: 'h', x: 0, y: -0.28, xanchor: 'left', yanchor: 'top', font: { size: 10 } },
-      height: 320,
+      height: 300,
     }), CONFIG);
     const unit = sig.unit.replace(/^.*\((.*)\)$/, '$1');
     describe(div, `${sig.title}, ${side} leg (${unit}): ${said.join('; ')}.`, 'gait cycle (%)');
