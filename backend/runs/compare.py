@@ -146,7 +146,8 @@ def _cycle(generation: int, cost: float, document: dict[str, Any] | None) -> Com
         return None
     sides: dict[str, dict[str, CycleSignal]] = {}
     for side in ("right", "left"):
-        signals = cycle.get(side) if isinstance(cycle.get(side), dict) else {}
+        found = cycle.get(side)
+        signals: dict[str, Any] = found if isinstance(found, dict) else {}
         sides[side] = {
             key: CycleSignal(mean=signals[key].get("mean") or [], sd=signals[key].get("sd"))
             for key in CYCLE_SIGNALS
