@@ -16,6 +16,18 @@ DEFAULT_MODEL = 1
 #: legs unless the name ends in _l or _r (SOL_l, plantarflexors_r). Factors multiply ("all" ×
 #: a group × a muscle).
 MUSCLE_NAMES = ("SOL", "TA", "GAS", "VAS", "HAM", "RF", "GLU", "HFL")
+MUSCLE_LABELS = {
+    "SOL": "soleus",
+    "TA": "tibialis anterior",
+    "GAS": "gastrocnemius",
+    "VAS": "vasti",
+    "HAM": "hamstrings",
+    "RF": "rectus femoris",
+    "GLU": "gluteus",
+    "HFL": "hip flexors",
+}
+#: the suffixes that name one leg's muscle or group
+SIDES = {"_l": "left", "_r": "right"}
 MUSCLE_GROUPS: dict[str, tuple[str, ...]] = {
     "all": MUSCLE_NAMES,
     "plantarflexors": ("SOL", "GAS"),
@@ -39,13 +51,20 @@ BODY_FIELDS: dict[str, tuple[float, float] | None] = {
     "extra_mass_torso": (0.0, MAX_EXTRA_MASS_KG),
     "extra_mass_legs": (0.0, MAX_EXTRA_MASS_KG),
 }
+#: the label and unit of each numeric body field, as a form shows it
+BODY_LABELS: dict[str, tuple[str, str]] = {
+    "stature": ("Stature", "m"),
+    "mass": ("Body mass", "kg"),
+    "extra_mass_torso": ("Extra mass on the torso", "kg"),
+    "extra_mass_legs": ("Extra mass on each leg", "kg"),
+}
 
 
 def known_muscle(name: Any) -> bool:
     """A muscle or group a strength factor may name, optionally with _l or _r."""
     if not isinstance(name, str):
         return False
-    base = name[:-2] if name[-2:] in ("_l", "_r") else name
+    base = name[:-2] if name[-2:] in SIDES else name
     return name in MUSCLE_GROUPS or base in (*MUSCLE_NAMES, *MUSCLE_GROUPS)
 
 
@@ -95,6 +114,7 @@ def check_body(body: Mapping[str, Any], prefix: str = "body.") -> dict[str, Any]
 
 __all__ = [
     "BODY_FIELDS",
+    "BODY_LABELS",
     "DEFAULT_MODEL",
     "MASS_RANGE_KG",
     "MAX_EXTRA_MASS_KG",
@@ -102,7 +122,9 @@ __all__ = [
     "MIN_STRENGTH",
     "MODELS",
     "MUSCLE_GROUPS",
+    "MUSCLE_LABELS",
     "MUSCLE_NAMES",
+    "SIDES",
     "STATURE_RANGE_M",
     "check_body",
     "check_number",

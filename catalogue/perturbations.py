@@ -10,7 +10,10 @@ from typing import Any
 from catalogue.bodies import check_number
 
 PUSH_DIRECTIONS = ("forward", "backward", "sideways")
+MIN_ROBUST_K = 1
 MAX_ROBUST_K = 64
+QUANTILE_RANGE = (0.0, 1.0)  # None: the mean
+DEFAULT_NOMINAL = True  # world 0 unperturbed
 #: the mix's numeric fields and their ranges
 MIX_RANGES: dict[str, tuple[float, float]] = {
     "push_force_n": (0.0, 5000.0),  # each of [lo, hi]
@@ -23,6 +26,34 @@ MIX_RANGES: dict[str, tuple[float, float]] = {
     "motor_noise": (0.0, 1.0),
 }
 MIX_FIELDS = (*MIX_RANGES, "push_directions")
+#: the mix's fields given as [low, high] and as a list of numbers (the others: one number)
+MIX_PAIRS = ("push_force_n", "push_window_s")
+MIX_LISTS = ("timesteps",)
+#: what a perturbed world holds for a field the mix leaves out (worker.sim.robust.PerturbationMix;
+#: a push window of None is the middle half of the rollout)
+MIX_DEFAULTS: dict[str, Any] = {
+    "push_force_n": (0.0, 0.0),
+    "push_window_s": None,
+    "push_duration_s": 0.1,
+    "slope_deg": 0.0,
+    "mass_fraction": 0.0,
+    "timesteps": (),
+    "sensor_noise": 0.0,
+    "motor_noise": 0.0,
+    "push_directions": PUSH_DIRECTIONS,
+}
+#: the label and unit of each field of the mix, as a form shows it
+MIX_LABELS: dict[str, tuple[str, str]] = {
+    "push_force_n": ("Push force", "N"),
+    "push_window_s": ("Push start window", "s"),
+    "push_duration_s": ("Push duration", "s"),
+    "slope_deg": ("Slope (±)", "deg"),
+    "mass_fraction": ("Body mass change (±)", "fraction"),
+    "timesteps": ("Time steps", "s"),
+    "sensor_noise": ("Sensor noise", "SD"),
+    "motor_noise": ("Motor noise", "SD"),
+    "push_directions": ("Push directions", ""),
+}
 ROBUST_FIELDS = ("k", "mix", "quantile", "nominal")
 
 
@@ -70,12 +101,14 @@ def check_robust(robust: Mapping[str, Any], prefix: str = "robust.") -> dict[str
             f"{prefix}{unknown[0]}: unknown field; choose from {', '.join(ROBUST_FIELDS)}"
         )
     k = robust.get("k")
-    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_ROBUST_K:
-        raise ValueError(f"{prefix}k: expected an integer in [1, {MAX_ROBUST_K}], got {k!r}")
+    if isinstance(k, bool) or not isinstance(k, int) or not MIN_ROBUST_K <= k <= MAX_ROBUST_K:
+        raise ValueError(
+            f"{prefix}k: expected an integer in [{MIN_ROBUST_K}, {MAX_ROBUST_K}], got {k!r}"
+        )
     quantile = robust.get("quantile")
     if quantile is not None:
-        quantile = check_number(f"{prefix}quantile", quantile, 0.0, 1.0)
-    nominal = robust.get("nominal", True)
+        quantile = check_number(f"{prefix}quantile", quantile, *QUANTILE_RANGE)
+    nominal = robust.get("nominal", DEFAULT_NOMINAL)
     if not isinstance(nominal, bool):
         raise ValueError(f"{prefix}nominal: expected true or false")
     mix = robust.get("mix") or {}
@@ -90,10 +123,17 @@ def check_robust(robust: Mapping[str, Any], prefix: str = "robust.") -> dict[str
 
 
 __all__ = [
+    "DEFAULT_NOMINAL",
     "MAX_ROBUST_K",
+    "MIN_ROBUST_K",
+    "MIX_DEFAULTS",
     "MIX_FIELDS",
+    "MIX_LABELS",
+    "MIX_LISTS",
+    "MIX_PAIRS",
     "MIX_RANGES",
     "PUSH_DIRECTIONS",
+    "QUANTILE_RANGE",
     "ROBUST_FIELDS",
     "check_mix",
     "check_robust",

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
 import catalogue
+from catalogue import bodies, perturbations
 from catalogue.choices import Choice
 
 
@@ -88,6 +89,57 @@ class TemplateList(BaseModel):
     items: list[TemplateOut]
 
 
+class BoundedOut(BaseModel):
+    """A number (or a pair, or a list of numbers) a run's body or robust objective takes."""
+
+    name: str
+    label: str
+    minimum: float = Field(description="each number's lowest value, included")
+    maximum: float = Field(description="each number's highest value, included")
+    unit: str
+    integer: bool = False
+    shape: Literal["number", "pair", "list"] = Field(
+        default="number", description="one number, [low, high], or a list of numbers"
+    )
+    default: Any = Field(
+        default=None,
+        description="what a field left out means; null: unchanged (the preset's body), or "
+        "the rule the field's description gives",
+    )
+
+
+class NamedOut(BaseModel):
+    name: str
+    label: str
+
+
+class MuscleGroupOut(NamedOut):
+    muscles: list[str]
+
+
+class BodyCatalogue(BaseModel):
+    """What a what-if body (a run's `body`) takes: catalogue/bodies.py."""
+
+    fields: list[BoundedOut] = Field(description="stature, mass and the extra masses")
+    strength: Range = Field(description="the range of a strength factor")
+    muscles: list[NamedOut] = Field(description="the muscles (of one leg) a factor may name")
+    groups: list[MuscleGroupOut] = Field(description="the groups a factor may name")
+    sides: list[NamedOut] = Field(
+        description="suffixes that restrict a muscle or group to one leg (both without)"
+    )
+
+
+class RobustCatalogue(BaseModel):
+    """What a run's `robust` objective takes: catalogue/perturbations.py."""
+
+    k: BoundedOut
+    quantile: BoundedOut
+    nominal_default: bool = Field(description="whether world 0 is unperturbed by default")
+    mix: list[BoundedOut] = Field(description="the perturbations' numbers, by name")
+    push_directions: list[str]
+    push_directions_default: list[str]
+
+
 class Catalogue(BaseModel):
     """Everything a new run chooses from, with the ranges the API enforces."""
 
@@ -109,10 +161,73 @@ class Catalogue(BaseModel):
     templates: list[str] = Field(
         default_factory=list, description="the templates' names (GET /api/templates)"
     )
+    body: BodyCatalogue
+    robust: RobustCatalogue
 
 
 def _choice(c: Choice) -> ChoiceOut:
     return ChoiceOut(name=c.name, label=c.label, description=c.description)
+
+
+def body() -> BodyCatalogue:
+    fields = []
+    for name, (label, unit) in bodies.BODY_LABELS.items():
+        lo, hi = bodies.BODY_FIELDS[name]  # type: ignore[misc]
+        fields.append(BoundedOut(name=name, label=label, minimum=lo, maximum=hi, unit=unit))
+    return BodyCatalogue(
+        fields=fields,
+        strength=Range(minimum=bodies.MIN_STRENGTH, maximum=bodies.MAX_STRENGTH),
+        muscles=[NamedOut(name=m, label=bodies.MUSCLE_LABELS[m]) for m in bodies.MUSCLE_NAMES],
+        groups=[
+            MuscleGroupOut(name=g, label=g.replace("_", " "), muscles=list(members))
+            for g, members in bodies.MUSCLE_GROUPS.items()
+        ],
+        sides=[NamedOut(name=suffix, label=side) for suffix, side in bodies.SIDES.items()],
+    )
+
+
+def robust() -> RobustCatalogue:
+    mix = []
+    for name, (lo, hi) in perturbations.MIX_RANGES.items():
+        label, unit = perturbations.MIX_LABELS[name]
+        default = perturbations.MIX_DEFAULTS[name]
+        mix.append(
+            BoundedOut(
+                name=name,
+                label=label,
+                minimum=lo,
+                maximum=hi,
+                unit=unit,
+                shape="pair"
+                if name in perturbations.MIX_PAIRS
+                else "list"
+                if name in perturbations.MIX_LISTS
+                else "number",
+                default=list(default) if isinstance(default, tuple) else default,
+            )
+        )
+    return RobustCatalogue(
+        k=BoundedOut(
+            name="k",
+            label="Rollouts a candidate (K)",
+            minimum=perturbations.MIN_ROBUST_K,
+            maximum=perturbations.MAX_ROBUST_K,
+            unit="",
+            integer=True,
+        ),
+        quantile=BoundedOut(
+            name="quantile",
+            label="Pool by quantile",
+            minimum=perturbations.QUANTILE_RANGE[0],
+            maximum=perturbations.QUANTILE_RANGE[1],
+            unit="",
+            default=None,
+        ),
+        nominal_default=perturbations.DEFAULT_NOMINAL,
+        mix=mix,
+        push_directions=list(perturbations.PUSH_DIRECTIONS),
+        push_directions_default=list(perturbations.MIX_DEFAULTS["push_directions"]),
+    )
 
 
 def presets() -> list[PresetOut]:
@@ -143,6 +258,8 @@ def build() -> Catalogue:
         terminal_states=[s for s in catalogue.RUN_STATES if s in catalogue.TERMINAL_STATES],
         stop_rules=[_choice(c) for c in catalogue.STOP_RULES],
         templates=list(catalogue.TEMPLATE_NAMES),
+        body=body(),
+        robust=robust(),
     )
 
 

@@ -123,3 +123,71 @@ def test_a_field_left_out_takes_the_served_default(client, users, served) -> Non
     preset = next(p for p in served["presets"] if p["name"] == "planar-walk-1.25")
     assert run["sim"]["duration"] == preset["duration"]
     assert run["sim"]["target_speed"] == preset["target_speed"]
+
+
+NO_CONTROLLER = {"controller": "no-such-controller"}
+
+
+def reason(res) -> str:  # type: ignore[no-untyped-def]
+    assert res.status_code == 422, res.text
+    (error,) = res.json()["errors"]
+    return str(error["reason"])
+
+
+def test_the_body_and_robust_ranges_are_the_packages(served) -> None:  # type: ignore[no-untyped-def]
+    from catalogue import bodies, perturbations
+
+    body = served["body"]
+    assert {f["name"]: (f["minimum"], f["maximum"]) for f in body["fields"]} == {
+        k: v for k, v in bodies.BODY_FIELDS.items() if v is not None
+    }
+    assert body["strength"] == {"minimum": bodies.MIN_STRENGTH, "maximum": bodies.MAX_STRENGTH}
+    assert [m["name"] for m in body["muscles"]] == list(bodies.MUSCLE_NAMES)
+    assert {g["name"]: g["muscles"] for g in body["groups"]} == {
+        k: list(v) for k, v in bodies.MUSCLE_GROUPS.items()
+    }
+    robust = served["robust"]
+    assert (robust["k"]["minimum"], robust["k"]["maximum"]) == (1, perturbations.MAX_ROBUST_K)
+    assert {m["name"]: (m["minimum"], m["maximum"]) for m in robust["mix"]} == (
+        perturbations.MIX_RANGES
+    )
+    assert robust["push_directions"] == list(perturbations.PUSH_DIRECTIONS)
+    assert all(f["label"] for f in body["fields"] + robust["mix"])
+
+
+def test_every_body_and_mix_number_is_taken_at_its_ends_and_refused_past_them(
+    client, users, served
+) -> None:  # type: ignore[no-untyped-def]
+    def cases():  # type: ignore[no-untyped-def]
+        for f in served["body"]["fields"]:
+            yield f, lambda v, n=f["name"]: {"body": {n: v}}, f"body.{f['name']}"
+        s = served["body"]["strength"]
+        strength = {"name": "strength", "shape": "number", **s}
+        yield strength, lambda v: {"body": {"strength": {"SOL_l": v}}}, "body.strength.SOL_l"
+        for f in served["robust"]["mix"]:
+
+            def mix(v, f=f):  # type: ignore[no-untyped-def]
+                value = {"pair": [v, v], "list": [v]}.get(f["shape"], v)
+                return {"robust": {"k": 2, "mix": {f["name"]: value}}}
+
+            yield f, mix, f"robust.mix.{f['name']}"
+        for name in ("k", "quantile"):
+            f = served["robust"][name]
+            yield f, lambda v, n=name: {"robust": {"k": 2, n: v}}, f"robust.{name}"
+
+    checked = 0
+    for f, fields, path in cases():
+        lo, hi = f["minimum"], f["maximum"]
+        step = 1 if f.get("integer") else max(1e-4, 1e-3 * (hi - lo))
+        as_value = int if f.get("integer") else float
+        for value in (lo, hi):
+            # taken: refused only for the controller that does not exist, checked last
+            res = post(client, users.ana, **fields(as_value(value)), warm_start=NO_CONTROLLER)
+            assert refused_field(res) == ["warm_start.controller"], (path, value)
+        for value in (lo - step, hi + step):
+            assert reason(post(client, users.ana, **fields(as_value(value)))).startswith(path), (
+                path,
+                value,
+            )
+        checked += 1
+    assert checked == 4 + 1 + 8 + 2

@@ -105,3 +105,14 @@ def test_a_bad_mix_names_its_field(changes, field):
 def test_k_must_be_a_positive_integer():
     with pytest.raises(ConfigError, match="^k:"):
         perturbed_configs(SimConfig(), MIX, 0, seed=0, generation=0)
+
+
+def test_the_catalogue_serves_the_mixs_own_defaults():
+    """A field the form leaves out means what PerturbationMix gives it (the catalogue says so)."""
+    import dataclasses
+
+    from catalogue.perturbations import MIX_DEFAULTS, MIX_FIELDS
+
+    defaults = {f.name: f.default for f in dataclasses.fields(PerturbationMix)}
+    assert set(defaults) == set(MIX_FIELDS) == set(MIX_DEFAULTS)
+    assert defaults == MIX_DEFAULTS
