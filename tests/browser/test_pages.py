@@ -169,6 +169,26 @@ def test_every_page_has_no_error_and_no_serious_axe_violation(
     assert all(not v for v in problems.values()), {k: v for k, v in problems.items() if v}
 
 
+@pytest.mark.parametrize("viewport", [DESKTOP, PHONE], ids=["desktop", "phone"])
+def test_the_what_if_fields_open_have_no_serious_axe_violation(
+    open_page, stack: LiveApp, viewport
+) -> None:  # type: ignore[no-untyped-def]
+    watched = open_page(stack.admin_token, viewport)
+    page = watched.page
+    page.goto("/new")
+    page.wait_for_selector("#add-strength")
+    page.click("#add-strength")
+    page.check("#f-robust")
+    page.wait_for_selector("#f-robust-k")
+    # an error shown, as the form shows one
+    page.fill("#f-strength-1-factor", "9")
+    page.get_by_role("button", name="Start run").click()
+    page.wait_for_selector("#f-strength-1-error:not(:empty)")
+    assert watched.errors + axe_violations(page) == []
+    overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
+    assert overflow <= 1, overflow
+
+
 def test_the_api_docs_work_offline(open_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     watched = open_page(None)
     outside: list[str] = []

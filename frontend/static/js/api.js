@@ -69,7 +69,11 @@ export function fieldErrors(body) {
     if (!field && Array.isArray(err.loc)) {
       field = err.loc.filter((p) => p !== 'body' && p !== 'query').join('.');
     }
-    add(field, message);
+    // a reason that starts with a path inside its field names that one ("body" with
+    // "body.strength.SOL: 0.0 is outside [0.01, 5.0]" is body.strength.SOL)
+    const inner = field && typeof message === 'string' ? /^([A-Za-z_][\w.]*): (.*)$/s.exec(message) : null;
+    if (inner && inner[1].startsWith(`${field}.`)) add(inner[1], inner[2]);
+    else add(field, message);
   }
   return out;
 }

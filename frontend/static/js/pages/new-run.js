@@ -6,6 +6,7 @@ import { catalogue, gaitOf, loadCatalogue, option, speedText } from '../catalogu
 import { h, replace, toast } from '../dom.js';
 import * as fmt from '../format.js';
 import { navigate } from '../router.js';
+import { whatIfFields } from '../whatif.js';
 
 // The step size's one-line hint, without and with a gait to start from.
 const SIGMA_HINT = {
@@ -115,6 +116,7 @@ export async function newRunPage(main) {
   const runsGroup = h('optgroup', { label: 'Best of a run' });
   if (controllers.length) warm.append(libraryGroup);
   const nameIn = h('input', { type: 'text', maxlength: '200', autocomplete: 'off' });
+  const whatIf = whatIfFields();
   const formError = h('div', { class: 'form-error', role: 'alert', id: 'form-error' });
   const submit = h('button', { type: 'submit', class: 'btn primary', text: source ? `Start clone of #${source.id}` : 'Start run' });
 
@@ -138,6 +140,8 @@ export async function newRunPage(main) {
       control('sigma0', labelOf('sigma0'), sigma0, SIGMA_HINT.fresh),
       control('seed', labelOf('seed'), seed, 'Leave empty for a random seed; the same seed gives the same run.'),
       control('name', 'Label (optional)', nameIn)),
+    whatIf.bodyGroup,
+    whatIf.robustGroup,
     h('div', { class: 'actions' }, submit, h('a', { class: 'btn', href: '/', text: 'Cancel' })));
 
   replace(main, form);
@@ -156,6 +160,7 @@ export async function newRunPage(main) {
     });
   }
   setValues(initial);
+  if (source) whatIf.fill(source.config);
   applySpeedRange();
   showObjectiveHelp();
   if (sourceStaged) templateSelect.value = source.template || 'keep:';
@@ -382,6 +387,11 @@ export async function newRunPage(main) {
     else if (kind === 'controller') out.warm_start = { controller: key };
     else if (source && kind !== 'keep') out.warm_start = null; // a clone otherwise keeps its source's warm start
     if (nameIn.value.trim()) out.name = nameIn.value.trim();
+    // a what-if body and a robust objective when given; a clone sends null for none (else it
+    // keeps its source's), a new run leaves them out (a warm start's body then applies)
+    const { body: whatIfBody, robust } = whatIf.read();
+    if (whatIfBody || source) out.body = whatIfBody;
+    if (robust || source) out.robust = robust;
     if (templateSelect.value) {
       for (const name of STAGE_FIELDS) delete out[name]; // the stages set them
       if (templateSelect.value !== 'keep:' && templateSelect.value !== source?.template) out.template = templateSelect.value;
@@ -397,8 +407,9 @@ export async function newRunPage(main) {
     ev.preventDefault();
     formError.textContent = '';
     const invalid = Object.keys(inputs).filter((name) => !validateField(name));
-    if (invalid.length) {
-      inputs[invalid[0]].focus();
+    const whatIfInvalid = whatIf.validate();
+    if (invalid.length || whatIfInvalid) {
+      (invalid.length ? inputs[invalid[0]] : whatIfInvalid).focus();
       return;
     }
     submit.disabled = true;
@@ -412,15 +423,18 @@ export async function newRunPage(main) {
       let first = null;
       for (const name of Object.keys(inputs)) {
         const message = messageFor(fields, name);
-        if (message && showError(name, message) && !first) first = name;
+        if (message && showError(name, message) && !first) first = inputs[name];
       }
-      const unplaced = Object.entries(fields).filter(([k]) => !Object.keys(inputs).some((n) => messageFor({ [k]: 'x' }, n)));
+      const whatIfShown = whatIf.showErrors(fields);
+      first = first || whatIfShown.first;
+      const unplaced = Object.entries(fields).filter(([k]) => !whatIfShown.placed.includes(k)
+        && !Object.keys(inputs).some((n) => messageFor({ [k]: 'x' }, n)));
       if (!first || unplaced.length) {
         formError.textContent = unplaced.length
           ? unplaced.map(([k, m]) => `${k}: ${m}`).join('; ')
           : `The run was not created: ${err.message}`;
       }
-      if (first) inputs[first].focus();
+      if (first) first.focus();
       else formError.focus?.();
     }
   });
