@@ -244,8 +244,16 @@ def best_parameters(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> JSO
 def list_recordings(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> RecordingList:
     readable_run(ctx, principal, run_id)
     with ctx.db.read() as session:
-        rows = repository.recordings(session, run_id)
-        items = [RecordingSummary.model_validate(r, from_attributes=True) for r in rows]
+        items = [
+            RecordingSummary(
+                generation=r.generation,
+                cost=r.cost,
+                created_at=r.created_at,
+                stage=g.stage if g is not None else 0,
+                metrics=g.best_metrics if g is not None else None,
+            )
+            for r, g in repository.recordings(session, run_id)
+        ]
     return RecordingList(items=items)
 
 

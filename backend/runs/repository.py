@@ -92,12 +92,19 @@ def candidates(session: Session, run_id: int, generation: int) -> list[Candidate
     )
 
 
-def recordings(session: Session, run_id: int) -> list[Recording]:
-    return list(
-        session.scalars(
-            select(Recording).where(Recording.run_id == run_id).order_by(Recording.generation)
+def recordings(session: Session, run_id: int) -> list[tuple[Recording, Generation | None]]:
+    """The run's recordings in generation order, each with its generation's row (whose best
+    is the recorded gait; None for a recording whose generation row is gone)."""
+    rows = session.execute(
+        select(Recording, Generation)
+        .outerjoin(
+            Generation,
+            (Generation.run_id == Recording.run_id) & (Generation.index == Recording.generation),
         )
+        .where(Recording.run_id == run_id)
+        .order_by(Recording.generation)
     )
+    return [(recording, generation) for recording, generation in rows]
 
 
 def recording(session: Session, run_id: int, generation: int | None) -> Recording | None:

@@ -466,9 +466,15 @@ class CandidateList(BaseModel):
 
 
 class RecordingSummary(BaseModel):
-    generation: int
+    """A recorded best gait, as the run page's generation picker lists it."""
+
+    generation: int = Field(description="the generation whose best it is")
     cost: float
     created_at: dt.datetime
+    stage: int = Field(default=0, description="the index of the generation's stage")
+    metrics: dict[str, Any] | None = Field(
+        default=None, description="the generation's best metrics (GenerationOut.best_metrics)"
+    )
 
 
 class RecordingList(BaseModel):

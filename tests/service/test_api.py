@@ -419,6 +419,40 @@ def test_recordings(client, users, db) -> None:  # type: ignore[no-untyped-def]
     assert gzip.decompress(gzip.compress(b"x")) == b"x"
 
 
+def test_every_kept_recording_is_listed_with_its_generations_figures_and_read_by_index(
+    client, users, db
+) -> None:  # type: ignore[no-untyped-def]
+    """The run page's generation picker: the list names each recorded best with its
+    generation's metrics and stage, and each one is read by its generation, by the owner and
+    through a share link alike, never by another user of a private lab."""
+    rid = create(client, users.ana)["id"]
+    grow_history(db, rid, 4)
+    for generation in (0, 2, 3):
+        document = {"cost": float(generation), "gait_cycle": {"strides": generation}}
+        with db.write() as session:
+            pipeline.store_recording(session, rid, generation, 10.0 - generation, document, kept=3)
+    history = client.get(f"/api/runs/{rid}/generations", headers=users.ana).json()["items"]
+    listed = client.get(f"/api/runs/{rid}/recordings", headers=users.ana).json()["items"]
+    assert [r["generation"] for r in listed] == [0, 2, 3]
+    assert [r["cost"] for r in listed] == [10.0, 8.0, 7.0]
+    for r in listed:
+        assert r["metrics"] == history[r["generation"]]["best_metrics"] and r["stage"] == 0
+    share = client.post(f"/api/runs/{rid}/shares", json={}, headers=users.ana).json()
+    for headers in (users.ana, users.bearer(share["token"])):
+        for generation in (0, 2, 3):
+            doc = client.get(f"/api/runs/{rid}/recordings/{generation}", headers=headers).json()
+            assert doc["gait_cycle"]["strides"] == generation
+    assert client.get(f"/api/runs/{rid}/recordings/1", headers=users.ana).status_code == 404
+    assert client.get(f"/api/runs/{rid}/recordings", headers=users.ben).status_code == 404
+    assert client.get(f"/api/runs/{rid}/recordings/2", headers=users.ben).status_code == 404
+    # a fourth recording: the oldest goes, the list says so
+    with db.write() as session:
+        pipeline.store_recording(session, rid, 4, 6.0, {"cost": 4.0}, kept=3)
+    listed = client.get(f"/api/runs/{rid}/recordings", headers=users.ana).json()["items"]
+    assert [(r["generation"], r["metrics"]) for r in listed][-1] == (4, None)  # no row for 4
+    assert [r["generation"] for r in listed] == [2, 3, 4]
+
+
 def test_dashboard_pages_and_headers(client, users) -> None:  # type: ignore[no-untyped-def]
     js = client.get("/static/vendor/plotly-basic.min.js")
     assert js.status_code == 200 and 500_000 < len(js.content) < 2_000_000  # the partial bundle
