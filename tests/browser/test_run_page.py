@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from tests.browser.conftest import create_run
+from tests.browser.conftest import SLOW, create_run, run_state, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -61,3 +61,78 @@ def test_normalize_run_maps_the_documented_run_only(admin_page, stack: LiveApp) 
     assert mapped["maxGenerations"] == body["progress"]["max_generations"] == 2
     assert mapped["bestSpeed"] is None  # undocumented fields are not read
     assert "raw" not in mapped
+
+
+def recorded_run(stack: LiveApp) -> tuple[int, dict[int, dict]]:
+    """A finished run with a recording of each of its three generations' bests: the run's own
+    final recording, and two made from it for the generations before, their knee angles moved
+    by 10° a generation so that each draws its own curve."""
+    from backend.db import Database
+    from backend.runs import pipeline
+    from backend.settings import Settings
+
+    # near a walking gait, so that each rollout has complete strides
+    run = create_run(
+        stack,
+        generations=3,
+        duration=2.5,
+        seed=4,
+        warm_start={"controller": "planar-walk-1.25"},
+        sigma0=0.01,
+    )
+    wait_for(lambda: run_state(stack, run["id"]) == "COMPLETED", SLOW, 0.5, "the run to finish")
+    rid = run["id"]
+    with stack.client() as c:
+        kept = {r["generation"] for r in c.get(f"/api/runs/{rid}/recordings").json()["items"]}
+        final = c.get(f"/api/runs/{rid}/recordings/latest").json()
+    db = Database(Settings(_env_file=None, var_dir=stack.var_dir).database_url)
+    try:
+        for g in sorted({0, 1, 2} - kept):
+            doc = json.loads(json.dumps(final))
+            doc["generation"] = g
+            for side in ("left", "right"):
+                knee = doc["gait_cycle"][side]["knee_flexion_deg"]
+                knee["mean"] = [v + 10.0 * (g + 1) for v in knee["mean"]]
+            with db.write() as session:
+                pipeline.store_recording(session, rid, g, doc["cost"], doc, kept=3)
+    finally:
+        db.dispose()
+    with stack.client() as c:
+        docs = {g: c.get(f"/api/runs/{rid}/recordings/{g}").json() for g in (0, 1, 2)}
+    return rid, docs
+
+
+def knee_curve(page) -> list[float]:  # type: ignore[no-untyped-def]
+    return page.evaluate(
+        "() => Array.from(document.querySelector(\"#gait-plots [data-signal='knee_flexion_deg']\")"
+        ".data.find((t) => t.name === 'simulation, right').y)"
+    )
+
+
+def test_the_generation_picker_shows_any_recorded_best(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    rid, docs = recorded_run(stack)
+    latest = max(docs)
+    page.goto(f"/runs/{rid}")
+    page.wait_for_selector("#recording-picker:not([disabled])")
+    options = page.eval_on_selector(
+        "#recording-picker", "el => [...el.options].map(o => [o.value, o.textContent])"
+    )
+    assert [v for v, _ in options] == ["latest", "2", "1", "0"], options
+    assert options[0][1].startswith(f"Latest: Generation {latest}: cost ")
+    assert page.input_value("#recording-picker") == "latest"
+    wait_for(lambda: "generation 2" in page.locator("#gait-note").inner_text(), 20, what="gait")
+    assert knee_curve(page) == docs[2]["gait_cycle"]["right"]["knee_flexion_deg"]["mean"]
+    # an older best: every panel shows it
+    page.select_option("#recording-picker", "0")
+    wait_for(lambda: "generation 0" in page.locator("#gait-note").inner_text(), 20, what="pick")
+    assert knee_curve(page) == docs[0]["gait_cycle"]["right"]["knee_flexion_deg"]["mean"]
+    assert page.locator("#recording-note").inner_text().startswith("Best of generation 0, cost")
+    caption = page.locator("#summary caption").inner_text()
+    assert caption.startswith("Best gait (generation 0, cost"), caption
+    assert page.locator("#activation-plot .main-svg").count() >= 1
+    # and back to the latest, by keyboard
+    page.focus("#recording-picker")
+    page.keyboard.press("Home")
+    wait_for(lambda: "generation 2" in page.locator("#gait-note").inner_text(), 20, what="back")
+    assert knee_curve(page) == docs[2]["gait_cycle"]["right"]["knee_flexion_deg"]["mean"]

@@ -8,6 +8,7 @@ import { gaitPanel } from '../panels/gait.js';
 import { headerPanel } from '../panels/header.js';
 import { musclesPanel } from '../panels/muscles.js';
 import { optimizationPanel } from '../panels/optimization.js';
+import { LATEST, recordingPicker } from '../panels/recordings.js';
 import { replayPanel } from '../panels/replay.js';
 import { sharesPanel } from '../panels/shares.js';
 import { summaryPanel } from '../panels/summary.js';
@@ -37,6 +38,9 @@ export async function runPage(main, { runId, shareToken }) {
   let appended = 0;
   let bestGen = null;
   let recording = null;
+  let recordings = []; // the kept recordings, as listed
+  let picked = LATEST; // the recording the user chose to see: LATEST follows new ones
+  let pickSeq = 0;
   let modelXml = null;
   let modelTried = false;
   let apiBands = null;
@@ -64,17 +68,21 @@ export async function runPage(main, { runId, shareToken }) {
   const replay = replayPanel();
   const gait = gaitPanel({ onBandsChanged: () => renderRecording() });
   const muscles = musclesPanel();
+  const picker = recordingPicker({ onPick: (value) => pick(value) });
 
   replace(main,
     header.element,
     h('div', { class: 'page-tools' }, imageDownload(main, `run-${run.id}-charts.png`)),
     shares ? shares.element : null,
     h('div', { class: 'run-grid' }, optimization.element, summary.element),
+    picker.element,
     replay.element,
     gait.element,
     muscles.element);
 
-  const showSummary = () => summary.show(run, recording, bestGen);
+  // a best the user picked is shown as it is; the latest says when the best moved on from it
+  const newerBest = () => (picked === LATEST ? bestGen : null);
+  const showSummary = () => summary.show(run, recording, newerBest());
 
   // ---- history and live generations --------------------------------------------------------
   function trackBest(list) {
@@ -125,7 +133,7 @@ export async function runPage(main, { runId, shareToken }) {
   /** The summary and the replay's note, when the best moved on from the recording shown. */
   function renderRecordingNotes() {
     showSummary();
-    replay.note(recording, bestGen);
+    replay.note(recording, newerBest());
   }
 
   function openStream() {
@@ -168,7 +176,7 @@ export async function runPage(main, { runId, shareToken }) {
   // ---- recording: gait plots, summary, replay ----------------------------------------------
   function scheduleRecording() {
     clearTimeout(recordingTimer);
-    recordingTimer = setTimeout(() => loadRecording({ known: true }), 300);
+    recordingTimer = setTimeout(() => loadRecording(), 300);
   }
 
   async function readModel() {
@@ -177,14 +185,22 @@ export async function runPage(main, { runId, shareToken }) {
     try { modelXml = await api.model(runId); } catch { modelXml = null; }
   }
 
-  /** The latest recording; `known`: a recording event said there is one (else the list is
-   * asked first, so that a run without a recording yet costs no failed request). */
-  async function loadRecording({ known = false } = {}) {
+  /** The kept recordings, and the latest unless the user picked another (the list is asked
+   * first, so that a run without a recording yet costs no failed request). */
+  async function loadRecording() {
+    const seq = ++pickSeq;
     try {
-      const exists = known || (await api.recordings(runId)).length > 0;
-      recording = exists ? await api.recording(runId, 'latest') : null;
+      recordings = await api.recordings(runId);
+      picker.update(recordings, picked);
+      if (picked !== LATEST) return; // a best the user picked stays shown
+      const latest = recordings.length ? recordings[recordings.length - 1].generation : null;
+      if (recording && recording.generation === latest) return; // already shown
+      const next = latest === null ? null : await api.recording(runId, LATEST);
+      if (seq !== pickSeq) return; // another choice was made meanwhile
+      recording = next;
     } catch (err) {
       if (err.status !== 404) replay.error(`Could not read the recording: ${err.message}`);
+      if (seq !== pickSeq) return;
       recording = null;
     }
     if (disposed) return;
@@ -192,11 +208,28 @@ export async function runPage(main, { runId, shareToken }) {
     await renderRecording();
   }
 
+  /** A recorded best chosen in the picker: LATEST, or a generation's. */
+  async function pick(value) {
+    picked = value;
+    const seq = ++pickSeq;
+    let next;
+    try {
+      next = await api.recording(runId, value === LATEST ? LATEST : String(value));
+    } catch (err) {
+      if (seq === pickSeq) replay.error(`Could not read the recording of ${value === LATEST ? 'the latest best' : `generation ${value}`}: ${err.message}`);
+      return;
+    }
+    if (seq !== pickSeq || disposed) return;
+    recording = next;
+    await readModel();
+    await renderRecording();
+  }
+
   async function renderRecording() {
     await gait.show(run, recording, apiBands);
     await muscles.show(recording);
     showSummary();
-    replay.show(recording, modelXml, bestGen);
+    replay.show(recording, modelXml, newerBest());
   }
 
   // ---- start -------------------------------------------------------------------------------
