@@ -123,6 +123,10 @@ class Run(Base):
     stage: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     stage_starts: Mapped[list[int] | None] = mapped_column(JSON, nullable=True)
     model_mjcf: Mapped[str | None] = mapped_column(Text, nullable=True, deferred=True)
+    # a warm-started run's source gait, recorded when the run starts (gzip-compressed JSON)
+    source_recording: Mapped[bytes | None] = mapped_column(
+        LargeBinary, nullable=True, deferred=True
+    )
 
     owner: Mapped[User] = relationship(lazy="joined", innerjoin=True)
     # in the class body model_mjcf is still the MappedColumn, not the attribute mypy sees

@@ -161,7 +161,54 @@ def start_run(run_id: int) -> str:
         pipeline.insert_candidates(session, run_id, 0, first)
         popsize = len(first)
     dispatch(run_id, 0, range(popsize), popsize)
+    record_source(run_id, run_config)
     return "started"
+
+
+def source_recording(run_id: int, run_config: dict[str, Any]) -> dict[str, Any] | None:
+    """The gait a warm-started run starts from, recorded, for its page to compare the run's
+    best with: a library controller re-simulated with recording on, on the model, body and
+    task it was made for, over the run's rollout duration; another run's latest recording as
+    stored. Without trajectories (the comparison is of the gait cycle and the figures); its
+    `source` names it. None for a run from nothing or from given values, a source run without
+    a recording, or a rollout that raised (logged)."""
+    warm = run_config.get("warm_start") or {}
+    if warm.get("run_id"):
+        with db().read() as session:
+            document = pipeline.latest_recording_document(session, int(warm["run_id"]))
+        if document is None:
+            return None
+        source: dict[str, Any] = {"run_id": int(warm["run_id"])}
+    elif warm.get("controller"):
+        from worker.optimize.evaluate import json_safe
+        from worker.optimize.library import load_controller
+        from worker.sim import simulate
+
+        try:
+            controller = load_controller(warm["controller"])
+            duration = run_setup(run_config).config.duration
+            config = controller.config(duration=duration, record=True)
+            result = simulate(dict(controller.values), config)
+            document = json_safe(result.to_dict())
+        except Exception:
+            log.exception("run %s: the recording of its source %s failed", run_id, warm)
+            return None
+        source = {"controller": controller.name}
+    else:
+        return None
+    document = {k: v for k, v in document.items() if k != "trajectories"}
+    return {**document, "source": source}
+
+
+def record_source(run_id: int, run_config: dict[str, Any]) -> str:
+    """Store the run's source gait, recorded (source_recording); a failure leaves the run as
+    it is, without one."""
+    document = source_recording(run_id, run_config)
+    if document is None:
+        return "no source"
+    with db().write() as session:
+        pipeline.store_source_recording(session, run_id, document)
+    return "recorded the source"
 
 
 def _judge(run_config: dict[str, Any], stage: int, generation: int) -> Any:

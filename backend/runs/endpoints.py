@@ -284,6 +284,11 @@ def read_recording(
         data = row.data if row is not None else None
     if data is None:
         raise not_found("recording")
+    return _gzipped_json(data, accept_encoding)
+
+
+def _gzipped_json(data: bytes, accept_encoding: str) -> Response:
+    """Stored gzip-compressed JSON, as it is to a client that takes gzip, else decompressed."""
     if "gzip" in accept_encoding.lower():
         return Response(
             data,
@@ -291,6 +296,29 @@ def read_recording(
             headers={"Content-Encoding": "gzip", "Vary": "Accept-Encoding"},
         )
     return Response(gzip.decompress(data), media_type="application/json")
+
+
+@router.get(
+    "/runs/{run_id}/source/recording",
+    responses={200: {"content": {"application/json": {}}}, **READ},
+    response_class=Response,
+)
+def read_source_recording(
+    run_id: RunId,
+    ctx: Ctx,
+    principal: CurrentPrincipal,
+    accept_encoding: Annotated[str, Header()] = "",
+) -> Response:
+    """The gait a warm-started run started from, recorded when the run started (a library
+    controller re-simulated on its own model and body over the run's rollout duration, or the
+    source run's latest recording), without trajectories; its `source` names it. 404 for a
+    run from nothing or given values, and until a worker has started the run."""
+    readable_run(ctx, principal, run_id)
+    with ctx.db.read() as session:
+        data = repository.source_recording(session, run_id)
+    if data is None:
+        raise not_found("source recording")
+    return _gzipped_json(data, accept_encoding)
 
 
 def _flat_scalars(prefix: str, values: dict[str, Any] | None) -> dict[str, Any]:

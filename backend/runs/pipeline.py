@@ -465,6 +465,25 @@ def release_claim(session: Session, run_id: int) -> None:
     )
 
 
+def latest_recording_document(session: Session, run_id: int) -> dict[str, Any] | None:
+    """The run's latest recording, decoded (None when it has none)."""
+    data = session.scalar(
+        select(Recording.data)
+        .where(Recording.run_id == run_id)
+        .order_by(Recording.generation.desc())
+        .limit(1)
+    )
+    return json.loads(gzip.decompress(data)) if data is not None else None
+
+
+def store_source_recording(session: Session, run_id: int, document: dict[str, Any]) -> None:
+    """The gait a warm-started run started from, recorded (its `source` says which); kept once."""
+    run = session.get(Run, run_id)
+    if run is not None and run.source_recording is None:
+        data = json.dumps(document, allow_nan=False).encode()
+        run.source_recording = gzip.compress(data, compresslevel=6)
+
+
 def generation_row(session: Session, run_id: int, generation: int) -> Generation | None:
     return session.scalar(
         select(Generation).where(Generation.run_id == run_id, Generation.index == generation)

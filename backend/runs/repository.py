@@ -116,6 +116,11 @@ def recording(session: Session, run_id: int, generation: int | None) -> Recordin
     return session.scalar(query)
 
 
+def source_recording(session: Session, run_id: int) -> bytes | None:
+    """A warm-started run's source gait, recorded (gzip-compressed JSON), or None."""
+    return session.scalar(select(Run.source_recording).where(Run.id == run_id))
+
+
 def downsample(points: Sequence[tuple[int, float]], max_points: int) -> list[int]:
     """Indices of at most `max_points` points, evenly spread, always with first, last and best."""
     if len(points) <= max_points:

@@ -1,0 +1,86 @@
+"""A warm-started run's source gait, recorded when a worker starts the run, for its page to
+compare the run's best with: a library controller re-simulated on its own model and body over
+the run's rollout duration, or the source run's latest recording. The worker's own steps, run in
+this process on a real database."""
+
+from __future__ import annotations
+
+import pytest
+
+from backend.runs import pipeline
+
+from .conftest import SMALL_RUN
+
+runner = pytest.importorskip("worker.runner")
+pytestmark = pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+
+RUN = {**SMALL_RUN, "duration": 1.5, "popsize": 4, "generations": 2, "seed": 3}
+
+
+@pytest.fixture
+def local(settings, monkeypatch):  # type: ignore[no-untyped-def]
+    monkeypatch.setattr(
+        runner, "_state", {"settings": settings.model_copy(update={"warm_up": False})}
+    )
+
+
+def start(client, users, **changes) -> int:  # type: ignore[no-untyped-def]
+    res = client.post("/api/runs", json={**RUN, **changes}, headers=users.ana)
+    assert res.status_code == 201, res.text
+    rid = res.json()["id"]
+    assert runner.start_run(rid) == "started"
+    return int(rid)
+
+
+def test_a_run_from_a_library_controller_keeps_the_controllers_own_gait(
+    client, users, local
+) -> None:  # type: ignore[no-untyped-def]
+    from worker.optimize.library import load_controller
+    from worker.sim import simulate
+
+    rid = start(
+        client,
+        users,
+        warm_start={"controller": "planar-walk-1.25"},
+        body={"strength": {"SOL": 0.8}},
+    )
+    res = client.get(f"/api/runs/{rid}/source/recording", headers=users.ana)
+    assert res.status_code == 200, res.text
+    document = res.json()
+    assert document["source"] == {"controller": "planar-walk-1.25"}
+    assert "trajectories" not in document
+    assert len(document["gait_cycle"]["right"]["knee_flexion_deg"]["mean"]) == 101
+    # the controller on the body it was made on (not the run's weaker soleus), over 1.5 s
+    controller = load_controller("planar-walk-1.25")
+    expected = simulate(dict(controller.values), controller.config(duration=1.5, record=True))
+    assert document["metrics"]["duration_s"] == pytest.approx(1.5)
+    assert document["cost"] == pytest.approx(expected.cost)
+    assert document["human"]["score"] == pytest.approx(expected.human["score"])
+    # read through a share link too; another user of a private lab gets a 404
+    share = client.post(f"/api/runs/{rid}/shares", json={}, headers=users.ana).json()
+    viewer = users.bearer(share["token"])
+    assert client.get(f"/api/runs/{rid}/source/recording", headers=viewer).status_code == 200
+    assert client.get(f"/api/runs/{rid}/source/recording", headers=users.ben).status_code == 404
+
+
+def test_a_run_from_another_run_keeps_that_runs_latest_recording(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    source = client.post("/api/runs", json=RUN, headers=users.ana).json()["id"]
+    from .factories import grow_history
+
+    grow_history(db, source, 2)
+    recorded = {"generation": 1, "cost": 3.0, "gait_cycle": {"strides": 2}, "trajectories": {}}
+    with db.write() as session:
+        pipeline.store_recording(session, source, 1, 3.0, recorded, kept=3)
+    rid = start(client, users, warm_start={"run_id": source})
+    document = client.get(f"/api/runs/{rid}/source/recording", headers=users.ana).json()
+    assert document == {
+        "generation": 1,
+        "cost": 3.0,
+        "gait_cycle": {"strides": 2},
+        "source": {"run_id": source},
+    }
+
+
+def test_a_run_from_nothing_has_no_source(client, users, local) -> None:  # type: ignore[no-untyped-def]
+    rid = start(client, users)
+    assert client.get(f"/api/runs/{rid}/source/recording", headers=users.ana).status_code == 404
