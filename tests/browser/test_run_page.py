@@ -136,3 +136,56 @@ def test_the_generation_picker_shows_any_recorded_best(admin_page, stack: LiveAp
     page.keyboard.press("Home")
     wait_for(lambda: "generation 2" in page.locator("#gait-note").inner_text(), 20, what="back")
     assert knee_curve(page) == docs[2]["gait_cycle"]["right"]["knee_flexion_deg"]["mean"]
+
+
+def test_a_what_if_run_is_compared_with_the_controller_it_started_from(
+    admin_page, stack: LiveApp
+) -> None:  # type: ignore[no-untyped-def]
+    page = admin_page
+    run = create_run(
+        stack,
+        generations=2,
+        duration=2.5,
+        seed=6,
+        warm_start={"controller": "planar-walk-1.25"},
+        body={"strength": {"SOL": 0.8}},
+        sigma0=0.01,
+    )
+    rid = run["id"]
+    wait_for(lambda: run_state(stack, rid) == "COMPLETED", SLOW, 0.5, "the run to finish")
+    with stack.client() as c:
+        source = c.get(f"/api/runs/{rid}/source/recording").json()
+        best = c.get(f"/api/runs/{rid}/recordings/latest").json()
+    assert source["source"] == {"controller": "planar-walk-1.25"}
+    page.goto(f"/runs/{rid}")
+    page.wait_for_selector("#source-compare table")
+    name = "planar-walk-1.25 (gait library)"
+    headers = page.eval_on_selector_all(
+        "#source-compare thead th", "els => els.map(e => e.textContent)"
+    )
+    assert headers == ["Quantity", "This run", name, "Change"]
+    rows = page.evaluate(
+        "() => Object.fromEntries([...document.querySelectorAll('#source-compare tbody tr')]"
+        ".map(r => [r.dataset.quantity, [...r.querySelectorAll('td')].map(td => td.textContent)]))"
+    )
+    assert rows["Speed"][:2] == [
+        f"{best['metrics']['mean_speed']:.2f} m/s",
+        f"{source['metrics']['mean_speed']:.2f} m/s",
+    ]
+    assert rows["Human-likeness"][:2] == [
+        f"{best['human']['score']:.0f} / 100",
+        f"{source['human']['score']:.0f} / 100",
+    ]
+    # the source's gait cycle drawn under the run's own
+    traces = page.evaluate(
+        "() => Object.fromEntries(document.querySelector(\"#gait-plots [data-signal='knee_flexion_deg']\")"
+        ".data.map(t => [t.name, Array.from(t.y)]))"
+    )
+    assert traces[f"{name}, right"] == source["gait_cycle"]["right"]["knee_flexion_deg"]["mean"]
+    assert traces["simulation, right"] == best["gait_cycle"]["right"]["knee_flexion_deg"]["mean"]
+    assert name in page.locator("#gait-note").inner_text()
+    # a run from nothing has no comparison
+    plain = create_run(stack, generations=1, duration=0.3)
+    page.goto(f"/runs/{plain['id']}")
+    page.wait_for_selector("#cost-plot .main-svg")
+    assert page.locator("#source-title").is_hidden()

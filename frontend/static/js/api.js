@@ -160,6 +160,7 @@ export const api = {
   generations: (id, query) => request(`/runs/${enc(id)}/generations`, { query }),
   recordings: (id) => request(`/runs/${enc(id)}/recordings`).then((d) => d.items || []),
   recording: (id, which = 'latest') => request(`/runs/${enc(id)}/recordings/${enc(which)}`),
+  sourceRecording: (id) => request(`/runs/${enc(id)}/source/recording`),
   model: (id) => request(`/runs/${enc(id)}/model`, { raw: true }).then((r) => r.text()),
   bestParams: (id) => request(`/runs/${enc(id)}/best`, { raw: true }),
   exportHistory: (id, format) => request(`/runs/${enc(id)}/export`, { raw: true, query: { format } }),

@@ -11,6 +11,7 @@ import { optimizationPanel } from '../panels/optimization.js';
 import { LATEST, recordingPicker } from '../panels/recordings.js';
 import { replayPanel } from '../panels/replay.js';
 import { sharesPanel } from '../panels/shares.js';
+import { sourcePanel } from '../panels/source.js';
 import { summaryPanel } from '../panels/summary.js';
 import { RunStream } from '../stream.js';
 import { imageDownload } from '../plots/export.js';
@@ -69,12 +70,18 @@ export async function runPage(main, { runId, shareToken }) {
   const gait = gaitPanel({ onBandsChanged: () => renderRecording() });
   const muscles = musclesPanel();
   const picker = recordingPicker({ onPick: (value) => pick(value) });
+  const against = sourcePanel();
+  // a run from a controller or another run's best: the gait it started from, once a worker has
+  // recorded it (when it starts the run)
+  const fromSource = Boolean(run.warmStart && (run.warmStart.controller || run.warmStart.run_id));
+  let source = null;
 
   replace(main,
     header.element,
     h('div', { class: 'page-tools' }, imageDownload(main, `run-${run.id}-charts.png`)),
     shares ? shares.element : null,
     h('div', { class: 'run-grid' }, optimization.element, summary.element),
+    against.element,
     picker.element,
     replay.element,
     gait.element,
@@ -225,7 +232,20 @@ export async function runPage(main, { runId, shareToken }) {
     await renderRecording();
   }
 
+  async function readSource() {
+    if (!fromSource || source) return;
+    try {
+      source = await api.sourceRecording(runId);
+    } catch (err) {
+      if (err.status !== 404) console.warn(`the source recording: ${err.message}`);
+      return;
+    }
+    gait.setSource(source);
+  }
+
   async function renderRecording() {
+    await readSource();
+    against.show(recording, source);
     await gait.show(run, recording, apiBands);
     await muscles.show(recording);
     showSummary();

@@ -3,8 +3,9 @@
 import { bandsFromCsv } from '../bands.js';
 import { h } from '../dom.js';
 import * as fmt from '../format.js';
-import { renderGaitPlots } from '../plots/gait.js';
+import { renderGaitPlotsAgainst } from '../plots/gait.js';
 import { gaitCycle } from './cycle.js';
+import { sourceName } from './source.js';
 
 export function gaitPanel({ onBandsChanged }) {
   const grid = h('div', { class: 'gait-grid', id: 'gait-plots' });
@@ -21,6 +22,7 @@ export function gaitPanel({ onBandsChanged }) {
       bandError),
     note, grid);
   let userBands = null;
+  let source = null; // a warm-started run's source recording, overlaid when it has a gait cycle
 
   bandFile.addEventListener('change', async () => {
     bandError.textContent = '';
@@ -46,6 +48,8 @@ export function gaitPanel({ onBandsChanged }) {
 
   return {
     element,
+    /** The gait the run started from (its recording document), or null. */
+    setSource(document) { source = document; },
     async show(run, recording, apiBands) {
       const bands = userBands || (run.gait === 'walk' ? apiBands : null);
       const { cycle, strides, usable } = gaitCycle(recording);
@@ -55,8 +59,10 @@ export function gaitPanel({ onBandsChanged }) {
       else notes.push(`Simulation: mean over ${strides ?? 'the'} complete stride${strides === 1 ? '' : 's'} of the best of generation ${recording.generation} (cost ${fmt.cost(recording.cost)}).`);
       if (!bands) notes.push('No human band for running is shipped: load a band file to compare.');
       else notes.push(`Bands: ${bands.source}.`);
+      const from = source ? gaitCycle(source).usable : null;
+      if (from) notes.push(`Dashed purple: the gait it started from, ${sourceName(source)}.`);
       note.textContent = notes.join(' ');
-      await renderGaitPlots(grid, usable, bands, { planar: run.planar });
+      await renderGaitPlotsAgainst(grid, usable, bands, from ? { cycle: from, name: sourceName(source) } : null, { planar: run.planar });
     },
   };
 }

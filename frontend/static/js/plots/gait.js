@@ -65,6 +65,35 @@ export function bandFor(bands, key) {
  * Plotly.react only redraws what changed.
  */
 export async function renderGaitPlots(container, cycle, bands, { planar = false } = {}) {
+  return drawGaitPlots(container, cycle, bands, null, { planar });
+}
+
+// the source gait of a comparison: one colour apart from the two legs', its legs by dash
+const SOURCE_COLOR = '#5b4b8a';
+
+/**
+ * The gait plots with another gait overlaid: `source` is {cycle, name} (a warm-started run's
+ * source controller or run, named in the legend), drawn under the run's own lines.
+ */
+export async function renderGaitPlotsAgainst(container, cycle, bands, source, { planar = false } = {}) {
+  return drawGaitPlots(container, cycle, bands, source && source.cycle ? source : null, { planar });
+}
+
+function sourceTraces(source, key, showlegend) {
+  const out = [];
+  for (const side of ['right', 'left']) {
+    const s = source.cycle[side] && source.cycle[side][key];
+    if (!s || !Array.isArray(s.mean)) continue;
+    out.push({
+      type: 'scatter', mode: 'lines', x: percent.slice(0, s.mean.length), y: s.mean,
+      name: `${source.name}, ${side}`, legendgroup: `source-${side}`, showlegend,
+      line: { color: SOURCE_COLOR, width: 1.6, dash: side === 'right' ? 'dash' : 'dashdot' },
+    });
+  }
+  return out;
+}
+
+async function drawGaitPlots(container, cycle, bands, source, { planar = false } = {}) {
   const P = plotly();
   const signals = GAIT_SIGNALS.filter((s) => !(planar && s.planar === false));
   const jobs = [];
@@ -85,7 +114,13 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
     }
     const band = bandFor(bands, sig.key);
     const key = sig.data && hasSignal(cycle, sig.data) ? sig.data : sig.key;
-    const traces = [...bandTraces(band, bands ? bands.source : '', true), ...sideTraces(cycle, key, true)];
+    const sourceKey = source && sig.data && hasSignal(source.cycle, sig.data) ? sig.data : sig.key;
+    const traces = [
+      ...bandTraces(band, bands ? bands.source : '', true),
+      ...(source ? sourceTraces(source, sourceKey, true) : []),
+      ...sideTraces(cycle, key, true),
+    ];
+    div.dataset.hasSource = source ? 'true' : 'false';
     div.dataset.hasBand = band ? 'true' : 'false';
     const layout = baseLayout({
       title: { text: sig.title, x: 0, xanchor: 'left', font: { size: 13 } },
@@ -97,7 +132,7 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
       uirevision: sig.key,
     });
     jobs.push(P.react(div, traces, layout, { ...CONFIG, responsive: true })
-      .then(() => describe(div, gaitSummary(sig, cycle, band), 'gait cycle (%)')));
+      .then(() => describe(div, gaitSummary(sig, cycle, band, source, sourceKey), 'gait cycle (%)')));
     if (i === 0) div.dataset.first = 'true';
   });
   for (const div of container.querySelectorAll('[data-signal]')) {
@@ -109,12 +144,17 @@ export async function renderGaitPlots(container, cycle, bands, { planar = false 
 const fmt1 = (v) => (Math.abs(v) >= 10 ? v.toFixed(0) : v.toFixed(1));
 
 /** "Knee flexion: right leg 5 to 60 angle (deg), left leg …; human mean 3 to 58." */
-function gaitSummary(sig, cycle, band) {
+function gaitSummary(sig, cycle, band, source = null, sourceKey = sig.key) {
   const unit = sig.unit.replace(/^.*\((.*)\)$/, '$1');
   const parts = [];
   for (const side of ['right', 'left']) {
     const e = extent(cycle && cycle[side] && cycle[side][sig.key] && cycle[side][sig.key].mean);
     if (e) parts.push(`${side} leg from ${fmt1(e.min)} to ${fmt1(e.max)} ${unit}`);
+  }
+  for (const side of source ? ['right', 'left'] : []) {
+    const s = source.cycle[side] && source.cycle[side][sourceKey];
+    const e = extent(s && s.mean);
+    if (e) parts.push(`${source.name}, ${side} leg, from ${fmt1(e.min)} to ${fmt1(e.max)} ${unit}`);
   }
   const human = band ? extent(band.mean) : null;
   if (human) parts.push(`human mean from ${fmt1(human.min)} to ${fmt1(human.max)} ${unit}`);
