@@ -69,7 +69,11 @@ export function fieldErrors(body) {
     if (!field && Array.isArray(err.loc)) {
       field = err.loc.filter((p) => p !== 'body' && p !== 'query').join('.');
     }
-    add(field, message);
+    // a reason that starts with a path inside its field names that one ("body" with
+    // "body.strength.SOL: 0.0 is outside [0.01, 5.0]" is body.strength.SOL)
+    const inner = field && typeof message === 'string' ? /^([A-Za-z_][\w.]*): (.*)$/s.exec(message) : null;
+    if (inner && inner[1].startsWith(`${field}.`)) add(inner[1], inner[2]);
+    else add(field, message);
   }
   return out;
 }
@@ -157,6 +161,7 @@ export const api = {
   generations: (id, query) => request(`/runs/${enc(id)}/generations`, { query }),
   recordings: (id) => request(`/runs/${enc(id)}/recordings`).then((d) => d.items || []),
   recording: (id, which = 'latest') => request(`/runs/${enc(id)}/recordings/${enc(which)}`),
+  sourceRecording: (id) => request(`/runs/${enc(id)}/source/recording`),
   model: (id) => request(`/runs/${enc(id)}/model`, { raw: true }).then((r) => r.text()),
   bestParams: (id) => request(`/runs/${enc(id)}/best`, { raw: true }),
   exportHistory: (id, format) => request(`/runs/${enc(id)}/export`, { raw: true, query: { format } }),
