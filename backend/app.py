@@ -24,6 +24,8 @@ from backend.runs.endpoints import router as runs_router
 from backend.settings import Settings, get_settings
 from backend.shares.endpoints import router as shares_router
 from backend.version import code_version
+from backend.webhooks import notices as webhook_notices
+from backend.webhooks.endpoints import router as webhooks_router
 
 DESCRIPTION = """Submit, run and watch muscle-driven gait optimizations.
 
@@ -80,6 +82,7 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
         lifespan=lifespan,
     )
     app.state.ctx = ctx
+    webhook_notices.use_queue(ctx.queue)  # the deliveries its requests call for
     errors.install(app)
     redact.install()
 
@@ -89,6 +92,7 @@ def create_app(settings: Settings | None = None, db: Database | None = None) -> 
     api.include_router(auth_router)
     api.include_router(runs_router)
     api.include_router(shares_router)
+    api.include_router(webhooks_router)
     app.include_router(api)
 
     app.add_middleware(

@@ -85,6 +85,18 @@ class Settings(BaseSettings):
     watchdog_interval_s: float = 10.0
     stale_after_s: float = 120.0  # a RUNNING run with no progress for this long is re-driven
 
+    # webhooks (backend/webhooks): a delivery is tried this many times, waiting
+    # webhook_retry_base_s · 2^(n-1) after the n-th failed attempt; each attempt waits at most
+    # webhook_timeout_s for the receiver. Loopback, private, link-local and other non-public
+    # addresses are refused as webhook URLs (at creation and at every delivery) unless
+    # webhooks_allow_private is true (a lab's receiver on its own network, the tests)
+    webhook_max_attempts: int = Field(default=6, ge=1, le=20)
+    webhook_retry_base_s: float = Field(default=10.0, gt=0, le=3600)
+    webhook_timeout_s: float = Field(default=10.0, gt=0, le=60)
+    webhooks_allow_private: bool = False
+    # webhooks one user may hold (0 = no cap); past it a 409
+    max_webhooks_per_user: int = Field(default=20, ge=0)
+
     # events
     sse_poll_interval_s: float = 0.5  # database polling when no Redis wakes the listener
     sse_ping_interval_s: float = 15.0

@@ -6,6 +6,8 @@ registers its tasks under them. Plain strings, so that a sender needs no worker 
     TELL            (run, g)               CMA-ES told; generation g persisted, g+1 dispatched
     ADVANCE         (run)                  re-drive a run from what the database holds
     RECORD          (run, g)               the best gait of g re-simulated with recording on
+    DELIVER_WEBHOOK (delivery)             one attempt of a webhook delivery, retried with
+                                           backoff while its attempts last
     EVALUATE_BATCH  (config, values)       stateless rollouts, for worker.optimize's
                                            CeleryEvaluator (its EVALUATE_BATCH_TASK)
 """
@@ -18,5 +20,6 @@ TELL = "gaitlab.tell_generation"
 ADVANCE = "gaitlab.advance_run"
 RECORD = "gaitlab.record_best"
 EVALUATE_BATCH = "gaitlab.evaluate_batch"
+DELIVER_WEBHOOK = "gaitlab.deliver_webhook"
 
-ALL = (START_RUN, EVALUATE, TELL, ADVANCE, RECORD, EVALUATE_BATCH)
+ALL = (START_RUN, EVALUATE, TELL, ADVANCE, RECORD, EVALUATE_BATCH, DELIVER_WEBHOOK)

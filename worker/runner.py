@@ -37,6 +37,7 @@ from backend.queue import TaskQueue
 from backend.runs import pipeline
 from backend.runs.state import EVALUATING, Action, RunState, transition
 from backend.settings import Settings, get_settings
+from backend.webhooks import delivery as webhook_delivery
 from worker.runsetup import run_setup
 
 log = get_logger("gaitlab.worker")
@@ -564,8 +565,14 @@ def watchdog_pass() -> list[tuple[int, str]]:
     return acted
 
 
+def webhook_pass() -> list[int]:
+    """Send again the lost messages of overdue webhook deliveries (backend/webhooks)."""
+    return webhook_delivery.overdue(db(), settings(), queue())
+
+
 class Watchdog:
-    """`watchdog_pass` every `interval_s` seconds on a daemon thread of the worker process."""
+    """`watchdog_pass` (and `webhook_pass`) every `interval_s` seconds on a daemon thread of
+    the worker process."""
 
     def __init__(self, interval_s: float):
         import threading
@@ -584,6 +591,7 @@ class Watchdog:
         while not self._stop.wait(self.interval_s):
             try:
                 watchdog_pass()
+                webhook_pass()
             except (OperationalError, InterfaceError) as exc:  # the database is away
                 log.warning("watchdog pass skipped: %s", str(exc.orig or exc).splitlines()[0])
             except Exception:  # the next pass tries again

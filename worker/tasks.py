@@ -17,6 +17,7 @@ from celery import shared_task
 from sqlalchemy.exc import InterfaceError, OperationalError
 
 from backend import tasknames
+from backend.webhooks import delivery
 from worker import runner
 from worker.runner import Watchdog, _state, watchdog_pass
 
@@ -24,6 +25,7 @@ __all__ = [
     "Watchdog",
     "_state",
     "advance_run",
+    "deliver_webhook",
     "evaluate",
     "evaluate_batch",
     "record_best",
@@ -64,6 +66,16 @@ def advance_run(run_id: int) -> str:
 @shared_task(name=tasknames.RECORD, **DB_RETRY)
 def record_best(run_id: int, generation: int) -> str:
     return runner.record_best(int(run_id), int(generation))
+
+
+@shared_task(name=tasknames.DELIVER_WEBHOOK, bind=True, **DB_RETRY)
+def deliver_webhook(self: Any, delivery_id: int) -> str:
+    """One attempt; a failed one is retried (Celery's retry, with the countdown of the
+    delivery's backoff) while the attempts the database counts last."""
+    outcome = delivery.attempt(runner.db(), runner.settings(), int(delivery_id))
+    if outcome.retry_in_s is not None:
+        raise self.retry(countdown=outcome.retry_in_s, max_retries=None)
+    return outcome.text
 
 
 @shared_task(name=tasknames.EVALUATE_BATCH)

@@ -2,7 +2,8 @@
 
 `append_event` takes the next sequence number with one atomic `UPDATE … RETURNING` (which also
 row-locks the run on PostgreSQL until commit, so sequence numbers have no gaps or repeats) and
-marks the session so that listeners are woken once the transaction commits.
+marks the session so that listeners are woken once the transaction commits; the webhook
+deliveries an event calls for are created in the same transaction (backend/webhooks/notices.py).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from sqlalchemy.orm.util import identity_key
 
 from backend.db import NOTIFY_KEY, notify_after_commit
 from backend.models import Event, Run
+from backend.webhooks import notices
 
 __all__ = ["NOTIFY_KEY", "append_event", "events_after"]
 
@@ -33,6 +35,7 @@ def append_event(session: Session, run_id: int, kind: str, payload: dict[str, An
         set_committed_value(run, "event_seq", seq)
     session.add(Event(run_id=run_id, seq=seq, kind=kind, payload=payload))
     notify_after_commit(session, run_id)
+    notices.on_event(session, run_id, seq, kind, payload)  # the webhooks it calls for
     return seq
 
 
