@@ -10,6 +10,7 @@
                                    and population g+1 are the next stage's: a fresh CMA-ES
                                    whose mean is the ending stage's best, with its σ₀
     advance(run)                   re-drive a run from what the database holds (resume, watchdog)
+    deliver_webhook(delivery)      one attempt of a webhook delivery (backend/webhooks)
     record_best(run, g)            the best gait re-simulated with recording on (a CANCELLING
                                    run becomes CANCELLED with it)
     watchdog_pass()                re-drive the runs that made no progress for a while
@@ -563,6 +564,12 @@ def watchdog_pass() -> list[tuple[int, str]]:
                     pipeline.release_claim(session, run_id)
             acted.append((run_id, outcome))
     return acted
+
+
+def deliver_webhook(delivery_id: int) -> webhook_delivery.Outcome:
+    """One attempt of a webhook delivery (backend/webhooks/delivery.py); its `retry_in_s`
+    says when the task is to try again, if it is."""
+    return webhook_delivery.attempt(db(), settings(), delivery_id)
 
 
 def webhook_pass() -> list[int]:

@@ -17,7 +17,6 @@ from celery import shared_task
 from sqlalchemy.exc import InterfaceError, OperationalError
 
 from backend import tasknames
-from backend.webhooks import delivery
 from worker import runner
 from worker.runner import Watchdog, _state, watchdog_pass
 
@@ -72,7 +71,7 @@ def record_best(run_id: int, generation: int) -> str:
 def deliver_webhook(self: Any, delivery_id: int) -> str:
     """One attempt; a failed one is retried (Celery's retry, with the countdown of the
     delivery's backoff) while the attempts the database counts last."""
-    outcome = delivery.attempt(runner.db(), runner.settings(), int(delivery_id))
+    outcome = runner.deliver_webhook(int(delivery_id))
     if outcome.retry_in_s is not None:
         raise self.retry(countdown=outcome.retry_in_s, max_retries=None)
     return outcome.text

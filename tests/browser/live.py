@@ -71,6 +71,9 @@ def _env(var_dir: Path) -> dict[str, str]:
         PYTHONUNBUFFERED="1",
         # a lab that shares its runs: the second user opens the admin's run read-only
         GAITLAB_RUN_VISIBILITY="lab",
+        # the webhook tests' receiver listens on loopback, and a failed attempt is retried soon
+        GAITLAB_WEBHOOKS_ALLOW_PRIVATE="true",
+        GAITLAB_WEBHOOK_RETRY_BASE_S="1",
     )
     env.pop("GAITLAB_DATABASE_URL", None)
     env.pop("GAITLAB_BROKER_URL", None)

@@ -7,11 +7,13 @@ import { runsPage } from './pages/runs.js';
 import { newRunPage } from './pages/new-run.js';
 import { runPage } from './pages/run.js';
 import { comparePage } from './pages/compare.js';
+import { accountPage } from './pages/account.js';
 
 const routes = [
   { pattern: /^\/$/, page: runsPage, title: 'Runs' },
   { pattern: /^\/new\/?$/, page: newRunPage, title: 'New run' },
   { pattern: /^\/compare\/?$/, page: comparePage, title: 'Compare runs' },
+  { pattern: /^\/account\/?$/, page: accountPage, title: 'Your account' },
   { pattern: /^\/runs\/([^/]+)\/?$/, page: (main, m) => runPage(main, { runId: decodeURIComponent(m[1]) }), title: 'Run' },
   { pattern: /^\/share\/([^/]+)\/?$/, page: (main, m) => runPage(main, { shareToken: decodeURIComponent(m[1]) }), title: 'Shared run' },
 ];
@@ -125,7 +127,7 @@ async function renderAccount() {
   }
   const name = session.me ? (session.me.name || session.me.username || `user ${session.me.id}`) : 'signed in';
   replace(box,
-    h('span', { class: 'who' }, name, session.me && session.me.is_admin ? h('span', { class: 'tag', text: 'admin' }) : null),
+    h('a', { class: 'who', href: '/account', 'data-nav': true, title: 'Your account and webhooks' }, name, session.me && session.me.is_admin ? h('span', { class: 'tag', text: 'admin' }) : null),
     h('button', {
       type: 'button', class: 'btn small', text: 'Sign out',
       on: { click: () => { setToken(null); session.me = null; renderAccount(); navigate('/'); } },
