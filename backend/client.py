@@ -203,6 +203,23 @@ class Client:
     def share(self, run_id: int, label: str = "") -> dict[str, Any]:
         return self._json("POST", f"/api/runs/{run_id}/shares", json={"label": label})  # type: ignore[no-any-return]
 
+    def create_webhook(self, url: str, **fields: Any) -> dict[str, Any]:
+        """A webhook of this user's (its `secret` is in this answer only)."""
+        return self._json("POST", "/api/webhooks", json={"url": url, **fields})  # type: ignore[no-any-return]
+
+    def webhooks(self) -> list[dict[str, Any]]:
+        return self._json("GET", "/api/webhooks")["items"]  # type: ignore[no-any-return]
+
+    def delete_webhook(self, webhook_id: int) -> None:
+        self._request("DELETE", f"/api/webhooks/{webhook_id}")
+
+    def test_webhook(self, webhook_id: int) -> dict[str, Any]:
+        return self._json("POST", f"/api/webhooks/{webhook_id}/test")  # type: ignore[no-any-return]
+
+    def webhook_deliveries(self, webhook_id: int | None = None) -> list[dict[str, Any]]:
+        params = {"webhook": webhook_id} if webhook_id is not None else {}
+        return self._json("GET", "/api/webhooks/deliveries", params=params)["items"]  # type: ignore[no-any-return]
+
     def events(
         self,
         run_id: int,

@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import pytest
 
+from backend.client import Client
 from backend.webhooks import signing
 from tests.browser.conftest import new_page, wait_for
 from tests.browser.live import LiveApp
-from tests.browser.test_pages import AXE, axe_violations
+from tests.browser.test_pages import axe_violations
 from tests.receiver import receiver
 
 pytestmark = pytest.mark.browser
@@ -43,8 +44,8 @@ def test_the_user_page_adds_tests_and_deletes_a_webhook_and_logs_each_attempt(
             item = page.locator("#webhook-list li[data-webhook-id]")
             assert item.count() == 1 and rx.url in item.inner_text()
             assert "stagnation after 5" in item.inner_text()
-            with stack.client(stack.other_token) as c:
-                [hook] = c.get("/api/webhooks").json()["items"]
+            with Client(stack.url, stack.other_token) as api:
+                [hook] = api.webhooks()
             assert hook["events"] == ["run.state_changed", "run.criteria_met"]
             assert "secret" not in hook
             # the test delivery: 500 first, then 200 after the backoff (GAITLAB_WEBHOOK_RETRY_BASE_S=1)
@@ -77,7 +78,7 @@ def test_the_user_page_adds_tests_and_deletes_a_webhook_and_logs_each_attempt(
             axe_page = axe_context.new_page()
             axe_page.goto("/account")
             axe_page.wait_for_selector("#delivery-log tbody tr")
-            assert AXE and axe_violations(axe_page) == []
+            assert axe_violations(axe_page) == []
         finally:
             axe_context.close()
         # deleted, after a confirmation: its log goes with it

@@ -304,8 +304,9 @@ def passes(metrics: dict[str, Any], target: float) -> bool:
 def test_a_real_run_notifies_its_states_its_criteria_and_its_stagnation(
     settings, db, client, users, sent
 ) -> None:  # type: ignore[no-untyped-def]
-    with receiver() as rx, receiver() as other:
+    with receiver() as rx, receiver() as rx2, receiver() as other:
         hook = create(client, users.ana, rx.url, stagnation_generations=1)
+        create(client, users.ana, rx2.url, stagnation_generations=2, events=["run.stagnated"])
         create(client, users.ben, other.url)  # ben's webhook hears nothing of ana's run
         rid = client.post("/api/runs", json=RUN, headers=users.ana).json()["id"]
         assert runner.start_run(rid) == "started"
@@ -345,21 +346,28 @@ def test_a_real_run_notifies_its_states_its_criteria_and_its_stagnation(
     assert criteria[0]["data"]["speed"] == pytest.approx(first["speed_last_half"])
     assert criteria[0]["data"]["fall_time"] is None and criteria[0]["data"]["duration_s"] >= 20
 
-    # stagnation after 1 generation without improvement: each generation that is the first
-    # one after the run's best (the run's best cost did not fall in it), once per plateau
-    expected, best_at = [], 0
-    for g in generations[1:]:
-        if g["run_best_cost"] < generations[g["index"] - 1]["run_best_cost"]:
-            best_at = g["index"]
-        elif g["index"] - best_at == 1:
-            expected.append((g["index"], best_at))
-    assert expected, [g["run_best_cost"] for g in generations]
-    stagnated = [
-        (b["data"]["generation"], b["data"]["best_generation"])
-        for b in bodies
-        if b["event"] == "run.stagnated"
-    ]
-    assert stagnated == expected
+    def stagnations(n: int) -> list[tuple[int, int]]:
+        """(generation, best generation) of each generation that is the n-th in a row in
+        which the run's best cost did not fall: once per plateau."""
+        expected, best_at = [], 0
+        for g in generations[1:]:
+            if g["run_best_cost"] < generations[g["index"] - 1]["run_best_cost"]:
+                best_at = g["index"]
+            elif g["index"] - best_at == n:
+                expected.append((g["index"], best_at))
+        return expected
+
+    def stagnated(requests: list[Any]) -> list[tuple[int, int]]:
+        return [
+            (r.json["data"]["generation"], r.json["data"]["best_generation"])
+            for r in requests
+            if r.json["event"] == "run.stagnated"
+        ]
+
+    assert stagnations(1), [g["run_best_cost"] for g in generations]
+    assert stagnated(rx.requests) == stagnations(1)
+    assert stagnated(rx2.requests) == stagnations(2)
+    assert {r.json["event"] for r in rx2.requests} <= {"run.stagnated"}
     order = [b["event"] for b in bodies]
     assert order[0] == "run.state_changed" and order[-1] == "run.state_changed"
 

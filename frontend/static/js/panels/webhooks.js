@@ -110,12 +110,12 @@ export function webhooksPanel() {
         h('span', { class: 'muted small', text: ` ${hook.events.map(eventLabel).join(', ')}; stagnation after ${hook.stagnation_generations}` }),
         h('button', {
           type: 'button', class: 'btn small', text: 'Send test delivery', dataset: { action: 'test' },
-          aria: { label: `Send a test delivery to ${name}` },
+          aria: { label: `Send test delivery to ${name}` },
           on: { click: async () => { try { await webhooksApi.test(hook.id); toast('Test delivery queued'); refreshLog(); } catch (err) { toast(err.message, 'error'); } } },
         }),
         h('button', {
           type: 'button', class: 'btn small danger', text: 'Delete', dataset: { action: 'delete' },
-          aria: { label: `Delete the webhook ${name}` },
+          aria: { label: `Delete webhook ${name}` },
           on: {
             click: async () => {
               if (!window.confirm(`Delete the webhook ${hook.url}? Its delivery log goes with it; this cannot be undone.`)) return;
