@@ -26,7 +26,7 @@ def test_the_user_page_adds_tests_and_deletes_a_webhook_and_logs_each_attempt(
             page.click("#account a.who")
             page.wait_for_selector("#webhook-form")
             assert page.title() == "Your account · gaitlab"
-            assert page.locator("#delivery-log-empty").count() == 1
+            page.wait_for_selector("#delivery-log-empty")  # no delivery yet
             # a refused URL: the server's reason beside the field
             page.fill("#webhook-url", "ftp://example.org/hook")
             page.click("#create-webhook")
