@@ -10,9 +10,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from backend.kit.text import Text
 
 #: the notices a webhook can be sent (webhook.test is sent on demand, to any webhook)
-EVENTS = ("run.state_changed", "run.criteria_met", "run.stagnated")
-TEST_EVENT = "webhook.test"
 Event = Literal["run.state_changed", "run.criteria_met", "run.stagnated"]
+EVENTS: tuple[Event, ...] = ("run.state_changed", "run.criteria_met", "run.stagnated")
+TEST_EVENT = "webhook.test"
 DEFAULT_STAGNATION = 20
 
 
