@@ -10,6 +10,7 @@
                                    and population g+1 are the next stage's: a fresh CMA-ES
                                    whose mean is the ending stage's best, with its σ₀
     advance(run)                   re-drive a run from what the database holds (resume, watchdog)
+    deliver_webhook(delivery)      one attempt of a webhook delivery (backend/webhooks)
     record_best(run, g)            the best gait re-simulated with recording on (a CANCELLING
                                    run becomes CANCELLED with it)
     watchdog_pass()                re-drive the runs that made no progress for a while
@@ -37,6 +38,7 @@ from backend.queue import TaskQueue
 from backend.runs import pipeline
 from backend.runs.state import EVALUATING, Action, RunState, transition
 from backend.settings import Settings, get_settings
+from backend.webhooks import delivery as webhook_delivery
 from worker.runsetup import run_setup
 
 log = get_logger("gaitlab.worker")
@@ -564,8 +566,20 @@ def watchdog_pass() -> list[tuple[int, str]]:
     return acted
 
 
+def deliver_webhook(delivery_id: int) -> webhook_delivery.Outcome:
+    """One attempt of a webhook delivery (backend/webhooks/delivery.py); its `retry_in_s`
+    says when the task is to try again, if it is."""
+    return webhook_delivery.attempt(db(), settings(), delivery_id)
+
+
+def webhook_pass() -> list[int]:
+    """Send again the lost messages of overdue webhook deliveries (backend/webhooks)."""
+    return webhook_delivery.overdue(db(), settings(), queue())
+
+
 class Watchdog:
-    """`watchdog_pass` every `interval_s` seconds on a daemon thread of the worker process."""
+    """`watchdog_pass` (and `webhook_pass`) every `interval_s` seconds on a daemon thread of
+    the worker process."""
 
     def __init__(self, interval_s: float):
         import threading
@@ -584,6 +598,7 @@ class Watchdog:
         while not self._stop.wait(self.interval_s):
             try:
                 watchdog_pass()
+                webhook_pass()
             except (OperationalError, InterfaceError) as exc:  # the database is away
                 log.warning("watchdog pass skipped: %s", str(exc.orig or exc).splitlines()[0])
             except Exception:  # the next pass tries again
