@@ -123,10 +123,28 @@ class Run(Base):
     stage: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     stage_starts: Mapped[list[int] | None] = mapped_column(JSON, nullable=True)
     model_mjcf: Mapped[str | None] = mapped_column(Text, nullable=True, deferred=True)
+    # organising (the owner's): Markdown notes, and when the run was archived (hidden from
+    # the runs list by default); its tags are rows of run_tags
+    notes: Mapped[str] = mapped_column(Text, default="", server_default="")
+    archived_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
 
     owner: Mapped[User] = relationship(lazy="joined", innerjoin=True)
+    tag_rows: Mapped[list[RunTag]] = relationship(
+        lazy="selectin", cascade="all, delete-orphan", order_by="RunTag.tag"
+    )
     # in the class body model_mjcf is still the MappedColumn, not the attribute mypy sees
     has_model: Mapped[bool] = column_property(cast(Any, model_mjcf).column.isnot(None))
+
+
+class RunTag(Base):
+    """One tag of a run (lower case, unique per run); the runs list filters by them."""
+
+    __tablename__ = "run_tags"
+    __table_args__ = (UniqueConstraint("run_id", "tag"), Index("ix_run_tags_tag", "tag"))
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    tag: Mapped[str] = mapped_column(String(40))
 
 
 class Candidate(Base):

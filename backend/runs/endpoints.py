@@ -19,13 +19,14 @@ from fastapi.responses import JSONResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 
 from backend.kit.deps import Ctx, CurrentPrincipal, CurrentUser, RunId, take_run_slot
-from backend.kit.errors import MAX_ID, READ, USER, invalid, not_found, responses
+from backend.kit.errors import MAX_ID, OWNER, READ, USER, invalid, not_found, responses
 from backend.kit.text import Text
 from backend.models import Run
 from backend.runs import repository
 from backend.runs.compare import HISTORY_POINTS, compare_runs
 from backend.runs.schemas import (
     MAX_COMPARED,
+    MAX_TAGS,
     RUN_IDS_PATTERN,
     CandidateList,
     CandidateOut,
@@ -37,6 +38,9 @@ from backend.runs.schemas import (
     RunList,
     RunOptions,
     RunOut,
+    RunUpdate,
+    StorageOut,
+    check_tag,
     parse_run_ids,
 )
 from backend.runs.service import RunService, generation_out, run_out
@@ -85,17 +89,46 @@ def list_runs(
     state: Annotated[list[RunState] | None, Query()] = None,
     preset: Annotated[Text | None, Query(max_length=200)] = None,
     owner: Annotated[Text | None, Query(max_length=200, description="a user name, or 'me'")] = None,
+    tag: Annotated[
+        list[Text] | None,
+        Query(max_length=MAX_TAGS, description="runs with this tag (given again: with each)"),
+    ] = None,
+    search: Annotated[
+        Text | None,
+        Query(
+            max_length=200,
+            description="words each found, in any case, in the run's name, notes or tags",
+        ),
+    ] = None,
+    archived: Annotated[
+        Literal["exclude", "include", "only"],
+        Query(description="archived runs: left out (the default), listed too, or only them"),
+    ] = "exclude",
     sort: Annotated[
-        Sort, Query(description="a key; a leading '-' sorts descending")
+        Sort,
+        Query(
+            description="a key; a leading '-' sorts descending; the summary figures (speed, "
+            "stride, cost of transport, GRF, human-likeness…) are the best gait's, and runs "
+            "without one come last either way"
+        ),
     ] = DEFAULT_SORT,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0, le=MAX_ID)] = 0,
 ) -> Response:
+    tags = []
+    for i, given in enumerate(tag or []):
+        try:
+            tags.append(check_tag(given))
+        except ValueError as exc:
+            raise invalid(f"tag.{i}" if len(tag or []) > 1 else "tag", str(exc)) from None
     items, total = _service(ctx).list(
         user,
         states=[s.value for s in state or []],
         preset=preset,
         owner=owner,
+        tags=tags,
+        search=search,
+        archived=archived,
         sort=str(sort.value),
         limit=limit,
         offset=offset,
@@ -140,6 +173,29 @@ def compare(
 @router.get("/runs/{run_id}", response_model=RunOut, responses=READ)
 def read_run(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> RunOut:
     return run_out(readable_run(ctx, principal, run_id), principal.user)
+
+
+@router.patch("/runs/{run_id}", response_model=RunOut, responses=OWNER)
+def update_run(run_id: RunId, body: RunUpdate, ctx: Ctx, user: CurrentUser) -> RunOut:
+    """Rename the run, replace its tags, write its notes (Markdown), archive or unarchive it:
+    the fields given change, the others stay (the owner or an admin)."""
+    return run_out(_service(ctx).update(user, run_id, body), user)
+
+
+@router.delete("/runs/{run_id}", status_code=204, response_class=Response, responses=OWNER)
+def delete_run(run_id: RunId, ctx: Ctx, user: CurrentUser) -> Response:
+    """Delete the run and everything of it: generations, candidates, recordings, checkpoints,
+    events, tags and share links, in one transaction (the owner or an admin). A run still
+    going is cancelled first; its open event streams end."""
+    _service(ctx).delete(user, run_id)
+    ctx.revoked()  # streams opened with its share links end at once, in every process
+    return Response(status_code=204)
+
+
+@router.get("/runs/{run_id}/storage", response_model=StorageOut, responses=READ)
+def run_storage(run_id: RunId, ctx: Ctx, principal: CurrentPrincipal) -> StorageOut:
+    """What the run's rows take in the database, per kind of row."""
+    return _service(ctx).storage(readable_run(ctx, principal, run_id))
 
 
 @router.post("/runs/{run_id}/pause", response_model=RunOut, responses=ACT)

@@ -401,11 +401,112 @@ class RunOut(BaseModel):
         description="the run's stages (one for a run without stages), each with the "
         "generation it began with"
     )
-    allowed_actions: list[Literal["pause", "resume", "cancel", "clone", "share"]] = Field(
+    tags: list[str] = Field(description="the run's tags, sorted")
+    notes: str = Field(description="the owner's notes, Markdown")
+    notes_html: str = Field(
+        description="the notes rendered: raw HTML escaped, links only to http, https and "
+        "mailto, no images"
+    )
+    archived: bool = Field(description="hidden from the runs list unless asked for")
+    archived_at: dt.datetime | None
+    allowed_actions: list[
+        Literal["pause", "resume", "cancel", "clone", "share", "edit", "delete"]
+    ] = Field(
         description="what the credential that asked may do with the run now: the state "
         "changes its state allows (pause, resume, cancel; owner or admin), clone (an API "
-        "token that reads the run), share (owner or admin); empty for a share link"
+        "token that reads the run), share, edit (rename, tags, notes, archive) and delete "
+        "(owner or admin); empty for a share link"
     )
+
+
+#: the most tags of a run, the longest tag, the longest notes (characters)
+MAX_TAGS = 20
+MAX_TAG_LENGTH = 40
+MAX_NOTES_LENGTH = 20_000
+#: a tag: lower case letters of any script, digits and . _ : + - /, starting with a letter or
+#: digit (no spaces or commas, so that a list of tags reads unambiguously in a URL or a shell)
+TAG_PATTERN = r"^[^\W_][\w.:+/-]*$"
+_TAG = re.compile(TAG_PATTERN)
+
+
+def check_tag(value: str) -> str:
+    """A tag as stored: trimmed and lower-cased, then checked (a ValueError says why)."""
+    tag = value.strip().lower()
+    if not tag:
+        raise ValueError("a tag must not be empty")
+    if len(tag) > MAX_TAG_LENGTH:
+        raise ValueError(f"a tag has at most {MAX_TAG_LENGTH} characters, got {len(tag)}")
+    if not _TAG.match(tag):
+        raise ValueError(
+            f"a tag is letters, digits and . _ : + - /, starting with a letter or a digit; "
+            f"got {_shown(tag)}"
+        )
+    return tag
+
+
+Tag = Annotated[
+    str,
+    AfterValidator(check_tag),
+    WithJsonSchema({"type": "string", "maxLength": MAX_TAG_LENGTH, "pattern": TAG_PATTERN}),
+]
+
+
+class RunUpdate(BaseModel):
+    """What the owner (or an admin) may change of a run: its name, tags, notes, and whether it
+    is archived. Fields left out stay as they are; `tags` replaces the whole set."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: Text | None = Field(default=None, max_length=200)
+    tags: list[Tag] | None = Field(
+        default=None,
+        description=f"at most {MAX_TAGS}, each at most {MAX_TAG_LENGTH} characters; stored "
+        "in lower case, each once",
+        json_schema_extra={"maxItems": MAX_TAGS},
+    )
+    notes: Text | None = Field(
+        default=None,
+        description="Markdown (raw HTML is text)",
+        json_schema_extra={"maxLength": MAX_NOTES_LENGTH},
+    )
+    archived: bool | None = Field(default=None, description="hide the run from the runs list")
+
+    @field_validator("tags", mode="before")
+    @classmethod
+    def _few(cls, value: Any) -> Any:
+        if isinstance(value, list) and len(value) > MAX_TAGS:
+            raise ValueError(f"at most {MAX_TAGS} tags, got {len(value)}")
+        return value
+
+    @field_validator("tags")
+    @classmethod
+    def _once(cls, value: list[str] | None) -> list[str] | None:
+        return None if value is None else sorted(set(value))
+
+    @field_validator("notes")
+    @classmethod
+    def _short(cls, value: str | None) -> str | None:
+        if value is not None and len(value) > MAX_NOTES_LENGTH:
+            raise ValueError(f"at most {MAX_NOTES_LENGTH} characters, got {len(value)}")
+        return value
+
+
+class StoragePart(BaseModel):
+    rows: int
+    bytes: int
+
+
+class StorageOut(BaseModel):
+    """What a run's rows take: the bytes of their stored values (JSON as text, blobs, and the
+    fixed-width columns), not the database's indexes or page overhead."""
+
+    run_id: int
+    generations: StoragePart
+    candidates: StoragePart
+    recordings: StoragePart
+    checkpoints: StoragePart
+    events: StoragePart
+    total_bytes: int
 
 
 class RunList(BaseModel):

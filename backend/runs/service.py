@@ -11,11 +11,11 @@ from sqlalchemy import func, select
 
 from backend.auth.service import user_may_change, user_may_read
 from backend.catalogue.library import LIBRARY, Library
-from backend.db import Database
+from backend.db import Database, notify_after_commit
 from backend.kit.errors import ApiError, conflict, forbidden, invalid, not_found
-from backend.models import Run, User
+from backend.models import Run, User, utcnow
 from backend.queue import TaskQueue
-from backend.runs import pipeline, repository
+from backend.runs import notes, pipeline, repository
 from backend.runs.schemas import (  # noqa: F401  (generation_out/_event: re-exported)
     SIM_FIELDS,
     Owner,
@@ -24,7 +24,10 @@ from backend.runs.schemas import (  # noqa: F401  (generation_out/_event: re-exp
     RunCreate,
     RunOptions,
     RunOut,
+    RunUpdate,
     StageOut,
+    StorageOut,
+    StoragePart,
     generation_event,
     generation_out,
     progress_of,
@@ -45,12 +48,13 @@ from catalogue import (
 )
 from catalogue.bodies import BODY_FIELDS, DEFAULT_MODEL, check_body
 from catalogue.perturbations import check_robust
+from catalogue.runs import TERMINAL_STATES
 
 
 def allowed_actions(run: Run, user: User | None) -> list[str]:
     """What `user` may do with `run` now (None: a share link, which only reads): the state
-    changes of backend/runs/state.py for the owner or an admin, clone for any reader, share
-    for the owner or an admin."""
+    changes of backend/runs/state.py for the owner or an admin, clone for any reader, share,
+    edit (rename, tags, notes, archive) and delete for the owner or an admin."""
     if user is None:
         return []
     actions: list[str] = []
@@ -58,7 +62,7 @@ def allowed_actions(run: Run, user: User | None) -> list[str]:
         actions += [a.value for a in user_actions(run.state)]
     actions.append("clone")
     if user_may_change(user, run):
-        actions.append("share")
+        actions += ["share", "edit", "delete"]
     return actions
 
 
@@ -98,6 +102,11 @@ def run_out(run: Run, user: User | None = None) -> RunOut:
         has_model=bool(run.has_model),
         stage=run.stage or 0,
         stages=stages_out(run),
+        tags=[row.tag for row in run.tag_rows],
+        notes=run.notes or "",
+        notes_html=notes.render(run.notes or ""),
+        archived=run.archived_at is not None,
+        archived_at=run.archived_at,
         allowed_actions=allowed_actions(run, user),  # type: ignore[arg-type]
     )
 
@@ -378,6 +387,9 @@ class RunService:
         states: Sequence[str] = (),
         preset: str | None = None,
         owner: str | None = None,
+        tags: Sequence[str] = (),
+        search: str | None = None,
+        archived: str = "exclude",
         sort: str = repository.DEFAULT_SORT,
         limit: int = 50,
         offset: int = 0,
@@ -404,6 +416,9 @@ class RunService:
                 states=states,
                 preset=preset,
                 owner_id=owner_id,
+                tags=tags,
+                search=search,
+                archived=archived,
                 sort=sort,
                 limit=limit,
                 offset=offset,
@@ -441,3 +456,58 @@ class RunService:
             # CANCELLED in the transaction that stores it, so its `recording` event comes first
             self.queue.send(RECORD, run_id, unrecorded)
         return self.get(run_id)
+
+    # ------------------------------------------------------------------ organising
+    def _owned(self, session: Any, user: User, run_id: int, what: str) -> Run:
+        run = pipeline.lock_run(session, run_id)
+        if run is None or not user_may_read(user, run, self.visibility):
+            raise not_found()
+        if not user_may_change(user, run):
+            raise forbidden(f"only the run's owner or an admin can {what} it")
+        return run
+
+    def update(self, user: User, run_id: int, changes: RunUpdate) -> Run:
+        """Rename, tag, annotate, archive or unarchive a run (the owner or an admin)."""
+        given = changes.model_fields_set
+        with self.db.write() as session:
+            run = self._owned(session, user, run_id, "change")
+            for field in ("name", "tags", "notes", "archived"):
+                if field in given and getattr(changes, field) is None:
+                    raise invalid(field, "must not be null (leave it out to keep it)")
+            if changes.name is not None:
+                run.name = changes.name
+                run.config = {**run.config, "name": changes.name}  # what a clone starts from
+            if changes.tags is not None:
+                repository.set_tags(session, run, changes.tags)
+            if changes.notes is not None:
+                run.notes = changes.notes
+            if changes.archived is not None and changes.archived != (run.archived_at is not None):
+                run.archived_at = utcnow() if changes.archived else None
+            if given:
+                run.updated_at = utcnow()
+        return self.get(run_id)
+
+    def delete(self, user: User, run_id: int) -> dict[str, int]:
+        """Delete a run (the owner or an admin). A run still going is cancelled first, in a
+        transaction of its own (its streams hear the cancel, and a crash between the two
+        leaves a cancelled run, deleted by asking again); then every row of the run goes in
+        one transaction, and its open streams end (the run is gone; its share links too)."""
+        with self.db.write() as session:
+            run = self._owned(session, user, run_id, "delete")
+            if RunState(run.state) not in TERMINAL_STATES:
+                if RunState(run.state) is not RunState.CANCELLING:
+                    transition(session, run, Action.CANCEL)
+                if run.state == RunState.CANCELLING.value:
+                    # its best is not recorded: nothing of the run is kept
+                    transition(session, run, Action.FINISH_CANCEL)
+        with self.db.write() as session:
+            self._owned(session, user, run_id, "delete")
+            removed = repository.delete_run(session, run_id)
+            notify_after_commit(session, run_id)  # its feeds read now that it is gone
+        return removed
+
+    def storage(self, run: Run) -> StorageOut:
+        with self.db.read() as session:
+            parts = repository.storage(session, run.id)
+        out = {name: StoragePart(rows=rows, bytes=size) for name, (rows, size) in parts.items()}
+        return StorageOut(run_id=run.id, total_bytes=sum(p.bytes for p in out.values()), **out)
