@@ -138,10 +138,16 @@ class Client:
         state: list[str] | None = None,
         preset: str | None = None,
         owner: str | None = None,
+        tag: list[str] | None = None,
+        search: str | None = None,
+        archived: Literal["exclude", "include", "only"] = "exclude",
         sort: str = "-created_at",
         limit: int = 50,
         offset: int = 0,
     ) -> dict[str, Any]:
+        """A page of runs: `tag`, runs with each of these tags; `search`, words found in the
+        name, notes or tags; `archived`, whether archived runs are left out, listed too or
+        listed alone."""
         params: dict[str, Any] = {"sort": sort, "limit": limit, "offset": offset}
         if state:
             params["state"] = state
@@ -149,6 +155,12 @@ class Client:
             params["preset"] = preset
         if owner:
             params["owner"] = owner
+        if tag:
+            params["tag"] = tag
+        if search:
+            params["search"] = search
+        if archived != "exclude":
+            params["archived"] = archived
         return self._json("GET", "/api/runs", params=params)  # type: ignore[no-any-return]
 
     def run(self, run_id: int) -> dict[str, Any]:
@@ -170,6 +182,17 @@ class Client:
 
     def cancel(self, run_id: int) -> dict[str, Any]:
         return self._json("POST", f"/api/runs/{run_id}/cancel")  # type: ignore[no-any-return]
+
+    def update(self, run_id: int, **changes: Any) -> dict[str, Any]:
+        """Change a run's name, tags (the whole set), notes or archived flag (PATCH)."""
+        return self._json("PATCH", f"/api/runs/{run_id}", json=changes)  # type: ignore[no-any-return]
+
+    def delete(self, run_id: int) -> None:
+        """Delete a run and everything of it (a run still going is cancelled first)."""
+        self._request("DELETE", f"/api/runs/{run_id}")
+
+    def storage(self, run_id: int) -> dict[str, Any]:
+        return self._json("GET", f"/api/runs/{run_id}/storage")  # type: ignore[no-any-return]
 
     def clone(self, run_id: int, changes: dict[str, Any] | None = None) -> dict[str, Any]:
         return self._json("POST", f"/api/runs/{run_id}/clone", json=changes or {})  # type: ignore[no-any-return]

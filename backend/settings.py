@@ -81,6 +81,15 @@ class Settings(BaseSettings):
     # workers yield the CPU to it (0 = the priority they were started with; 19 the lowest)
     worker_nice: int = Field(default=10, ge=0, le=19)
 
+    # retention: the candidates of a finished run's old generations are thinned once the run
+    # finished this many days ago (0: never), each generation keeping its summary (its row of
+    # `generations`) and its best candidate, the last `retention_keep_generations` keeping
+    # every candidate; `gaitlab admin thin` does it, and every worker's watchdog each
+    # `retention_interval_s`
+    retention_after_days: float = Field(default=0.0, ge=0)
+    retention_keep_generations: int = Field(default=10, ge=0)
+    retention_interval_s: float = Field(default=3600.0, gt=0)
+
     # watchdog
     watchdog_interval_s: float = 10.0
     stale_after_s: float = 120.0  # a RUNNING run with no progress for this long is re-driven

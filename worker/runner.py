@@ -517,6 +517,24 @@ def watchdog_pass() -> list[tuple[int, str]]:
     return acted
 
 
+def retention_pass() -> int:
+    """Thin the candidates of old finished runs as the settings say (backend/runs/retention.py);
+    how many were removed. A failure is logged, and the next pass tries again."""
+    from backend.runs import retention
+
+    if settings().retention_after_days <= 0:
+        return 0
+    try:
+        thinned = retention.thin_by_settings(db(), settings())
+    except Exception:
+        log.exception("retention pass failed")
+        return 0
+    removed = sum(t.candidates for t in thinned)
+    if removed:
+        log.info("retention: %s candidates of %s runs thinned", removed, len(thinned))
+    return removed
+
+
 class Watchdog:
     """`watchdog_pass` every `interval_s` seconds on a daemon thread of the worker process."""
 
@@ -534,7 +552,13 @@ class Watchdog:
         self._stop.set()
 
     def _loop(self) -> None:
+        import time
+
+        thinned_at = time.monotonic()
         while not self._stop.wait(self.interval_s):
+            if time.monotonic() - thinned_at >= settings().retention_interval_s:
+                thinned_at = time.monotonic()
+                retention_pass()
             try:
                 watchdog_pass()
             except (OperationalError, InterfaceError) as exc:  # the database is away

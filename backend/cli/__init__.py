@@ -3,6 +3,8 @@
 gaitlab up                      API + worker + watchdog on the embedded default
 gaitlab api | worker | migrate  the pieces one at a time (docker-compose uses these)
 gaitlab submit / runs / compare / watch / pause / resume / cancel / download   through the API
+gaitlab rename / tag / notes / archive / delete / storage   organise runs
+gaitlab admin thin   thin the candidates of old finished runs (retention)
 gaitlab admin users | create-user NAME | token NAME
 gaitlab backup FILE | restore FILE   a consistent copy of the database, and back
 gaitlab simulate | model | optimize | report    the science (see their --help)

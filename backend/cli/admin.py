@@ -18,6 +18,11 @@ def cmd_admin(args: argparse.Namespace) -> int:
     from backend.settings import get_settings
 
     database = database_for(get_settings())
+    if args.admin_command == "thin":
+        try:
+            return _thin(args, database)
+        finally:
+            database.dispose()
     try:
         with database.write() as session:
             if args.admin_command == "users":
@@ -44,6 +49,33 @@ def cmd_admin(args: argparse.Namespace) -> int:
             return 0
     finally:
         database.dispose()
+
+
+def _thin(args: argparse.Namespace, database: Any) -> int:
+    from backend.runs import retention
+    from backend.settings import get_settings
+
+    settings = get_settings()
+    after = settings.retention_after_days if args.after_days is None else args.after_days
+    keep = settings.retention_keep_generations if args.keep is None else args.keep
+    if after <= 0:
+        return fail(
+            "retention is off: give --after-days DAYS or set GAITLAB_RETENTION_AFTER_DAYS", 1
+        )
+    thinned = retention.thin(
+        database, after_days=after, keep_generations=keep, dry_run=args.dry_run
+    )
+    verb = "would remove" if args.dry_run else "removed"
+    print_listing(
+        args.format,
+        ["run", f"candidates {verb}"],
+        [[t.run_id, t.candidates] for t in thinned],
+        [{"run_id": t.run_id, "candidates": t.candidates} for t in thinned],
+        footer=f"{sum(t.candidates for t in thinned)} candidates of {len(thinned)} runs "
+        f"finished over {after:g} days ago {verb}; every generation keeps its summary and "
+        f"best, the last {keep} every candidate",
+    )
+    return 0
 
 
 def cmd_backup(args: argparse.Namespace) -> int:
@@ -82,6 +114,26 @@ def register(sub: Any) -> None:
     q = admin.add_parser("token", help="print a new token for a user")
     q.add_argument("name")
     q.add_argument("--label", default="created with gaitlab admin")
+    q = admin.add_parser(
+        "thin",
+        help="thin the candidates of old generations of finished runs (each generation keeps "
+        "its summary and its best)",
+    )
+    q.add_argument(
+        "--after-days",
+        type=float,
+        help="runs finished more than DAYS ago (default $GAITLAB_RETENTION_AFTER_DAYS)",
+        metavar="DAYS",
+    )
+    q.add_argument(
+        "--keep",
+        type=int,
+        help="the last N generations keep every candidate "
+        "(default $GAITLAB_RETENTION_KEEP_GENERATIONS)",
+        metavar="N",
+    )
+    q.add_argument("--dry-run", action="store_true", help="count only, remove nothing")
+    add_format_options(q)
     p.set_defaults(func=cmd_admin)
 
     p = sub.add_parser(

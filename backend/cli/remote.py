@@ -1,5 +1,6 @@
 """The remote client: `gaitlab submit`, `presets`, `templates`, `runs`, `compare`, `watch`,
-`pause`, `resume`, `cancel`, `download`, through the HTTP API (backend.client)."""
+`pause`, `resume`, `cancel`, `download`, and organising runs (`rename`, `tag`, `notes`,
+`archive`, `delete`, `storage`), through the HTTP API (backend.client)."""
 
 from __future__ import annotations
 
@@ -126,7 +127,16 @@ def cmd_templates(args: argparse.Namespace) -> int:
 
 def cmd_runs(args: argparse.Namespace) -> int:
     with api_client(args) as api:
-        page = api.runs(state=args.state, preset=args.preset, owner=args.owner, limit=args.limit)
+        page = api.runs(
+            state=args.state,
+            preset=args.preset,
+            owner=args.owner,
+            tag=args.tag,
+            search=args.search,
+            archived=args.archived,
+            sort=args.sort,
+            limit=args.limit,
+        )
     rows = []
     for run in page["items"]:
         progress = run["progress"]
@@ -139,10 +149,21 @@ def cmd_runs(args: argparse.Namespace) -> int:
                 run["owner"]["name"],
                 f"{progress['generation']}/{progress['max_generations']}",
                 "" if run["best_cost"] is None else f"{run['best_cost']:.4g}",
+                ", ".join(run["tags"]) + (" (archived)" if run["archived"] else ""),
                 run["created_at"][:19].replace("T", " "),
             ]
         )
-    columns = ["id", "name", "state", "preset", "owner", "generation", "best cost", "created"]
+    columns = [
+        "id",
+        "name",
+        "state",
+        "preset",
+        "owner",
+        "generation",
+        "best cost",
+        "tags",
+        "created",
+    ]
     footer = f"{len(page['items'])} of {page['total']} runs"
     print_listing(args.format, columns, rows, page["items"], footer=footer)
     return 0
@@ -328,6 +349,83 @@ def _action(name: str) -> Callable[[argparse.Namespace], int]:
     return run
 
 
+def cmd_rename(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        run = api.update(args.run, name=args.name)
+    say(f"run {run['id']} is named {run['name']!r}")
+    return 0
+
+
+def cmd_tag(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        run = api.run(args.run)
+        if args.add or args.remove:
+            # the API stores tags in lower case; so are they compared here
+            removed = {t.strip().lower() for t in args.remove or []}
+            tags = [t for t in run["tags"] if t not in removed]
+            tags += [t for t in args.add or [] if t.strip().lower() not in tags]
+            run = api.update(args.run, tags=tags)
+    say(", ".join(run["tags"]) or "no tags")
+    return 0
+
+
+def cmd_notes(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        if args.file is None:
+            sys.stdout.write(api.run(args.run)["notes"])
+            return 0
+        try:
+            text = sys.stdin.read() if args.file == "-" else Path(args.file).read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise UsageError(f"{args.file}: {exc}") from None
+        run = api.update(args.run, notes=text)
+    say(f"run {run['id']}: notes of {len(run['notes'])} characters stored")
+    return 0
+
+
+def cmd_archive(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        run = api.update(args.run, archived=not args.undo)
+    say(f"run {run['id']} {'archived' if run['archived'] else 'no longer archived'}")
+    return 0
+
+
+def cmd_delete(args: argparse.Namespace) -> int:
+    if not args.yes:
+        if not sys.stdin.isatty():
+            raise UsageError(f"deleting run {args.run} cannot be undone: pass --yes")
+        answer = input(f"Delete run {args.run} and all its history? This cannot be undone [y/N] ")
+        if answer.strip().lower() not in ("y", "yes"):
+            say("not deleted")
+            return 1
+    with api_client(args) as api:
+        api.delete(args.run)
+    say(f"run {args.run} deleted")
+    return 0
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000 or unit == "GB":
+            return f"{n} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000  # type: ignore[assignment]
+    return str(n)
+
+
+def cmd_storage(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        storage = api.storage(args.run)
+    kinds = ["generations", "candidates", "recordings", "checkpoints", "events"]
+    print_listing(
+        args.format,
+        ["rows of", "rows", "bytes", "size"],
+        [[k, storage[k]["rows"], storage[k]["bytes"], _size(storage[k]["bytes"])] for k in kinds],
+        [storage],
+        footer=f"run {args.run}: {_size(storage['total_bytes'])} in all",
+    )
+    return 0
+
+
 def cmd_download(args: argparse.Namespace) -> int:
     with api_client(args) as api:
         if args.what == "best":
@@ -386,6 +484,22 @@ def register(sub: Any) -> None:
     p.add_argument("--state", action="append", choices=STATES)
     p.add_argument("--preset")
     p.add_argument("--owner")
+    p.add_argument("--tag", action="append", help="runs with this tag (again: with each)")
+    p.add_argument("--search", help="words found in the name, notes or tags")
+    p.add_argument(
+        "--archived",
+        nargs="?",
+        const="include",
+        default="exclude",
+        choices=["include", "only"],
+        help="list archived runs too (or, with `only`, alone)",
+    )
+    p.add_argument(
+        "--sort",
+        default="-created_at",
+        help="a key of GET /api/runs' sort, e.g. -human_likeness, best_cost, -mean_speed "
+        "(a leading '-' sorts descending)",
+    )
     p.add_argument("--limit", type=positive_int, default=20)
     add_format_options(p)
     client_options(p)
@@ -409,6 +523,45 @@ def register(sub: Any) -> None:
         run_id(p)
         client_options(p)
         p.set_defaults(func=_action(name))
+
+    p = sub.add_parser("rename", help="rename a run")
+    run_id(p)
+    p.add_argument("name")
+    client_options(p)
+    p.set_defaults(func=cmd_rename)
+
+    p = sub.add_parser("tag", help="add or remove a run's tags; prints them")
+    run_id(p)
+    p.add_argument("--add", action="append", metavar="TAG")
+    p.add_argument("--remove", action="append", metavar="TAG")
+    client_options(p)
+    p.set_defaults(func=cmd_tag)
+
+    p = sub.add_parser("notes", help="print a run's notes (Markdown), or store them from FILE")
+    run_id(p)
+    p.add_argument("--file", help="the new notes ('-' for stdin)")
+    client_options(p)
+    p.set_defaults(func=cmd_notes)
+
+    p = sub.add_parser("archive", help="archive a run (hidden from `gaitlab runs` by default)")
+    run_id(p)
+    p.add_argument("--undo", action="store_true", help="unarchive it")
+    client_options(p)
+    p.set_defaults(func=cmd_archive)
+
+    p = sub.add_parser(
+        "delete", help="delete a run and all its history (a run still going is cancelled first)"
+    )
+    run_id(p)
+    p.add_argument("--yes", action="store_true", help="do not ask")
+    client_options(p)
+    p.set_defaults(func=cmd_delete)
+
+    p = sub.add_parser("storage", help="what a run's rows take in the database")
+    run_id(p)
+    add_format_options(p)
+    client_options(p)
+    p.set_defaults(func=cmd_storage)
 
     p = sub.add_parser(
         "download", help="download a run's best parameters, history, recording or model"
