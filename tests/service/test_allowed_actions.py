@@ -35,11 +35,13 @@ def test_allowed_actions_follow_the_state_machine_and_the_owner(client, users, d
     possible = [a.value for a in USER_ACTIONS if (state, a) in TRANSITIONS]
     owner = client.get(f"/api/runs/{rid}", headers=users.ana).json()
     assert owner["state"] == state.value
-    assert owner["allowed_actions"] == [*possible, "clone", "share"]
+    assert owner["allowed_actions"] == [*possible, "clone", "share", "edit", "delete"]
     assert client.get(f"/api/runs/{rid}", headers=users.admin).json()["allowed_actions"] == [
         *possible,
         "clone",
         "share",
+        "edit",
+        "delete",
     ]
     listed = client.get("/api/runs", headers=users.ana).json()["items"]
     assert listed[0]["allowed_actions"] == owner["allowed_actions"]
@@ -61,9 +63,9 @@ def test_an_action_answers_with_the_new_allowed_actions(client, users, db) -> No
     with db.write() as session:
         transition(session, session.get(Run, rid), Action.START)
     paused = client.post(f"/api/runs/{rid}/pause", headers=users.ana).json()
-    assert paused["allowed_actions"] == ["resume", "cancel", "clone", "share"]
+    assert paused["allowed_actions"] == ["resume", "cancel", "clone", "share", "edit", "delete"]
     resumed = client.post(f"/api/runs/{rid}/resume", headers=users.ana).json()
-    assert resumed["allowed_actions"] == ["pause", "cancel", "clone", "share"]
+    assert resumed["allowed_actions"] == ["pause", "cancel", "clone", "share", "edit", "delete"]
 
 
 def test_in_a_lab_another_user_may_clone_but_not_change(settings, db) -> None:  # type: ignore[no-untyped-def]

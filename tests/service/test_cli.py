@@ -405,3 +405,103 @@ def test_submit_a_template(server, capsys) -> None:  # type: ignore[no-untyped-d
     assert cli.main(["templates", "--json", *common]) == 0
     listed = json.loads(capsys.readouterr().out)
     assert [t["name"] for t in listed] == ["discover-walk", "discover-run", "re-tune"]
+
+
+def test_organise_runs_from_the_command_line(server, env, capsys, tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from backend.models import Run
+    from tests.service.factories import grow_history
+
+    url, token = server
+    common = ["--url", url, "--token", token]
+    ids = []
+    for name in ("metabolic", "torque"):
+        base = ["submit", "--preset", "walk-1.0", "--set", f'name="{name}"']
+        assert cli.main([*base, *common]) == 0
+        ids.append(int(capsys.readouterr().out))
+    a, b = map(str, ids)
+    assert cli.main(["rename", a, "metabolic, seed 3", *common]) == 0
+    assert "metabolic, seed 3" in capsys.readouterr().out
+    assert cli.main(["tag", a, "--add", "Effort", "--add", "walk", *common]) == 0
+    assert capsys.readouterr().out.strip() == "effort, walk"
+    assert cli.main(["tag", b, "--add", "effort", *common]) == 0
+    assert cli.main(["tag", a, "--remove", "walk", "--add", "seed:3", *common]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == "effort, seed:3"
+    notes = tmp_path / "notes.md"
+    notes.write_text("Knee too *straight*.\n")
+    assert cli.main(["notes", a, "--file", str(notes), *common]) == 0
+    capsys.readouterr()
+    assert cli.main(["notes", a, *common]) == 0
+    assert capsys.readouterr().out == "Knee too *straight*.\n"
+
+    def listed(*argv: str) -> list[int]:
+        assert cli.main(["runs", *argv, "--json", *common]) == 0
+        return [r["id"] for r in json.loads(capsys.readouterr().out)]
+
+    assert listed("--tag", "effort") == [ids[1], ids[0]]
+    assert listed("--tag", "effort", "--tag", "seed:3") == [ids[0]]
+    assert listed("--search", "straight") == [ids[0]]
+    assert listed("--sort", "id") == ids
+    assert cli.main(["runs", "--tag", "seed:3", *common]) == 0
+    assert "effort, seed:3" in capsys.readouterr().out  # the table's tags column
+
+    assert cli.main(["archive", b, *common]) == 0
+    assert capsys.readouterr().out.strip() == f"run {b} archived"
+    assert listed() == [ids[0]]
+    assert listed("--archived") == [ids[1], ids[0]]
+    assert listed("--archived", "only") == [ids[1]]
+    assert cli.main(["archive", b, "--undo", *common]) == 0
+    capsys.readouterr()
+
+    database = database_for(env)
+    grow_history(database, ids[0], 2)
+    database.dispose()
+    assert cli.main(["storage", a, "--json", *common]) == 0
+    storage = json.loads(capsys.readouterr().out)[0]
+    assert storage["candidates"]["rows"] == 8 and storage["total_bytes"] > 0
+    assert cli.main(["storage", a, *common]) == 0
+    assert f"run {a}:" in capsys.readouterr().out
+
+    # deleting asks first; a script says --yes
+    monkeypatch.setattr("sys.stdin", __import__("io").StringIO(""))
+    assert cli.main(["delete", a, *common]) == 2
+    assert "--yes" in one_line_error(capsys)
+    assert cli.main(["delete", a, "--yes", *common]) == 0
+    assert capsys.readouterr().out.strip() == f"run {a} deleted"
+    assert listed("--archived") == [ids[1]]
+    database = database_for(env)
+    with database.read() as session:
+        assert session.get(Run, ids[0]) is None
+    database.dispose()
+    assert cli.main(["delete", a, "--yes", *common]) == 1
+    assert one_line_error(capsys).strip() == "gaitlab: 404: run not found"
+    assert cli.main(["tag", b, "--add", "not ok", *common]) == 1
+    assert "422: tags.1:" in one_line_error(capsys)
+
+
+def test_admin_thin_thins_old_finished_runs(server, env, capsys) -> None:  # type: ignore[no-untyped-def]
+    import datetime as dt
+
+    from sqlalchemy import update
+
+    from backend.models import Run
+    from tests.service.factories import grow_history
+
+    url, token = server
+    assert cli.main(["submit", "--preset", "walk-1.0", "--url", url, "--token", token]) == 0
+    rid = int(capsys.readouterr().out)
+    database = database_for(env)
+    grow_history(database, rid, 5, complete=True)
+    with database.write() as session:
+        old = dt.datetime.now(dt.UTC) - dt.timedelta(days=100)
+        session.execute(update(Run).where(Run.id == rid).values(finished_at=old))
+    database.dispose()
+    assert cli.main(["admin", "thin"]) == 1  # off unless asked
+    assert "GAITLAB_RETENTION_AFTER_DAYS" in one_line_error(capsys)
+    assert (
+        cli.main(["admin", "thin", "--after-days", "30", "--keep", "2", "--dry-run", "--json"]) == 0
+    )
+    assert json.loads(capsys.readouterr().out) == [{"run_id": rid, "candidates": 9}]
+    assert cli.main(["admin", "thin", "--after-days", "30", "--keep", "2"]) == 0
+    assert "9 candidates of 1 runs finished over 30 days ago removed" in capsys.readouterr().out
+    assert cli.main(["admin", "thin", "--after-days", "30", "--keep", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == []

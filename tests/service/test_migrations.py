@@ -153,3 +153,65 @@ def test_an_old_run_reads_after_the_upgrade_on_postgres() -> None:
         _old_run_reads(PG_SERVER + name)
     finally:
         drop_pg_database(name)
+
+
+def _run_before_organising_reads(url: str) -> None:
+    """A run stored at revision 0003 (before tags, notes and archiving) reads after the
+    upgrade untagged, without notes and not archived, and takes tags then."""
+    import datetime as dt
+
+    from sqlalchemy import text
+
+    upgrade(url, "0003")
+    engine = create_engine(url)
+    now = dt.datetime(2026, 12, 1, tzinfo=dt.UTC)
+    try:
+        with engine.begin() as connection:
+            connection.execute(
+                text(
+                    "INSERT INTO users (id, name, is_admin, created_at) VALUES (1, 'ana', false, :t)"
+                ),
+                {"t": now},
+            )
+            connection.execute(
+                text(
+                    "INSERT INTO runs (id, name, owner_id, preset, config, sim, seed, code_version,"
+                    " state, created_at, updated_at, generation, max_generations, evaluations,"
+                    " progress_at, event_seq, stage) VALUES (1, 'old', 1, 'planar-walk-1.25',"
+                    " '{}', '{}', 9, 'x', 'COMPLETED', :t, :t, 0, 3, 0, :t, 0, 0)"
+                ),
+                {"t": now},
+            )
+    finally:
+        engine.dispose()
+    upgrade(url)
+    from backend.db import Database
+    from backend.models import Run
+    from backend.runs import repository
+
+    database = Database(url)
+    try:
+        with database.write() as session:
+            run = session.get(Run, 1)
+            assert (run.notes, run.archived_at, run.tag_rows) == ("", None, [])
+            repository.set_tags(session, run, ["old"])
+        with database.read() as session:
+            runs, total = repository.list_runs(session, tags=["old"])
+            assert total == 1 and [t.tag for t in runs[0].tag_rows] == ["old"]
+    finally:
+        database.dispose()
+
+
+def test_a_run_before_organising_reads_after_the_upgrade_on_sqlite(tmp_path: Path) -> None:
+    _run_before_organising_reads(f"sqlite:///{tmp_path / 'old.sqlite'}")
+
+
+@pytest.mark.postgres
+def test_a_run_before_organising_reads_after_the_upgrade_on_postgres() -> None:
+    if not postgres_available():
+        pytest.skip("PostgreSQL is not running on 127.0.0.1:5432")
+    name = create_pg_database()
+    try:
+        _run_before_organising_reads(PG_SERVER + name)
+    finally:
+        drop_pg_database(name)

@@ -140,7 +140,7 @@ def test_a_cancelled_run_records_its_best_before_the_terminal_event(client, user
     res = client.post(f"/api/runs/{rid}/cancel", headers=users.ana)
     # the best is being recorded: not terminal yet, nothing left to ask of it
     assert res.status_code == 200 and res.json()["state"] == "CANCELLING"
-    assert res.json()["allowed_actions"] == ["clone", "share"]
+    assert res.json()["allowed_actions"] == ["clone", "share", "edit", "delete"]
     assert client.post(f"/api/runs/{rid}/cancel", headers=users.ana).status_code == 409
     messages = sent.take(RECORD)
     assert messages == [(rid, best)]
