@@ -329,7 +329,7 @@ def test_deleting_a_running_run_cancels_it_and_ends_its_open_streams(client, use
 
     started = time.monotonic()
     assert client.delete(f"/api/runs/{rid}", headers=users.ana).status_code == 204
-    for seen, done in streams:
+    for _, done in streams:
         assert done.wait(5), "a stream stayed open after its run was deleted"
     print(f"streams ended {time.monotonic() - started:.2f} s after the deletion")
     assert set(rows_of(db, rid).values()) == {0}
