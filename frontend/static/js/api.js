@@ -110,7 +110,8 @@ export function buildUrl(path, query) {
   const url = new URL(path.startsWith('/api') ? path : `/api${path}`, window.location.origin);
   for (const [key, value] of Object.entries(query || {})) {
     if (value === null || value === undefined || value === '') continue;
-    url.searchParams.set(key, String(value));
+    if (Array.isArray(value)) for (const item of value) url.searchParams.append(key, String(item));
+    else url.searchParams.set(key, String(value));
   }
   return url;
 }
@@ -163,6 +164,9 @@ export const api = {
   shares: (id) => request(`/runs/${enc(id)}/shares`).then((d) => (Array.isArray(d) ? d : d.items || [])),
   createShare: (id, label) => request(`/runs/${enc(id)}/shares`, { method: 'POST', body: label ? { label } : {} }),
   revokeShare: (shareId) => request(`/shares/${enc(shareId)}`, { method: 'DELETE' }),
+  updateRun: (id, changes) => request(`/runs/${enc(id)}`, { method: 'PATCH', body: changes }),
+  deleteRun: (id) => request(`/runs/${enc(id)}`, { method: 'DELETE' }),
+  storage: (id) => request(`/runs/${enc(id)}/storage`),
 };
 
 // ---- shapes ---------------------------------------------------------------------------------
@@ -213,6 +217,10 @@ export function normalizeRun(run) {
     stage: run.stage ?? 0,
     stages: (run.stages || []).map((s) => ({ index: s.index, name: s.name, firstGeneration: s.first_generation })),
     template: config.template ?? null,
+    tags: run.tags || [],
+    notes: run.notes || '',
+    notesHtml: run.notes_html || '',
+    archived: Boolean(run.archived),
     config,
   };
 }

@@ -8,6 +8,7 @@ import { gaitPanel } from '../panels/gait.js';
 import { headerPanel } from '../panels/header.js';
 import { musclesPanel } from '../panels/muscles.js';
 import { optimizationPanel } from '../panels/optimization.js';
+import { organisePanel } from '../panels/organise.js';
 import { replayPanel } from '../panels/replay.js';
 import { sharesPanel } from '../panels/shares.js';
 import { summaryPanel } from '../panels/summary.js';
@@ -59,6 +60,12 @@ export async function runPage(main, { runId, shareToken }) {
     },
   });
   const shares = !readOnly && may(run, 'share') ? sharesPanel({ runId }) : null;
+  const organise = organisePanel({
+    getRun: () => run,
+    runId,
+    readOnly,
+    onChanged: (changed) => { run = changed; header.update(); organise.update(); },
+  });
   const optimization = optimizationPanel();
   const summary = summaryPanel();
   const replay = replayPanel();
@@ -68,6 +75,7 @@ export async function runPage(main, { runId, shareToken }) {
   replace(main,
     header.element,
     h('div', { class: 'page-tools' }, imageDownload(main, `run-${run.id}-charts.png`)),
+    organise.element,
     shares ? shares.element : null,
     h('div', { class: 'run-grid' }, optimization.element, summary.element),
     replay.element,
@@ -201,6 +209,8 @@ export async function runPage(main, { runId, shareToken }) {
 
   // ---- start -------------------------------------------------------------------------------
   header.update();
+  organise.update();
+  organise.storage();
   if (shares) shares.render();
   await loadPlotly();
   if (!bandsCache) bandsCache = api.bands().then(bandsFromApi).catch(() => null);

@@ -11,13 +11,14 @@ const MAX_COMPARED = 8; // as GET /api/compare takes them
 
 // Columns: label, the API's sort key (null: not sortable), cell renderer.
 const COLUMNS = [
-  { key: 'id', label: 'Run', sort: 'id', cell: (r) => [h('a', { href: `/runs/${r.id}`, text: `#${r.id}` }), r.name ? h('span', { class: 'muted small run-name', title: r.name, text: ` ${r.name}` }) : null] },
+  { key: 'id', label: 'Run', sort: 'id', cell: (r) => [h('a', { href: `/runs/${r.id}`, text: `#${r.id}` }), r.name ? h('span', { class: 'muted small run-name', title: r.name, text: ` ${r.name}` }) : null, r.archived ? h('span', { class: 'tag archived', text: 'archived' }) : null, r.tags.length ? h('span', { class: 'row-tags' }, r.tags.map((t) => h('span', { class: 'tag', text: t }))) : null] },
   { key: 'state', label: 'State', sort: null, cell: (r) => stateBadge(r.state) },
   { key: 'preset', label: 'Preset', sort: null, cell: (r) => [r.preset || '–', h('span', { class: 'muted small', text: r.planar ? ' planar' : ' 3D' })] },
   { key: 'target', label: 'Target speed', sort: null, cell: (r) => fmt.withUnit(r.targetSpeed, 'm/s') },
   { key: 'generation', label: 'Generation', sort: null, cell: (r) => `${r.generation ?? 0} / ${r.maxGenerations ?? '–'}` },
   { key: 'best', label: 'Best cost', sort: 'best_cost', cell: (r) => fmt.cost(r.bestCost) },
-  { key: 'speed', label: 'Speed of best', sort: null, cell: (r) => fmt.withUnit(r.bestSpeed, 'm/s') },
+  { key: 'speed', label: 'Speed of best', sort: 'mean_speed', cell: (r) => fmt.withUnit(r.bestSpeed, 'm/s') },
+  { key: 'human', label: 'Human-likeness', sort: 'human_likeness', cell: (r) => humanScore(r) },
   { key: 'owner', label: 'Owner', sort: null, cell: (r) => r.ownerName || '–' },
   { key: 'age', label: 'Age', sort: 'created_at', cell: (r) => h('time', { datetime: r.createdAt || '', title: fmt.dateTime(r.createdAt), text: fmt.age(r.createdAt) }) },
 ];
@@ -60,6 +61,9 @@ export async function runsPage(main) {
     state: params.get('state') || '',
     preset: params.get('preset') || '',
     owner: params.get('owner') || '',
+    tag: params.get('tag') || '',
+    search: params.get('search') || '',
+    archived: params.get('archived') || '',
     sort: (params.get('sort') || '-created_at').replace(/^-/, ''),
     order: (params.get('sort') || '-created_at').startsWith('-') ? 'desc' : 'asc',
     offset: Number(params.get('offset') || 0),
@@ -75,7 +79,21 @@ export async function runsPage(main) {
   const SORTS = [
     ['-created_at', 'Newest first'], ['created_at', 'Oldest first'], ['best_cost', 'Best cost, lowest first'],
     ['-best_cost', 'Best cost, highest first'], ['-updated_at', 'Recently updated'], ['-id', 'Run number, descending'], ['id', 'Run number, ascending'],
+    ['name', 'Name, A to Z'],
+    ['-human_likeness', 'Human-likeness, highest first'], ['human_likeness', 'Human-likeness, lowest first'],
+    ['-mean_speed', 'Speed of best, fastest first'], ['mean_speed', 'Speed of best, slowest first'],
+    ['cost_of_transport', 'Cost of transport, lowest first'], ['-cost_of_transport', 'Cost of transport, highest first'],
+    ['-stride_length', 'Stride length, longest first'], ['-stride_frequency', 'Stride frequency, highest first'],
+    ['peak_grf', 'Peak vertical GRF, lowest first'], ['-cadence', 'Cadence, highest first'],
+    ['-knee_in_band', 'Knee in the human band, most first'], ['-evaluations', 'Evaluations, most first'],
   ];
+  const tagInput = h('input', { type: 'text', id: 'filter-tag', name: 'tag', placeholder: 'e.g. effort-study', autocomplete: 'off', value: view.tag });
+  const searchInput = h('input', { type: 'search', id: 'filter-search', name: 'search', placeholder: 'name or notes', autocomplete: 'off', value: view.search });
+  const archivedSelect = h('select', { id: 'filter-archived', name: 'archived' },
+    h('option', { value: '', text: 'Hide archived' }),
+    h('option', { value: 'include', text: 'Show archived too' }),
+    h('option', { value: 'only', text: 'Archived only' }));
+  archivedSelect.value = view.archived;
   const sortSelect = h('select', { id: 'filter-sort', name: 'sort' }, SORTS.map(([v, t]) => h('option', { value: v, text: t })));
   stateSelect.value = view.state;
   ownerSelect.value = view.owner;
@@ -100,6 +118,9 @@ export async function runsPage(main) {
       field('filter-state', 'State', stateSelect),
       field('filter-preset', 'Preset', presetSelect),
       field('filter-owner', 'Owner', ownerSelect),
+      field('filter-tag', 'Tag', tagInput),
+      field('filter-search', 'Search', searchInput),
+      field('filter-archived', 'Archived', archivedSelect),
       field('filter-sort', 'Sort', sortSelect)),
     h('div', { class: 'table-wrap' }, table),
     h('div', { class: 'pager' }, prev, pageInfo, next, updated, status));
@@ -139,7 +160,7 @@ export async function runsPage(main) {
 
   function syncUrl() {
     const q = new URLSearchParams();
-    for (const k of ['state', 'preset', 'owner']) if (view[k]) q.set(k, view[k]);
+    for (const k of ['state', 'preset', 'owner', 'tag', 'search', 'archived']) if (view[k]) q.set(k, view[k]);
     const sort = sortParam();
     if (sort !== '-created_at') q.set('sort', sort);
     if (view.offset) q.set('offset', String(view.offset));
@@ -157,6 +178,7 @@ export async function runsPage(main) {
     inflight = ctl;
     const query = {
       state: view.state ? view.state.toUpperCase() : '', preset: view.preset, owner: view.owner,
+      tag: view.tag.split(/[\s,]+/).filter(Boolean), search: view.search, archived: view.archived || '',
       sort: sortParam(), limit: PAGE_SIZE, offset: view.offset,
     };
     const data = await api.listRuns(query);
@@ -234,8 +256,16 @@ export async function runsPage(main) {
     }
   }
 
-  for (const [sel, key] of [[stateSelect, 'state'], [presetSelect, 'preset'], [ownerSelect, 'owner']]) {
+  for (const [sel, key] of [[stateSelect, 'state'], [presetSelect, 'preset'], [ownerSelect, 'owner'], [archivedSelect, 'archived']]) {
     sel.addEventListener('change', () => { view[key] = sel.value; view.offset = 0; update(true); });
+  }
+  // typed filters apply once the typing pauses
+  const typing = {};
+  for (const [input, key] of [[tagInput, 'tag'], [searchInput, 'search']]) {
+    input.addEventListener('input', () => {
+      clearTimeout(typing[key]);
+      typing[key] = setTimeout(() => { view[key] = input.value.trim(); view.offset = 0; update(true); }, 300);
+    });
   }
   sortSelect.addEventListener('change', () => {
     view.sort = sortSelect.value.replace(/^-/, '');
@@ -249,7 +279,13 @@ export async function runsPage(main) {
   renderHead();
   await update();
   timer = setInterval(() => { if (!document.hidden) update(); }, REFRESH_MS);
-  return () => { disposed = true; clearInterval(timer); if (inflight) inflight.abort(); };
+  return () => { disposed = true; clearInterval(timer); Object.values(typing).forEach(clearTimeout); if (inflight) inflight.abort(); };
+}
+
+/** The best gait's human-likeness score (0–100), once its recording brought it. */
+function humanScore(r) {
+  const score = r.bestMetrics && r.bestMetrics.human ? r.bestMetrics.human.score : null;
+  return Number.isFinite(score) ? String(Math.round(score)) : '–';
 }
 
 function field(id, label, control) {

@@ -18,6 +18,7 @@ const STATE_ACTIONS = [
 export function headerPanel({ getRun, runId, readOnly, onChanged }) {
   const run0 = getRun();
   const badgeSlot = h('span', { class: 'badge-slot', id: 'run-state' });
+  const nameSpan = h('span', { class: 'run-name', id: 'run-name' });
   const liveDot = h('span', { class: 'live-status', id: 'live-status', 'aria-live': 'polite' });
   const progress = h('progress', { id: 'run-progress', max: '1', value: '0', aria: { label: 'Generations done' } });
   const progressText = h('span', { class: 'small', id: 'run-progress-text' });
@@ -30,7 +31,7 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
 
   const element = h('section', { class: 'run-head panel' },
     h('div', { class: 'run-title' },
-      h('h1', {}, `Run #${run0.id}`, run0.name ? h('span', { class: 'run-name', text: ` ${run0.name}` }) : null),
+      h('h1', {}, `Run #${run0.id}`, nameSpan),
       badgeSlot, liveDot),
     h('div', { class: 'progress-line' }, progress, progressText, bestText),
     errorLine,
@@ -86,6 +87,7 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
   function update() {
     const run = getRun();
     replace(badgeSlot, stateBadge(run.state));
+    nameSpan.textContent = run.name ? ` ${run.name}` : '';
     const max = run.maxGenerations || 0;
     progress.max = String(Math.max(1, max));
     progress.value = String(Math.min(run.generation || 0, Math.max(1, max)));
