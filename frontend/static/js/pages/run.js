@@ -9,6 +9,7 @@ import { headerPanel } from '../panels/header.js';
 import { musclesPanel } from '../panels/muscles.js';
 import { optimizationPanel } from '../panels/optimization.js';
 import { LATEST, recordingPicker } from '../panels/recordings.js';
+import { organisePanel } from '../panels/organise.js';
 import { replayPanel } from '../panels/replay.js';
 import { sharesPanel } from '../panels/shares.js';
 import { sourcePanel } from '../panels/source.js';
@@ -64,6 +65,12 @@ export async function runPage(main, { runId, shareToken }) {
     },
   });
   const shares = !readOnly && may(run, 'share') ? sharesPanel({ runId }) : null;
+  const organise = organisePanel({
+    getRun: () => run,
+    runId,
+    readOnly,
+    onChanged: (changed) => { run = changed; header.update(); organise.update(); },
+  });
   const optimization = optimizationPanel();
   const summary = summaryPanel();
   const replay = replayPanel();
@@ -79,6 +86,7 @@ export async function runPage(main, { runId, shareToken }) {
   replace(main,
     header.element,
     h('div', { class: 'page-tools' }, imageDownload(main, `run-${run.id}-charts.png`)),
+    organise.element,
     shares ? shares.element : null,
     h('div', { class: 'run-grid' }, optimization.element, summary.element),
     against.element,
@@ -254,6 +262,8 @@ export async function runPage(main, { runId, shareToken }) {
 
   // ---- start -------------------------------------------------------------------------------
   header.update();
+  organise.update();
+  organise.storage();
   if (shares) shares.render();
   await loadPlotly();
   if (!bandsCache) bandsCache = api.bands().then(bandsFromApi).catch(() => null);
