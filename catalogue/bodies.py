@@ -11,6 +11,19 @@ from typing import Any
 #: The model revisions (docs/model.md, "Model revisions"); a controller names the one it was made on.
 MODELS = (1, 2, 3)
 DEFAULT_MODEL = 1
+#: each revision in a line (docs/model.md, "Model revisions", gives the evidence)
+MODEL_LABELS: dict[int, tuple[str, str]] = {
+    1: ("Revision 1", "the model as first built; the first gait library was made on it"),
+    2: (
+        "Revision 2",
+        "Geyer & Herr's soft joint stops, a capped foot-placement target, the fibres' and the "
+        "servos' work charged honestly",
+    ),
+    3: (
+        "Revision 3",
+        "revision 2 with the toes hinged on the ball, so a rising heel rolls the foot over it",
+    ),
+}
 
 #: The muscles (one leg) and the groups a strength factor may name; a factor applies to both
 #: legs unless the name ends in _l or _r (SOL_l, plantarflexors_r). Factors multiply ("all" ×
@@ -121,6 +134,7 @@ __all__ = [
     "MAX_STRENGTH",
     "MIN_STRENGTH",
     "MODELS",
+    "MODEL_LABELS",
     "MUSCLE_GROUPS",
     "MUSCLE_LABELS",
     "MUSCLE_NAMES",

@@ -163,6 +163,20 @@ class Catalogue(BaseModel):
     )
     body: BodyCatalogue
     robust: RobustCatalogue
+    models: list[ModelOut] = Field(
+        default_factory=list,
+        description="the model revisions a run may simulate (a run's `model`; docs/model.md)",
+    )
+    default_model: int = Field(
+        bodies.DEFAULT_MODEL,
+        description="a run's revision when neither it nor its warm start names one",
+    )
+
+
+class ModelOut(BaseModel):
+    revision: int
+    label: str
+    description: str
 
 
 def _choice(c: Choice) -> ChoiceOut:
@@ -260,6 +274,11 @@ def build() -> Catalogue:
         templates=list(catalogue.TEMPLATE_NAMES),
         body=body(),
         robust=robust(),
+        models=[
+            ModelOut(revision=r, label=label, description=text)
+            for r, (label, text) in bodies.MODEL_LABELS.items()
+        ],
+        default_model=bodies.DEFAULT_MODEL,
     )
 
 

@@ -120,3 +120,31 @@ def test_a_what_if_run_with_a_weaker_soleus_and_a_robust_objective(
     with stack.client() as c:
         clone = c.get(f"/api/runs/{clone_id}").json()["config"]
     assert clone["body"] is None and clone["robust"] is None
+
+
+def test_the_model_revision_is_chosen_in_the_form(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    """The form offers the catalogue's model revisions; the chosen one is the run's, shown on its
+    page, and a clone's form starts from it."""
+    page = admin_page
+    with stack.client() as c:
+        served = c.get("/api/catalogue").json()
+    page.goto("/new")
+    page.wait_for_selector("#f-model")
+    offered = page.eval_on_selector_all("#f-model option", "els => els.map(e => e.value)")
+    assert offered == [""] + [str(m["revision"]) for m in served["models"]]
+    newest = str(served["models"][-1]["revision"])
+    page.select_option("#f-preset", "planar-walk-1.25")
+    page.fill("#f-duration", "0.3")
+    page.fill("#f-popsize", "4")
+    page.fill("#f-generations", "1")
+    page.select_option("#f-model", newest)
+    page.get_by_role("button", name="Start run").click()
+    page.wait_for_url(re.compile(r"/runs/\d+$"))
+    run_id = int(page.url.rsplit("/", 1)[1])
+    with stack.client() as c:
+        assert str(c.get(f"/api/runs/{run_id}").json()["config"]["model"]) == newest
+    page.wait_for_selector("dl.meta dt:text('Model revision')")
+    assert run_meta(page)["Model revision"] == newest
+    page.goto(f"/new?clone={run_id}")
+    page.wait_for_selector("#f-model")
+    assert page.input_value("#f-model") == newest

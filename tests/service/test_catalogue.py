@@ -60,6 +60,19 @@ def test_the_catalogue_is_served_as_the_package_holds_it(client, served) -> None
     assert served["run_states"][0] == "QUEUED"
 
 
+def test_every_model_revision_is_offered_and_taken(client, users, served) -> None:  # type: ignore[no-untyped-def]
+    from catalogue.bodies import DEFAULT_MODEL, MODELS
+
+    assert [m["revision"] for m in served["models"]] == list(MODELS)
+    assert all(m["label"] and m["description"] for m in served["models"])
+    assert served["default_model"] == DEFAULT_MODEL
+    for revision in MODELS:
+        res = post(client, users.ana, model=revision)
+        assert res.status_code == 201, res.text
+        assert res.json()["config"]["model"] == revision
+    assert refused_field(post(client, users.ana, model=max(MODELS) + 1)) == ["model"]
+
+
 def test_every_run_option_is_taken_at_its_ends_and_refused_past_them(client, users, served) -> None:  # type: ignore[no-untyped-def]
     for name, o in served["run_options"].items():
         if name == "target_speed":

@@ -116,6 +116,10 @@ export async function newRunPage(main) {
   const runsGroup = h('optgroup', { label: 'Best of a run' });
   if (controllers.length) warm.append(libraryGroup);
   const nameIn = h('input', { type: 'text', maxlength: '200', autocomplete: 'off' });
+  // The model revision: '' takes the warm start's (a library gait's or a run's), else the default.
+  const modelSelect = h('select', {},
+    h('option', { value: '', text: `As the start, else revision ${catalogue.default_model ?? 1}` }),
+    (catalogue.models || []).map((m) => h('option', { value: String(m.revision), text: `${m.label}: ${m.description}` })));
   const whatIf = whatIfFields();
   const formError = h('div', { class: 'form-error', role: 'alert', id: 'form-error' });
   const submit = h('button', { type: 'submit', class: 'btn primary', text: source ? `Start clone of #${source.id}` : 'Start run' });
@@ -130,6 +134,7 @@ export async function newRunPage(main) {
       control('preset', 'Preset', presetSelect, 'Fills the fields below; any of them can then be changed.'),
       radios('gait', 'Gait', catalogue.gaits.map((g) => [g.name, `${g.label} (${speedText(g.target_speed.minimum)}–${speedText(g.target_speed.maximum)} m/s)`])),
       radios('planar', 'Model', [['false', '3D'], ['true', 'Planar (sagittal plane)']]),
+      control('model', 'Model revision', modelSelect, 'What each revision changes is in docs/model.md; a warm start replays on its own unless another is chosen.'),
       control('target_speed', labelOf('target_speed'), speed, 'Each gait takes its own range.'),
       control('effort', 'Effort model', effort),
       control('objective', 'Objective', objective, fmt.OBJECTIVE_HELP[DEFAULTS.objective]),
@@ -157,6 +162,7 @@ export async function newRunPage(main) {
       generations: source.maxGenerations ?? initial.generations, seed: source.seed ?? '',
       sigma0: source.sigma0 ?? initial.sigma0, name: source.name ? `${source.name} (clone)` : '',
       objective: source.objective || initial.objective,
+      model: source.model ?? '',
     });
   }
   setValues(initial);
@@ -382,6 +388,7 @@ export async function newRunPage(main) {
       sigma0: numberOrNull(sigma0),
     };
     if (seed.value !== '') out.seed = Number(seed.value);
+    if (modelSelect.value !== '') out.model = Number(modelSelect.value);
     const [kind, key] = warm.value.split(/:(.*)/s);
     if (kind === 'run') out.warm_start = { run_id: Number(key) };
     else if (kind === 'controller') out.warm_start = { controller: key };
