@@ -30,12 +30,14 @@ def create(client: TestClient, headers: dict[str, str], **changes: object) -> in
 
 
 def finished_run(client: TestClient, db: Database, headers: dict[str, str]) -> int:
-    """A run with two told generations, a recording, a model, and a terminal state."""
+    """A run with two told generations, a recording, its source gait's recording, a model,
+    and a terminal state."""
     rid = create(client, headers)
     grow_history(db, rid, 2, complete=True)
     document = {"cost": 1.0, "trajectories": {"time": [0.0]}, "gait_cycle": {"strides": 0}}
     with db.write() as session:
         pipeline.store_recording(session, rid, 1, 1.0, document, kept=3)
+        pipeline.store_source_recording(session, rid, document)
     return rid
 
 
@@ -176,7 +178,7 @@ def test_owners_are_isolated_from_each_other(client, users, db) -> None:  # type
     assert len(operations) >= 15
     for method, path in operations:
         url = path.format(run_id=ana_run, index=0, which="latest")
-        body = {} if method == "POST" else None
+        body = {} if method in ("POST", "PATCH") else None
         response = client.request(method, url, json=body, headers=users.ben)
         assert response.status_code == 404, (method, url, response.text)
         if method == "GET":  # the owner and an admin do read it
