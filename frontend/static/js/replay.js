@@ -25,7 +25,7 @@ export function rotate(q, v) {
 const nums = (text) => (text ? text.trim().split(/\s+/).map(Number) : null);
 
 /** Quaternion of a geom's frame from the MJCF attributes MuJoCo writes (quat, axisangle, zaxis). */
-function geomQuat(el) {
+export function geomQuat(el) {
   const quat = nums(el.getAttribute('quat'));
   if (quat && quat.length === 4) {
     const n = Math.hypot(...quat) || 1;

@@ -73,7 +73,7 @@ export async function runPage(main, { runId, shareToken }) {
   });
   const optimization = optimizationPanel();
   const summary = summaryPanel();
-  const replay = replayPanel();
+  const replay = replayPanel({ runId });
   const gait = gaitPanel({ onBandsChanged: () => renderRecording() });
   const muscles = musclesPanel();
   const picker = recordingPicker({ onPick: (value) => pick(value) });
