@@ -5,7 +5,7 @@
 // z up, which the scene keeps: the camera's up is +z). Ground reaction forces are arrows at
 // each foot, GRF_SCALE_M metres per body weight; each muscle is a thin tube between schematic
 // anchors on the bones it spans, coloured by its activation (activationColor). A second gait
-// may be overlaid, ghosted (translucent), on the same ground.
+// may be overlaid, ghosted (translucent), its pelvis moved over the ground onto the first's.
 import { h, saveBlob } from './dom.js';
 import { geomQuat, rotate } from './replay.js';
 
@@ -307,7 +307,7 @@ export class Replay3D {
     this.t = Math.min(keep, this.duration());
     const ghosts = this.actors.slice(1).map((a) => a.label).filter(Boolean);
     this.note.textContent = `${main.meshes} geoms of the run's model, ${n} poses; ${main.muscles.length} muscles coloured by activation`
-      + (ghosts.length ? `; ghosted: ${ghosts.join(', ')}.` : '.');
+      + (ghosts.length ? `; ghosted, its pelvis moved over the ground onto the first's: ${ghosts.join(', ')}.` : '.');
     this.canvas.setAttribute('aria-label', `${this.label}: the model's ${main.meshes} geoms posed from the recording, with ground reaction force arrows and muscles coloured by activation${ghosts.length ? `, ${ghosts.join(', ')} ghosted beside it` : ''}.`);
     this.resetView();
     this.draw();
@@ -423,6 +423,14 @@ export class Replay3D {
         m.mesh.material.color.setRGB(r, g, bl);
       }
       this.poseArrows(THREE, actor, i);
+    }
+    // each ghost is moved over the ground so that its pelvis is where the first gait's is
+    if (main) {
+      const p = this.rootPosition(main, main.frame);
+      for (const ghost of this.actors.slice(1)) {
+        const q = this.rootPosition(ghost, ghost.frame);
+        ghost.group.position.set(p[0] - q[0], p[1] - q[1], 0);
+      }
     }
     if (main) {
       // the camera follows the pelvis over the ground, keeping the angle the user orbited to

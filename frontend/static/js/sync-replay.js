@@ -34,6 +34,7 @@ export class SyncReplays {
     this.phase = 0;
     this.playing = false;
     this.raf = null;
+    this.onDraw = null; // (times: s since each recording's start) after each synchronized draw
     this.grid = h('div', { class: 'compare-replays', id: 'compare-replays' });
     this.playBtn = h('button', { type: 'button', class: 'btn', id: 'sync-play', aria: { pressed: 'false' }, text: 'Play' });
     this.scrub = h('input', { type: 'range', id: 'sync-phase', min: '0', max: '100', step: '1', value: '0' });
@@ -95,6 +96,7 @@ export class SyncReplays {
       g.replay.t = Math.max(0, Math.min(g.duration, timeAtPhase(g, this.phase, this.period)));
       g.replay.draw();
     }
+    if (this.onDraw) this.onDraw(this.gaits.map((g) => g.replay.t));
   }
 
   play() {

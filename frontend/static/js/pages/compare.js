@@ -12,6 +12,7 @@ import { imageDownload } from '../plots/export.js';
 import {
   RUN_DASHES, TERM_LABELS, renderCostOverlay, renderCycleOverlay, renderSigmaOverlay, runColor, runDash, runLabel, termsOf,
 } from '../plots/compare.js';
+import { Replay3D } from '../replay3d.js';
 import { SyncReplays } from '../sync-replay.js';
 
 const SVG = 'http://www.w3.org/2000/svg';
@@ -117,6 +118,8 @@ export async function comparePage(main) {
   const cycleNote = h('p', { class: 'muted small', id: 'compare-cycle-note' });
   const replayBox = h('div', { id: 'compare-replay-box' });
   const replayNote = h('p', { class: 'muted small', id: 'compare-replay-note', text: 'Reading the recordings…' });
+  const overlayBtn = h('button', { type: 'button', class: 'btn', id: 'compare-3d-show', hidden: true, text: 'Overlay the first two in 3D' });
+  const overlayBox = h('div', { class: 'replay replay3d compare-overlay', id: 'compare-3d', hidden: true });
 
   const summaryTable = h('table', { class: 'summary-table compare-table', id: 'compare-summary' },
     h('caption', { text: 'The best gait of each run: from its latest recording, else from its best generation' }),
@@ -157,7 +160,7 @@ export async function comparePage(main) {
       h('div', { class: 'table-scroll', tabindex: '0', role: 'region', 'aria-label': 'Configuration fields that differ' }, diffBody)),
     h('section', { class: 'panel replay-panel', 'aria-labelledby': 'compare-replay-title' },
       h('h2', { id: 'compare-replay-title', text: 'Replays of the best gaits, synchronized by gait cycle' }),
-      replayNote, replayBox));
+      replayNote, replayBox, overlayBtn, overlayBox));
 
   // ---- charts --------------------------------------------------------------------------------
   await loadPlotly();
@@ -180,6 +183,7 @@ export async function comparePage(main) {
 
   // ---- replays -------------------------------------------------------------------------------
   const replays = new SyncReplays(replayBox);
+  let overlay = null;
   let disposed = false;
   (async () => {
     const items = await Promise.all(runs.map(async (r, i) => {
@@ -193,6 +197,20 @@ export async function comparePage(main) {
     if (disposed) return;
     const shown = items.filter(Boolean);
     replays.load(shown);
+    if (shown.length >= 2) {
+      overlayBtn.hidden = false;
+      overlayBtn.addEventListener('click', async () => {
+        overlayBtn.hidden = true;
+        overlayBox.hidden = false;
+        const [a, b] = shown;
+        overlay = new Replay3D(overlayBox, { controls: false, idPrefix: 'compare-3d', label: `3D overlay of ${a.label} (solid) and ${b.label} (ghosted)` });
+        try {
+          await overlay.load([a, b].map((x) => ({ trajectories: x.recording.trajectories, modelXml: x.modelXml, label: x.label })));
+        } catch (err) { overlay.note.textContent = err.message; return; }
+        replays.onDraw = (times) => overlay.setTimes(times.slice(0, 2));
+        replays.draw();
+      }, { once: true });
+    }
     const missing = runs.length - shown.length;
     replayNote.textContent = shown.length
       ? `The best gait of ${shown.length} run${shown.length === 1 ? '' : 's'}${missing ? `; ${missing} without a recording yet` : ''}. One clock in strides drives them all.`
@@ -202,6 +220,7 @@ export async function comparePage(main) {
   return () => {
     disposed = true;
     replays.destroy();
+    if (overlay) overlay.destroy();
     if (window.Plotly) for (const div of main.querySelectorAll('.js-plotly-plot')) window.Plotly.purge(div);
   };
 }
