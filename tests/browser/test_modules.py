@@ -115,3 +115,55 @@ def test_rotation_and_hull(admin_page) -> None:  # type: ignore[no-untyped-def]
     assert out["z90"] == pytest.approx([0, 1, 0], abs=1e-12)
     assert out["y90"] == pytest.approx([1, 0, 0], abs=1e-12)
     assert sorted(map(tuple, out["hull"])) == [(0, 0), (0, 2), (2, 0), (2, 2)]
+
+
+def test_the_vendored_three_modules_load_without_a_bundler(admin_page) -> None:  # type: ignore[no-untyped-def]
+    """three.js's two build files and its OrbitControls addon, whose bare `from 'three'` is
+    rewritten to the file beside it: one instance of three, no import map needed."""
+    out = admin_page.evaluate(
+        """async () => {
+          const THREE = await import('/static/vendor/three/three.module.js');
+          const core = await import('/static/vendor/three/three.core.js');
+          const { OrbitControls } = await import('/static/vendor/three/OrbitControls.js');
+          const { loadThree } = await import('/static/js/replay3d.js');
+          const loaded = await loadThree();
+          const camera = new THREE.PerspectiveCamera();
+          const controls = new OrbitControls(camera, document.createElement('div'));
+          return { revision: THREE.REVISION, same: core.Vector3 === THREE.Vector3,
+                   sameLoaded: loaded.THREE === THREE && loaded.OrbitControls === OrbitControls,
+                   isControls: controls instanceof THREE.Controls };
+        }"""
+    )
+    assert out == {"revision": "187", "same": True, "sameLoaded": True, "isControls": True}
+
+
+def test_the_3d_replay_reads_every_geom_of_the_run_model(
+    admin_page, stack: LiveApp, finished_run: dict
+) -> None:  # type: ignore[no-untyped-def]
+    import xml.etree.ElementTree as ET
+
+    with stack.client() as c:
+        mjcf = c.get(f"/api/runs/{finished_run['id']}/model").text
+    expected = []
+    for body in [None, *ET.fromstring(mjcf).iter("body")]:
+        parent = ET.fromstring(mjcf).find("worldbody") if body is None else body
+        for g in parent.findall("geom"):
+            expected.append(
+                [body.get("name") if body is not None else None, g.get("type", "sphere")]
+            )
+    parsed = admin_page.evaluate(
+        """async (xml) => {
+          const m = await import('/static/js/replay3d.js');
+          const geoms = m.parseGeoms(xml);
+          const fromto = m.parseGeoms('<mujoco><worldbody><body name="b"><geom type="capsule" size="0.1" fromto="0 0 0 0 0 2"/></body></worldbody></mujoco>')[0];
+          return { geoms: geoms.map((g) => [g.body, g.type]), fromto,
+                   colors: [m.activationColor(0), m.activationColor(1), m.activationColor(2)], scale: m.GRF_SCALE_M };
+        }""",
+        mjcf,
+    )
+    assert sorted(map(tuple, parsed["geoms"]), key=str) == sorted(map(tuple, expected), key=str)
+    assert parsed["fromto"]["pos"] == [0, 0, 1] and parsed["fromto"]["size"] == [0.1, 1]
+    assert parsed["fromto"]["quat"] == pytest.approx([1, 0, 0, 0])
+    rest, full, beyond = parsed["colors"]
+    assert full == beyond and full[0] > 0.7 > full[2] and rest[2] > rest[0]
+    assert parsed["scale"] == 0.4

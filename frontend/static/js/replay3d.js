@@ -15,7 +15,7 @@ const ORBIT_URL = '../vendor/three/OrbitControls.js';
 /** Metres of arrow per body weight of ground reaction force (the 2D replay's scale too). */
 export const GRF_SCALE_M = 0.4;
 /** Radius of a muscle's tube (m). */
-const MUSCLE_RADIUS_M = 0.009;
+const MUSCLE_RADIUS_M = 0.011;
 const SIDE_COLOR = { l: 0x1b9e77, r: 0xd95f02, c: 0x5a6478 };
 
 let threeLoaded = null;
@@ -244,9 +244,7 @@ export class Replay3D {
         sun.position.set(2, -3, 5);
         scene.add(sun, sun.target);
         this.sun = sun;
-        const grid = new THREE.GridHelper(40, 80, 0x9aa4b2, 0xc9d0da);
-        grid.rotation.x = Math.PI / 2; // onto the z = 0 plane
-        grid.position.z = 0.001;
+        const grid = groundGrid(THREE, 10, 0.5);
         scene.add(grid);
         this.grid = grid;
         this.controls = new OrbitControls(camera, this.canvas);
@@ -262,7 +260,7 @@ export class Replay3D {
     if (!this.camera) return;
     const p = this.rootPosition(this.actors[0]) || [0, 0, 0.9];
     this.controls.target.set(p[0], p[1], 0.85);
-    this.camera.position.set(p[0] + 1.2, p[1] - 3.4, 1.5);
+    this.camera.position.set(p[0] + 1.1, p[1] - 3.1, 1.3);
     this.followFrom = p;
     this.controls.update();
     this.render();
@@ -333,6 +331,7 @@ export class Replay3D {
       mesh.quaternion.set(g.quat[1], g.quat[2], g.quat[3], g.quat[0]);
       mesh.userData.geom = g.name;
       if (g.body === null) {
+        if (g.type === 'plane') Object.assign(mesh.material, { polygonOffset: true, polygonOffsetFactor: 2, polygonOffsetUnits: 2 }); // under the grid
         group.add(mesh);
       } else {
         if (frames.index[g.body] === undefined) continue; // a body the recording lacks
@@ -445,7 +444,7 @@ export class Replay3D {
       this.followFrom = p;
       this.sun.position.set(p[0] + 2, p[1] - 3, 5);
       this.sun.target.position.set(p[0], p[1], 0);
-      this.grid.position.set(Math.round(p[0] / 0.5) * 0.5, Math.round(p[1] / 0.5) * 0.5, 0.001);
+      this.grid.position.set(Math.round(p[0]), Math.round(p[1]), 0.002);
       this.canvas.dataset.frame = String(main.frame);
       if (this.scrub) {
         this.scrub.value = String(main.frame);
@@ -610,6 +609,26 @@ function geomGeometry(THREE, g) {
     default:
       return null;
   }
+}
+
+/** Lines every `step` metres over a square of ±`half` m on the ground (z = 0), the metre
+ * lines darker; the grid is moved with the pelvis by whole squares. */
+function groundGrid(THREE, half, step) {
+  const minor = [];
+  const major = [];
+  for (let k = -half; k <= half + 1e-9; k += step) {
+    const into = Math.abs(k - Math.round(k)) < 1e-9 ? major : minor;
+    // in short pieces: a long line that passes behind the camera is clipped wrongly by some
+    // software renderers
+    for (let m = -half; m < half - 1e-9; m += step) into.push(k, m, 0, k, m + step, 0, m, k, 0, m + step, k, 0);
+  }
+  const group = new THREE.Group();
+  for (const [points, color] of [[minor, 0xa9b2bf], [major, 0x6b7685]]) {
+    const geo = new THREE.BufferGeometry();
+    geo.setAttribute('position', new THREE.Float32BufferAttribute(points, 3));
+    group.add(new THREE.LineSegments(geo, new THREE.LineBasicMaterial({ color })));
+  }
+  return group;
 }
 
 /** The last sample at or before t seconds after the first one. */
