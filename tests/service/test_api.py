@@ -398,6 +398,30 @@ def test_candidates_best_export_and_model(client, users, db) -> None:  # type: i
     assert client.get(f"/api/runs/{rid}", headers=users.ana).json()["has_model"] is True
 
 
+def test_the_model_is_read_like_the_recordings(client, users, db) -> None:  # type: ignore[no-untyped-def]
+    """The MJCF the 3D replay draws: its owner and a share link of its run read it; another
+    user, a share link of another run and a revoked link do not."""
+    rid = create(client, users.ana)["id"]
+    other = create(client, users.ana)["id"]
+    grow_history(db, rid, 1)
+    grow_history(db, other, 1)
+    share = client.post(f"/api/runs/{rid}/shares", json={}, headers=users.ana).json()
+    foreign = client.post(f"/api/runs/{other}/shares", json={}, headers=users.ana).json()
+    owner = client.get(f"/api/runs/{rid}/model", headers=users.ana)
+    assert owner.status_code == 200 and owner.text.startswith("<mujoco")
+    for reader in (
+        client.get(f"/api/runs/{rid}/model", headers=users.bearer(share["token"])),
+        client.get(f"/api/runs/{rid}/model?access_token={share['token']}"),
+    ):
+        assert reader.status_code == 200 and reader.text == owner.text
+    assert client.get(f"/api/runs/{rid}/model", headers=users.ben).status_code == 404
+    assert client.get(f"/api/runs/{rid}/model?access_token={foreign['token']}").status_code == 404
+    assert client.get(f"/api/runs/{rid}/model").status_code == 401
+    assert client.delete(f"/api/shares/{share['id']}", headers=users.ana).status_code == 204
+    revoked = client.get(f"/api/runs/{rid}/model", headers=users.bearer(share["token"]))
+    assert revoked.status_code == 401
+
+
 def test_recordings(client, users, db) -> None:  # type: ignore[no-untyped-def]
     rid = create(client, users.ana)["id"]
     grow_history(db, rid, 1)
