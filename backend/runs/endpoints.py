@@ -24,6 +24,7 @@ from backend.kit.text import Text
 from backend.models import Run
 from backend.runs import repository
 from backend.runs.compare import HISTORY_POINTS, compare_runs
+from backend.runs.speeds import speed_chart
 from backend.runs.schemas import (
     MAX_COMPARED,
     MAX_TAGS,
@@ -39,12 +40,14 @@ from backend.runs.schemas import (
     RunOptions,
     RunOut,
     RunUpdate,
+    SpeedChartOut,
     StorageOut,
     check_tag,
     parse_run_ids,
 )
 from backend.runs.service import RunService, generation_out, run_out
 from backend.runs.state import Action, RunState
+from catalogue import opensim
 
 router = APIRouter(tags=["runs"])
 
@@ -168,6 +171,32 @@ def compare(
     return compare_runs(
         ctx.db, user, run_ids, visibility=ctx.settings.run_visibility, max_points=max_points
     )
+
+
+@router.get("/speeds", response_model=SpeedChartOut, responses=responses(401, 403, 404, 422))
+def speeds(
+    ctx: Ctx,
+    user: CurrentUser,
+    runs: Annotated[
+        str,
+        Query(
+            max_length=200,
+            description=f"0 to {MAX_COMPARED} run ids, separated by commas, each once; a run "
+            "the credential may not read fails the whole request (404)",
+            examples=["3,5"],
+        ),
+    ] = "",
+) -> SpeedChartOut:
+    """Cost of transport, stride length and stride frequency against speed: the shipped
+    controllers (their files' check rollouts), the runs' bests (latest recording, else best
+    generation) and a person's relations with their sources."""
+    run_ids: list[int] = []
+    if runs.strip():
+        try:
+            run_ids = parse_run_ids(runs.strip(), MAX_ID, minimum=1)
+        except ValueError as exc:
+            raise invalid("runs", str(exc)) from None
+    return speed_chart(ctx.db, user, run_ids, visibility=ctx.settings.run_visibility)
 
 
 @router.get("/runs/{run_id}", response_model=RunOut, responses=READ)
@@ -478,6 +507,55 @@ def export_history(
     writer.writeheader()
     writer.writerows(rows)
     return Response(buffer.getvalue(), media_type="text/csv", headers=headers)
+
+
+OPENSIM_MEDIA = {"mot": "text/plain", "sto": "text/plain"}
+
+
+@router.get(
+    "/runs/{run_id}/export.{format}",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "the recorded best gait as an OpenSim Storage file: joint angles "
+            "(.mot, degrees) or muscle activations (.sto)",
+            "content": {"text/plain": {"schema": {"type": "string"}}},
+        },
+        **READ,
+    },
+)
+def export_opensim(
+    run_id: RunId,
+    format: Annotated[  # noqa: A002 (the path's name)
+        Literal["mot", "sto"], Path(description="mot: joint angles; sto: muscle activations")
+    ],
+    ctx: Ctx,
+    principal: CurrentPrincipal,
+    generation: Annotated[
+        int | None,
+        Query(ge=0, le=MAX_ID, description="a recorded generation; by default the latest"),
+    ] = None,
+) -> Response:
+    """A recorded best gait (the latest recording, or the generation's) for OpenSim or SCONE:
+    docs/api.md lists the columns and their signs."""
+    readable_run(ctx, principal, run_id)
+    with ctx.db.read() as session:
+        row = repository.recording(session, run_id, generation)
+        data, recorded = (row.data, row.generation) if row is not None else (None, None)
+    if data is None:
+        raise not_found("recording")
+    document = json.loads(gzip.decompress(data))
+    name = f"run-{run_id}-generation-{recorded}"
+    try:
+        text = opensim.export(document, format, name)
+    except opensim.ExportError as exc:
+        raise not_found(f"recording with trajectories ({exc})") from None
+    filename = f"{name}.{format}"
+    return Response(
+        text,
+        media_type=OPENSIM_MEDIA[format],
+        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+    )
 
 
 @router.get(

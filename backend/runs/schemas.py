@@ -620,7 +620,7 @@ RUN_IDS_PATTERN = rf"^[0-9]{{1,10}}(,[0-9]{{1,10}}){{1,{MAX_COMPARED - 1}}}$"
 _RUN_ID = re.compile(r"[0-9]{1,10}")
 
 
-def parse_run_ids(text: str, max_id: int = 2**31 - 1) -> list[int]:
+def parse_run_ids(text: str, max_id: int = 2**31 - 1, minimum: int = 2) -> list[int]:
     """The run ids of `?runs=3,5,9`, in their order; a ValueError says what is wrong (not a
     number, too few or too many, a run given twice, an id out of range)."""
     parts = text.split(",") if text else []
@@ -630,8 +630,9 @@ def parse_run_ids(text: str, max_id: int = 2**31 - 1) -> list[int]:
                 f"expected run ids separated by commas, e.g. 3,5,9; {_shown(part)} is not a run id"
             )
     ids = [int(part) for part in parts]
-    if not 2 <= len(ids) <= MAX_COMPARED:
-        raise ValueError(f"a comparison takes 2 to {MAX_COMPARED} runs, got {len(ids)}")
+    if not minimum <= len(ids) <= MAX_COMPARED:
+        what = "a comparison" if minimum == 2 else "the chart"
+        raise ValueError(f"{what} takes {minimum} to {MAX_COMPARED} runs, got {len(ids)}")
     for run_id in ids:
         if not 1 <= run_id <= max_id:
             raise ValueError(f"run ids are from 1 to {max_id}, got {run_id}")
@@ -738,3 +739,55 @@ class CompareOut(BaseModel):
     differences: list[ConfigDifference] = Field(
         description="the configuration fields whose values differ between the runs, only those"
     )
+
+
+# ---------------------------------------------------------------------- gaits against speed
+
+SpeedQuantity = Literal["stride_length_m", "stride_frequency_hz", "cost_of_transport"]
+
+
+class SpeedPoint(BaseModel):
+    """One gait at its measured speed: a library controller's check rollout, or a run's best."""
+
+    kind: Literal["controller", "run"]
+    name: str = Field(description="the controller's name, or the run's name (else #id)")
+    run_id: int | None = Field(default=None, description="the run's id (runs only)")
+    gait: str = Field(description="walk or run (the marker's shape)")
+    planar: bool
+    model: int = Field(description="the model revision it was made on")
+    effort: str | None = None
+    target_speed: float | None = Field(default=None, description="m/s")
+    source: Literal["check rollout", "recording", "best"] = Field(
+        description="where the figures come from: the controller file's check rollout, the "
+        "run's latest recording, or (not recorded yet) its best generation's evaluation"
+    )
+    generation: int | None = Field(default=None, description="the run's generation shown")
+    speed: float | None = Field(description="mean speed over the rollout, m/s")
+    stride_length_m: float | None
+    stride_frequency_hz: float | None
+    cadence_steps_per_min: float | None = Field(description="120 × stride frequency")
+    cost_of_transport: float | None = Field(description="J/(kg·m), the model's metabolic energy")
+
+
+class HumanCurve(BaseModel):
+    """A human relation against speed: the band's low and high edges and its middle."""
+
+    gait: Literal["walk", "run"]
+    quantity: SpeedQuantity
+    speed: list[float] = Field(description="m/s")
+    low: list[float]
+    mid: list[float]
+    high: list[float]
+    citation: str
+
+
+class SpeedChartOut(BaseModel):
+    """Cost of transport, stride length and stride frequency against speed (GET /api/speeds)."""
+
+    controllers: list[SpeedPoint] = Field(description="the shipped library, sorted by name")
+    runs: list[SpeedPoint] = Field(description="the runs asked for, in their order")
+    human: list[HumanCurve]
+    preferred_walking_speed: tuple[float, float] = Field(
+        description="a person's preferred walking speed, mean and SD (m/s)"
+    )
+    preferred_walking_speed_citation: str

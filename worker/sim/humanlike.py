@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from catalogue import reference
+
 BANDS_CSV = (
     Path(__file__).resolve().parents[2] / "data" / "reference" / "walking_normative_bands.csv"
 )
@@ -77,7 +79,8 @@ def load_bands(path: Path = BANDS_CSV) -> Bands:
 
 # --- human reference ranges by gait and speed [ours, from BENCHMARKS.md and the literature] ---
 def human_ranges(gait: str, speed: float) -> dict[str, tuple[float, float]]:
-    """The human range of each scored figure at this gait and speed (m/s).
+    """The human range of each scored figure at this gait and speed (m/s); the stride, cadence
+    and cost-of-transport relations are the catalogue's (`catalogue/reference.py`).
 
     Walking: stride length ≈ 0.9 + 0.4 v m (1.4 m at 1.25 m/s, Umberger & Martin 2007's 0.9 Hz),
     cadence = 120 v / stride, both ±8 %; peak vertical GRF 1.0–1.3 BW (the bands' peaks are 1.05
@@ -88,25 +91,23 @@ def human_ranges(gait: str, speed: float) -> dict[str, tuple[float, float]]:
     flexion peak 30–50°; COM excursion 6–10 cm. The stance knee's minimum: −2° to 10° walking,
     to 20° running (a knee that hyperextends onto its stop scores 0 beyond −3°).
     """
+    cadence = reference.cadence_steps_per_min(gait, speed)
+    stride = reference.stride_length_m(gait, speed)
     if gait == "run":
-        cadence = 150.0 + 7.0 * speed
-        stride = 120.0 * speed / cadence
         return {
-            "cadence_steps_per_min": (0.92 * cadence, 1.08 * cadence),
-            "stride_length_m": (0.92 * stride, 1.08 * stride),
+            "cadence_steps_per_min": reference.within(cadence),
+            "stride_length_m": reference.within(stride),
             "peak_grf_filtered_bw": (2.0, 3.0),
-            "cost_of_transport": (4.2, 5.5),
+            "cost_of_transport": reference.COST_OF_TRANSPORT["run"],
             "stance_knee_flexion_peak_deg": (30.0, 50.0),
             "stance_knee_flexion_min_deg": (-2.0, 20.0),
             "com_vertical_excursion_m": (0.06, 0.10),
         }
-    stride = 0.9 + 0.4 * speed
-    cadence = 120.0 * speed / stride
     return {
-        "cadence_steps_per_min": (0.92 * cadence, 1.08 * cadence),
-        "stride_length_m": (0.92 * stride, 1.08 * stride),
+        "cadence_steps_per_min": reference.within(cadence),
+        "stride_length_m": reference.within(stride),
         "peak_grf_filtered_bw": (1.0, 1.3),
-        "cost_of_transport": (2.8, 4.0),
+        "cost_of_transport": reference.COST_OF_TRANSPORT["walk"],
         "stance_knee_flexion_peak_deg": (10.0, 25.0),
         "stance_knee_flexion_min_deg": (-2.0, 10.0),
         "com_vertical_excursion_m": (0.03, 0.06),
