@@ -24,7 +24,6 @@ from backend.kit.text import Text
 from backend.models import Run
 from backend.runs import repository
 from backend.runs.compare import HISTORY_POINTS, compare_runs
-from backend.runs.speeds import speed_chart
 from backend.runs.schemas import (
     MAX_COMPARED,
     MAX_TAGS,
@@ -46,6 +45,7 @@ from backend.runs.schemas import (
     parse_run_ids,
 )
 from backend.runs.service import RunService, generation_out, run_out
+from backend.runs.speeds import speed_chart
 from backend.runs.state import Action, RunState
 from catalogue import opensim
 
