@@ -220,6 +220,23 @@ class Client:
     def export(self, run_id: int, format: Literal["csv", "json"] = "csv") -> bytes:  # noqa: A002
         return self._request("GET", f"/api/runs/{run_id}/export", params={"format": format}).content
 
+    def opensim(
+        self,
+        run_id: int,
+        format: Literal["mot", "sto"] = "mot",  # noqa: A002
+        generation: int | None = None,
+    ) -> str:
+        """A recorded best gait (the latest, or the generation's) as an OpenSim Storage file:
+        joint angles (.mot) or muscle activations (.sto)."""
+        params = {"generation": generation} if generation is not None else {}
+        return self._request("GET", f"/api/runs/{run_id}/export.{format}", params=params).text
+
+    def speeds(self, run_ids: list[int] | None = None) -> dict[str, Any]:
+        """The library's gaits and these runs' bests against speed, with a person's relations
+        (GET /api/speeds)."""
+        params = {"runs": ",".join(str(i) for i in run_ids)} if run_ids else {}
+        return self._json("GET", "/api/speeds", params=params)  # type: ignore[no-any-return]
+
     def model(self, run_id: int) -> str:
         return self._request("GET", f"/api/runs/{run_id}/model").text
 

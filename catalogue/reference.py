@@ -64,12 +64,13 @@ class Curve:
     citation: str
 
 
-def curves(points: int = 26) -> list[Curve]:
+def curves(step: float = 0.05) -> list[Curve]:
     """The human curves of stride length, stride frequency and gross cost of transport against
-    speed, for walking and running, each sampled at `points` speeds."""
+    speed, for walking and running, each sampled every `step` m/s."""
     out = []
     for gait, (lo, hi) in SPEEDS.items():
-        speeds = tuple(round(lo + (hi - lo) * i / (points - 1), 4) for i in range(points))
+        points = round((hi - lo) / step) + 1
+        speeds = tuple(round(lo + step * i, 4) for i in range(points))
         cite = CITATIONS["stride_walk" if gait == "walk" else "cadence_run"]
         for quantity, f in (
             ("stride_length_m", stride_length_m),

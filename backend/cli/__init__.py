@@ -4,6 +4,8 @@ gaitlab up                      API + worker + watchdog on the embedded default
 gaitlab api | worker | migrate  the pieces one at a time (docker-compose uses these)
 gaitlab submit / runs / compare / watch / pause / resume / cancel / download   through the API
 gaitlab rename / tag / notes / archive / delete / storage   organise runs
+gaitlab speeds [RUN…]           the library and runs against speed, with a person's figures
+gaitlab export RUN|FILE.json --format mot|sto --out FILE   a gait as an OpenSim file
 gaitlab admin thin   thin the candidates of old finished runs (retention)
 gaitlab admin users | create-user NAME | token NAME
 gaitlab backup FILE | restore FILE   a consistent copy of the database, and back
@@ -54,6 +56,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in SCIENCE:
         return science.dispatch(argv[0], argv[1:])
+    if science.is_controller_export(argv):
+        return science.dispatch_export(argv[1:])
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -1,5 +1,5 @@
-"""The remote client: `gaitlab submit`, `presets`, `templates`, `runs`, `compare`, `watch`,
-`pause`, `resume`, `cancel`, `download`, and organising runs (`rename`, `tag`, `notes`,
+"""The remote client: `gaitlab submit`, `presets`, `templates`, `runs`, `compare`, `speeds`,
+`watch`, `pause`, `resume`, `cancel`, `download`, `export`, and organising runs (`rename`, `tag`, `notes`,
 `archive`, `delete`, `storage`), through the HTTP API (backend.client)."""
 
 from __future__ import annotations
@@ -20,8 +20,9 @@ from backend.cli.common import (
     print_listing,
     say,
 )
+from catalogue import reference
 from catalogue.runs import RUN_STATES
-from worker.argtypes import positive_int
+from worker.argtypes import nonnegative_int, positive_int
 
 STATES = list(RUN_STATES)
 
@@ -280,6 +281,65 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_speeds(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        result = api.speeds(args.runs)
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    columns = [
+        "gait",
+        "kind",
+        "model",
+        "speed [m/s]",
+        "stride [m] (person)",
+        "stride frequency [Hz] (person)",
+        "cadence [steps/min]",
+        "CoT [J/(kg·m)] (person)",
+    ]
+    rows = []
+    for p in [*result["controllers"], *result["runs"]]:
+        speed, gait = p["speed"], p["gait"]
+        person = speed is not None and speed > 0
+        cot = reference.COST_OF_TRANSPORT.get(gait, (None, None))
+        rows.append(
+            [
+                p["name"] if p["kind"] == "controller" else f"#{p['run_id']} {p['name']}",
+                f"{gait}, {'planar' if p['planar'] else '3D'}",
+                f"rev {p['model']}",
+                _fixed(speed),
+                f"{_fixed(p['stride_length_m'])} "
+                f"({_fixed(reference.stride_length_m(gait, speed)) if person else '-'})",
+                f"{_fixed(p['stride_frequency_hz'])} "
+                f"({_fixed(reference.stride_frequency_hz(gait, speed)) if person else '-'})",
+                _fixed(p["cadence_steps_per_min"], 0),
+                f"{_fixed(p['cost_of_transport'], 1)} ({cot[0]}–{cot[1]})",
+            ]
+        )
+    print_listing(
+        "table",
+        columns,
+        rows,
+        [],
+        footer="(person): a person's figure at that speed, catalogue/reference.py; speed is "
+        "the rollout's mean",
+    )
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    with api_client(args) as api:
+        text = api.opensim(args.run, args.format, args.generation)
+    if args.out == "-":
+        sys.stdout.write(text)
+        return 0
+    path = Path(args.out or f"run-{args.run}.{args.format}")
+    path.write_text(text)
+    say(path)
+    return 0
+
+
 def watch(api: Any, run_id: int) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -512,6 +572,30 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="the API's answer (GET /api/compare)")
     client_options(p)
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser(
+        "speeds",
+        help="cost of transport, stride length and frequency against speed: the library, "
+        "these runs, and a person's",
+    )
+    p.add_argument("runs", nargs="*", type=positive_int, metavar="RUN", help="0 to 8 run ids")
+    p.add_argument("--json", action="store_true", help="the API's answer (GET /api/speeds)")
+    client_options(p)
+    p.set_defaults(func=cmd_speeds)
+
+    p = sub.add_parser(
+        "export",
+        help="a run's recorded best gait as an OpenSim file: joint angles (.mot) or muscle "
+        "activations (.sto); a controller file (FILE.json) is replayed here instead",
+    )
+    p.add_argument("run", type=positive_int, metavar="RUN", help="the run's id, or FILE.json")
+    p.add_argument("--format", choices=["mot", "sto"], required=True)
+    p.add_argument(
+        "--generation", type=nonnegative_int, help="a recorded generation (default: the latest)"
+    )
+    p.add_argument("--out", help="file to write ('-' for stdout; default run-ID.FORMAT)")
+    client_options(p)
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("watch", help="a live progress bar of a run")
     run_id(p)

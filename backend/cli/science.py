@@ -17,6 +17,25 @@ SCIENCE = {
 }
 
 
+#: `gaitlab export FILE.json`: a controller file replayed and written for OpenSim (a run id is the
+#: remote command's)
+CONTROLLER_EXPORT = ("worker.optimize.cli", "export_main")
+
+
+def is_controller_export(argv: Sequence[str]) -> bool:
+    """Whether `gaitlab export …` names a controller file rather than a run."""
+    return len(argv) > 1 and argv[0] == "export" and argv[1].endswith(".json")
+
+
+def dispatch_export(argv: Sequence[str]) -> int:
+    module_name, function = CONTROLLER_EXPORT
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        return fail(f"export of a controller file is not available: {exc}", 1)
+    return int(getattr(module, function)(list(argv)) or 0)
+
+
 def dispatch(name: str, argv: Sequence[str]) -> int:
     module_name, function, _ = SCIENCE[name]
     try:

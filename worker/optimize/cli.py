@@ -496,5 +496,44 @@ def report_main(argv: Sequence[str] | None = None) -> int:
     return main(argv)
 
 
+def export_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``gaitlab export CONTROLLER.json``: the controller replayed (recording)
+    and written as an OpenSim motion (.mot) or states (.sto) file (catalogue/opensim.py)."""
+    from catalogue import opensim
+    from worker.optimize.evaluate import json_safe
+    from worker.optimize.library import ControllerError, load_controller, validate_controller
+    from worker.sim import simulate
+
+    parser = _Parser(
+        prog="gaitlab export",
+        description="Replay a controller file and write its gait as an OpenSim file.",
+    )
+    parser.add_argument("controller", help="a controller file (or a library name)")
+    parser.add_argument("--format", choices=opensim.FORMATS, required=True)
+    parser.add_argument("--out", type=Path, required=True, help="the file to write")
+    parser.add_argument("--duration", type=float, help="simulated seconds (default: its own)")
+    try:
+        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+        if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+            raise UsageError(f"--duration: expected a positive number, got {args.duration}")
+        controller = load_controller(args.controller)
+        validate_controller(controller)
+        config = controller.config(duration=args.duration, record=True)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except (UsageError, ControllerError) as exc:
+        print(f"gaitlab export: error: {exc}", file=sys.stderr)
+        return 2
+    document = json_safe(simulate(controller.values, config).to_dict())
+    try:
+        text = opensim.export(document, args.format, controller.name)
+        args.out.write_text(text)
+    except (opensim.ExportError, OSError) as exc:
+        print(f"gaitlab export: error: {exc}", file=sys.stderr)
+        return 1
+    print(args.out)
+    return 0
+
+
 if __name__ == "__main__":
     raise SystemExit(optimize_main())
