@@ -19,7 +19,7 @@ from fastapi.responses import HTMLResponse, PlainTextResponse
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 INDEX = FRONTEND / "index.html"
 STATIC = FRONTEND / "static"
-PAGES = ("/", "/new", "/compare", "/account", "/runs/{run_id}", "/share/{token}")
+PAGES = ("/", "/new", "/compare", "/library", "/account", "/runs/{run_id}", "/share/{token}")
 # the API docs: Swagger UI's bundle vendored under frontend/static/vendor/swagger-ui/ (no CDN)
 SWAGGER_JS = "/static/vendor/swagger-ui/swagger-ui-bundle.js"
 SWAGGER_CSS = "/static/vendor/swagger-ui/swagger-ui.css"

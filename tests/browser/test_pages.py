@@ -128,6 +128,7 @@ def pages(stack: LiveApp, finished: dict, fresh: dict, share: str) -> list[tuple
         ("new run page", f"/runs/{fresh['id']}", True),
         ("share page", share.replace(stack.url, ""), True),
         ("compare", f"/compare?runs={finished['id']},{fresh['id']}", True),
+        ("library", f"/library?runs={finished['id']}", True),
         ("account", "/account", False),
     ]
 
@@ -139,6 +140,7 @@ READY = {
     "new run page": "#cost-plot .main-svg",
     "share page": "#gait-plots [data-signal='hip_flexion_deg'] .main-svg",
     "compare": "#compare-cycles [data-signal='hip_flexion_deg'] .main-svg",
+    "library": "#speed-frequency .main-svg",
     "account": "#webhook-form",
 }
 

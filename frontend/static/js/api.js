@@ -154,6 +154,8 @@ export const api = {
   templates: () => request('/templates').then((d) => d.items || []),
   listRuns: (query) => request('/runs', { query }),
   compare: (runs, query = {}) => request('/compare', { query: { ...query, runs } }),
+  speeds: (runs) => request('/speeds', { query: runs ? { runs } : {} }),
+  opensim: (id, format, generation) => request(`/runs/${enc(id)}/export.${enc(format)}`, { raw: true, query: generation === undefined || generation === null ? {} : { generation } }),
   createRun: (body) => request('/runs', { method: 'POST', body }),
   run: (id) => request(`/runs/${enc(id)}`),
   shareRun: (token) => request(`/share/${enc(token)}`),

@@ -7,12 +7,14 @@ import { runsPage } from './pages/runs.js';
 import { newRunPage } from './pages/new-run.js';
 import { runPage } from './pages/run.js';
 import { comparePage } from './pages/compare.js';
+import { libraryPage } from './pages/library.js';
 import { accountPage } from './pages/account.js';
 
 const routes = [
   { pattern: /^\/$/, page: runsPage, title: 'Runs' },
   { pattern: /^\/new\/?$/, page: newRunPage, title: 'New run' },
   { pattern: /^\/compare\/?$/, page: comparePage, title: 'Compare runs' },
+  { pattern: /^\/library\/?$/, page: libraryPage, title: 'Gait library against speed' },
   { pattern: /^\/account\/?$/, page: accountPage, title: 'Your account' },
   { pattern: /^\/runs\/([^/]+)\/?$/, page: (main, m) => runPage(main, { runId: decodeURIComponent(m[1]) }), title: 'Run' },
   { pattern: /^\/share\/([^/]+)\/?$/, page: (main, m) => runPage(main, { shareToken: decodeURIComponent(m[1]) }), title: 'Shared run' },

@@ -136,7 +136,8 @@ export async function comparePage(main) {
     : h('p', { id: 'compare-diff', class: 'muted', text: 'No configuration field differs: the runs are configured alike.' });
 
   replace(main,
-    h('section', { class: 'page-head' }, h('h1', { text: `Compare ${runs.length} runs` })),
+    h('section', { class: 'page-head' }, h('h1', { text: `Compare ${runs.length} runs` }),
+      h('div', { class: 'page-actions' }, h('a', { class: 'btn', id: 'compare-speeds', href: `/library?runs=${runs.map((r) => r.run.id).join(',')}`, 'data-nav': true, text: 'Against speed, with the library' }))),
     h('section', { class: 'panel', 'aria-labelledby': 'compare-runs-title' },
       h('h2', { id: 'compare-runs-title', text: 'Runs' }), legend,
       h('p', { class: 'muted small', text: 'Each run keeps its colour and its dash style on every chart.' })),

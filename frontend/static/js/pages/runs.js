@@ -28,6 +28,7 @@ export async function runsPage(main) {
   // the runs ticked for a comparison, kept over refreshes and pages, in the order ticked
   const selected = [];
   const compareBtn = h('button', { type: 'button', class: 'btn', id: 'compare-runs', disabled: true, text: 'Compare' });
+  const speedBtn = h('button', { type: 'button', class: 'btn', id: 'speeds-runs', disabled: true, text: 'Against speed', title: 'The ticked runs\' best gaits on the library\'s charts against speed' });
   const compareHint = h('span', { class: 'muted small', id: 'compare-hint', 'aria-live': 'polite' });
   const selectCell = (r) => {
     const box = h('input', {
@@ -46,6 +47,7 @@ export async function runsPage(main) {
     const n = selected.length;
     compareBtn.disabled = n < 2 || n > MAX_COMPARED;
     compareBtn.textContent = n ? `Compare ${n} run${n === 1 ? '' : 's'}` : 'Compare';
+    speedBtn.disabled = n < 1 || n > MAX_COMPARED;
     compareHint.textContent = n > MAX_COMPARED ? `At most ${MAX_COMPARED} runs can be compared.`
       : n === 1 ? 'Tick at least one more run to compare.' : '';
     for (const box of tbody.querySelectorAll('input.compare-select')) {
@@ -53,6 +55,9 @@ export async function runsPage(main) {
       if (box.checked !== ticked) box.checked = ticked;
     }
   }
+  speedBtn.addEventListener('click', () => {
+    if (selected.length >= 1) navigate(`/library?runs=${selected.join(',')}`);
+  });
   compareBtn.addEventListener('click', () => {
     if (selected.length >= 2) navigate(`/compare?runs=${selected.join(',')}`);
   });
@@ -112,7 +117,7 @@ export async function runsPage(main) {
   replace(main,
     h('section', { class: 'page-head' },
       h('h1', { text: 'Runs' }),
-      h('div', { class: 'page-actions' }, compareHint, compareBtn,
+      h('div', { class: 'page-actions' }, compareHint, speedBtn, compareBtn,
         h('a', { class: 'btn primary', href: '/new', 'data-nav': true, text: 'New run' }))),
     h('form', { class: 'filters', role: 'search', 'aria-label': 'Filter runs', on: { submit: (e) => e.preventDefault() } },
       field('filter-state', 'State', stateSelect),
