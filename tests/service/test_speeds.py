@@ -147,3 +147,24 @@ def test_a_bad_list_of_runs_is_a_422_naming_runs(client, users, query, reason) -
     response = client.get(f"/api/speeds?{query}", headers=users.ana)
     assert response.status_code == 422, response.text
     assert response.json()["errors"] == [{"field": "runs", "reason": reason}]
+
+
+def test_the_client_and_gaitlab_speeds(client, users, db, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import backend.cli.remote as remote
+    from backend.cli import main
+    from backend.client import Client
+
+    rid = create(client, users.ana, name="mine")
+    api = Client("http://testserver", users.ana_token, http=client)
+    assert api.speeds([rid]) == client.get(f"/api/speeds?runs={rid}", headers=users.ana).json()
+    monkeypatch.setattr(remote, "api_client", lambda _args: api)
+    capsys.readouterr()
+    assert main(["speeds", str(rid), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["runs"][0]["run_id"] == rid
+    monkeypatch.setenv("COLUMNS", "250")
+    assert main(["speeds", str(rid)]) == 0
+    table = capsys.readouterr().out
+    # walk-1.25-rev2 at 1.25 m/s: 1.42 m against a person's 0.9 + 0.4 × 1.25 = 1.40 m
+    assert "walk-1.25-rev2" in table and "1.42 (1.40)" in table and f"#{rid} mine" in table
+    assert main(["speeds", "x"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
