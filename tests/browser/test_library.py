@@ -92,3 +92,23 @@ def test_a_bad_list_of_runs_is_said(admin_page) -> None:  # type: ignore[no-unty
     page.wait_for_selector(".error-panel")
     assert "run ids are from 1" in page.locator(".error-panel").inner_text()
     page.problems.errors.clear()  # type: ignore[attr-defined]  (the 422 is the point)
+
+
+def test_the_run_page_downloads_the_best_gait_for_opensim(
+    admin_page, stack: LiveApp, finished_run
+) -> None:  # type: ignore[no-untyped-def]
+    from catalogue import opensim
+
+    page = admin_page
+    rid = finished_run["id"]
+    page.goto(f"/runs/{rid}")
+    for fmt in ("mot", "sto"):
+        button = page.locator(f"#run-actions [data-action='download-{fmt}']")
+        button.wait_for()
+        with page.expect_download() as download:
+            button.click()
+        got = download.value
+        assert re.fullmatch(rf"run-{rid}-generation-\d+\.{fmt}", got.suggested_filename)
+        header, columns = opensim.read_storage(open(got.path()).read())  # noqa: PTH123, SIM115
+        assert int(header["nColumns"]) == len(columns) and "time" in columns
+        assert header["inDegrees"] == ("yes" if fmt == "mot" else "no")

@@ -56,10 +56,13 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
   async function download(kind) {
     const run = getRun();
     try {
-      const res = kind === 'best' ? await api.bestParams(runId) : await api.exportHistory(runId, kind);
+      const res = kind === 'best' ? await api.bestParams(runId)
+        : kind === 'mot' || kind === 'sto' ? await api.opensim(runId, kind)
+          : await api.exportHistory(runId, kind);
       const disposition = res.headers.get('content-disposition') || '';
       const m = disposition.match(/filename="?([^";]+)"?/);
-      const fallback = kind === 'best' ? `run-${run.id}-best.json` : `run-${run.id}-generations.${kind}`;
+      const fallback = kind === 'best' ? `run-${run.id}-best.json`
+        : kind === 'mot' || kind === 'sto' ? `run-${run.id}.${kind}` : `run-${run.id}-generations.${kind}`;
       saveBlob(await res.blob(), m ? m[1] : fallback);
     } catch (err) {
       toast(`Download failed: ${err.message}`, 'error');
@@ -80,7 +83,10 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
     list.push(
       button('download-best', 'Download parameters', run.bestCost !== null && run.bestCost !== undefined, () => download('best')),
       button('download-csv', 'Download CSV', true, () => download('csv')),
-      button('download-json', 'Download JSON', true, () => download('json')));
+      button('download-json', 'Download JSON', true, () => download('json')),
+      // the latest recorded best gait for OpenSim or SCONE: joint angles, muscle activations
+      button('download-mot', 'OpenSim motion (.mot)', run.bestCost !== null && run.bestCost !== undefined, () => download('mot')),
+      button('download-sto', 'OpenSim activations (.sto)', run.bestCost !== null && run.bestCost !== undefined, () => download('sto')));
     replace(actions, list);
   }
 
