@@ -34,7 +34,12 @@ def finished_run(client: TestClient, db: Database, headers: dict[str, str]) -> i
     and a terminal state."""
     rid = create(client, headers)
     grow_history(db, rid, 2, complete=True)
-    document = {"cost": 1.0, "trajectories": {"time": [0.0]}, "gait_cycle": {"strides": 0}}
+    trajectories = {
+        "time": [0.0],
+        "joint_angles_deg": {"pelvis_tilt": [0.0], "knee_flexion_l": [5.0]},
+        "muscles": {"names": ["SOL_l"], "activation": {"SOL_l": [0.1]}},
+    }
+    document = {"cost": 1.0, "trajectories": trajectories, "gait_cycle": {"strides": 0}}
     with db.write() as session:
         pipeline.store_recording(session, rid, 1, 1.0, document, kept=3)
         pipeline.store_source_recording(session, rid, document)
@@ -177,7 +182,7 @@ def test_owners_are_isolated_from_each_other(client, users, db) -> None:  # type
     operations = run_operations(client)
     assert len(operations) >= 15
     for method, path in operations:
-        url = path.format(run_id=ana_run, index=0, which="latest")
+        url = path.format(run_id=ana_run, index=0, which="latest", format="mot")
         body = {} if method in ("POST", "PATCH") else None
         response = client.request(method, url, json=body, headers=users.ben)
         assert response.status_code == 404, (method, url, response.text)
