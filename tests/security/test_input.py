@@ -357,7 +357,7 @@ def test_a_405_names_every_method_the_path_allows(client, users) -> None:  # typ
     for method, path, allowed in [
         ("DELETE", "/api/runs", {"GET", "POST"}),
         ("PUT", "/api/tokens", {"GET", "POST"}),
-        ("POST", "/api/runs/1", {"GET"}),
+        ("POST", "/api/runs/1", {"GET", "PATCH", "DELETE"}),
         ("GET", "/api/tokens/1", {"DELETE"}),
     ]:
         response = client.request(method, path, headers=users.ana)

@@ -56,7 +56,7 @@ CHECKS = [
 ]
 EXAMPLES = 20  # per operation, generation mode and credential
 RUN = {"preset": "planar-walk-1.25", "popsize": 4, "generations": 2, "duration": 0.3}
-ORDER = {"GET": 0, "POST": 1, "DELETE": 2}
+ORDER = {"GET": 0, "POST": 1, "PATCH": 1, "DELETE": 2}
 WARNINGS: list[str] = []  # what schemathesis or Hypothesis warned about while exploring
 
 

@@ -240,7 +240,7 @@ def test_a_run_from_a_what_if_controller_takes_its_body(
 @pytest.mark.parametrize(
     ("changes", "field", "reason"),
     [
-        ({"model": 3}, "model", "unknown model revision 3"),
+        ({"model": 4}, "model", "unknown model revision 4"),
         (
             {"body": {"strength": {"calf": 0.5}}},
             "body",

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from catalogue.bodies import MODELS
 from worker.sim import SimConfig, param_space, servos, simulate
 from worker.sim import stops as st
 from worker.sim.config import ConfigError
@@ -68,7 +69,7 @@ def test_servo_counts_its_positive_power_and_its_whole_torque():
 
 def test_model_is_validated():
     with pytest.raises(ConfigError, match="model"):
-        SimConfig(model=3)
+        SimConfig(model=max(MODELS) + 1)
     with pytest.raises(ConfigError, match="model"):
         SimConfig(model=True)
 
