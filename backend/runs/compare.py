@@ -11,9 +11,7 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
-from backend.auth.service import user_may_read
 from backend.db import Database
-from backend.kit.errors import ApiError
 from backend.models import Run, User
 from backend.runs import repository
 from backend.runs.schemas import (
@@ -27,7 +25,7 @@ from backend.runs.schemas import (
     CycleSignal,
     HumanFigures,
 )
-from backend.runs.service import run_out
+from backend.runs.service import readable_runs, run_out
 from catalogue.bodies import DEFAULT_MODEL
 from catalogue.parameters import definitions
 
@@ -67,16 +65,7 @@ def compare_runs(
     """The runs `run_ids`, in that order, side by side; a 404 naming every run the user may
     not read (or that does not exist), before anything else is read."""
     with db.read() as session:
-        runs = {run_id: repository.get_run(session, run_id) for run_id in run_ids}
-        refused = [
-            run_id
-            for run_id, run in runs.items()
-            if run is None or not user_may_read(user, run, visibility)
-        ]
-        if refused:
-            names = ", ".join(map(str, refused))
-            reason = f"run {names} not found" if len(refused) == 1 else f"runs {names} not found"
-            raise ApiError(404, reason, [{"field": "runs", "reason": reason}])
+        runs = dict(zip(run_ids, readable_runs(session, user, run_ids, visibility), strict=True))
         compared = [_compared(session, runs[run_id], max_points) for run_id in run_ids]  # type: ignore[arg-type]
         configs = [dict(runs[run_id].config) for run_id in run_ids]  # type: ignore[union-attr]
     return CompareOut(runs=compared, differences=differences(configs))

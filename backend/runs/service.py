@@ -511,3 +511,22 @@ class RunService:
             parts = repository.storage(session, run.id)
         out = {name: StoragePart(rows=rows, bytes=size) for name, (rows, size) in parts.items()}
         return StorageOut(run_id=run.id, total_bytes=sum(p.bytes for p in out.values()), **out)
+
+
+def readable_runs(
+    session: Any, user: User, run_ids: Sequence[int], visibility: str = "owner"
+) -> list[Run]:
+    """The runs `run_ids`, in that order, when the user may read every one; else one 404 that
+    names every run refused (or missing), the field being `runs`: a request over several runs
+    is refused as a whole, never answered for some of them."""
+    runs = {run_id: repository.get_run(session, run_id) for run_id in run_ids}
+    refused = [
+        run_id
+        for run_id, run in runs.items()
+        if run is None or not user_may_read(user, run, visibility)
+    ]
+    if refused:
+        names = ", ".join(map(str, refused))
+        reason = f"run {names} not found" if len(refused) == 1 else f"runs {names} not found"
+        raise ApiError(404, reason, [{"field": "runs", "reason": reason}])
+    return [runs[run_id] for run_id in run_ids]  # type: ignore[misc]

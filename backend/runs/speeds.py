@@ -14,13 +14,12 @@ import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from backend.auth.service import user_may_read
 from backend.catalogue.library import LIBRARY, Controller, Library
 from backend.db import Database
-from backend.kit.errors import ApiError
 from backend.models import Run, User
 from backend.runs import repository
 from backend.runs.schemas import HumanCurve, SpeedChartOut, SpeedPoint
+from backend.runs.service import readable_runs
 from catalogue import reference
 from catalogue.bodies import DEFAULT_MODEL
 
@@ -36,16 +35,7 @@ def speed_chart(
     """The library's gaits and the runs `run_ids` (in that order) against speed; a 404 naming
     every run the user may not read, before anything else is read."""
     with db.read() as session:
-        runs = {run_id: repository.get_run(session, run_id) for run_id in run_ids}
-        refused = [
-            run_id
-            for run_id, run in runs.items()
-            if run is None or not user_may_read(user, run, visibility)
-        ]
-        if refused:
-            names = ", ".join(map(str, refused))
-            reason = f"run {names} not found" if len(refused) == 1 else f"runs {names} not found"
-            raise ApiError(404, reason, [{"field": "runs", "reason": reason}])
+        runs = dict(zip(run_ids, readable_runs(session, user, run_ids, visibility), strict=True))
         points = [_run_point(session, runs[run_id]) for run_id in run_ids]  # type: ignore[arg-type]
     return SpeedChartOut(
         controllers=[controller_point(c) for c in library.controllers().values()],
@@ -104,6 +94,7 @@ def controller_point(controller: Controller) -> SpeedPoint:
 
 def _run_point(session: Any, run: Run) -> SpeedPoint:
     row = repository.recording(session, run.id, None)
+    generation: int | None
     if row is not None:
         document = json.loads(gzip.decompress(row.data))
         source, generation = "recording", row.generation
