@@ -1,12 +1,13 @@
 """Screenshots of the dashboard's main pages for the README, taken from the real stack.
 
     python -m tests.browser.screenshots [--out docs/screenshots] [--generations 8] [--duration 3]
-        [--pages runs new-run run run-phone share compare]
+        [--pages runs new-run run run-phone share compare library account replay-3d]
 
 Starts the API and a worker on the embedded default in a temporary folder, runs a small
 optimization to completion (and, for the compare page, a second one under another effort
 model), and saves the runs list, the new run form, the run page (laptop and phone), the share
-page and the compare page (`--pages` picks some of them).
+page, the compare page, the library against speed, the account page (webhooks) and the run
+page's 3D replay (`--pages` picks some of them).
 """
 
 from __future__ import annotations
@@ -21,7 +22,17 @@ from playwright.sync_api import sync_playwright
 from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS
 from tests.browser.live import ROOT, live_app
 
-PAGES = ("runs", "new-run", "run", "run-phone", "share", "compare")
+PAGES = (
+    "runs",
+    "new-run",
+    "run",
+    "run-phone",
+    "share",
+    "compare",
+    "library",
+    "account",
+    "replay-3d",
+)
 
 
 def main() -> None:
@@ -108,6 +119,7 @@ def main() -> None:
                 token: str | None = stack.admin_token,
                 wait: str = "main h1",
                 full_page: bool = True,
+                click: str | None = None,
             ) -> None:
                 if name.removesuffix(".png") not in args.pages:
                     return
@@ -119,6 +131,9 @@ def main() -> None:
                 page = context.new_page()
                 sep = "&" if "?" in path else "?"
                 page.goto(f"{path}{sep}token={token}" if token else path)
+                if click:  # e.g. the 3D view's button, once the page is drawn
+                    page.wait_for_selector(click, timeout=60_000)
+                    page.click(click)
                 page.wait_for_selector(wait, timeout=60_000)
                 page.wait_for_timeout(1500)  # let the plots settle
                 page.screenshot(path=str(args.out / name), full_page=full_page)
@@ -138,6 +153,15 @@ def main() -> None:
                     "compare.png",
                     wait="#compare-replays .compare-replay-item >> nth=1",
                 )
+            shoot(f"/library?runs={run['id']}", "library.png", wait="#speed-cot .main-svg")
+            shoot("/account", "account.png", wait="#webhook-form", full_page=False)
+            shoot(
+                f"/runs/{run['id']}",
+                "replay-3d.png",
+                click=".replay-panel button[data-mode='3d']",
+                wait="#replay3d-canvas",
+                full_page=False,
+            )
             browser.close()
 
 

@@ -5,6 +5,7 @@ read-only, and see the form's errors beside the fields."""
 from __future__ import annotations
 
 import re
+import time
 
 import pytest
 
@@ -412,6 +413,9 @@ def test_the_best_gait_is_summarised_and_replayed(
     assert page.locator(".replay-time").inner_text() == f"{last:.2f} s"
 
 
+QUIET = 8.0  # s without a new generation that counts as none in flight [the test's]
+
+
 def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
     run = create_run(stack, generations=400, seed=5)
@@ -423,16 +427,24 @@ def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[n
     assert page.locator("[data-action='pause']").is_disabled()
     # Paused: the generation in flight may still land, then nothing more.
     with stack.client() as c:
-        wait_for(
-            lambda: (
-                c.get(f"/api/runs/{run['id']}/generations").json()["total"]
-                == c.get(f"/api/runs/{run['id']}").json()["progress"]["generation"]
-            ),
-            SLOW,
-            what="the generation in flight",
-        )
-        settled = c.get(f"/api/runs/{run['id']}/generations").json()["total"]
-    wait_for(lambda: len(cost_x(page)) == settled, SLOW, what="the page to show every generation")
+
+        def stored() -> int:
+            return c.get(f"/api/runs/{run['id']}/generations").json()["total"]
+
+        at_pause = stored()
+        seen = {"total": at_pause, "since": time.monotonic()}
+
+        def settled_and_shown() -> tuple[int] | None:
+            # the total has not moved for QUIET s (the generation in flight, if any, has
+            # landed: on a loaded machine that can take a while) and the page shows all of it
+            total = stored()
+            if total != seen["total"]:
+                seen.update(total=total, since=time.monotonic())
+            quiet = time.monotonic() - seen["since"] >= QUIET
+            return (total,) if quiet and len(cost_x(page)) == total else None
+
+        (settled,) = wait_for(settled_and_shown, SLOW, what="the page to show every generation")
+        assert settled - at_pause <= 1  # at most the one in flight
     page.locator("[data-action='resume']").click()
     page.wait_for_selector("#run-state .badge:text('running')")
     wait_for_points(page, stack, run["id"], settled)

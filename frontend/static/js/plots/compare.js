@@ -2,9 +2,9 @@
 // or one term of the best's cost) and step size, and each run's best gait cycle over the human
 // bands. One colour per run, and one dash style per run as well, so that runs are told apart
 // without colour too.
-import { COLORS, CONFIG, axis, baseLayout, describe, extent, generationAxis, legendBelow, plotly, positive } from './common.js';
+import { CONFIG, axis, baseLayout, describe, extent, generationAxis, legendBelow, plotly, positive } from './common.js';
 import { TERM_ORDER } from './cost.js';
-import { bandFor } from './gait.js';
+import { bandFor, bandTraces, gaitSlot } from './gait.js';
 import { cost as fmtCost } from '../format.js';
 
 // ≥ 3:1 contrast against white each, and apart from the grey of the human band
@@ -100,28 +100,9 @@ const short = (v) => (Math.abs(v) >= 10 ? v.toFixed(0) : v.toFixed(1));
 export async function renderCycleOverlay(container, runs, bands, side = 'right') {
   const P = plotly();
   const jobs = COMPARED_SIGNALS.map(async (sig) => {
-    let div = container.querySelector(`[data-signal="${sig.key}"]`);
-    if (!div) {
-      div = document.createElement('div');
-      div.className = 'plot gait-plot';
-      div.dataset.signal = sig.key;
-      div.id = `compare-${sig.key}`;
-      div.setAttribute('role', 'img');
-      div.setAttribute('aria-label', `${sig.title} over the gait cycle, the compared runs against the human reference`);
-      const item = document.createElement('div');
-      item.className = 'gait-item';
-      item.append(div);
-      container.append(item);
-    }
+    const div = gaitSlot(container, sig, 'compare', `${sig.title} over the gait cycle, the compared runs against the human reference`);
     const band = bandFor(bands, sig.key);
-    const traces = [];
-    if (band) {
-      traces.push(
-        { type: 'scatter', mode: 'lines', x: band.x, y: band.max, line: { width: 0 }, hoverinfo: 'skip', showlegend: false, legendgroup: 'human' },
-        { type: 'scatter', mode: 'lines', x: band.x, y: band.min, fill: 'tonexty', fillcolor: COLORS.human, line: { width: 0 }, name: bands.source, legendgroup: 'human', hoverinfo: 'skip' },
-        { type: 'scatter', mode: 'lines', x: band.x, y: band.mean, line: { color: COLORS.humanLine, width: 1.2, dash: 'dash' }, name: 'human mean', legendgroup: 'human', showlegend: false },
-      );
-    }
+    const traces = bandTraces(band, band ? bands.source : '', true);
     const said = [];
     runs.forEach((r, i) => {
       const cycle = r.gait_cycle && r.gait_cycle.strides !== 0 ? r.gait_cycle[side] || {} : {};

@@ -23,7 +23,7 @@ export const MUSCLE_NAMES = {
 const percent = Array.from({ length: 101 }, (_, i) => i);
 
 /** The band's traces (edges as a filled area, mean dashed); showlegend on the first plot only. */
-function bandTraces(band, name, showlegend) {
+export function bandTraces(band, name, showlegend) {
   if (!band) return [];
   const x = band.x;
   return [
@@ -93,25 +93,31 @@ function sourceTraces(source, key, showlegend) {
   return out;
 }
 
+/** The plot of one gait-cycle signal in `container` (made on first use, inside its own item). */
+export function gaitSlot(container, sig, idPrefix, label) {
+  let div = container.querySelector(`[data-signal="${sig.key}"]`);
+  if (!div) {
+    div = document.createElement('div');
+    div.className = 'plot gait-plot';
+    div.dataset.signal = sig.key;
+    div.id = `${idPrefix}-${sig.key}`;
+    div.setAttribute('role', 'img');
+    div.setAttribute('aria-label', label);
+    const item = document.createElement('div');
+    item.className = 'gait-item';
+    item.dataset.item = sig.key;
+    item.append(div);
+    container.append(item);
+  }
+  return div;
+}
+
 async function drawGaitPlots(container, cycle, bands, source, { planar = false } = {}) {
   const P = plotly();
   const signals = GAIT_SIGNALS.filter((s) => !(planar && s.planar === false));
   const jobs = [];
   signals.forEach((sig, i) => {
-    let div = container.querySelector(`[data-signal="${sig.key}"]`);
-    if (!div) {
-      div = document.createElement('div');
-      div.className = 'plot gait-plot';
-      div.dataset.signal = sig.key;
-      div.id = `gait-${sig.key}`;
-      div.setAttribute('role', 'img');
-      div.setAttribute('aria-label', `${sig.title} over the gait cycle, simulation against human reference`);
-      const item = document.createElement('div');
-      item.className = 'gait-item';
-      item.dataset.item = sig.key;
-      item.append(div);
-      container.append(item);
-    }
+    const div = gaitSlot(container, sig, 'gait', `${sig.title} over the gait cycle, simulation against human reference`);
     const band = bandFor(bands, sig.key);
     const key = sig.data && hasSignal(cycle, sig.data) ? sig.data : sig.key;
     const sourceKey = source && sig.data && hasSignal(source.cycle, sig.data) ? sig.data : sig.key;
