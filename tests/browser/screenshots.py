@@ -120,6 +120,7 @@ def main() -> None:
                 wait: str = "main h1",
                 full_page: bool = True,
                 click: str | None = None,
+                element: str | None = None,
             ) -> None:
                 if name.removesuffix(".png") not in args.pages:
                     return
@@ -136,7 +137,10 @@ def main() -> None:
                     page.click(click)
                 page.wait_for_selector(wait, timeout=60_000)
                 page.wait_for_timeout(1500)  # let the plots settle
-                page.screenshot(path=str(args.out / name), full_page=full_page)
+                if element:  # one panel of the page
+                    page.locator(element).screenshot(path=str(args.out / name))
+                else:
+                    page.screenshot(path=str(args.out / name), full_page=full_page)
                 context.close()
                 print(f"saved {args.out / name}")
 
@@ -160,7 +164,7 @@ def main() -> None:
                 "replay-3d.png",
                 click=".replay-panel button[data-mode='3d']",
                 wait="#replay3d-canvas",
-                full_page=False,
+                element=".replay-panel",
             )
             browser.close()
 
