@@ -4,6 +4,7 @@ normalizeRun maps the documented RunOut only."""
 from __future__ import annotations
 
 import json
+import time
 
 import pytest
 
@@ -83,7 +84,24 @@ def recorded_run(stack: LiveApp) -> tuple[int, dict[int, dict]]:
     wait_for(lambda: run_state(stack, run["id"]) == "COMPLETED", SLOW, 0.5, "the run to finish")
     rid = run["id"]
     with stack.client() as c:
-        kept = {r["generation"] for r in c.get(f"/api/runs/{rid}/recordings").json()["items"]}
+
+        def recorded() -> tuple[int, ...]:
+            items = c.get(f"/api/runs/{rid}/recordings").json()["items"]
+            return tuple(sorted(r["generation"] for r in items))
+
+        # a generation's best may still be recorded just after the run completes: wait until
+        # the recordings hold the run's best and have not changed for a few seconds
+        best = c.get(f"/api/runs/{rid}").json()["best_generation"]
+        seen = {"kept": recorded(), "since": time.monotonic()}
+
+        def settled() -> tuple[int, ...] | None:
+            now = recorded()
+            if now != seen["kept"]:
+                seen.update(kept=now, since=time.monotonic())
+            rested = time.monotonic() - seen["since"] >= 3.0
+            return now if rested and best in now else None
+
+        kept = set(wait_for(settled, SLOW, 0.5, "the run's recordings"))
         final = c.get(f"/api/runs/{rid}/recordings/latest").json()
     db = Database(Settings(_env_file=None, var_dir=stack.var_dir).database_url)
     try:
