@@ -161,6 +161,17 @@ export function inferParents(names, firstPose) {
 
 const SIDE_COLOR = { l: [27, 158, 119], r: [217, 95, 2], c: [90, 100, 120] };
 
+/** Stops a player's animation frame loop and resets its play button (every replay's pause). */
+export function stopPlayback(player) {
+  player.playing = false;
+  if (player.raf) cancelAnimationFrame(player.raf);
+  player.raf = null;
+  if (player.playBtn) {
+    player.playBtn.textContent = 'Play';
+    player.playBtn.setAttribute('aria-pressed', 'false');
+  }
+}
+
 export class Replay {
   /** root: an element to build the player in. */
   constructor(root) {
@@ -303,11 +314,7 @@ export class Replay {
   }
 
   pause() {
-    this.playing = false;
-    if (this.raf) cancelAnimationFrame(this.raf);
-    this.raf = null;
-    this.playBtn.textContent = 'Play';
-    this.playBtn.setAttribute('aria-pressed', 'false');
+    stopPlayback(this);
   }
 
   destroy() {

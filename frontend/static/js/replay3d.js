@@ -7,7 +7,7 @@
 // anchors on the bones it spans, coloured by its activation (activationColor). A second gait
 // may be overlaid, ghosted (translucent), its pelvis moved over the ground onto the first's.
 import { h, saveBlob } from './dom.js';
-import { geomQuat, rotate } from './replay.js';
+import { geomQuat, rotate, stopPlayback } from './replay.js';
 
 const THREE_URL = '../vendor/three/three.module.js';
 const ORBIT_URL = '../vendor/three/OrbitControls.js';
@@ -525,10 +525,7 @@ export class Replay3D {
   }
 
   pause() {
-    this.playing = false;
-    if (this.raf) cancelAnimationFrame(this.raf);
-    this.raf = null;
-    if (this.playBtn) { this.playBtn.textContent = 'Play'; this.playBtn.setAttribute('aria-pressed', 'false'); }
+    stopPlayback(this);
   }
 
   /** Records the canvas (MediaRecorder on its captureStream) from the start to the end of the

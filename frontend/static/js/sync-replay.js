@@ -3,7 +3,7 @@
 // shows the same phase of its own stride (right heel strike to right heel strike), so that the
 // strides line up whatever each gait's cadence.
 import { h } from './dom.js';
-import { Replay } from './replay.js';
+import { Replay, stopPlayback } from './replay.js';
 
 /** Right heel strikes of a recording, as [start, end] pairs of its complete strides (s). */
 export function strides(recording) {
@@ -119,11 +119,7 @@ export class SyncReplays {
   }
 
   pause() {
-    this.playing = false;
-    if (this.raf) cancelAnimationFrame(this.raf);
-    this.raf = null;
-    this.playBtn.textContent = 'Play';
-    this.playBtn.setAttribute('aria-pressed', 'false');
+    stopPlayback(this);
   }
 
   destroy() {
