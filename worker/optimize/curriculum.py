@@ -5,7 +5,10 @@ the normalized free parameters, bounds respected) that starts at the previous st
 
     objective:duration:generations:sigma[,objective:duration:generations:sigma...]
 
-e.g. ``bootstrap:3:60:0.6,bootstrap:5:100:0.4,paper:10:80:0.2,paper:20:40:0.12``. The
+e.g. ``bootstrap:3:60:0.6,bootstrap:5:100:0.4,paper:10:80:0.2,paper:20:40:0.12``. A stage may
+end in a fifth field, ``ipopN`` or ``bipopN``: it then runs N restarts after its first run, all
+from the same start, and hands on the best of them (``worker.optimize.restarts``; e.g.
+``paper:10:60:0.2:ipop2`` runs 16, 32 and 64 candidates a generation). The
 bootstrap objective (see ``worker.sim.config.OBJECTIVES``) takes a controller that falls to one
 that walks on; the paper's objective then refines it over longer rollouts. Candidates are
 evaluated by the shared evaluators (``ProcessPoolEvaluator`` with ``--workers`` processes, or
@@ -35,6 +38,7 @@ from worker.optimize import robust, whatif
 from worker.optimize.engine import Optimization
 from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
+from worker.optimize.restarts import Restarts, schedule
 from worker.optimize.settings import OptimizerSettings
 from worker.sim import (
     EFFORTS,
@@ -78,16 +82,23 @@ def _start_metadata(path: Path | None) -> dict:
     return meta if isinstance(meta, dict) else {}
 
 
-def parse_stages(text: str) -> list[tuple[str, float, int, float]]:
+def parse_stages(text: str) -> list[tuple[str, float, int, float, Restarts | None]]:
+    """``objective:duration:generations:sigma[:ipopN|bipopN]``, comma-separated."""
     stages = []
     for part in text.split(","):
         bits = part.split(":")
-        if len(bits) != 4:
-            raise ValueError(f"--stages: {part!r} is not objective:duration:generations:sigma")
-        obj, dur, gens, sig = bits
+        if len(bits) not in (4, 5):
+            raise ValueError(
+                f"--stages: {part!r} is not objective:duration:generations:sigma[:ipopN|bipopN]"
+            )
+        obj, dur, gens, sig = bits[:4]
         if obj not in OBJECTIVES:
             raise ValueError(f"--stages: unknown objective {obj!r}")
-        stages.append((obj, float(dur), int(gens), float(sig)))
+        try:
+            restarts = Restarts.parse(bits[4]) if len(bits) == 5 else None
+        except ValueError as exc:
+            raise ValueError(f"--stages: {part!r}: {exc}") from None
+        stages.append((obj, float(dur), int(gens), float(sig), restarts))
     return stages
 
 
@@ -145,9 +156,13 @@ def main(argv: list[str] | None = None) -> int:
             name, _, value = item.partition("=")
             base[name] = float(value)
         base = space.validate(base)
-        settings = [
-            stage_settings(gens, sigma, a.popsize, a.seed + si)
-            for si, (_, _, gens, sigma) in enumerate(stages)
+        runs = [
+            schedule(restarts, a.popsize, sigma, gens, a.seed + si)
+            for si, (_, _, gens, sigma, restarts) in enumerate(stages)
+        ]
+        settings = [  # every run's settings, checked before any stage runs
+            [stage_settings(r.generations, r.sigma, r.popsize, r.seed) for r in stage_runs]
+            for stage_runs in runs
         ]
         # read with the values: the start file may be rewritten while the stages run
         earlier = _start_metadata(a.start)
@@ -166,35 +181,64 @@ def main(argv: list[str] | None = None) -> int:
     evaluator: Any = InProcessEvaluator() if a.workers == 1 else ProcessPoolEvaluator(a.workers)
     if robust_settings is not None:
         evaluator = robust.RobustEvaluator(evaluator, robust_settings)
+    restart_log: list[dict[str, Any]] = []
     with evaluator:
-        for si, (objective, duration, _, _) in enumerate(stages):
+        for si, (objective, duration, _, _, restarts) in enumerate(stages):
             stage_config = cfg.replace(duration=duration, objective=objective)
-            opt = Optimization.create(stage_config, settings[si], start=best_values, space=space)
             if robust_settings is not None:  # each stage meets its own worlds, as its seed
                 evaluator.settings = dataclasses.replace(robust_settings, seed=a.seed + si)
-
-            def progress(
-                opt: Optimization,
-                _evaluations: list[Evaluation],
-                si: int = si,
-                objective: str = objective,
-                duration: float = duration,
-            ) -> None:
-                record = opt.history[-1]
-                m = record.get("best_metrics") or {}
-                print(
-                    f"stage {si} ({objective}, {duration:g} s) gen {record['generation'] - 1}: "
-                    f"best {record['best_cost']:.2f} median {record['median_cost']:.2f} "
-                    f"speed {m.get('mean_speed') or 0:.2f} fell {m.get('fell')} "
-                    f"sigma {record['sigma']:.3f} {time.time() - t0:.0f} s",
-                    flush=True,
+            stage_start = best_values
+            stage_best: Optimization | None = None
+            for run, run_settings in zip(runs[si], settings[si], strict=True):
+                opt = Optimization.create(
+                    stage_config, run_settings, start=stage_start, space=space
                 )
+                label = f"stage {si}" if restarts is None else f"stage {si} run {run.index}"
 
-            opt.run(evaluator, on_generation=progress)
-            generations += opt.generation
-            best_values = opt.best_values
-            best_cost = opt.best_cost
-            best_metrics = (opt.best_evaluation or {}).get("metrics")
+                def progress(
+                    opt: Optimization,
+                    _evaluations: list[Evaluation],
+                    label: str = label,
+                    objective: str = objective,
+                    duration: float = duration,
+                ) -> None:
+                    record = opt.history[-1]
+                    m = record.get("best_metrics") or {}
+                    print(
+                        f"{label} ({objective}, {duration:g} s) gen {record['generation'] - 1}: "
+                        f"best {record['best_cost']:.2f} median {record['median_cost']:.2f} "
+                        f"speed {m.get('mean_speed') or 0:.2f} fell {m.get('fell')} "
+                        f"sigma {record['sigma']:.3f} {time.time() - t0:.0f} s",
+                        flush=True,
+                    )
+
+                opt.run(evaluator, on_generation=progress)
+                generations += opt.generation
+                if restarts is not None:
+                    restart_log.append(
+                        {
+                            "stage": si,
+                            "run": run.index,
+                            "regime": run.regime,
+                            "popsize": run.popsize,
+                            "sigma": run.sigma,
+                            "generations": opt.generation,
+                            "seed": run.seed,
+                            "best_cost": opt.best_cost,
+                        }
+                    )
+                    print(
+                        f"{label}: best {opt.best_cost:.3f} ({run.regime}, "
+                        f"{run.popsize} a generation, sigma {run.sigma:.3g})",
+                        flush=True,
+                    )
+                # the first of equal costs wins: a restart must do better to replace a run
+                if stage_best is None or opt.best_cost < stage_best.best_cost:
+                    stage_best = opt
+            assert stage_best is not None
+            best_values = stage_best.best_values
+            best_cost = stage_best.best_cost
+            best_metrics = (stage_best.best_evaluation or {}).get("metrics")
     own_command = "python -m worker.optimize.curriculum " + shlex.join(argv or sys.argv[1:])
     own_wall = round(time.time() - t0, 1)
     chain, wall = [own_command], own_wall
@@ -225,6 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         "cost": best_cost,
         "metrics": best_metrics,
         "robust": None if robust_settings is None else robust_settings.to_dict(),
+        "restarts": restart_log or None,  # each run of the stages that restart, and its best
         **body,  # a what-if body's changes, read back by the controller's config
     }
     a.out.parent.mkdir(parents=True, exist_ok=True)
