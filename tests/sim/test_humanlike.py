@@ -186,3 +186,20 @@ def test_gains_on_bounds_tell_a_bound_from_a_term_turned_off():
     assert {"G_GLU", "p_VAS"} <= floors and "c_d_sp" not in floors
     # the supplement's own pre-stimulations of 0.01 sit at that floor too
     assert "p_SOL" in floors
+
+
+def test_the_toes_hard_range_load_is_recorded_where_the_toes_reach_it():
+    from worker.optimize.library import load_controller
+
+    ctrl = load_controller("walk-1.25-rev3")
+    c = ctrl.config(duration=3.0, record=True)
+    r = simulate(ctrl.values, c)
+    hard = np.asarray(r.trajectories["stop_torques_nm"]["hard"]["toe_extension_l"])
+    toe = np.asarray(r.trajectories["joint_angles_deg"]["toe_extension_l"])
+    assert len(hard) == len(toe)
+    # the range (0–30°) pushes back only at its ends, and this gait's push-off reaches the top
+    assert np.all(hard[(toe > 1.0) & (toe < 29.0)] == 0.0)
+    at_top = toe >= 30.0
+    assert at_top.any() and np.all(hard[at_top] <= 0.0) and hard[at_top].min() < -5.0
+    toe_load = r.human["stops_in_stance_nm"]["toe"]
+    assert toe_load["soft"] == 0.0 and toe_load["hard"] > 1.0

@@ -277,17 +277,25 @@ def _moment_peaks(gait_cycle: Mapping[str, Any]) -> dict[str, float | None]:
 
 
 def _stop_load(trajectories: Mapping[str, Any], stance: Mapping[str, np.ndarray]) -> dict:
-    """Mean |torque| each joint stop carries in stance (N·m), soft and hard, over both legs."""
+    """Mean |torque| each joint stop carries in stance (N·m), soft and hard, over both legs:
+    hip, knee and ankle, and the toes' hard range where the recording has it (the toes have no
+    soft stop: their soft load reads 0)."""
     stops = trajectories.get("stop_torques_nm")
     if not stops:
         return {}
     out: dict[str, dict[str, float]] = {}
-    for joint in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
+    joints = ["hip_flexion", "knee_flexion", "ankle_dorsiflexion"]
+    if "toe_extension_l" in stops.get("hard", {}):
+        joints.append("toe_extension")
+    for joint in joints:
         entry = {}
         for kind in ("soft", "hard"):
             values = []
             for side in SIDES:
-                y = np.abs(np.asarray(stops[kind][f"{joint}_{side[0]}"], dtype=float))
+                series = stops[kind].get(f"{joint}_{side[0]}")
+                if series is None:  # no such stop
+                    continue
+                y = np.abs(np.asarray(series, dtype=float))
                 mask = stance[side]
                 if mask.any():
                     values.append(y[mask])

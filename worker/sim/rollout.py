@@ -545,6 +545,8 @@ class _Recorder:
         ]
         m = ro.m
         self.joint_ids = [m.joint(n).id for n, _, _ in self.sagittal]
+        # the toes' hard range (Table 2's 0–30°) is their only stop: its load is recorded too
+        self.toe_ids = [(f"toe_extension_{s}", m.joint(f"toe_extension_{s}").id) for s in SIDES]
 
     def sample(self) -> None:
         ro, d, m = self.ro, self.ro.d, self.ro.m
@@ -608,6 +610,11 @@ class _Recorder:
             moments.append(
                 ro.tau_m[3 * side + which] + tau_soft + tau_hard - m.dof_damping[da] * dq
             )
+        for _, jid in self.toe_ids:
+            q = d.qpos[m.jnt_qposadr[jid]]
+            lo, hi = m.jnt_range[jid]
+            f = limit.get(jid, 0.0)
+            hard.append(float(f if q < 0.5 * (lo + hi) else -f))
         r["moments"].append(moments)
         r["soft_stops"].append(soft)
         r["hard_stops"].append(hard)
@@ -661,7 +668,13 @@ class _Recorder:
             "joint_moments_nm": sagittal(r["moments"]),
             "stop_torques_nm": {
                 "soft": sagittal(r["soft_stops"]),
-                "hard": sagittal(r["hard_stops"]),
+                "hard": {
+                    **sagittal([row[: len(self.sagittal)] for row in r["hard_stops"]]),
+                    **{
+                        name: np.array(r["hard_stops"])[:, len(self.sagittal) + i].round(4).tolist()
+                        for i, (name, _) in enumerate(self.toe_ids)
+                    },
+                },
             },
             "bodies": {
                 "names": self.ro.tab.body_names,
