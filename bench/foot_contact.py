@@ -10,7 +10,10 @@ point touches while its lowest point is within `TOUCH_M` of the floor). The pape
 charges every 10 ms a foot spends on one point alone, so "H" (heel strike) and "T" / "B" (the
 foot on its toe box or its ball alone) are what it charges; "BT" is a person's push-off, the
 heel up and the foot rolled over the ball onto the toes. Also printed: the foot term of the
-cost and the toes' extension in stance (5th, 50th, 95th percentiles).
+cost and the toes' extension in stance (5th, 50th, 95th percentiles), the load on the toes' hard
+range (Table 2's 0–30°: the share of loaded samples it pushes back in, and its mean torque then),
+and the toe spring's positive power (k_p,toe and the servo's damping, from the 100 Hz recording:
+what revisions 2 and 3 charge, at 25 % efficiency, as if a muscle did it).
 """
 
 from __future__ import annotations
@@ -99,13 +102,40 @@ def report(path: Path, duration: float) -> str:
         ]
     )
     pct = np.percentile(toe, [5, 50, 95]) if toe.size else [np.nan] * 3
+    range_load, spring_w = toe_loads(controller.values, tr)
     single = sum(v for k, v in shares.items() if len(k) == 1)
     return (
         f"{controller.name} (model {config.model}): stance on "
         + ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items())
         + f"; one point alone {100 * single:.0f} %; foot term {result.breakdown.get('foot', 0):.2f}"
         + f"; toes' extension {pct[0]:.0f}° / {pct[1]:.0f}° / {pct[2]:.0f}°"
+        + f"; toes' range loaded {100 * range_load[0]:.0f} % of loaded samples at "
+        f"{range_load[1]:.1f} N·m; toe spring's positive power {spring_w:.1f} W"
     )
+
+
+def toe_loads(values, trajectories: dict) -> tuple[tuple[float, float], float]:
+    """((share of loaded samples with the toes' range pushing back, its mean |torque| then),
+    the toe springs' mean positive power in W, both feet, after the first second)."""
+    from worker.sim.servos import TOE_DAMPING
+
+    t = np.asarray(trajectories["time"])
+    hard = trajectories.get("stop_torques_nm", {}).get("hard", {})
+    pushing, power = [], 0.0
+    kp = float(values.get("kp_toe", 30.0))
+    after = t >= SETTLE_S
+    for s, side in (("l", "left"), ("r", "right")):
+        loaded = (np.asarray(trajectories["grf_bw"][f"{side}_vertical"]) > LOADED_BW) & after
+        if f"toe_extension_{s}" in hard:
+            pushing.append(np.abs(np.asarray(hard[f"toe_extension_{s}"]))[loaded])
+        q = np.radians(np.asarray(trajectories["joint_angles_deg"][f"toe_extension_{s}"]))
+        dq = np.gradient(q, t)
+        tau = -kp * q - TOE_DAMPING * dq
+        power += float(np.mean(np.maximum(0.0, tau * dq)[after]))
+    load = np.concatenate(pushing) if pushing else np.zeros(0)
+    on = load > 0.5
+    share = float(on.mean()) if load.size else 0.0
+    return (share, float(load[on].mean()) if on.any() else 0.0), power
 
 
 def main(argv: list[str] | None = None) -> int:
