@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from . import body as bd
-from . import humanlike, noise
+from . import humanlike, noise, world
 from . import kernel as K
 from . import muscles as mu
 from .body import SIDES, anthropometry, build_model
@@ -480,6 +480,9 @@ class Rollout:
                 gait=c.gait,
                 target_speed=c.target_speed,
                 mass=c.mass,
+            )
+            result.world = world.world(
+                self, float(t_end), np.asarray(result.trajectories["bodies"]["pos"])
             )
         return result
 

@@ -2,8 +2,13 @@
 // 15 bodies), drawn on two canvases: a side view (x forward, z up, seen from the right) and a
 // front view (y lateral, z up, seen from ahead). Segment shapes come from the run's MJCF model
 // (capsules, spheres, boxes in each body's frame); without it, a skeleton joins each body to its
-// parent.
+// parent. The recording's world (./world.js) adds the ground as it was (a slope, shown tilted
+// with gravity down, and the uneven ground's profile under the pelvis) and an arrow at each
+// pushed body while its push acts.
 import { h } from './dom.js';
+import {
+  PUSH_LEGEND_N, PUSH_SCALE_M_PER_N, activePushes, describeWorld, heightAt, pushArrow, readWorld, tilt,
+} from './world.js';
 
 // ---- geometry --------------------------------------------------------------------------------
 
@@ -160,6 +165,8 @@ export function inferParents(names, firstPose) {
 // ---- the player ------------------------------------------------------------------------------
 
 const SIDE_COLOR = { l: [27, 158, 119], r: [217, 95, 2], c: [90, 100, 120] };
+/** The push arrows' colour (the 3D replay's too). */
+export const PUSH_COLOR = [123, 50, 148];
 
 /** Stops a player's animation frame loop and resets its play button (every replay's pause). */
 export function stopPlayback(player) {
@@ -178,6 +185,8 @@ export class Replay {
     this.root = root;
     this.frames = null;
     this.model = null;
+    this.world = readWorld(null);
+    this.tilt = tilt(this.world);
     this.playing = false;
     this.t = 0; // seconds since the first sample
     this.speed = 1;
@@ -234,9 +243,19 @@ export class Replay {
     return this.cachedDt;
   }
 
-  /** trajectories: Result.trajectories; modelXml: MJCF text or null. */
-  load(trajectories, modelXml) {
+  /** trajectories: Result.trajectories; modelXml: MJCF text or null; world: the recording's
+   * world (null for a recording made before worlds were recorded: the flat floor). */
+  load(trajectories, modelXml, world = null) {
     const bodies = trajectories && trajectories.bodies;
+    this.world = readWorld(world);
+    this.tilt = tilt(this.world);
+    const t = this.world.terrain;
+    Object.assign(this.root.dataset, {
+      slopeDeg: String(this.world.slopeDeg),
+      terrainCells: String(t ? t.rows * t.cols : 0),
+      pushes: String(this.world.pushes.length),
+      pushesActive: '0',
+    });
     if (!bodies || !Array.isArray(bodies.pos) || !bodies.pos.length) {
       this.pause();
       this.frames = null;
@@ -265,9 +284,15 @@ export class Replay {
       : model && Object.keys(model.parents).length ? model.parents : inferParents(bodies.names, bodies.pos[0]);
     const shapes = model && Array.isArray(bodies.quat) ? model.shapes.filter((s) => bodies.names.includes(s.body)) : [];
     this.model = { parents, shapes, index: Object.fromEntries(bodies.names.map((n, i) => [n, i])) };
-    this.note.textContent = shapes.length
+    const described = describeWorld(this.world);
+    this.note.textContent = (shapes.length
       ? `${bodies.pos.length} poses at ${Math.round(1 / this.dt())} Hz; segment shapes from the run's model.`
-      : `${bodies.pos.length} poses at ${Math.round(1 / this.dt())} Hz; skeleton joining each body to its parent.`;
+      : `${bodies.pos.length} poses at ${Math.round(1 / this.dt())} Hz; skeleton joining each body to its parent.`)
+      + (described ? ` The world: ${described}${this.world.pushes.length ? `; an arrow shows each push while it acts, ${Math.round(PUSH_LEGEND_N * PUSH_SCALE_M_PER_N * 100)} cm per ${PUSH_LEGEND_N} N` : ''}.` : '');
+    for (const [canvas, name] of [[this.side, 'Side view'], [this.front, 'Front view']]) {
+      const base = canvas.getAttribute('aria-label').split(';')[0] || name;
+      canvas.setAttribute('aria-label', described ? `${base}; ${described}` : base);
+    }
     this.scrub.max = String(bodies.pos.length - 1);
     this.t = keepPosition * this.duration();
     this.draw();
@@ -328,6 +353,14 @@ export class Replay {
     this.timeOut.textContent = this.frames ? `${(this.frames.time[i] - this.frames.time[0]).toFixed(2)} s` : '–';
     this.drawView(this.side, i, 'side');
     this.drawView(this.front, i, 'front');
+    if (this.frames) this.root.dataset.pushesActive = String(this.acting(i).length);
+  }
+
+  /** The pushes drawn at frame i (those that acted since the previous frame). */
+  acting(i) {
+    if (!this.frames || !this.world.pushes.length) return [];
+    const { time } = this.frames;
+    return activePushes(this.world, i > 0 ? time[i - 1] : time[0], time[i]);
   }
 
   drawView(canvas, i, view) {
@@ -353,25 +386,51 @@ export class Replay {
     const pose = pos[i];
     const rootIdx = this.model.index.pelvis ?? 0;
     const root = pose[rootIdx];
-    // Screen mapping: 2.1 m of height fill the canvas; the view follows the pelvis.
+    // Screen mapping: 2.1 m of height fill the canvas; the view follows the pelvis and the
+    // ground under it. Points are shown turned by the slope (this.tilt), gravity down.
     const scale = (cssH - 24) / 2.1;
     const groundY = cssH - 14;
-    const hor = view === 'side' ? (p) => p[0] - root[0] : (p) => p[1] - root[1];
-    const toScreen = (p) => [cssW / 2 + hor(p) * scale, groundY - p[2] * scale];
+    const shown = this.tilt;
+    const under = shown([root[0], root[1], 0]);
+    const horIdx = view === 'side' ? 0 : 1;
+    const toScreen = (p) => {
+      const q = shown(p);
+      return [cssW / 2 + (q[horIdx] - under[horIdx]) * scale, groundY - (q[2] - under[2]) * scale];
+    };
     const depth = view === 'side' ? (p) => -p[1] : (p) => p[0]; // larger = nearer the viewer
 
-    // Ground, with marks every 0.5 m that pass by as the body walks.
+    // The ground: its profile through the pelvis (along the walking line in the side view,
+    // across it in the front view), filled below; marks every 0.5 m pass by as the body walks.
+    const half = cssW / 2 / scale + 0.5;
+    const profile = [];
+    const step = this.world.terrain ? this.world.terrain.cell : 2 * half;
+    for (let d = -half; d <= half + 1e-9; d += step) {
+      const x = view === 'side' ? root[0] + d : root[0];
+      const y = view === 'side' ? root[1] : root[1] + d;
+      profile.push(toScreen([x, y, heightAt(this.world, x, y)]));
+    }
+    canvas.dataset.groundPoints = String(profile.length);
+    if (this.world.terrain || this.world.slopeDeg) {
+      ctx.fillStyle = '#e3e7ed';
+      ctx.beginPath();
+      ctx.moveTo(profile[0][0], cssH);
+      for (const p of profile) ctx.lineTo(p[0], p[1]);
+      ctx.lineTo(profile[profile.length - 1][0], cssH);
+      ctx.closePath();
+      ctx.fill();
+    }
     ctx.strokeStyle = '#9aa4b2';
     ctx.lineWidth = 1.5;
-    ctx.beginPath(); ctx.moveTo(0, groundY); ctx.lineTo(cssW, groundY); ctx.stroke();
+    ctx.beginPath();
+    profile.forEach((p, k) => (k ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1])));
+    ctx.stroke();
     if (view === 'side') {
       ctx.fillStyle = '#6b7685';
       ctx.font = '10px system-ui, sans-serif';
-      const half = cssW / 2 / scale;
       for (let m = Math.ceil((root[0] - half) / 0.5) * 0.5; m <= root[0] + half; m += 0.5) {
-        const x = cssW / 2 + (m - root[0]) * scale;
-        ctx.beginPath(); ctx.moveTo(x, groundY); ctx.lineTo(x, groundY + 5); ctx.stroke();
-        if (Math.abs(m - Math.round(m)) < 1e-6) ctx.fillText(`${Math.round(m)} m`, x + 2, groundY + 12);
+        const [x, y] = toScreen([m, root[1], heightAt(this.world, m, root[1])]);
+        ctx.beginPath(); ctx.moveTo(x, y); ctx.lineTo(x, y + 5); ctx.stroke();
+        if (Math.abs(m - Math.round(m)) < 1e-6) ctx.fillText(`${Math.round(m)} m`, x + 2, y + 12);
       }
     }
 
@@ -420,10 +479,38 @@ export class Replay {
         const hx = (grf[`${s}_horizontal`] && grf[`${s}_horizontal`][i]) || 0;
         const foot = this.model.index[`foot_${s[0]}`] ?? names.findIndex((n) => n.includes('foot') && n.endsWith(`_${s[0]}`));
         if (foot === undefined || foot < 0) continue;
-        const base = [pose[foot][0], pose[foot][1], 0];
-        const tip = view === 'side' ? [base[0] + hx * 0.4, base[1], v * 0.4] : [base[0], base[1], v * 0.4];
+        const base = [pose[foot][0], pose[foot][1], heightAt(this.world, pose[foot][0], pose[foot][1])];
+        const tip = view === 'side' ? [base[0] + hx * 0.4, base[1], base[2] + v * 0.4] : [base[0], base[1], base[2] + v * 0.4];
         arrow(ctx, toScreen(base), toScreen(tip), SIDE_COLOR[s[0]]);
       }
+    }
+
+    // The pushes acting now: an arrow whose head is at the pushed body's centre of mass.
+    const acting = this.acting(i);
+    for (const push of acting) {
+      const b = this.model.index[push.body];
+      if (b === undefined) continue;
+      const { tail, head } = pushArrow(push, pose[b], quat && quat[i] ? quat[i][b] : null, rotate);
+      const [a, c] = [toScreen(tail), toScreen(head)];
+      if (Math.hypot(c[0] - a[0], c[1] - a[1]) < 4) {
+        // across the view (a sideways push seen from the side): a ring round the body
+        ctx.strokeStyle = `rgb(${PUSH_COLOR.join(', ')})`;
+        ctx.lineWidth = 2;
+        ctx.beginPath(); ctx.arc(c[0], c[1], 7, 0, 2 * Math.PI); ctx.stroke();
+      } else {
+        arrow(ctx, a, c, PUSH_COLOR, 3);
+      }
+      ctx.fillStyle = `rgb(${PUSH_COLOR.join(', ')})`;
+      ctx.font = '11px system-ui, sans-serif';
+      ctx.fillText(`${Math.round(push.newtons)} N`, a[0] + 4, a[1] - 6);
+    }
+    // the scale of the push arrows, while a recording has pushes
+    if (view === 'side' && this.world.pushes.length) {
+      const len = PUSH_LEGEND_N * PUSH_SCALE_M_PER_N * scale;
+      arrow(ctx, [12, 16], [12 + len, 16], PUSH_COLOR, 3);
+      ctx.fillStyle = `rgb(${PUSH_COLOR.join(', ')})`;
+      ctx.font = '11px system-ui, sans-serif';
+      ctx.fillText(`${PUSH_LEGEND_N} N push`, 16 + len, 20);
     }
   }
 }
@@ -460,10 +547,10 @@ function polygon(ctx, pts, side, near) {
   ctx.fill();
 }
 
-function arrow(ctx, a, b, [r, g, bl]) {
+function arrow(ctx, a, b, [r, g, bl], width = 2) {
   ctx.strokeStyle = `rgba(${r}, ${g}, ${bl}, 0.9)`;
   ctx.fillStyle = ctx.strokeStyle;
-  ctx.lineWidth = 2;
+  ctx.lineWidth = width;
   ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(b[0], b[1]); ctx.stroke();
   const ang = Math.atan2(b[1] - a[1], b[0] - a[0]);
   ctx.beginPath();

@@ -6,8 +6,15 @@
 // each foot, GRF_SCALE_M metres per body weight; each muscle is a thin tube between schematic
 // anchors on the bones it spans, coloured by its activation (activationColor). A second gait
 // may be overlaid, ghosted (translucent), its pelvis moved over the ground onto the first's.
+// The recording's world (./world.js): the whole scene is turned by the slope (gravity down,
+// uphill rising ahead), the uneven ground is a mesh of the recorded heights in the floor's
+// place, and each push is an arrow at the pushed body while it acts. The ground drawn is the
+// first gait's; a ghost's pushes are drawn ghosted at its own bodies.
 import { h, saveBlob } from './dom.js';
-import { geomQuat, rotate, stopPlayback } from './replay.js';
+import { PUSH_COLOR, geomQuat, rotate, stopPlayback } from './replay.js';
+import {
+  PUSH_LEGEND_N, PUSH_MAX_M, PUSH_SCALE_M_PER_N, activePushes, describeWorld, heightAt, pushArrow, readWorld,
+} from './world.js';
 
 const THREE_URL = '../vendor/three/three.module.js';
 const ORBIT_URL = '../vendor/three/OrbitControls.js';
@@ -166,7 +173,8 @@ export class Replay3D {
     this.recorder = null;
     this.canvas = h('canvas', {
       class: 'replay-canvas replay3d-canvas', id: `${idPrefix}-canvas`, role: 'img', tabindex: '0',
-      aria: { label }, dataset: { meshes: '0', ghostMeshes: '0', muscles: '0', frame: '0' },
+      aria: { label },
+      dataset: { meshes: '0', ghostMeshes: '0', muscles: '0', frame: '0', pushes: '0', pushesActive: '0', terrainCells: '0', slopeDeg: '0' },
     });
     this.caption = h('figcaption', { id: `${idPrefix}-caption`, text: 'Drag to orbit, scroll to zoom, right-drag to pan; on the focused view the arrow keys pan and Shift + arrow keys orbit, space plays or pauses, comma and period step a frame.' });
     this.canvas.setAttribute('aria-describedby', `${idPrefix}-caption`);
@@ -175,7 +183,9 @@ export class Replay3D {
       h('span', { text: 'Muscle activation 0 ' }),
       h('span', { class: 'activation-ramp', aria: { hidden: 'true' } }),
       h('span', { text: ' 1 · ' }),
-      h('span', { text: `GRF arrows: ${GRF_SCALE_M * 100} cm per body weight (left green, right orange)` }));
+      h('span', { text: `GRF arrows: ${GRF_SCALE_M * 100} cm per body weight (left green, right orange)` }),
+      this.pushLegend = h('span', { class: 'replay3d-push-legend', hidden: true,
+        text: ` · push arrows (purple): ${Math.round(PUSH_LEGEND_N * PUSH_SCALE_M_PER_N * 100)} cm per ${PUSH_LEGEND_N} N, at most ${PUSH_MAX_M} m` }));
     const figure = h('figure', { class: 'replay-view replay3d-view' }, this.canvas, this.caption);
     root.append(figure, this.legend);
     if (controls) this.buildControls(idPrefix);
@@ -244,8 +254,11 @@ export class Replay3D {
         sun.position.set(2, -3, 5);
         scene.add(sun, sun.target);
         this.sun = sun;
+        // the simulated world (level floor, z up), turned by the slope of the first gait's
+        this.tilted = new THREE.Group();
+        scene.add(this.tilted);
         const grid = groundGrid(THREE, 10, 0.5);
-        scene.add(grid);
+        this.tilted.add(grid);
         this.grid = grid;
         this.controls = new OrbitControls(camera, this.canvas);
         this.controls.listenToKeyEvents(this.canvas);
@@ -258,24 +271,34 @@ export class Replay3D {
 
   resetView() {
     if (!this.camera) return;
-    const p = this.rootPosition(this.actors[0]) || [0, 0, 0.9];
-    this.controls.target.set(p[0], p[1], 0.85);
-    this.camera.position.set(p[0] + 1.1, p[1] - 3.1, 1.3);
+    const p = this.shownGround(this.rootPosition(this.actors[0]) || [0, 0, 0.9]);
+    this.controls.target.set(p[0], p[1], p[2] + 0.85);
+    this.camera.position.set(p[0] + 1.1, p[1] - 3.1, p[2] + 1.3);
     this.followFrom = p;
     this.controls.update();
     this.render();
   }
 
+  /** Where the floor's point under the simulated point p is shown (the slope turns it). */
+  shownGround(p) {
+    if (!this.tilted) return [p[0], p[1], 0];
+    this.tilted.updateMatrixWorld();
+    const v = this.tilted.localToWorld(new this.three.Vector3(p[0], p[1], 0));
+    return [v.x, v.y, v.z];
+  }
+
   /**
-   * items: [{trajectories, modelXml, label}], the first drawn solid, the others ghosted.
+   * items: [{trajectories, modelXml, label, world}], the first drawn solid, the others ghosted;
+   * `world`, the recording's (none: the flat floor, no pushes).
    * Resolves when the scene is built; rejects (with a message for the page) without WebGL or
    * without the model.
    */
   async load(items) {
     await this.init();
     const THREE = this.three;
-    for (const actor of this.actors) this.scene.remove(actor.group);
+    for (const actor of this.actors) this.tilted.remove(actor.group);
     this.actors = [];
+    if (this.terrainMesh) { this.tilted.remove(this.terrainMesh); this.terrainMesh.geometry.dispose(); this.terrainMesh = null; }
     const keep = this.t;
     items.forEach((item, k) => {
       const bodies = item.trajectories && item.trajectories.bodies;
@@ -288,10 +311,19 @@ export class Replay3D {
         grf: item.trajectories.grf_bw || null,
         activation: (item.trajectories.muscles || {}).activation || null,
       };
-      this.actors.push(this.buildActor(THREE, frames, parseGeoms(item.modelXml), k > 0, item.label));
+      const world = readWorld(item.world);
+      this.actors.push(this.buildActor(THREE, frames, parseGeoms(item.modelXml), k > 0, item.label, world));
     });
-    for (const actor of this.actors) this.scene.add(actor.group);
+    for (const actor of this.actors) this.tilted.add(actor.group);
     const main = this.actors[0];
+    const world = main ? main.world : readWorld(null);
+    this.setGround(THREE, world, main);
+    this.pushLegend.hidden = !this.actors.some((a) => a.world.pushes.length);
+    Object.assign(this.canvas.dataset, {
+      pushes: String(world.pushes.length),
+      terrainCells: String(world.terrain ? world.terrain.rows * world.terrain.cols : 0),
+      slopeDeg: String(world.slopeDeg),
+    });
     this.canvas.dataset.meshes = String(main ? main.meshes : 0);
     this.canvas.dataset.ghostMeshes = String(this.actors.slice(1).reduce((s, a) => s + a.meshes, 0));
     this.canvas.dataset.muscles = String(main ? main.muscles.length : 0);
@@ -304,14 +336,17 @@ export class Replay3D {
     if (this.scrub) this.scrub.max = String(n - 1);
     this.t = Math.min(keep, this.duration());
     const ghosts = this.actors.slice(1).map((a) => a.label).filter(Boolean);
+    const described = describeWorld(world);
     this.note.textContent = `${main.meshes} geoms of the run's model, ${n} poses; ${main.muscles.length} muscles coloured by activation`
-      + (ghosts.length ? `; ghosted, its pelvis moved over the ground onto the first's: ${ghosts.join(', ')}.` : '.');
-    this.canvas.setAttribute('aria-label', `${this.label}: the model's ${main.meshes} geoms posed from the recording, with ground reaction force arrows and muscles coloured by activation${ghosts.length ? `, ${ghosts.join(', ')} ghosted beside it` : ''}.`);
+      + (ghosts.length ? `; ghosted, its pelvis moved over the ground onto the first's: ${ghosts.join(', ')}` : '')
+      + (described ? `; the world: ${described}` : '')
+      + (ghosts.length && (world.terrain || world.slopeDeg) ? ' (the ground drawn is the first gait\'s).' : '.');
+    this.canvas.setAttribute('aria-label', `${this.label}: the model's ${main.meshes} geoms posed from the recording, with ground reaction force arrows and muscles coloured by activation${ghosts.length ? `, ${ghosts.join(', ')} ghosted beside it` : ''}${described ? `; ${described}` : ''}.`);
     this.resetView();
     this.draw();
   }
 
-  buildActor(THREE, frames, geoms, ghost, label) {
+  buildActor(THREE, frames, geoms, ghost, label, world) {
     const group = new THREE.Group();
     const material = (rgba, side) => {
       const color = new THREE.Color(rgba[0], rgba[1], rgba[2]);
@@ -331,7 +366,10 @@ export class Replay3D {
       mesh.quaternion.set(g.quat[1], g.quat[2], g.quat[3], g.quat[0]);
       mesh.userData.geom = g.name;
       if (g.body === null) {
-        if (g.type === 'plane') Object.assign(mesh.material, { polygonOffset: true, polygonOffsetFactor: 2, polygonOffsetUnits: 2 }); // under the grid
+        if (g.type === 'plane') {
+          Object.assign(mesh.material, { polygonOffset: true, polygonOffsetFactor: 2, polygonOffsetUnits: 2 }); // under the grid
+          mesh.userData.plane = true;
+        }
         group.add(mesh);
       } else {
         if (frames.index[g.body] === undefined) continue; // a body the recording lacks
@@ -363,7 +401,64 @@ export class Replay3D {
       group.add(arrow);
       arrows[s] = arrow;
     }
-    return { group, bodies, frames, muscles, arrows, meshes, ghost, label, t: 0 };
+    const pushes = world.pushes.map((push) => {
+      const arrow = new THREE.ArrowHelper(new THREE.Vector3(1, 0, 0), new THREE.Vector3(), 1, new THREE.Color(...PUSH_COLOR.map((c) => c / 255)), 0.1, 0.06);
+      arrow.traverse((o) => { if (o.material) { o.material.transparent = ghost; o.material.opacity = ghost ? 0.35 : 1; o.material.depthTest = false; } });
+      arrow.renderOrder = 2; // over the body it points at
+      arrow.visible = false;
+      arrow.userData.push = push.body;
+      group.add(arrow);
+      return { push, arrow };
+    });
+    return { group, bodies, frames, muscles, arrows, pushes, meshes, ghost, label, world, t: 0 };
+  }
+
+  /** The first gait's ground: the scene turned by its slope, its uneven ground a mesh of the
+   * recorded heights in the floor's place (the plane and the grid hidden), else the floor. */
+  setGround(THREE, world, main) {
+    const lateral = new THREE.Vector3(-Math.sin(world.heading), Math.cos(world.heading), 0);
+    this.tilted.quaternion.setFromAxisAngle(lateral, (-world.slopeDeg * Math.PI) / 180);
+    this.tilted.updateMatrixWorld();
+    const t = world.terrain;
+    this.grid.visible = !t;
+    if (main) main.group.traverse((o) => { if (o.userData.plane) o.visible = !t; });
+    if (!t) return;
+    const geo = new THREE.BufferGeometry();
+    const positions = new Float32Array(t.rows * t.cols * 3);
+    const colors = new Float32Array(t.rows * t.cols * 3);
+    const [c, s] = [Math.cos(t.heading), Math.sin(t.heading)];
+    const span = Math.max(1e-6, 2.5 * (t.roughness || 0.01));
+    const low = new THREE.Color(0x8d98a8);
+    const high = new THREE.Color(0xe6e9ee);
+    const mix = new THREE.Color();
+    for (let i = 0; i < t.rows; i += 1) {
+      for (let j = 0; j < t.cols; j += 1) {
+        const k = 3 * (i * t.cols + j);
+        const x = t.x0 + j * t.cell;
+        const y = t.y0 + i * t.cell;
+        const z = Number(t.heights[i][j]) || 0;
+        positions[k] = x * c - y * s;
+        positions[k + 1] = x * s + y * c;
+        positions[k + 2] = z;
+        mix.copy(low).lerp(high, Math.max(0, Math.min(1, 0.5 + z / (2 * span))));
+        colors[k] = mix.r; colors[k + 1] = mix.g; colors[k + 2] = mix.b;
+      }
+    }
+    const index = [];
+    for (let i = 0; i + 1 < t.rows; i += 1) {
+      for (let j = 0; j + 1 < t.cols; j += 1) {
+        const a = i * t.cols + j;
+        index.push(a, a + 1, a + t.cols + 1, a, a + t.cols + 1, a + t.cols);
+      }
+    }
+    geo.setAttribute('position', new THREE.BufferAttribute(positions, 3));
+    geo.setAttribute('color', new THREE.BufferAttribute(colors, 3));
+    geo.setIndex(index);
+    geo.computeVertexNormals();
+    const mesh = new THREE.Mesh(geo, new THREE.MeshLambertMaterial({ vertexColors: true, side: THREE.DoubleSide }));
+    mesh.userData.terrain = true;
+    this.terrainMesh = mesh;
+    this.tilted.add(mesh);
   }
 
   duration() {
@@ -422,6 +517,7 @@ export class Replay3D {
         m.mesh.material.color.setRGB(r, g, bl);
       }
       this.poseArrows(THREE, actor, i);
+      this.posePushes(THREE, actor, i);
     }
     // each ghost is moved over the ground so that its pelvis is where the first gait's is
     if (main) {
@@ -432,20 +528,24 @@ export class Replay3D {
       }
     }
     if (main) {
-      // the camera follows the pelvis over the ground, keeping the angle the user orbited to
-      const p = this.rootPosition(main, main.frame);
+      // the camera follows the pelvis over the ground (up or down a slope), keeping the angle
+      // the user orbited to
+      const sim = this.rootPosition(main, main.frame);
+      const p = this.shownGround(sim);
       if (this.followFrom) {
         const dx = p[0] - this.followFrom[0];
         const dy = p[1] - this.followFrom[1];
-        this.camera.position.x += dx; this.camera.position.y += dy;
-        this.controls.target.x += dx; this.controls.target.y += dy;
+        const dz = p[2] - this.followFrom[2];
+        this.camera.position.x += dx; this.camera.position.y += dy; this.camera.position.z += dz;
+        this.controls.target.x += dx; this.controls.target.y += dy; this.controls.target.z += dz;
         this.controls.update();
       }
       this.followFrom = p;
-      this.sun.position.set(p[0] + 2, p[1] - 3, 5);
-      this.sun.target.position.set(p[0], p[1], 0);
-      this.grid.position.set(Math.round(p[0]), Math.round(p[1]), 0.002);
+      this.sun.position.set(p[0] + 2, p[1] - 3, p[2] + 5);
+      this.sun.target.position.set(p[0], p[1], p[2]);
+      this.grid.position.set(Math.round(sim[0]), Math.round(sim[1]), 0.002);
       this.canvas.dataset.frame = String(main.frame);
+      this.canvas.dataset.pushesActive = String(main.pushes.filter((x) => x.arrow.visible).length);
       if (this.scrub) {
         this.scrub.value = String(main.frame);
         this.timeOut.textContent = `${(main.frames.time[main.frame] - main.frames.time[0]).toFixed(2)} s`;
@@ -472,9 +572,26 @@ export class Replay3D {
       const vec = new THREE.Vector3(hz * heading[0], hz * heading[1], v).multiplyScalar(GRF_SCALE_M);
       const len = vec.length();
       const p = frames.pos[i][foot];
-      arrow.position.set(p[0], p[1], 0);
+      arrow.position.set(p[0], p[1], heightAt(actor.world, p[0], p[1]));
       arrow.setDirection(vec.normalize());
       arrow.setLength(len, Math.min(0.08, len * 0.4), Math.min(0.05, len * 0.25));
+      arrow.visible = true;
+    }
+  }
+
+  /** An arrow at each pushed body while its push acts (since the previous frame), its head at
+   * the body's centre of mass. */
+  posePushes(THREE, actor, i) {
+    if (!actor.pushes.length) return;
+    const { frames } = actor;
+    const acting = new Set(activePushes(actor.world, i > 0 ? frames.time[i - 1] : frames.time[0], frames.time[i]));
+    for (const { push, arrow } of actor.pushes) {
+      const b = frames.index[push.body];
+      if (!acting.has(push) || b === undefined || !(push.newtons > 0)) { arrow.visible = false; continue; }
+      const { tail, length } = pushArrow(push, frames.pos[i][b], frames.quat[i][b], rotate);
+      arrow.position.set(...tail);
+      arrow.setDirection(new THREE.Vector3(...push.force).normalize());
+      arrow.setLength(length, Math.min(0.1, length * 0.4), Math.min(0.06, length * 0.25));
       arrow.visible = true;
     }
   }

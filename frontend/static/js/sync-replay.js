@@ -71,7 +71,7 @@ export class SyncReplays {
       replay.side.setAttribute('aria-label', `Side view of ${item.label}`);
       replay.front.setAttribute('aria-label', `Front view of ${item.label}`);
       const trajectories = item.recording ? item.recording.trajectories : null;
-      replay.load(trajectories, item.modelXml || null);
+      replay.load(trajectories, item.modelXml || null, item.recording ? item.recording.world : null);
       const time = (trajectories && trajectories.time) || [0];
       return {
         replay, index: i, strides: strides(item.recording), t0: time[0], duration: time[time.length - 1] - time[0],

@@ -206,7 +206,7 @@ export async function comparePage(main) {
         const [a, b] = shown;
         overlay = new Replay3D(overlayBox, { controls: false, idPrefix: 'compare-3d', label: `3D overlay of ${a.label} (solid) and ${b.label} (ghosted)` });
         try {
-          await overlay.load([a, b].map((x) => ({ trajectories: x.recording.trajectories, modelXml: x.modelXml, label: x.label })));
+          await overlay.load([a, b].map((x) => ({ trajectories: x.recording.trajectories, modelXml: x.modelXml, label: x.label, world: x.recording.world })));
         } catch (err) { overlay.note.textContent = err.message; return; }
         replays.onDraw = (times) => overlay.setTimes(times.slice(0, 2));
         replays.draw();

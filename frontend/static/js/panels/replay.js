@@ -32,7 +32,7 @@ export function replayPanel({ runId = null } = {}) {
     const { recording, modelXml } = shown;
     replay3d.filename = `run-${runId ?? 'gait'}${recording ? `-generation-${recording.generation}` : ''}`;
     try {
-      await replay3d.load(recording && recording.trajectories ? [{ trajectories: recording.trajectories, modelXml }] : []);
+      await replay3d.load(recording && recording.trajectories ? [{ trajectories: recording.trajectories, modelXml, world: recording.world }] : []);
     } catch (err) {
       replay3d.note.textContent = err.message;
     }
@@ -53,7 +53,7 @@ export function replayPanel({ runId = null } = {}) {
     show(recording, modelXml, bestGen = null) {
       shown = { recording, modelXml };
       if (recording && recording.trajectories) {
-        replay.load(recording.trajectories, modelXml);
+        replay.load(recording.trajectories, modelXml, recording.world);
         describe(recording, bestGen);
       } else {
         replay.load(null, null);
