@@ -289,8 +289,10 @@ export class Replay {
       ? `${bodies.pos.length} poses at ${Math.round(1 / this.dt())} Hz; segment shapes from the run's model.`
       : `${bodies.pos.length} poses at ${Math.round(1 / this.dt())} Hz; skeleton joining each body to its parent.`)
       + (described ? ` The world: ${described}${this.world.pushes.length ? `; an arrow shows each push while it acts, ${Math.round(PUSH_LEGEND_N * PUSH_SCALE_M_PER_N * 100)} cm per ${PUSH_LEGEND_N} N` : ''}.` : '');
-    for (const [canvas, name] of [[this.side, 'Side view'], [this.front, 'Front view']]) {
-      const base = canvas.getAttribute('aria-label').split(';')[0] || name;
+    for (const canvas of [this.side, this.front]) {
+      // the view's own label (a compare page names its run) before the world is told
+      const base = canvas.dataset.label ?? canvas.getAttribute('aria-label');
+      canvas.dataset.label = base;
       canvas.setAttribute('aria-label', described ? `${base}; ${described}` : base);
     }
     this.scrub.max = String(bodies.pos.length - 1);
