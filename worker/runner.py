@@ -175,7 +175,12 @@ def source_recording(run_id: int, run_config: dict[str, Any]) -> dict[str, Any] 
     task it was made for, over the run's rollout duration; another run's latest recording as
     stored. Without trajectories (the comparison is of the gait cycle and the figures); its
     `source` names it. None for a run from nothing or from given values, a source run without
-    a recording, or a rollout that raised (logged)."""
+    a recording, or a rollout that raised (logged).
+
+    A controller is replayed from what the run row holds (its values, `start_values`, and its
+    simulation configuration, `source_config`, both stored by the API when it created the
+    run), not from a file: the worker may be on another host than the API's library. Only a
+    run stored before `source_config` existed reads the worker's own copy of the library."""
     warm = run_config.get("warm_start") or {}
     if warm.get("run_id"):
         with db().read() as session:
@@ -186,18 +191,26 @@ def source_recording(run_id: int, run_config: dict[str, Any]) -> dict[str, Any] 
     elif warm.get("controller"):
         from worker.optimize.evaluate import json_safe
         from worker.optimize.library import load_controller
+        from worker.optimize.simconfig import replace_config
         from worker.sim import simulate
 
         try:
-            controller = load_controller(warm["controller"])
             duration = run_setup(run_config).config.duration
-            config = controller.config(duration=duration, record=True)
-            result = simulate(dict(controller.values), config)
+            stored = run_config.get("source_config")
+            if stored is not None and run_config.get("start_values"):
+                name = str(warm["controller"])
+                values = dict(run_config["start_values"])
+                config = replace_config(dict(stored), duration=duration, record=True)
+            else:  # a run stored before the API kept the controller's configuration
+                controller = load_controller(warm["controller"])
+                name, values = controller.name, dict(controller.values)
+                config = controller.config(duration=duration, record=True)
+            result = simulate(values, config)
             document = json_safe(result.to_dict())
         except Exception:
             log.exception("run %s: the recording of its source %s failed", run_id, warm)
             return None
-        source = {"controller": controller.name}
+        source = {"controller": name}
     else:
         return None
     document = {k: v for k, v in document.items() if k != "trajectories"}

@@ -49,8 +49,9 @@ SUMMARY_METRICS = (
     "fall_time",
 )
 #: stored configuration keys left out of the difference: the name (the legend says it), the
-#: start values (compared parameter by parameter)
-NOT_COMPARED = ("name", "start_values")
+#: start values (compared parameter by parameter), a library controller's simulation
+#: configuration (the warm start names the controller)
+NOT_COMPARED = ("name", "start_values", "source_config")
 HISTORY_POINTS = 400
 
 

@@ -50,6 +50,10 @@ from catalogue.bodies import BODY_FIELDS, DEFAULT_MODEL, check_body
 from catalogue.perturbations import check_robust
 from catalogue.runs import TERMINAL_STATES
 
+#: the stored configuration's keys that creation derives from the others (a clone derives
+#: them again): the warm start's values, and a library controller's simulation configuration
+DERIVED_KEYS = ("start_values", "source_config")
+
 
 def allowed_actions(run: Run, user: User | None) -> list[str]:
     """What `user` may do with `run` now (None: a share link, which only reads): the state
@@ -247,6 +251,7 @@ class RunService:
         with self.db.read() as session:
             start_values, source = self._start_values(session, user, config)
             config = inherit_model(config, source, fields)
+        source_config = self._source_config(config)
         if admit is not None:
             admit()
         with self.db.write() as session:
@@ -257,6 +262,8 @@ class RunService:
                     mode="json", exclude_none=True
                 )
             stored["start_values"] = start_values
+            if source_config is not None:
+                stored["source_config"] = source_config
             run = Run(
                 name=config.name,
                 owner_id=user.id,
@@ -336,6 +343,17 @@ class RunService:
         source_model = int(stored.get("model", DEFAULT_MODEL))
         return dict(source.best_values), (source_model, dict(stored.get("body") or {}))
 
+    def _source_config(self, config: RunConfig) -> dict[str, Any] | None:
+        """The simulation configuration of the library controller the run starts from (None
+        for any other start), stored with the run: the worker that records the source gait
+        (worker.runner.source_recording) replays it from the database, so a worker needs no
+        copy of this API's library, which may have changed or be on another host."""
+        warm = config.warm_start
+        if warm is None or warm.controller is None:
+            return None
+        controller = self.library.get(warm.controller)
+        return None if controller is None else controller.config_dict()
+
     def clone(
         self,
         user: User,
@@ -348,7 +366,7 @@ class RunService:
             source = repository.get_run(session, run_id)
             if source is None or not user_may_read(user, source, self.visibility):
                 raise not_found()
-            base = {k: v for k, v in source.config.items() if k != "start_values"}
+            base = {k: v for k, v in source.config.items() if k not in DERIVED_KEYS}
         if isinstance(base.get("warm_start"), dict):  # stored with its unset keys as null
             base["warm_start"] = {k: v for k, v in base["warm_start"].items() if v is not None}
         delta = changes.model_dump(exclude_unset=True)

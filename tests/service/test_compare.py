@@ -185,6 +185,8 @@ def test_the_difference_flattens_stages_bodies_and_starts() -> None:
         ],
         "warm_start": {"controller": "walk-1.25", "run_id": None, "values": None},
         "start_values": {"p_SOL": 0.02},
+        # stored for the worker (the controller's own simulation); the warm start says it
+        "source_config": {"gait": "walk", "target_speed": 1.25, "duration": 20.0},
     }
     other = {
         **base,
@@ -196,6 +198,7 @@ def test_the_difference_flattens_stages_bodies_and_starts() -> None:
         ],
         "warm_start": {"run_id": 4},
         "start_values": {"p_SOL": 0.02, "p_TA": 0.03},
+        "source_config": None,
         "model": 1,  # the default of a run stored without it
     }
     planar = {**base, "planar": True, "start_values": None}

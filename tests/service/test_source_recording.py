@@ -81,6 +81,65 @@ def test_a_run_from_another_run_keeps_that_runs_latest_recording(client, users, 
     }
 
 
+def test_a_controller_source_is_replayed_from_the_run_row_not_the_workers_files(
+    client, users, db, local, tmp_path, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    """The API's library may hold a controller that a worker on another host has no file of
+    (added since, or edited): the run row carries its values and simulation configuration."""
+    import json
+
+    from backend.catalogue.library import LIBRARY
+    from backend.models import Run
+    from catalogue.controllers import CONTROLLERS_DIR, load_controller
+    from worker.optimize import library
+    from worker.sim import simulate
+    from worker.sim.config import SimConfig
+
+    shipped = json.loads((CONTROLLERS_DIR / "planar-walk-1.25.json").read_text())
+    shipped["name"] = "only-on-the-api-host"
+    made_on = load_controller("planar-walk-1.25").config_dict()
+    shipped["metadata"]["config"] = {**made_on, "target_speed": 1.2}
+    (tmp_path / "only-on-the-api-host.json").write_text(json.dumps(shipped))
+    monkeypatch.setattr(LIBRARY, "directory", tmp_path)
+
+    def no_files(name):  # type: ignore[no-untyped-def]
+        raise AssertionError(f"the worker read the controller file {name!r}")
+
+    monkeypatch.setattr(library, "load_controller", no_files)
+    rid = start(client, users, warm_start={"controller": "only-on-the-api-host"})
+    with db.read() as session:
+        stored = dict(session.get(Run, rid).config)
+    assert stored["source_config"] == shipped["metadata"]["config"]
+    document = client.get(f"/api/runs/{rid}/source/recording", headers=users.ana).json()
+    assert document["source"] == {"controller": "only-on-the-api-host"}
+    config = SimConfig.from_dict({**shipped["metadata"]["config"], "duration": 1.5})
+    expected = simulate(dict(shipped["values"]), config.replace(record=True))
+    assert document["cost"] == pytest.approx(expected.cost)
+    # a clone derives the configuration again, from the library as it is then
+    clone = client.post(f"/api/runs/{rid}/clone", json={}, headers=users.ana)
+    assert clone.status_code == 201, clone.text
+    assert clone.json()["config"]["source_config"] == stored["source_config"]
+
+
+def test_a_run_stored_before_the_source_config_reads_the_library_file(
+    client, users, db, local
+) -> None:  # type: ignore[no-untyped-def]
+    from backend.models import Run
+
+    res = client.post(
+        "/api/runs",
+        json={**RUN, "warm_start": {"controller": "planar-walk-1.25"}},
+        headers=users.ana,
+    )
+    rid = res.json()["id"]
+    with db.write() as session:
+        run = session.get(Run, rid)
+        old = {k: v for k, v in run.config.items() if k != "source_config"}
+        run.config = old
+    document = runner.source_recording(rid, old)
+    assert document is not None and document["source"] == {"controller": "planar-walk-1.25"}
+
+
 def test_a_run_from_nothing_has_no_source(client, users, local) -> None:  # type: ignore[no-untyped-def]
     rid = start(client, users)
     assert client.get(f"/api/runs/{rid}/source/recording", headers=users.ana).status_code == 404
