@@ -204,10 +204,41 @@ def cmd_api(args: argparse.Namespace) -> int:
     return 0
 
 
+def worker_banner(settings: Any) -> list[str]:
+    """What `gaitlab worker` says before it starts: the queue, database, broker and event
+    wake-ups it serves (no password), and, when the database or the broker is the embedded
+    default's file or folder, that only processes on this machine share it: a worker on
+    another host started without GAITLAB_DATABASE_URL and GAITLAB_BROKER_URL would otherwise
+    wait for ever on a queue of its own."""
+    from backend.kit.redact import redact
+
+    broker = str(settings.broker_url)
+    on_disk = broker.startswith("filesystem")
+    where = f"the folder {settings.broker_folder}" if on_disk else redact(broker)
+    events = f", event wake-ups {redact(settings.redis_url)}" if settings.redis_url else ""
+    lines = [
+        f"worker: queue {settings.queue}, database {redact(str(settings.database_url))}, "
+        f"broker {where}{events}"
+    ]
+    local = [name for name, here in (("database", settings.is_sqlite), ("broker", on_disk)) if here]
+    if local:
+        lines.append(
+            f"worker: the {' and the '.join(local)} {'are' if len(local) > 1 else 'is'} on this "
+            "machine's disk, shared only with processes here; a worker on another host needs "
+            "GAITLAB_DATABASE_URL (PostgreSQL) and GAITLAB_BROKER_URL (Redis) of the API's "
+            'servers (README, "Workers on other hosts")'
+        )
+    return lines
+
+
 def cmd_worker(args: argparse.Namespace) -> int:
     from backend.settings import get_settings
 
-    command = worker_command(get_settings(), args.concurrency, args.pool, args.name)
+    settings = get_settings()
+    for line in worker_banner(settings):
+        say(line)
+    sys.stdout.flush()  # before exec replaces this process and its buffers
+    command = worker_command(settings, args.concurrency, args.pool, args.name)
     os.execv(command[0], command)  # replaces this process (signals go to Celery)
     return 0  # pragma: no cover
 

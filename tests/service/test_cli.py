@@ -230,6 +230,30 @@ def test_worker_command_takes_its_node_name_and_concurrency() -> None:
     assert other[other.index("-Q") + 1] == "q1"
 
 
+def test_worker_says_where_its_work_comes_from_without_a_password(env, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from backend.cli import serving
+
+    started: list[list[str]] = []
+    monkeypatch.setattr(serving.os, "execv", lambda path, argv: started.append(argv))
+    assert cli.main(["worker", "--concurrency", "1"]) == 0
+    out = capsys.readouterr().out
+    assert started and "worker.celery_app:app" in started[0]
+    # the embedded default: a file and a folder that only this machine shares
+    assert f"database {env.database_url}" in out and str(env.broker_folder) in out
+    assert "the database and the broker are on this machine's disk" in out
+    assert "GAITLAB_BROKER_URL" in out
+
+    monkeypatch.setenv("GAITLAB_DATABASE_URL", "postgresql+psycopg://gaitlab:s3cret@10.0.0.5/gl")
+    monkeypatch.setenv("GAITLAB_BROKER_URL", "redis://:hunter2@10.0.0.5:6379/0")
+    get_settings.cache_clear()
+    assert cli.main(["worker"]) == 0
+    out = capsys.readouterr().out
+    assert "@10.0.0.5/gl" in out and "broker redis://:[redacted]@10.0.0.5:6379/0" in out
+    assert "event wake-ups redis://:[redacted]@10.0.0.5:6379/0" in out  # the broker's
+    assert "s3cret" not in out and "hunter2" not in out
+    assert "this machine's disk" not in out
+
+
 HOSTILE = "[link=https://evil.example]click[/link] \x1b]8;;https://evil.example\x07x\x1b]8;;\x07 \x1b[31mred\u202e"
 LONG = "a-very-long-run-label-" + "x" * 100
 
