@@ -3,24 +3,38 @@
 #   GAITLAB_ADMIN_TOKEN=$(python -c 'import secrets; print("gla_" + secrets.token_urlsafe(32))') \
 #     docker compose up --build --scale worker=4
 #
-# The API listens on 127.0.0.1:8000 of the host; the admin's token is GAITLAB_ADMIN_TOKEN.
+# The API listens on 127.0.0.1:8000 of the host; the admin's token is GAITLAB_ADMIN_TOKEN (the
+# API refuses to start without it).
+#
+# Workers on other hosts (README, "Workers on other hosts"): the first host adds
+# docker-compose.multihost.yml, which publishes PostgreSQL and Redis on its private address;
+# each other host runs workers only, on the first host's servers:
+#   GAITLAB_DATABASE_URL=… GAITLAB_BROKER_URL=… GAITLAB_REDIS_URL=… \
+#     docker compose up -d --no-deps --scale worker=N worker
+# A worker needs nothing but those URLs: no volume, no admin token, no file of the first host.
 
 x-gaitlab: &gaitlab
   build: .
   image: gaitlab:latest
   environment: &gaitlab-env
-    GAITLAB_DATABASE_URL: postgresql+psycopg://gaitlab:gaitlab@postgres:5432/gaitlab
-    GAITLAB_BROKER_URL: redis://redis:6379/0
-    GAITLAB_REDIS_URL: redis://redis:6379/1
-    GAITLAB_ADMIN_TOKEN: ${GAITLAB_ADMIN_TOKEN:?set GAITLAB_ADMIN_TOKEN to the admin's API token}
+    GAITLAB_DATABASE_URL: ${GAITLAB_DATABASE_URL:-postgresql+psycopg://gaitlab:${GAITLAB_POSTGRES_PASSWORD:-gaitlab}@postgres:5432/gaitlab}
+    GAITLAB_BROKER_URL: ${GAITLAB_BROKER_URL:-redis://redis:6379/0}
+    GAITLAB_REDIS_URL: ${GAITLAB_REDIS_URL:-redis://redis:6379/1}
     GAITLAB_PUBLIC_URL: ${GAITLAB_PUBLIC_URL:-http://127.0.0.1:8000}
+
+# the admin's token, for the API and the migration only (a worker never needs it); not a
+# required variable of this file, so that a worker host need not hold it: the API refuses a
+# public bind without it
+x-admin-env: &admin-env
+  <<: *gaitlab-env
+  GAITLAB_ADMIN_TOKEN: ${GAITLAB_ADMIN_TOKEN:-}
 
 services:
   postgres:
     image: postgres:16
     environment:
       POSTGRES_USER: gaitlab
-      POSTGRES_PASSWORD: gaitlab
+      POSTGRES_PASSWORD: ${GAITLAB_POSTGRES_PASSWORD:-gaitlab}
       POSTGRES_DB: gaitlab
     volumes:
       - postgres-data:/var/lib/postgresql/data
@@ -45,6 +59,7 @@ services:
 
   migrate:
     <<: *gaitlab
+    environment: *admin-env
     command: ["gaitlab", "migrate"]
     depends_on:
       postgres:
@@ -53,6 +68,7 @@ services:
 
   api:
     <<: *gaitlab
+    environment: *admin-env
     command: ["gaitlab", "api", "--host", "0.0.0.0", "--port", "8000"]
     ports:
       - "127.0.0.1:8000:8000"
