@@ -54,9 +54,9 @@ def wait_for(
         time.sleep(interval_s)
 
 
-def free_port() -> int:
+def free_port(host: str = "127.0.0.1") -> int:
     with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
+        sock.bind((host, 0))
         return int(sock.getsockname()[1])
 
 
@@ -226,16 +226,20 @@ class ServiceProcess:
 
 # ---------------------------------------------------------------------- Redis
 class RedisServer(ServiceProcess):
-    def __init__(self, directory: Path):
-        self.port = free_port()
-        self.url = f"redis://127.0.0.1:{self.port}/0"
+    """A private Redis listening on `host` only (the loopback unless told otherwise)."""
+
+    def __init__(self, directory: Path, host: str = "127.0.0.1"):
+        self.host = host
+        self.directory = directory
+        self.port = free_port(host)
+        self.url = f"redis://{host}:{self.port}/0"
         # no persistence: a restart comes back empty, every queued message lost
         argv = [
             shutil.which("redis-server") or "redis-server",
             "--port",
             str(self.port),
             "--bind",
-            "127.0.0.1",
+            host,
             "--save",
             "",
             "--appendonly",
@@ -245,6 +249,8 @@ class RedisServer(ServiceProcess):
             "--daemonize",
             "no",
         ]
+        if host != "127.0.0.1":  # protected mode answers only loopback clients without a password
+            argv += ["--protected-mode", "no"]
         super().__init__("redis", argv, directory / "redis.log", ready=self._ping, cwd=directory)
 
     def _ping(self, _process: ServiceProcess) -> bool:
@@ -260,10 +266,13 @@ class RedisServer(ServiceProcess):
 
 # ---------------------------------------------------------------------- PostgreSQL
 class PostgresServer(ServiceProcess):
-    """A throwaway cluster, run by the `postgres` user when we are root (it refuses root)."""
+    """A throwaway cluster, run by the `postgres` user when we are root (it refuses root),
+    listening on `host` only (the loopback unless told otherwise; its socket is in
+    `directory`)."""
 
-    def __init__(self, directory: Path, user: str | None):
-        self.port = free_port()
+    def __init__(self, directory: Path, user: str | None, host: str = "127.0.0.1"):
+        self.host = host
+        self.port = free_port(host)
         self.directory = directory
         self.data = directory / "data"
         argv = [
@@ -275,7 +284,7 @@ class PostgresServer(ServiceProcess):
             "-k",
             str(directory),
             "-c",
-            "listen_addresses=127.0.0.1",
+            f"listen_addresses={host}",
             "-c",
             "fsync=off",
             "-c",
@@ -307,9 +316,12 @@ class PostgresServer(ServiceProcess):
             check=True,
             capture_output=True,
         )
+        if self.host != "127.0.0.1":  # initdb's rules let in only the loopback's clients
+            with (self.data / "pg_hba.conf").open("a") as rules:
+                rules.write("host all all samenet trust\n")  # the host's directly joined subnets
 
     def _dsn(self, dbname: str = "postgres") -> str:
-        return f"host=127.0.0.1 port={self.port} user=postgres dbname={dbname} connect_timeout=3"
+        return f"host={self.host} port={self.port} user=postgres dbname={dbname} connect_timeout=3"
 
     def _connect(self, _process: ServiceProcess) -> bool:
         import psycopg
@@ -323,7 +335,7 @@ class PostgresServer(ServiceProcess):
         name = f"gaitlab_faults_{uuid.uuid4().hex[:10]}"
         with psycopg.connect(self._dsn(), autocommit=True) as connection:
             connection.execute(f'CREATE DATABASE "{name}"')
-        return f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/{name}"
+        return f"postgresql+psycopg://postgres@{self.host}:{self.port}/{name}"
 
 
 def _postgres_user() -> str | None:
@@ -348,20 +360,25 @@ def _start_or_skip(server: ServiceProcess, directory: Path) -> None:
         pytest.skip(f"the private {server.name} server cannot start: {exc}"[:2000])
 
 
-@pytest.fixture(scope="session")
-def redis_server() -> Iterator[RedisServer]:
+@contextlib.contextmanager
+def private_redis(host: str = "127.0.0.1") -> Iterator[RedisServer]:
+    """A private Redis on `host`, thrown away afterwards (the test skips where none starts)."""
     if shutil.which("redis-server") is None:
         pytest.skip("redis-server is not installed")
     directory = Path(tempfile.mkdtemp(prefix="gaitlab-faults-redis-"))
-    server = RedisServer(directory)
+    server = RedisServer(directory, host)
     _start_or_skip(server, directory)
-    yield server
-    server.kill()
-    shutil.rmtree(directory, ignore_errors=True)
+    try:
+        yield server
+    finally:
+        server.kill()
+        shutil.rmtree(directory, ignore_errors=True)
 
 
-@pytest.fixture(scope="session")
-def postgres_server() -> Iterator[PostgresServer]:
+@contextlib.contextmanager
+def private_postgres(host: str = "127.0.0.1") -> Iterator[PostgresServer]:
+    """A private PostgreSQL cluster on `host`, thrown away afterwards (the test skips where
+    none starts)."""
     if not all((PG_BIN / tool).exists() for tool in ("initdb", "postgres")):
         pytest.skip(f"PostgreSQL's initdb and postgres are not in {PG_BIN}")
     user = _postgres_user()
@@ -370,16 +387,30 @@ def postgres_server() -> Iterator[PostgresServer]:
     directory.chmod(0o755)
     if user is not None:
         shutil.chown(directory, user, user)
-    server = PostgresServer(directory, user)
+    server = PostgresServer(directory, user, host)
     try:
         server.initdb()
     except subprocess.CalledProcessError as exc:
         shutil.rmtree(directory, ignore_errors=True)
         pytest.skip(f"initdb failed: {exc.stderr.decode(errors='replace')[-500:]}")
     _start_or_skip(server, directory)
-    yield server
-    server.kill()  # the cluster is thrown away: nothing to shut down cleanly
-    shutil.rmtree(directory, ignore_errors=True)
+    try:
+        yield server
+    finally:
+        server.kill()  # the cluster is thrown away: nothing to shut down cleanly
+        shutil.rmtree(directory, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def redis_server() -> Iterator[RedisServer]:
+    with private_redis() as server:
+        yield server
+
+
+@pytest.fixture(scope="session")
+def postgres_server() -> Iterator[PostgresServer]:
+    with private_postgres() as server:
+        yield server
 
 
 # ---------------------------------------------------------------------- the service
