@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from catalogue import run_stages
+from catalogue.world import sim_fields as world_sim_fields
 from worker.optimize.settings import OptimizerSettings
 from worker.optimize.simconfig import config_to_dict
 from worker.optimize.space import restrict
@@ -72,7 +73,7 @@ class RunSetup:
 
 def sim_config(run_config: Mapping[str, Any]) -> Any:
     """The run's SimConfig: its preset's, with the run's gait, speed, duration, effort, model
-    and objective."""
+    and objective, its body and its world (pushes, slope, ground, noise: every stage's)."""
     from worker.sim import PRESETS
 
     preset = PRESETS[run_config["preset"]].config
@@ -85,6 +86,7 @@ def sim_config(run_config: Mapping[str, Any]) -> Any:
         objective=run_config.get("objective") or "paper",  # runs stored before it was an option
         model=int(run_config.get("model") or 1),  # runs stored before it was an option: 1
         **dict(run_config.get("body") or {}),  # a what-if body (catalogue.bodies)
+        **world_sim_fields(run_config.get("world")),  # its world (catalogue.world)
     )
 
 

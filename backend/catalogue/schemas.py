@@ -7,7 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field
 
 import catalogue
-from catalogue import bodies, perturbations
+from catalogue import bodies, perturbations, world
 from catalogue.choices import Choice
 
 
@@ -140,6 +140,28 @@ class RobustCatalogue(BaseModel):
     push_directions_default: list[str]
 
 
+class PushCatalogue(BaseModel):
+    """What a push of a run's `world` takes: catalogue/world.py."""
+
+    time: BoundedOut = Field(description="s; also before the end of every stage's rollout")
+    duration: BoundedOut
+    force: BoundedOut = Field(description="each of the three components, N")
+    max_force_n: float = Field(description="the most a push's force may have in all, N")
+    max_pushes: int
+    bodies: list[str] = Field(description="the bodies a push may act on, the model's")
+    default_body: str
+    frames: list[NamedOut] = Field(description="the frames a force may be given in")
+    default_frame: str
+
+
+class WorldCatalogue(BaseModel):
+    """What a run's `world` takes: catalogue/world.py."""
+
+    fields: list[BoundedOut] = Field(description="the slope, the noises and the noise's seed")
+    push: PushCatalogue
+    terrain: list[BoundedOut] = Field(description="the uneven ground's roughness and seed")
+
+
 class Catalogue(BaseModel):
     """Everything a new run chooses from, with the ranges the API enforces."""
 
@@ -163,6 +185,7 @@ class Catalogue(BaseModel):
     )
     body: BodyCatalogue
     robust: RobustCatalogue
+    world: WorldCatalogue
     models: list[ModelOut] = Field(
         default_factory=list,
         description="the model revisions a run may simulate (a run's `model`; docs/model.md)",
@@ -244,6 +267,35 @@ def robust() -> RobustCatalogue:
     )
 
 
+def _bounded(
+    name: str, ranges: dict[str, tuple[float, float, bool]], labels: dict[str, tuple[str, str]]
+) -> BoundedOut:
+    lo, hi, integer = ranges[name]
+    label, unit = labels[name]
+    return BoundedOut(name=name, label=label, minimum=lo, maximum=hi, unit=unit, integer=integer)
+
+
+def world_catalogue() -> WorldCatalogue:
+    push = {
+        name: _bounded(name, world.PUSH_RANGES, world.PUSH_LABELS) for name in world.PUSH_RANGES
+    }
+    return WorldCatalogue(
+        fields=[_bounded(n, world.WORLD_RANGES, world.WORLD_LABELS) for n in world.WORLD_RANGES],
+        push=PushCatalogue(
+            **push,
+            max_force_n=world.MAX_PUSH_FORCE_N,
+            max_pushes=world.MAX_PUSHES,
+            bodies=list(world.PUSH_BODIES),
+            default_body=world.DEFAULT_PUSH_BODY,
+            frames=[NamedOut(name=f, label=world.FRAME_LABELS[f]) for f in world.PUSH_FRAMES],
+            default_frame=world.DEFAULT_PUSH_FRAME,
+        ),
+        terrain=[
+            _bounded(n, world.TERRAIN_RANGES, world.TERRAIN_LABELS) for n in world.TERRAIN_RANGES
+        ],
+    )
+
+
 def presets() -> list[PresetOut]:
     return [PresetOut.model_validate(p.as_dict()) for p in catalogue.PRESETS.values()]
 
@@ -274,6 +326,7 @@ def build() -> Catalogue:
         templates=list(catalogue.TEMPLATE_NAMES),
         body=body(),
         robust=robust(),
+        world=world_catalogue(),
         models=[
             ModelOut(revision=r, label=label, description=text)
             for r, (label, text) in bodies.MODEL_LABELS.items()

@@ -22,7 +22,8 @@ from backend.cli.common import (
 )
 from catalogue import reference
 from catalogue.runs import RUN_STATES
-from worker.argtypes import nonnegative_int, positive_int
+from catalogue.world import PUSH_SYNTAX, parse_push
+from worker.argtypes import finite_float, nonnegative_int, positive_int
 
 STATES = list(RUN_STATES)
 
@@ -49,6 +50,34 @@ def _value(text: str) -> Any:
         return text
 
 
+#: the run's world as flags (catalogue/world.py; the same as `gaitlab simulate`'s): flag, field
+WORLD_FLAGS = (
+    ("slope", "slope_deg"),
+    ("sensor_noise", "sensor_noise"),
+    ("motor_noise", "motor_noise"),
+    ("noise_seed", "noise_seed"),
+)
+
+
+def _world_flags(args: argparse.Namespace) -> dict[str, Any]:
+    """The world the flags give (each replaces that field of a --file's or --set's world); the
+    API checks the ranges and names the field it refuses."""
+    world: dict[str, Any] = {}
+    if args.push:
+        try:
+            world["pushes"] = [parse_push(text) for text in args.push]
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    for flag, field in WORLD_FLAGS:
+        if getattr(args, flag) is not None:
+            world[field] = getattr(args, flag)
+    if args.terrain_roughness is not None:
+        world["terrain"] = {"roughness": args.terrain_roughness, "seed": args.terrain_seed or 0}
+    elif args.terrain_seed is not None:
+        raise UsageError("--terrain-seed: give --terrain-roughness too")
+    return world
+
+
 def cmd_submit(args: argparse.Namespace) -> int:
     config: dict[str, Any] = {}
     if args.file:
@@ -67,6 +96,10 @@ def cmd_submit(args: argparse.Namespace) -> int:
         if not sep or not key:
             raise UsageError(f"--set {item!r}: expected KEY=VALUE")
         config[key] = _value(value)
+    world = _world_flags(args)
+    if world:
+        given = config.get("world")
+        config["world"] = {**(given if isinstance(given, dict) else {}), **world}
     if "preset" not in config and "template" not in config:
         raise UsageError(
             "give a preset (--preset NAME) or a template (--template NAME); "
@@ -537,6 +570,28 @@ def register(sub: Any) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="a run option (JSON value)")
     p.add_argument("--file", help="a JSON file of run options")
     p.add_argument("--watch", action="store_true", help="then watch it")
+    g = p.add_argument_group("the world every stage is optimized in (docs/api.md, `world`)")
+    g.add_argument(
+        "--push",
+        action="append",
+        default=[],
+        metavar=PUSH_SYNTAX,
+        help="a push from TIME for DURATION s of force (FX, FY, FZ) N on BODY (default torso), "
+        "in the heading frame (forward, left, up; default) or the world frame; repeatable",
+    )
+    g.add_argument("--slope", type=finite_float, metavar="DEG", help="the ground's slope, uphill +")
+    g.add_argument(
+        "--terrain-roughness",
+        type=finite_float,
+        metavar="M",
+        help="uneven ground: SD of the heights",
+    )
+    g.add_argument("--terrain-seed", type=nonnegative_int, metavar="N", help="default 0")
+    g.add_argument(
+        "--sensor-noise", type=finite_float, metavar="SD", help="on the feedback signals"
+    )
+    g.add_argument("--motor-noise", type=finite_float, metavar="SD", help="on the excitations")
+    g.add_argument("--noise-seed", type=nonnegative_int, metavar="N", help="default 0")
     client_options(p)
     p.set_defaults(func=cmd_submit)
 

@@ -22,6 +22,7 @@ from catalogue import (
     STOP_RULE_NAMES,
     TEMPLATE_NAMES,
 )
+from catalogue import world as worlds
 from catalogue.bodies import DEFAULT_MODEL, MODELS, MUSCLE_GROUPS, check_body
 from catalogue.perturbations import check_robust
 
@@ -205,6 +206,89 @@ class RobustOptions(BaseModel):
         return self
 
 
+def _bounds(lo: float, hi: float, integer: bool = False, **more: Any) -> dict[str, Any]:
+    """The JSON schema of a number within [lo, hi] (checked by catalogue.world.check_world, which
+    says why a value is refused)."""
+    return {"type": "integer" if integer else "number", "minimum": lo, "maximum": hi, **more}
+
+
+class PushOptions(BaseModel):
+    """A push: a force on one body's centre of mass from `time` for `duration` seconds."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    time: float = Field(
+        description="s from the start; before the end of every stage's rollout",
+        json_schema_extra=_bounds(*worlds.PUSH_RANGES["time"][:2]),
+    )
+    duration: float = Field(
+        description="s", json_schema_extra=_bounds(*worlds.PUSH_RANGES["duration"][:2])
+    )
+    force: list[float] = Field(
+        description=f"N, [forward, left, up] in the heading frame or [x, y, z] in the world's; "
+        f"at most {worlds.MAX_PUSH_FORCE_N:g} N in all",
+        json_schema_extra={
+            "minItems": 3,
+            "maxItems": 3,
+            "items": _bounds(*worlds.PUSH_RANGES["force"][:2]),
+        },
+    )
+    body: str = Field(
+        default=worlds.DEFAULT_PUSH_BODY,
+        description="the body pushed (its centre of mass)",
+        json_schema_extra={"enum": list(worlds.PUSH_BODIES)},
+    )
+    frame: str = Field(
+        default=worlds.DEFAULT_PUSH_FRAME,
+        description="heading: forward along the walker's heading, left, up; world: x, y, z",
+        json_schema_extra={"enum": list(worlds.PUSH_FRAMES)},
+    )
+
+
+class TerrainOptions(BaseModel):
+    """Uneven ground: a height field of Gaussian heights (docs/model.md, Perturbations)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    roughness: float = Field(
+        description="m, the SD of the heights; 0: the flat floor",
+        json_schema_extra=_bounds(*worlds.TERRAIN_RANGES["roughness"][:2]),
+    )
+    seed: int = Field(default=0, json_schema_extra=_bounds(*worlds.TERRAIN_RANGES["seed"]))
+
+
+class WorldOptions(BaseModel):
+    """The world the run is optimized and recorded in, in every stage (docs/model.md,
+    Perturbations); fields left out leave the level, unpushed, noiseless floor."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    pushes: list[PushOptions] | None = Field(
+        default=None, json_schema_extra={"maxItems": worlds.MAX_PUSHES}
+    )
+    slope_deg: float | None = Field(
+        default=None,
+        description="the ground's slope along the heading, uphill +",
+        json_schema_extra=_bounds(*worlds.WORLD_RANGES["slope_deg"][:2]),
+    )
+    terrain: TerrainOptions | None = None
+    sensor_noise: float | None = Field(
+        default=None,
+        description="SD of the noise on the feedback signals",
+        json_schema_extra=_bounds(*worlds.WORLD_RANGES["sensor_noise"][:2]),
+    )
+    motor_noise: float | None = Field(
+        default=None,
+        description="SD of the noise on the excitations",
+        json_schema_extra=_bounds(*worlds.WORLD_RANGES["motor_noise"][:2]),
+    )
+    noise_seed: int | None = Field(
+        default=None,
+        description="the noise's seed (default 0)",
+        json_schema_extra=_bounds(*worlds.WORLD_RANGES["noise_seed"]),
+    )
+
+
 class RunOptions(BaseModel):
     """Everything a run can be configured with; all optional so that a clone can change a few.
     NaN and infinities are refused (JSON parsers accept them), so a stored config is JSON."""
@@ -244,6 +328,11 @@ class RunOptions(BaseModel):
     )
     robust: RobustOptions | None = Field(
         default=None, description="judge each candidate on K perturbed rollouts (none: one)"
+    )
+    world: WorldOptions | None = Field(
+        default=None,
+        description="the world every stage is optimized and recorded in: pushes, slope, "
+        "uneven ground, noise (none: the level, unpushed floor)",
     )
     template: str | None = Field(
         default=None,
@@ -335,12 +424,14 @@ class RunConfig(BaseModel):
     model: int = DEFAULT_MODEL  # runs stored before it was an option ran on revision 1
     body: dict[str, Any] | None = None  # checked (catalogue.bodies.check_body) when given
     robust: dict[str, Any] | None = None  # checked (catalogue.perturbations.check_robust)
+    world: dict[str, Any] | None = None  # checked (catalogue.world.check_world)
 
     def sim(self) -> dict[str, Any]:
         out = {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}
         out["model"] = self.model
         if self.body:
             out.update(self.body)
+        out.update(worlds.sim_fields(self.world))  # as the simulation's fields
         return out
 
     def optimizer(self) -> dict[str, Any]:

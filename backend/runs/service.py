@@ -49,6 +49,7 @@ from catalogue import (
 from catalogue.bodies import BODY_FIELDS, DEFAULT_MODEL, check_body
 from catalogue.perturbations import check_robust
 from catalogue.runs import TERMINAL_STATES
+from catalogue.world import WorldError, check_robust_slope, check_world
 
 
 def allowed_actions(run: Run, user: User | None) -> list[str]:
@@ -175,11 +176,29 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
         for key in ("objective", "duration", "target_speed", "popsize", "sigma0"):
             data[key] = last[key]
         data["generations"] = sum(int(stage["generations"]) for stage in data["stages"])
+    data["world"] = _world(data)
     config = RunConfig.model_validate(data)
     for i, stage in enumerate(config.stages or []):
         _check_speed(f"stages.{i}.target_speed", config.gait, stage.target_speed)
     _check_speed("target_speed", config.gait, config.target_speed)
     return config
+
+
+def _world(data: dict[str, Any]) -> dict[str, Any] | None:
+    """The run's world, checked against every stage's rollout (a push starts within each) and
+    its robust objective (slopes drawn around the world's stay in range); none for an empty
+    one. A 422 names the field (world.pushes.0.time)."""
+    world = data.get("world")
+    if world is None:
+        return None
+    durations = [float(s["duration"]) for s in data.get("stages") or [data]]
+    try:
+        checked = check_world(world, durations)
+        if data.get("robust"):
+            check_robust_slope(checked, data["robust"]["mix"].get("slope_deg", 0.0))
+    except WorldError as exc:
+        raise invalid(exc.field, exc.reason) from None
+    return checked or None
 
 
 #: the stage fields whose null is a value (no stagnation rule, no stop rule)

@@ -10,6 +10,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from catalogue.world import PUSH_SYNTAX, parse_push
+
 
 class _Parser(argparse.ArgumentParser):
     """Bad input: one line on stderr and exit status 2."""
@@ -22,25 +24,6 @@ class _Parser(argparse.ArgumentParser):
 def _fail(cmd: str, message: str) -> int:
     sys.stderr.write(f"gaitlab {cmd}: {message}\n")
     return 2
-
-
-def _push(text: str) -> dict:
-    """TIME,DURATION,FX,FY,FZ[,BODY[,FRAME]] -> a push."""
-    parts = [p.strip() for p in text.split(",")]
-    if not 5 <= len(parts) <= 7:
-        raise ValueError(f"--push: expected TIME,DURATION,FX,FY,FZ[,BODY[,FRAME]], got {text!r}")
-    try:
-        nums = [float(x) for x in parts[:5]]
-    except ValueError:
-        raise ValueError(
-            f"--push: expected numbers for TIME,DURATION,FX,FY,FZ, got {text!r}"
-        ) from None
-    push: dict = {"time": nums[0], "duration": nums[1], "force": nums[2:5]}
-    if len(parts) > 5:
-        push["body"] = parts[5]
-    if len(parts) > 6:
-        push["frame"] = parts[6]
-    return push
 
 
 def name_values(flag: str, items: list[str]) -> dict[str, float]:
@@ -73,7 +56,7 @@ def simulate_main(argv: list[str]) -> int:
         "--push",
         action="append",
         default=[],
-        metavar="T,DUR,FX,FY,FZ[,BODY[,FRAME]]",
+        metavar=PUSH_SYNTAX,
         help="a push from T for DUR s of force (FX, FY, FZ) N on BODY (default torso), in the "
         "heading frame (forward, left, up; default) or the world frame; repeatable",
     )
@@ -109,7 +92,7 @@ def simulate_main(argv: list[str]) -> int:
         changes["record"] = True
     try:
         if a.push:
-            changes["pushes"] = [_push(x) for x in a.push]
+            changes["pushes"] = [parse_push(x) for x in a.push]
         if a.strength:
             changes["strength"] = name_values("--strength", a.strength)
     except ValueError as e:

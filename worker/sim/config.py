@@ -19,6 +19,14 @@ from catalogue.bodies import (  # noqa: F401  (MODELS and the body's names are r
 )
 from catalogue.choices import DEFAULT_EFFORT, DEFAULT_OBJECTIVE, EFFORTS, GAITS, OBJECTIVES
 from catalogue.presets import PRESETS as PRESET_CATALOGUE
+from catalogue.world import (
+    MAX_PUSH_FORCE_N,
+    MOTOR_NOISE_RANGE,
+    PUSH_FRAMES,
+    ROUGHNESS_RANGE_M,
+    SENSOR_NOISE_RANGE,
+    SLOPE_RANGE_DEG,
+)
 
 from .layout import BODY_NAMES
 
@@ -46,11 +54,12 @@ class ConfigError(ValueError):
     """A configuration that cannot be simulated; the message names the field."""
 
 
-PUSH_FRAMES = ("heading", "world")
-MAX_PUSH_N = 5000.0  # |force| of one push [N]
-MAX_SLOPE_DEG = 20.0
-MAX_NOISE = 1.0
-MAX_ROUGHNESS_M = 0.03
+# the perturbations' ranges are the catalogue's (catalogue/world.py), which a run's world is
+# checked against too
+MAX_PUSH_N = MAX_PUSH_FORCE_N  # |force| of one push [N]
+MAX_SLOPE_DEG = SLOPE_RANGE_DEG[1]
+MAX_NOISE = max(SENSOR_NOISE_RANGE[1], MOTOR_NOISE_RANGE[1])
+MAX_ROUGHNESS_M = ROUGHNESS_RANGE_M[1]
 
 
 def _finite(name: str, v, lo: float, hi: float) -> float:

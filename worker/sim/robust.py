@@ -101,7 +101,10 @@ def perturbed_configs(
     config: SimConfig, mix: PerturbationMix, k: int, *, seed: int, generation: int
 ) -> list[SimConfig]:
     """The K perturbed worlds of one generation: the same for every candidate of it (common
-    random numbers), fresh for each generation. Deterministic in (seed, generation)."""
+    random numbers), fresh for each generation. Deterministic in (seed, generation). Drawn on
+    `config`'s own world (a run's `world`): a drawn push acts besides its pushes, a drawn
+    slope is around its slope, a drawn noise replaces its noise (a noise the mix leaves at 0
+    keeps the config's); on an unperturbed config they are the drawn ones alone."""
     if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 1000:
         raise ConfigError(f"k: expected an integer in [1, 1000], got {k!r}")
     if generation < 0 or seed < 0:
@@ -125,10 +128,11 @@ def perturbed_configs(
                 "backward": (-force, 0.0, 0.0),
                 "sideways": (0.0, side * force, 0.0),
             }[direction]
-            changes["pushes"] = [{"time": start, "duration": mix.push_duration_s, "force": list(f)}]
+            push = {"time": start, "duration": mix.push_duration_s, "force": list(f)}
+            changes["pushes"] = [*config.pushes, push]  # besides the world's own
         slope = float(rng.uniform(-mix.slope_deg, mix.slope_deg))
         if mix.slope_deg > 0.0:
-            changes["slope_deg"] = slope
+            changes["slope_deg"] = config.slope_deg + slope  # around the world's slope
         scale = 1.0 + float(rng.uniform(-mix.mass_fraction, mix.mass_fraction))
         if mix.mass_fraction > 0.0:
             changes["mass"] = config.mass * scale
@@ -136,9 +140,11 @@ def perturbed_configs(
         if mix.timesteps:
             changes["timestep"] = float(mix.timesteps[pick])
         noise_seed = int(rng.integers(2**62))
-        if mix.sensor_noise > 0.0 or mix.motor_noise > 0.0:
+        if mix.sensor_noise > 0.0 or mix.motor_noise > 0.0:  # the mix's noise, else the world's
             changes.update(
-                sensor_noise=mix.sensor_noise, motor_noise=mix.motor_noise, noise_seed=noise_seed
+                sensor_noise=mix.sensor_noise or config.sensor_noise,
+                motor_noise=mix.motor_noise or config.motor_noise,
+                noise_seed=noise_seed,
             )
         out.append(config.replace(**changes))
     return out
