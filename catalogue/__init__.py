@@ -9,7 +9,9 @@ the dashboard (through `GET /api/catalogue`) all read.
 - `runs`: a run's numeric options with their ranges and defaults, and the run states;
 - `controllers`: the one reader of controller files (the gait library's format);
 - `stages`: what a stage of a run sets, the rules that end one early, a stored run as stages;
-- `templates`: named staged runs, the curricula that made the library.
+- `templates`: named staged runs, the curricula that made the library;
+- `world`: the world a run is optimized in (pushes, slope, uneven ground, noise), its ranges and
+  its one check.
 
 It imports the standard library only: no MuJoCo, numba or numpy, nothing of `backend` or `worker`
 (`tests/service/test_boundaries.py`).

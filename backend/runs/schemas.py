@@ -206,10 +206,10 @@ class RobustOptions(BaseModel):
         return self
 
 
-def _bounds(lo: float, hi: float, integer: bool = False, **more: Any) -> dict[str, Any]:
-    """The JSON schema of a number within [lo, hi] (checked by catalogue.world.check_world, which
-    says why a value is refused)."""
-    return {"type": "integer" if integer else "number", "minimum": lo, "maximum": hi, **more}
+def _bounds(lo: float, hi: float, _integer: bool = False) -> dict[str, Any]:
+    """The JSON schema's bounds of a number within [lo, hi] (its type is the field's, which may
+    be null), checked by catalogue.world.check_world, which says why a value is refused."""
+    return {"minimum": lo, "maximum": hi}
 
 
 class PushOptions(BaseModel):
@@ -230,7 +230,7 @@ class PushOptions(BaseModel):
         json_schema_extra={
             "minItems": 3,
             "maxItems": 3,
-            "items": _bounds(*worlds.PUSH_RANGES["force"][:2]),
+            "items": {"type": "number", **_bounds(*worlds.PUSH_RANGES["force"][:2])},
         },
     )
     body: str = Field(

@@ -186,10 +186,13 @@ def test_the_what_if_fields_open_have_no_serious_axe_violation(
     page.click("#add-strength")
     page.check("#f-robust")
     page.wait_for_selector("#f-robust-k")
+    page.click("#add-push")
     # an error shown, as the form shows one
     page.fill("#f-strength-1-factor", "9")
+    page.fill("#f-push-1-force-0", "6000")
     page.get_by_role("button", name="Start run").click()
     page.wait_for_selector("#f-strength-1-error:not(:empty)")
+    page.wait_for_selector("#f-push-1-force-error:not(:empty)")
     assert watched.errors + axe_violations(page) == []
     overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
     assert overflow <= 1, overflow

@@ -199,6 +199,7 @@ export function normalizeRun(run) {
     model: config.model ?? 1,
     body: config.body ?? null,
     robust: config.robust ?? null,
+    world: config.world ?? null,
     popsize: config.popsize,
     sigma0: config.sigma0,
     maxGenerations: progress.max_generations,

@@ -1,7 +1,8 @@
-// The new-run form's what-if body and robust objective (a run's `body` and `robust`): fields
-// built from the catalogue's ranges, labels and defaults (GET /api/catalogue: body, robust),
-// read into the request, checked in the browser against those ranges, and the API's 422
-// messages shown beside the field they name ("body.strength.SOL", "robust.mix.slope_deg").
+// The new-run form's what-if body, robust objective and world (a run's `body`, `robust` and
+// `world`): fields built from the catalogue's ranges, labels and defaults (GET /api/catalogue:
+// body, robust, world), read into the request, checked in the browser against those ranges, and
+// the API's 422 messages shown beside the field they name ("body.strength.SOL",
+// "robust.mix.slope_deg", "world.pushes.0.time").
 import { catalogue } from './catalogue.js';
 import { h, replace } from './dom.js';
 
@@ -9,12 +10,15 @@ const withUnit = (label, unit) => (unit && unit !== 'fraction' && unit !== 'SD' 
 const numberText = (v) => (v === null || v === undefined ? '' : String(v));
 
 /**
- * The two fieldsets and what the form needs of them:
- * {bodyGroup, robustGroup, read(), fill(config), validate(), showErrors(fields), clearErrors()}.
+ * The three fieldsets and what the form needs of them: {bodyGroup, robustGroup, worldGroup,
+ * read(), fill(config), validate(), showErrors(fields), clearErrors()}. `rollout()`: the
+ * shortest rollout of the run as the form stands (s), or null when unknown; a push must start
+ * before it.
  */
-export function whatIfFields() {
+export function whatIfFields({ rollout = () => null } = {}) {
   const bodyCat = catalogue.body;
   const robustCat = catalogue.robust;
+  const worldCat = catalogue.world;
   /** API path → {focus: element, error: p, inputs: [elements], check: () => message|''} */
   const fields = new Map();
 
@@ -226,6 +230,154 @@ export function whatIfFields() {
       h('p', { class: 'hint', text: 'Common to a generation, fresh each generation; the cost is their mean or a quantile.' })),
     robustBox);
 
+  // ---- the world ------------------------------------------------------------------------------
+  const pushCat = worldCat.push;
+  const FORCE_AXES = { heading: ['forward', 'left', 'up'], world: ['x', 'y', 'z'] };
+  const pushList = h('ul', { class: 'strength-list push-list', id: 'push-list' });
+  const addPush = h('button', { type: 'button', class: 'btn small', id: 'add-push', text: 'Add a push' });
+  const pushListError = errorLine('f-world-pushes');
+  const pushRows = [];
+  let pushCount = 0;
+
+  /** One labelled number input of a push row, with its own error line. */
+  function pushNumber(id, spec, label, attrs = {}) {
+    const input = numberInput(id, spec, { required: true, ...attrs });
+    const error = errorLine(id);
+    input.setAttribute('aria-describedby', `push-hint ${error.id}`);
+    const labelEl = h('label', { for: id, text: label });
+    const wrapper = h('div', { class: 'field inline' }, labelEl, input, error);
+    return { input, error, wrapper, labelEl };
+  }
+
+  function updatePushLimit() {
+    addPush.disabled = pushRows.length >= pushCat.max_pushes;
+  }
+
+  function addPushRow(push = {}) {
+    pushCount += 1;
+    const n = pushCount;
+    const id = `f-push-${n}`;
+    const time = pushNumber(`${id}-time`, pushCat.time, withUnit(pushCat.time.label, pushCat.time.unit), { placeholder: 's' });
+    const duration = pushNumber(`${id}-duration`, pushCat.duration, withUnit(pushCat.duration.label, pushCat.duration.unit), { placeholder: '0.1' });
+    const force = [0, 1, 2].map((i) => pushNumber(`${id}-force-${i}`, pushCat.force, '', { required: false, placeholder: '0' }));
+    const forceError = errorLine(`${id}-force`);
+    for (const f of force) {
+      f.error.remove(); // one line for the vector
+      f.input.setAttribute('aria-describedby', `push-hint ${forceError.id}`);
+    }
+    const body = h('select', { id: `${id}-body`, name: `push-${n}-body` },
+      pushCat.bodies.map((b) => h('option', { value: b, text: b.replace(/_/g, ' ') })));
+    const frame = h('select', { id: `${id}-frame`, name: `push-${n}-frame` },
+      pushCat.frames.map((f) => h('option', { value: f.name, text: f.label })));
+    const bodyError = errorLine(`${id}-body`);
+    const frameError = errorLine(`${id}-frame`);
+    body.setAttribute('aria-describedby', bodyError.id);
+    frame.setAttribute('aria-describedby', frameError.id);
+    const labelForces = () => {
+      FORCE_AXES[frame.value].forEach((axis, i) => { force[i].labelEl.textContent = `Force ${axis} (${pushCat.force.unit})`; });
+    };
+    const remove = h('button', { type: 'button', class: 'btn small', text: 'Remove', aria: { label: `Remove push ${n}` } });
+    const forceBox = h('div', { class: 'push-force' }, force.map((f) => f.wrapper), forceError);
+    const item = h('li', { class: 'strength-row push-row', dataset: { row: String(n) } },
+      h('fieldset', { class: 'push' },
+        h('legend', { text: `Push ${n}` }),
+        time.wrapper, duration.wrapper, forceBox,
+        h('div', { class: 'field inline' }, h('label', { for: body.id, text: 'Body' }), body, bodyError),
+        h('div', { class: 'field inline' }, h('label', { for: frame.id, text: 'Frame' }), frame, frameError),
+        remove));
+    time.input.value = numberText(push.time);
+    duration.input.value = numberText(push.duration);
+    force.forEach((f, i) => { f.input.value = numberText(push.force?.[i]); });
+    body.value = push.body || pushCat.default_body;
+    frame.value = push.frame || pushCat.default_frame;
+    labelForces();
+    frame.addEventListener('change', labelForces);
+    const row = { n, time, duration, force, body, frame, item, entries: {} };
+    row.entries.time = register(`push#${n}.time`, [time.input], time.error, () => {
+      const end = rollout();
+      return end !== null && time.input.value !== '' && Number(time.input.value) >= end
+        ? `Starts at or after the end of the rollout (${end} s).` : '';
+    }, time.wrapper);
+    row.entries.duration = register(`push#${n}.duration`, [duration.input], duration.error, () => (
+      duration.input.value !== '' && Number(duration.input.value) <= 0 ? 'A push must last longer than 0 s.' : ''), duration.wrapper);
+    row.entries.force = register(`push#${n}.force`, force.map((f) => f.input), forceError, () => {
+      const magnitude = Math.hypot(...force.map((f) => Number(f.input.value || 0)));
+      return magnitude > pushCat.max_force_n ? `At most ${pushCat.max_force_n} N in all (this one: ${Math.round(magnitude)} N).` : '';
+    }, forceBox);
+    row.entries.body = register(`push#${n}.body`, [body], bodyError);
+    row.entries.frame = register(`push#${n}.frame`, [frame], frameError);
+    remove.addEventListener('click', () => {
+      pushRows.splice(pushRows.indexOf(row), 1);
+      for (const sub of Object.keys(row.entries)) fields.delete(`push#${n}.${sub}`);
+      item.remove();
+      updatePushLimit();
+      addPush.focus();
+    });
+    pushRows.push(row);
+    pushList.append(item);
+    updatePushLimit();
+    return row;
+  }
+
+  addPush.addEventListener('click', () => addPushRow().time.input.focus());
+  register('world.pushes', [addPush], pushListError);
+
+  const worldSpec = Object.fromEntries(worldCat.fields.map((f) => [f.name, f]));
+  const terrainSpec = Object.fromEntries(worldCat.terrain.map((f) => [f.name, f]));
+  const worldHints = {
+    slope_deg: `${range(worldSpec.slope_deg)}; empty: level. The floor stays level and gravity tilts.`,
+    sensor_noise: `${range(worldSpec.sensor_noise)}; on the delayed feedback signals; empty: none.`,
+    motor_noise: `${range(worldSpec.motor_noise)}; on the excitations; empty: none.`,
+    noise_seed: 'Empty: 0. The same seed gives the same noise.',
+  };
+  const worldInputs = {};
+  const worldNumberFields = worldCat.fields.map((spec) => {
+    const f = numberField(`world.${spec.name}`, spec, worldHints[spec.name] || range(spec), { placeholder: spec.name === 'noise_seed' ? '0' : 'none' });
+    worldInputs[spec.name] = f.input;
+    return f.wrapper;
+  });
+  const roughness = numberField('world.terrain.roughness', terrainSpec.roughness, `${range(terrainSpec.roughness)}; empty: the flat floor.`, { placeholder: 'flat' });
+  const terrainSeed = numberField('world.terrain.seed', terrainSpec.seed, 'Empty: 0. The same seed gives the same ground.', { placeholder: '0' });
+  const worldGroup = h('fieldset', { class: 'group whatif', id: 'world-group' },
+    h('legend', { text: 'World' }),
+    h('p', { class: 'hint wide', id: 'world-hint', text: 'The world every stage of the run is optimized and recorded in. Empty fields leave the level, unpushed floor without noise.' }),
+    h('fieldset', { class: 'strength wide', dataset: { field: 'world.pushes' } },
+      h('legend', { text: 'Pushes' }),
+      h('p', { class: 'hint', id: 'push-hint', text: `A force on a body’s centre of mass from its start for its duration; at most ${pushCat.max_force_n} N, starting before the rollout ends.` }),
+      pushList, addPush, pushListError),
+    worldNumberFields[0], roughness.wrapper, terrainSeed.wrapper, ...worldNumberFields.slice(1));
+
+  function readWorld() {
+    const world = {};
+    const pushes = pushRows.map((row) => ({
+      time: row.time.input.value === '' ? null : Number(row.time.input.value),
+      duration: row.duration.input.value === '' ? null : Number(row.duration.input.value),
+      force: row.force.map((f) => Number(f.input.value || 0)),
+      body: row.body.value,
+      frame: row.frame.value,
+    }));
+    if (pushes.length) world.pushes = pushes;
+    for (const [name, el] of Object.entries(worldInputs)) if (el.value !== '') world[name] = Number(el.value);
+    if (roughness.input.value !== '') {
+      world.terrain = { roughness: Number(roughness.input.value) };
+      if (terrainSeed.input.value !== '') world.terrain.seed = Number(terrainSeed.input.value);
+    }
+    return Object.keys(world).length ? world : null;
+  }
+
+  function fillWorld(world) {
+    for (const row of [...pushRows]) {
+      row.item.remove();
+      for (const sub of Object.keys(row.entries)) fields.delete(`push#${row.n}.${sub}`);
+    }
+    pushRows.length = 0;
+    for (const push of world?.pushes || []) addPushRow(push);
+    updatePushLimit();
+    for (const [name, el] of Object.entries(worldInputs)) el.value = numberText(world?.[name]);
+    roughness.input.value = numberText(world?.terrain?.roughness);
+    terrainSeed.input.value = numberText(world?.terrain?.seed);
+  }
+
   // ---- reading, filling, errors -------------------------------------------------------------
   function read() {
     const body = {};
@@ -247,11 +399,12 @@ export function whatIfFields() {
       if (chosen.join() !== robustCat.push_directions_default.join()) mix.push_directions = chosen;
       if (Object.keys(mix).length) robust.mix = mix;
     }
-    return { body: Object.keys(body).length ? body : null, robust };
+    return { body: Object.keys(body).length ? body : null, robust, world: readWorld() };
   }
 
-  /** A stored run's body and robust objective (a clone's source). */
+  /** A stored run's body, robust objective and world (a clone's source). */
   function fill(config) {
+    fillWorld(config.world);
     const body = config.body || {};
     for (const [name, el] of Object.entries(bodyInputs)) el.value = numberText(body[name]);
     for (const row of [...strengthRows]) row.item.remove();
@@ -285,6 +438,12 @@ export function whatIfFields() {
       const row = strengthRows.find((r) => strengthName(r) === m[1]);
       if (row) return row.entry;
     }
+    // a push by its place in the list the form sent ("world.pushes.0.force.1": its force)
+    const p = /^world\.pushes\.(\d+)(?:\.(\w+))?/.exec(path);
+    if (p) {
+      const row = pushRows[Number(p[1])];
+      if (row) return row.entries[p[2]] || row.entries.time;
+    }
     return null;
   }
 
@@ -304,5 +463,5 @@ export function whatIfFields() {
 
   function clearErrors() { for (const entry of fields.values()) clearEntry(entry); }
 
-  return { bodyGroup, robustGroup, read, fill, validate, showErrors, clearErrors };
+  return { bodyGroup, robustGroup, worldGroup, read, fill, validate, showErrors, clearErrors };
 }

@@ -120,7 +120,16 @@ export async function newRunPage(main) {
   const modelSelect = h('select', {},
     h('option', { value: '', text: `As the start, else revision ${catalogue.default_model ?? 1}` }),
     (catalogue.models || []).map((m) => h('option', { value: String(m.revision), text: `${m.label}: ${m.description}` })));
-  const whatIf = whatIfFields();
+  // the shortest rollout of the run as the form stands: a push must start before it
+  const rollout = () => {
+    if (templateSelect.value === 'keep:') return null;
+    const t = templates.find((x) => x.name === templateSelect.value);
+    const own = durationIn.value === '' ? null : Number(durationIn.value);
+    if (!t) return own;
+    const durations = t.stages.map((s) => s.duration ?? own).filter((d) => d !== null);
+    return durations.length ? Math.min(...durations) : null;
+  };
+  const whatIf = whatIfFields({ rollout });
   const formError = h('div', { class: 'form-error', role: 'alert', id: 'form-error' });
   const submit = h('button', { type: 'submit', class: 'btn primary', text: source ? `Start clone of #${source.id}` : 'Start run' });
 
@@ -147,6 +156,7 @@ export async function newRunPage(main) {
       control('name', 'Label (optional)', nameIn)),
     whatIf.bodyGroup,
     whatIf.robustGroup,
+    whatIf.worldGroup,
     h('div', { class: 'actions' }, submit, h('a', { class: 'btn', href: '/', text: 'Cancel' })));
 
   replace(main, form);
@@ -396,9 +406,10 @@ export async function newRunPage(main) {
     if (nameIn.value.trim()) out.name = nameIn.value.trim();
     // a what-if body and a robust objective when given; a clone sends null for none (else it
     // keeps its source's), a new run leaves them out (a warm start's body then applies)
-    const { body: whatIfBody, robust } = whatIf.read();
+    const { body: whatIfBody, robust, world } = whatIf.read();
     if (whatIfBody || source) out.body = whatIfBody;
     if (robust || source) out.robust = robust;
+    if (world || source) out.world = world;
     if (templateSelect.value) {
       for (const name of STAGE_FIELDS) delete out[name]; // the stages set them
       if (templateSelect.value !== 'keep:' && templateSelect.value !== source?.template) out.template = templateSelect.value;
@@ -427,15 +438,16 @@ export async function newRunPage(main) {
     } catch (err) {
       submit.disabled = false;
       const fields = err.fields || {};
+      // the body's, robust objective's and world's first (world.terrain.seed is not the seed)
+      const whatIfShown = whatIf.showErrors(fields);
+      const rest = Object.fromEntries(Object.entries(fields).filter(([k]) => !whatIfShown.placed.includes(k)));
       let first = null;
       for (const name of Object.keys(inputs)) {
-        const message = messageFor(fields, name);
+        const message = messageFor(rest, name);
         if (message && showError(name, message) && !first) first = inputs[name];
       }
-      const whatIfShown = whatIf.showErrors(fields);
       first = first || whatIfShown.first;
-      const unplaced = Object.entries(fields).filter(([k]) => !whatIfShown.placed.includes(k)
-        && !Object.keys(inputs).some((n) => messageFor({ [k]: 'x' }, n)));
+      const unplaced = Object.entries(rest).filter(([k]) => !Object.keys(inputs).some((n) => messageFor({ [k]: 'x' }, n)));
       if (!first || unplaced.length) {
         formError.textContent = unplaced.length
           ? unplaced.map(([k, m]) => `${k}: ${m}`).join('; ')

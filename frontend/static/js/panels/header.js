@@ -112,6 +112,7 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
       ['Model revision', String(run.model ?? 1)],
       ['Body', bodyText(run.body)],
       ...(run.robust ? [['Robust objective', robustText(run.robust)]] : []),
+      ['World', worldText(run.world)],
       ['Duration', fmt.withUnit(run.duration, 's', 1)],
       ['Population', run.popsize ?? '–'],
       ['Seed', run.seed ?? '–'],
@@ -143,6 +144,35 @@ export function bodyText(body) {
   if (body.extra_mass_torso) parts.push(`+${body.extra_mass_torso} kg on the torso`);
   if (body.extra_mass_legs) parts.push(`+${body.extra_mass_legs} kg on each leg`);
   return parts.length ? `changed: ${parts.join(', ')}` : 'the preset’s';
+}
+
+const AXES = { heading: [['forward', 'backward'], ['left', 'right'], ['up', 'down']] };
+
+/** A push in words: "80 N forward at 0.2 s for 0.1 s on the torso". */
+function pushText(p) {
+  const n = (v) => String(Math.round(v * 1000) / 1000);
+  const nonzero = p.force.map((f, i) => [f, i]).filter(([f]) => f !== 0);
+  let force;
+  if (p.frame !== 'world' && nonzero.length === 1) {
+    const [f, i] = nonzero[0];
+    force = `${n(Math.abs(f))} N ${AXES.heading[i][f > 0 ? 0 : 1]}`;
+  } else {
+    force = `(${p.force.map(n).join(', ')}) N${p.frame === 'world' ? ' in the world frame' : ''}`;
+  }
+  return `${force} at ${n(p.time)} s for ${n(p.duration)} s on the ${(p.body || 'torso').replace(/_/g, ' ')}`;
+}
+
+/** A run's world in words: its pushes, slope, ground and noise ("level floor" for none). */
+export function worldText(world) {
+  const parts = [];
+  if (world?.pushes?.length) parts.push(`${world.pushes.length === 1 ? 'a push' : `${world.pushes.length} pushes`}: ${world.pushes.map(pushText).join(', ')}`);
+  if (world?.slope_deg) parts.push(`${Math.abs(world.slope_deg)}° ${world.slope_deg > 0 ? 'uphill' : 'downhill'}`);
+  if (world?.terrain?.roughness) parts.push(`uneven ground, SD ${world.terrain.roughness} m (seed ${world.terrain.seed ?? 0})`);
+  const noise = [];
+  if (world?.sensor_noise) noise.push(`sensor noise ${world.sensor_noise}`);
+  if (world?.motor_noise) noise.push(`motor noise ${world.motor_noise}`);
+  if (noise.length) parts.push(`${noise.join(', ')} (seed ${world.noise_seed ?? 0})`);
+  return parts.length ? parts.join('; ') : 'level floor, no pushes or noise';
 }
 
 /** The robust objective in words: K worlds and what they hold. */
