@@ -71,19 +71,11 @@ def _f(x: Any, spec: str = ".2f") -> str:
     return "–" if x is None else format(x, spec)
 
 
-def judge(path: Path, duration: float) -> bool:
-    from worker.sim import simulate
-
-    try:
-        controller = load_controller(path)
-        validate_controller(controller)
-    except ControllerError as exc:
-        print(f"{path.name}: FAIL (does not load: {exc})")
-        return False
-    config = controller.config(duration=duration, record=True)
-    result = simulate(dict(controller.values), config)
+def walk_checks(result: Any, config: Any, duration: float) -> tuple[list[tuple[str, bool]], float]:
+    """The 20 s check of a recorded rollout of `duration` s, each as (what was measured,
+    passed): no fall; the mean speed over the last 10 s within ±0.1 m/s of the target; a
+    running gait's flight phase in every stride. And that speed."""
     metrics = result.metrics
-    label = controller.name + (" (planar)" if controller.planar else "")
     target = float(config.target_speed)
     checks: list[tuple[str, bool]] = []
     fall = metrics.get("fall_time")
@@ -106,14 +98,22 @@ def judge(path: Path, duration: float) -> bool:
         checks.append(
             (f"flight phase in {flights}/{strides} strides", strides > 0 and flights == strides)
         )
-    ok = all(passed for _, passed in checks)
+    return checks, speed
+
+
+def human_checks_of(
+    result: Any, values: dict[str, float], config: Any
+) -> tuple[dict[str, Any], list[tuple[str, bool]], list[str]]:
+    """The human-likeness figures of a recorded rollout, the human-like criteria
+    (worker/sim/humanlike.py `criteria`, and no free parameter on a bound) each as (what was
+    measured, passed), and the free parameters on a bound."""
     from worker.sim import humanlike, param_space
 
     human = result.human or {}
-    human_checks = humanlike.criteria(human, config.gait, target)
-    bounds = humanlike.gains_on_bounds(controller.values, param_space(config))
-    floors = humanlike.gains_on_bounds(controller.values, param_space(config), floors=True)
-    human_checks.append(
+    checks = humanlike.criteria(human, config.gait, float(config.target_speed))
+    bounds = humanlike.gains_on_bounds(values, param_space(config))
+    floors = humanlike.gains_on_bounds(values, param_space(config), floors=True)
+    checks.append(
         (
             f"free parameters on a bound: {', '.join(bounds) if bounds else 'none'}"
             + (
@@ -124,6 +124,27 @@ def judge(path: Path, duration: float) -> bool:
             not bounds,
         )
     )
+    return human, checks, bounds
+
+
+def judge(path: Path, duration: float) -> bool:
+    from worker.sim import simulate
+
+    try:
+        controller = load_controller(path)
+        validate_controller(controller)
+    except ControllerError as exc:
+        print(f"{path.name}: FAIL (does not load: {exc})")
+        return False
+    config = controller.config(duration=duration, record=True)
+    result = simulate(dict(controller.values), config)
+    metrics = result.metrics
+    label = controller.name + (" (planar)" if controller.planar else "")
+    target = float(config.target_speed)
+    fall = metrics.get("fall_time")
+    checks, speed = walk_checks(result, config, duration)
+    ok = all(passed for _, passed in checks)
+    human, human_checks, bounds = human_checks_of(result, controller.values, config)
     human_ok = all(passed for _, passed in human_checks)
     meta = controller.metadata
     wall = meta.get("total_wall_time_s", meta.get("wall_time_s"))

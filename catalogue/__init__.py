@@ -56,6 +56,8 @@ from catalogue.stages import (
     STAGE_FIELDS,
     STOP_RULE_NAMES,
     STOP_RULES,
+    is_default_name,
+    planar_after_3d,
     run_stages,
     stage_name,
 )
@@ -98,10 +100,12 @@ __all__ = [
     "RunState",
     "Template",
     "gait",
+    "is_default_name",
     "is_terminal",
     "list_controllers",
     "load_controller",
     "parse_controller",
+    "planar_after_3d",
     "run_stages",
     "stage_name",
 ]

@@ -2,13 +2,17 @@
 a stored run's configuration reads as its list of stages.
 
 A run is a sequence of stages; each is one CMA-ES optimization with its own objective,
-rollout duration, target speed, population, σ₀ and stopping rules, whose mean starts at the
-previous stage's best (the first stage starts at the run's start values). A run without
+rollout duration, target speed, body (planar or 3D), population, σ₀ and stopping rules, whose
+mean starts at the previous stage's best (the first stage starts at the run's start values).
+The model revision is the run's, for every stage. A planar stage's best hands on to a 3D stage
+by parameter name, the 3D-only parameters keeping the run's start values (as the library's
+chains went from the planar to the 3D model); a 3D stage's best has parameters the planar
+model lacks, so a planar stage never follows a 3D one (`planar_after_3d`). A run without
 stages is one stage made of its own fields, as every run was before stages existed, so a run
 stored then reads the same.
 
-    run_stages(run_config)   [{name, objective, duration, target_speed, popsize, sigma0,
-                               generations, tolfun, stagnation_generations, until}, ...]
+    run_stages(run_config)   [{name, objective, duration, target_speed, planar, popsize,
+                               sigma0, generations, tolfun, stagnation_generations, until}, ...]
 
 The worker (`worker/runsetup.py`) turns each into a simulation config and optimizer settings;
 the API (`backend/runs/schemas.py`) validates them and reports them.
@@ -16,7 +20,7 @@ the API (`backend/runs/schemas.py`) validates them and reports them.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from catalogue.choices import Choice
@@ -27,6 +31,7 @@ STAGE_FIELDS: tuple[str, ...] = (
     "objective",
     "duration",
     "target_speed",
+    "planar",
     "popsize",
     "sigma0",
     "generations",
@@ -53,8 +58,29 @@ STOP_RULE_NAMES: tuple[str, ...] = tuple(r.name for r in STOP_RULES)
 
 
 def stage_name(stage: Mapping[str, Any]) -> str:
-    """A stage's default name: its objective and duration, e.g. "bootstrap 3 s"."""
-    return f"{stage['objective']} {float(stage['duration']):g} s"
+    """A stage's default name: its objective and duration, e.g. "bootstrap 3 s", and its body
+    when planar, e.g. "planar bootstrap 3 s"."""
+    body = "planar " if stage.get("planar") else ""
+    return f"{body}{stage['objective']} {float(stage['duration']):g} s"
+
+
+def is_default_name(name: str, stage: Mapping[str, Any]) -> bool:
+    """Whether `name` only says what the stage's default name says (its objective and
+    duration, with or without the body): such a name follows the stage's fields."""
+    return name.removeprefix("planar ") == stage_name({**stage, "planar": False})
+
+
+def planar_after_3d(stages: Sequence[Mapping[str, Any]]) -> int | None:
+    """The index of the first planar stage that follows a 3D one, or None: a 3D best has
+    parameters the planar model lacks, so the bodies may only go from planar to 3D."""
+    seen_3d = False
+    for index, stage in enumerate(stages):
+        if stage.get("planar"):
+            if seen_3d:
+                return index
+        else:
+            seen_3d = True
+    return None
 
 
 def run_stages(run_config: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -65,9 +91,12 @@ def run_stages(run_config: Mapping[str, Any]) -> list[dict[str, Any]]:
     """
     stored = run_config.get("stages")
     if stored:
-        return [dict(stage) for stage in stored]
+        # stages stored before a stage had a body of its own ran on the run's
+        planar = bool(run_config.get("planar"))
+        return [{**stage, "planar": bool(stage.get("planar", planar))} for stage in stored]
     stage = {key: run_config.get(key) for key in RUN_STAGE_FIELDS}
     stage["objective"] = stage["objective"] or "paper"  # runs stored before it was an option
+    stage["planar"] = bool(stage["planar"])
     stage["until"] = None
     stage["name"] = stage_name(stage)
     return [stage]

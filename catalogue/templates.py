@@ -1,22 +1,24 @@
 """Named templates of staged runs: the curricula that made the gait library, as one submission.
 
 Every gait of the library was made by chaining `python -m worker.optimize.curriculum` commands
-(the `chain` in each controller file's metadata): bootstrap stages until the model walks on,
-then the paper's objective over 10 s and 20 s rollouts, then the paced objective. A template
-is that chain's stages on one model (the library went planar first and then 3D; a run keeps
-its model, planar or 3D, from its preset, so a template runs every stage on that one), with
-the preset and the start the chain began from.
+(the `chain` in each controller file's metadata): bootstrap stages on the planar model until
+it walks on, the paper's objective over 10 s, then the same on the 3D model from the planar
+best, the paper's objective over 20 s and the paced objective. A template is that chain's
+stages, each on its own body (a stage's `planar`: true for the planar model; null for the
+run's, its preset's), with the preset, the model revision and the start the chain began from.
 
-A template fills a run's configuration: its preset and start unless the request gives them,
-and its stages. A run field the request gives (e.g. `target_speed`, or `popsize` and
-`generations` for a short try) applies to every stage of the template; a field neither gives
-takes the run's default.
+A template fills a run's configuration: its preset, model and start unless the request gives
+them, and its stages. A run field the request gives (e.g. `target_speed`, `planar`, or
+`popsize` and `generations` for a short try) applies to every stage of the template; a field
+neither gives takes the run's default.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
+
+from catalogue.stages import stage_name
 
 #: the starting values every library chain changed from the supplement's before its first
 #: stage (`--set K_trunk=8 --set theta_ref=0.0 --set G_HFL=2.0`): a stiffer, upright trunk
@@ -53,26 +55,42 @@ class Template:
 
 
 def _stage(
-    name: str,
     objective: str,
     duration: float,
     generations: int,
     sigma0: float,
     popsize: int,
-    until: str | None = None,
+    *,
+    planar: bool = False,
+    target_speed: float | None = None,
 ) -> dict[str, Any]:
-    return {
-        "name": name,
+    """A stage of a library chain: its generations, σ₀ and population as the command gave
+    them, pycma's default tolerances and no stagnation rule, as the curriculum runs a stage;
+    `planar` a stage of the planar model (else the run's body); `target_speed` a stage's own
+    (else the run's)."""
+    stage = {
         "objective": objective,
         "duration": duration,
+        "planar": True if planar else None,
+        "target_speed": target_speed,
+    }
+    return {
+        "name": stage_name(stage),
+        "objective": objective,
+        "duration": duration,
+        "planar": stage["planar"],
+        "target_speed": target_speed,
         "generations": generations,
         "sigma0": sigma0,
         "popsize": popsize,
         "tolfun": CURRICULUM_TOLFUN,
         "stagnation_generations": None,
-        "until": until,
+        "until": None,
     }
 
+
+#: the model revision the library's latest walks (the -rev3 controllers) were made on
+DISCOVERY_MODEL = 3
 
 TEMPLATES: dict[str, Template] = {
     t.name: t
@@ -80,36 +98,53 @@ TEMPLATES: dict[str, Template] = {
         Template(
             name="discover-walk",
             label="Discover a walk",
-            description="From the supplement's initial values to a 20 s walk: bootstrap stages "
-            "over 3 s and 5 s until the model walks on, the paper's objective over 10 s and "
-            "20 s, then the paced objective to hold the target speed.",
+            description="From the supplement's initial values (a stiffer, upright trunk and a "
+            "stronger swing) to a 20 s walk on model revision 3, as the library's walks were "
+            "made: on the planar model, bootstrap stages over 3 s and 5 s, then the paper's "
+            "objective over 10 s; on the 3D model from the planar best (its own parameters at "
+            "their start values), bootstrap stages over 3 s and 5 s, the paper's objective over "
+            "10 s and 20 s, then the paced objective to hold the target speed. Each stage runs "
+            "its generations (or until CMA-ES converges); stage k draws from the run's seed + k.",
             preset="walk-1.25",
-            fields={"warm_start": {"values": dict(DISCOVERY_START)}},
+            fields={"warm_start": {"values": dict(DISCOVERY_START)}, "model": DISCOVERY_MODEL},
             stages=(
-                _stage("bootstrap 3 s", "bootstrap", 3.0, 60, 0.6, 24, until="no_fall"),
-                _stage("bootstrap 5 s", "bootstrap", 5.0, 100, 0.4, 24, until="no_fall"),
-                _stage("paper 10 s", "paper", 10.0, 60, 0.2, 16),
-                _stage("paper 20 s", "paper", 20.0, 40, 0.12, 16),
-                _stage("paced 20 s", "paced", 20.0, 30, 0.05, 16),
+                _stage("bootstrap", 3.0, 60, 0.6, 24, planar=True),
+                _stage("bootstrap", 5.0, 100, 0.4, 24, planar=True),
+                _stage("paper", 10.0, 60, 0.2, 16, planar=True),
+                _stage("bootstrap", 3.0, 50, 0.4, 24),
+                _stage("bootstrap", 5.0, 80, 0.3, 24),
+                _stage("paper", 10.0, 60, 0.2, 16),
+                _stage("paper", 20.0, 40, 0.12, 16),
+                _stage("paced", 20.0, 30, 0.05, 16),
             ),
-            source="the chain of walk-1.25 and walk-1.25-rev2 (data/controllers/)",
+            source="the chain of walk-1.25-rev3 (data/controllers/walk-1.25-rev3.json)",
         ),
         Template(
             name="discover-run",
             label="Discover a run",
-            description="From the supplement's initial values for running to a 20 s run: "
-            "bootstrap stages over 3 s, 5 s and 10 s, then the paced objective over 10 s and "
-            "20 s.",
+            description="From the supplement's initial values for running to a 20 s run, as "
+            "the library's run was made: on the planar model, bootstrap stages over 3 s, 5 s "
+            "and 10 s and the paced objective over 20 s; on the 3D model from the planar best, "
+            "bootstrap stages over 3 s and 5 s, the paced objective over 10 s and 20 s, a "
+            "bootstrap stage over 20 s at 3.4 m/s (a target speed given for the run replaces "
+            "it too), then the paced objective over 20 s at the run's speed. Each stage runs "
+            "its generations (or until CMA-ES converges); stage k draws from the run's seed + k.",
             preset="run-3.0",
             fields={"warm_start": {"values": dict(DISCOVERY_START)}},
             stages=(
-                _stage("bootstrap 3 s", "bootstrap", 3.0, 60, 0.6, 24, until="no_fall"),
-                _stage("bootstrap 5 s", "bootstrap", 5.0, 100, 0.4, 24, until="no_fall"),
-                _stage("bootstrap 10 s", "bootstrap", 10.0, 60, 0.3, 16),
-                _stage("paced 10 s", "paced", 10.0, 40, 0.2, 16),
-                _stage("paced 20 s", "paced", 20.0, 30, 0.1, 16),
+                _stage("bootstrap", 3.0, 60, 0.6, 24, planar=True),
+                _stage("bootstrap", 5.0, 100, 0.4, 24, planar=True),
+                _stage("bootstrap", 10.0, 60, 0.3, 16, planar=True),
+                _stage("paced", 20.0, 40, 0.1, 16, planar=True),
+                _stage("bootstrap", 3.0, 50, 0.4, 24),
+                _stage("bootstrap", 5.0, 80, 0.3, 24),
+                _stage("paced", 10.0, 40, 0.2, 16),
+                _stage("paced", 20.0, 30, 0.1, 16),
+                _stage("bootstrap", 20.0, 30, 0.08, 16, target_speed=3.4),
+                _stage("paced", 20.0, 40, 0.06, 24),
             ),
-            source="the chain of planar-run-3.0 and run-3.0 (data/controllers/)",
+            source="the chain of run-3.0 (data/controllers/run-3.0.json), whose first three "
+            "commands made planar-run-3.0",
         ),
         Template(
             name="re-tune",
@@ -119,8 +154,8 @@ TEMPLATES: dict[str, Template] = {
             preset="walk-1.25",
             fields={"warm_start": {"controller": "walk-1.25"}},
             stages=(
-                _stage("paced 10 s", "paced", 10.0, 30, 0.1, 16),
-                _stage("paced 20 s", "paced", 20.0, 30, 0.06, 16),
+                _stage("paced", 10.0, 30, 0.1, 16),
+                _stage("paced", 20.0, 30, 0.06, 16),
             ),
             source="the last stages of walk-1.0-rev2's chain (data/controllers/)",
         ),

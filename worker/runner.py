@@ -86,26 +86,30 @@ def population(opt: Any) -> list[tuple[list[float], dict[str, float]]]:
     return [([float(x) for x in z], opt.to_values(z)) for z in opt.ask()]
 
 
-def restore(run_config: dict[str, Any], blob: bytes) -> Any:
+def restore(run_config: dict[str, Any], blob: bytes, stage: int = 0) -> Any:
+    """A checkpoint of stage `stage`, on that stage's parameter space (its body's)."""
     from worker.optimize import Optimization
 
-    return Optimization.restore(blob, space=run_setup(run_config).space)
+    return Optimization.restore(blob, space=run_setup(run_config).stage(stage).space)
 
 
 def create_stage(
-    run_id: int, run_config: dict[str, Any], stage: int, start: dict[str, float] | None
+    run_id: int, run_config: dict[str, Any], stage: int, previous: dict[str, float] | None
 ) -> Any:
-    """Stage `stage`'s optimization: CMA-ES on the stage's config and settings, its mean at
-    `start` (the run's start values for stage 0, the previous stage's best after)."""
+    """Stage `stage`'s optimization: CMA-ES on the stage's config, space and settings, its
+    mean at the run's start values (stage 0) or the previous stage's best (`previous`), handed
+    on by parameter name: from a planar stage to a 3D one the 3D-only parameters keep the run's
+    start values (`carry_over`, as the curriculum starts the 3D model from a planar result)."""
     from worker.optimize import Optimization
+    from worker.optimize.space import carry_over
 
     setup = run_setup(run_config)
     stage_setup = setup.stage(stage)
     return Optimization.create(
         stage_setup.config,
         stage_setup.settings,
-        start=start,
-        space=setup.space,
+        start=carry_over(stage_setup.space, setup.start_values, previous),
+        space=stage_setup.space,
         metadata={"run_id": run_id, "stage": stage},
     )
 
@@ -147,8 +151,10 @@ def start_run(run_id: int) -> str:
         return advance(run_id)
     try:
         setup = run_setup(run_config)
-        opt = create_stage(run_id, run_config, 0, setup.start_values)
-        mjcf = model_mjcf(setup.config)
+        opt = create_stage(run_id, run_config, 0, None)
+        # the model of the run's result, its last stage's body (a planar stage's recordings
+        # pose the same bodies)
+        mjcf = model_mjcf(setup.stage(setup.last_stage).config)
         blob = opt.checkpoint()
         first = population(opt)
     except Exception as exc:
@@ -304,7 +310,7 @@ def tell_generation(run_id: int, generation: int) -> str:
         elapsed = pipeline.elapsed_s(session, run_id)
         previous_best = pipeline.best_of_run(session, run_id, unrecorded=True)
     setup = run_setup(run_config)
-    opt = restore(run_config, blob)
+    opt = restore(run_config, blob, stage)
     zs = opt.ask()
     evaluations = [
         Evaluation.from_dict(
@@ -329,7 +335,8 @@ def tell_generation(run_id: int, generation: int) -> str:
     blob_next = opt.checkpoint()
     next_population = None
     if next_stage is not None:
-        # the next stage's CMA-ES: its mean at this stage's best, its own σ₀ and settings
+        # the next stage's CMA-ES: its mean at this stage's best, its own σ₀ and settings (and
+        # body: a planar best starts a 3D stage by parameter name)
         try:
             following = create_stage(run_id, run_config, stage + 1, opt.best_values)
             blob_next = following.checkpoint()
@@ -450,7 +457,7 @@ def advance(run_id: int, *, redispatch_missing: bool = False) -> str:
                 recordings_kept=settings().recordings_kept,
             )
         return "failed"
-    opt = restore(run_config, blob)
+    opt = restore(run_config, blob, stage)
     if opt.stop_reason is not None:
         with db().write() as session:
             run = pipeline.lock_run(session, run_id)

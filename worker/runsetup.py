@@ -6,17 +6,22 @@ values. Every task reads a run through ``run_setup``; nothing else reads those f
     setup = run_setup(run.config)
     setup.config        worker.sim.SimConfig        (preset, then the run's own fields)
     setup.config_dict   its dict, as evaluations take it
-    setup.space         param_space(config), restricted to run_config["free"] when given
+    setup.space         stage 0's parameter space (below)
     setup.settings      OptimizerSettings           (no time budget: the service counts it
     setup.time_budget_s                              over its generation rows, across workers)
     setup.start_values  the warm start (a full or partial parameter set) or None
     setup.stages        one StageSetup per stage (one for a run without stages): its
-                        SimConfig and dict (the run's, with the stage's objective, duration
-                        and target speed), its OptimizerSettings (popsize, σ₀, generations,
-                        stopping rules, seed + stage index) and its stop rule (`until`)
-    setup.stage(k)      stage k's; setup.config/config_dict/settings are stage 0's
+                        SimConfig and dict (the run's, with the stage's objective, duration,
+                        target speed and body, planar or 3D; the run's model revision), its
+                        parameter space (param_space of its SimConfig, restricted to the
+                        run's `free` names that model has), its OptimizerSettings (popsize,
+                        σ₀, generations, stopping rules, seed + stage index) and its stop rule
+                        (`until`)
+    setup.stage(k)      stage k's; setup.config/config_dict/space/settings are stage 0's
 
-Stage k's CMA-ES starts at stage k-1's best with the stage's σ₀ (worker.runner).
+Stage k's CMA-ES starts at stage k-1's best with the stage's σ₀, handed on by parameter name
+(`worker.optimize.space.carry_over`: from a planar stage to a 3D one, the 3D-only parameters
+keep the run's start values) (worker.runner).
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from catalogue import run_stages
+from catalogue import THREE_D_ONLY, run_stages
 from catalogue.world import sim_fields as world_sim_fields
 from worker.optimize.settings import OptimizerSettings
 from worker.optimize.simconfig import config_to_dict
@@ -40,6 +45,7 @@ class StageSetup:
     name: str
     config: Any  # worker.sim.SimConfig
     config_dict: dict[str, Any]
+    space: Any  # worker.sim.ParamSpace of the stage's body, or a FreeSubspace of it
     settings: OptimizerSettings
     until: str | None  # a stop rule of catalogue.STOP_RULES, or None
 
@@ -62,6 +68,7 @@ class RunSetup:
             name=stage.name,
             config=stage.config,
             config_dict=dict(stage.config_dict),
+            space=stage.space,
             settings=stage.settings,
             until=stage.until,
         )
@@ -104,14 +111,34 @@ def optimizer_settings(run_config: Mapping[str, Any], stage: int = 0) -> Optimiz
     )
 
 
-def _stage_setup(run_config: Mapping[str, Any], index: int, stage: Mapping[str, Any]) -> StageSetup:
+def stage_space(config: Any, free: list[str] | None) -> Any:
+    """The parameter space of a stage's SimConfig (its body's parameters), restricted to the
+    run's `free` names that body has (a planar stage leaves the 3D-only ones out: they keep
+    their values, which a 3D stage after it frees)."""
+    from worker.sim import param_space
+
+    space = param_space(config)
+    if not free:
+        return space
+    own = [n for n in free if not (config.planar and n in THREE_D_ONLY)]
+    if not own:
+        raise ValueError("free: the planar model has none of these parameters")
+    return restrict(space, own)
+
+
+def _stage_setup(
+    run_config: Mapping[str, Any], index: int, stage: Mapping[str, Any], spaces: dict[bool, Any]
+) -> StageSetup:
     fields = {**run_config, **stage}
     config = sim_config(fields)
+    if config.planar not in spaces:  # one space per body (the gait is the run's)
+        spaces[config.planar] = stage_space(config, run_config.get("free"))
     return StageSetup(
         index=index,
         name=str(stage["name"]),
         config=config,
         config_dict=config_to_dict(config),
+        space=spaces[config.planar],
         settings=optimizer_settings(fields, index),
         until=stage.get("until"),
     )
@@ -119,18 +146,17 @@ def _stage_setup(run_config: Mapping[str, Any], index: int, stage: Mapping[str, 
 
 @functools.lru_cache(maxsize=32)
 def _setup(frozen: str) -> RunSetup:
-    from worker.sim import param_space
-
     run_config = json.loads(frozen)
-    config = sim_config(run_config)
     budget = run_config.get("time_budget_s")
     start = run_config.get("start_values")
-    stages = tuple(_stage_setup(run_config, i, s) for i, s in enumerate(run_stages(run_config)))
+    spaces: dict[bool, Any] = {}
+    stages = tuple(
+        _stage_setup(run_config, i, s, spaces) for i, s in enumerate(run_stages(run_config))
+    )
     return RunSetup(
         config=stages[0].config,
         config_dict=dict(stages[0].config_dict),
-        # every stage is on the run's model (planar or 3D) with its free subset: one space
-        space=restrict(param_space(config), run_config.get("free")),
+        space=stages[0].space,
         settings=stages[0].settings,
         time_budget_s=None if budget is None else float(budget),
         start_values=None if start is None else {str(k): float(v) for k, v in start.items()},

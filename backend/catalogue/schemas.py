@@ -71,6 +71,11 @@ class StageTemplateOut(BaseModel):
     stagnation_generations: int | None = Field(description="null: no stagnation rule")
     until: str | None = Field(description="a stop rule that ends the stage early, or null")
     target_speed: float | None = Field(default=None, description="null: the run's")
+    planar: bool | None = Field(
+        default=None,
+        description="true: the stage is on the planar model (its best starts a 3D stage by "
+        "parameter name); null: the run's body",
+    )
 
 
 class TemplateOut(BaseModel):
@@ -79,7 +84,8 @@ class TemplateOut(BaseModel):
     description: str
     preset: str = Field(description="the run's preset unless the request gives one")
     fields: dict[str, Any] = Field(
-        description="the run's fields the template sets unless the request does (its start)"
+        description="the run's fields the template sets unless the request does (its start, "
+        "its model revision)"
     )
     stages: list[StageTemplateOut]
     source: str = Field(description="the library chain its stages come from")

@@ -6,8 +6,17 @@ import datetime as dt
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 from pydantic.json_schema import WithJsonSchema
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from backend.kit.text import Text
 from catalogue import (
@@ -21,6 +30,8 @@ from catalogue import (
     RUN_OPTIONS,
     STOP_RULE_NAMES,
     TEMPLATE_NAMES,
+    THREE_D_ONLY,
+    planar_after_3d,
 )
 from catalogue import world as worlds
 from catalogue.bodies import DEFAULT_MODEL, MODELS, MUSCLE_GROUPS, check_body
@@ -28,6 +39,15 @@ from catalogue.perturbations import check_robust
 
 PARAM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]{0,99}$")
 SIM_FIELDS = ("gait", "target_speed", "duration", "effort", "planar")
+
+
+def _field_error(loc: tuple[str | int, ...], reason: str, value: Any) -> ValidationError:
+    """A validation error of the field at `loc` (a model validator's own errors otherwise name
+    the whole model)."""
+    return ValidationError.from_exception_data(
+        "RunConfig",
+        [InitErrorDetails(type=PydanticCustomError("invalid", reason), loc=loc, input=value)],
+    )
 
 
 def _shown(value: str) -> str:
@@ -137,6 +157,12 @@ class StageOptions(BaseModel):
     target_speed: float | None = _ranged(
         "target_speed", "m/s; each gait takes its own range (GET /api/catalogue)"
     )
+    planar: bool | None = Field(
+        default=None,
+        description="the stage's body: the sagittal-plane model (true) or the 3D one (false); "
+        "default: the run's. A planar stage's best starts a 3D stage by parameter name (the "
+        "3D-only parameters at the run's start values); a planar stage may not follow a 3D one",
+    )
     popsize: int | None = _ranged("popsize")
     sigma0: float | None = _ranged(
         "sigma0", "the step size the stage's CMA-ES starts with, around the previous best"
@@ -154,6 +180,7 @@ class Stage(BaseModel):
     objective: Objective
     duration: float
     target_speed: float
+    planar: bool
     popsize: int
     sigma0: float
     generations: int
@@ -425,6 +452,30 @@ class RunConfig(BaseModel):
     body: dict[str, Any] | None = None  # checked (catalogue.bodies.check_body) when given
     robust: dict[str, Any] | None = None  # checked (catalogue.perturbations.check_robust)
     world: dict[str, Any] | None = None  # checked (catalogue.world.check_world)
+
+    @model_validator(mode="after")
+    def _stage_bodies(self) -> RunConfig:
+        """The stages' bodies go from planar to 3D only, and every stage has a parameter of
+        its model free: a 422 naming the stage's `planar` (or `free`)."""
+        stages = [stage.model_dump() for stage in self.stages or []]
+        index = planar_after_3d(stages)
+        if index is not None:
+            earlier = max(i for i in range(index) if not stages[i]["planar"])
+            raise _field_error(
+                ("stages", index, "planar"),
+                f"a planar stage cannot follow a 3D one (stage {earlier} is 3D): a 3D stage's "
+                "best has parameters the planar model lacks; put the planar stages first",
+                True,
+            )
+        bodies = [stage["planar"] for stage in stages] or [self.planar]
+        if self.free and any(bodies) and all(name in THREE_D_ONLY for name in self.free):
+            raise _field_error(
+                ("free",),
+                "the planar model has none of these parameters (all are the 3D model's "
+                "only): free at least one parameter of the planar model",
+                self.free,
+            )
+        return self
 
     def sim(self) -> dict[str, Any]:
         out = {**{key: getattr(self, key) for key in SIM_FIELDS}, "objective": self.objective}

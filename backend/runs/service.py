@@ -43,6 +43,7 @@ from catalogue import (
     RUN_STAGE_FIELDS,
     TEMPLATES,
     gait,
+    is_default_name,
     run_stages,
     stage_name,
 )
@@ -177,11 +178,14 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
         last = data["stages"][-1]
         # the run's own fields are its last stage's (what its result is optimized for), its
         # generations the sum of its stages'
-        for key in ("objective", "duration", "target_speed", "popsize", "sigma0"):
+        for key in ("objective", "duration", "target_speed", "planar", "popsize", "sigma0"):
             data[key] = last[key]
         data["generations"] = sum(int(stage["generations"]) for stage in data["stages"])
     data["world"] = _world(data)
-    config = RunConfig.model_validate(data)
+    try:
+        config = RunConfig.model_validate(data)
+    except ValidationError as exc:  # a rule across fields (the stages' bodies): 422 naming it
+        raise invalid_fields(exc) from exc
     for i, stage in enumerate(config.stages or []):
         _check_speed(f"stages.{i}.target_speed", config.gait, stage.target_speed)
     _check_speed("target_speed", config.gait, config.target_speed)
@@ -205,6 +209,16 @@ def _world(data: dict[str, Any]) -> dict[str, Any] | None:
     return checked or None
 
 
+def invalid_fields(exc: ValidationError, detail: str | None = None) -> ApiError:
+    """A 422 naming each field of a validation error (dotted: stages.1.planar)."""
+    errors = [
+        {"field": ".".join(str(p) for p in e["loc"]) or "body", "reason": e["msg"]}
+        for e in exc.errors()
+    ]
+    message = detail or "; ".join(f"{e['field']}: {e['reason']}" for e in errors)
+    return ApiError(422, message, errors)
+
+
 #: the stage fields whose null is a value (no stagnation rule, no stop rule)
 NULLABLE_STAGE_FIELDS = ("stagnation_generations", "until")
 
@@ -218,8 +232,9 @@ def _stage(
     out = {key: run.get(key) for key in RUN_STAGE_FIELDS}
     out.update({"name": None, "until": None})
     out.update({k: v for k, v in stage.items() if v is not None or k in NULLABLE_STAGE_FIELDS})
-    # a name that only says the objective and duration ("bootstrap 3 s") follows them
-    named = bool(out["name"]) and out["name"] != stage_name(out)
+    # a name that only says the objective, duration and body ("planar bootstrap 3 s") follows
+    # them
+    named = bool(out["name"]) and not is_default_name(str(out["name"]), out)
     out.update({k: v for k, v in overrides.items() if k in RUN_STAGE_FIELDS})
     if not named:
         out["name"] = stage_name(out)
@@ -348,14 +363,15 @@ class RunService:
         if not source.best_values:
             raise invalid("warm_start.run_id", f"run {warm.run_id} has no best parameters yet")
         source_planar = bool((source.sim or {}).get("planar", source.config.get("planar")))
-        if source_planar != config.planar:
+        first_planar = config.stages[0].planar if config.stages else config.planar
+        if source_planar != first_planar:
             # the planar and the 3D model have different parameter sets: a seed from the other
             # model would leave the parameters it lacks at their initial values unannounced
             models = {True: "planar", False: "3D"}
             raise invalid(
                 "warm_start.run_id",
                 f"run {warm.run_id} optimized the {models[source_planar]} model and this run "
-                f"is {models[config.planar]}: choose a preset of the same model "
+                f"starts {models[first_planar]}: choose a preset of the same model "
                 f"(run {warm.run_id}'s preset is {source.preset})",
             )
         stored = dict(source.config)
@@ -396,11 +412,17 @@ class RunService:
                 changed = {k: v for k, v in delta.items() if k in RUN_STAGE_FIELDS}
                 base["stages"] = [{**stage, **changed} for stage in base["stages"]]
         if "preset" in delta and delta["preset"] != base["preset"]:
+            run_planar = bool(base.get("planar"))
             for key in SIM_FIELDS:  # the new preset's own values unless changed too
                 base.pop(key, None)
-            if base.get("stages") and "stages" not in delta:  # and its target speed
+            if base.get("stages") and "stages" not in delta:
+                # and its target speed, and its body in the stages on the run's body (a planar
+                # stage of a 3D run stays planar)
+                def follows(key: str, value: Any) -> bool:
+                    return key == "target_speed" or (key == "planar" and value == run_planar)
+
                 base["stages"] = [
-                    {k: v for k, v in stage.items() if k != "target_speed" or k in delta}
+                    {k: v for k, v in stage.items() if k in delta or not follows(k, v)}
                     for stage in base["stages"]
                 ]
         base.update(delta)
@@ -409,11 +431,7 @@ class RunService:
         try:
             body = RunCreate.model_validate(base)
         except ValidationError as exc:
-            errors = [
-                {"field": ".".join(str(p) for p in e["loc"]), "reason": e["msg"]}
-                for e in exc.errors()
-            ]
-            raise ApiError(422, "invalid clone", errors) from exc
+            raise invalid_fields(exc, "invalid clone") from exc
         return self.create(user, body, parent_id=source.id, admit=admit)
 
     # ------------------------------------------------------------------ reading

@@ -4,8 +4,9 @@
     run.criteria_met    the run's first generation whose best passes the 20 s criteria: a
                         rollout of at least 20 s without a fall whose speed (over its last
                         half, the last 10 s of a 20 s rollout; bench/gaits.py's window) is
-                        within 0.1 m/s of its stage's target. Judged on the generation's
-                        stored best metrics, once per run (a `RunMilestone` row)
+                        within 0.1 m/s of its stage's target, on the run's body (not a
+                        planar stage of a 3D run). Judged on the generation's stored best
+                        metrics, once per run (a `RunMilestone` row)
     run.stagnated       a generation that is the webhook's `stagnation_generations`-th
                         without an improvement of the run's best (once per plateau)
 
@@ -43,10 +44,15 @@ SEND_KEY = "gaitlab_webhook_deliveries"
 
 
 def target_speed(run: Run, stage: int) -> float | None:
-    """The target speed of the run's `stage` (a stage's own, else the run's)."""
+    """The target speed of the run's `stage` (a stage's own, else the run's), or None for a
+    stage on another body than the run's (a planar stage of a 3D run: its walk is not the
+    run's)."""
     config = dict(run.config or {})
     stages = run_stages(config)
-    own = stages[stage].get("target_speed") if 0 <= stage < len(stages) else None
+    own_stage = stages[stage] if 0 <= stage < len(stages) else {}
+    if bool(own_stage.get("planar", config.get("planar"))) != bool(config.get("planar")):
+        return None
+    own = own_stage.get("target_speed")
     value = own if own is not None else config.get("target_speed")
     return float(value) if value is not None else None
 

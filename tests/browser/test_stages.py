@@ -19,8 +19,17 @@ def test_a_template_chosen_in_the_form_submits_a_staged_run(admin_page, stack: L
     # the template's stages set these; its preset fills the form
     for field in ("objective", "duration", "popsize", "generations", "sigma0"):
         assert page.is_disabled(f"#f-{field}"), field
+    # and the body: a template's planar stages stay planar, its others take the preset's
+    assert page.is_disabled("#f-planar-true") and page.is_disabled("#f-planar-false")
     assert page.input_value("#f-preset") == "walk-1.25"
     assert "paced 10 s" in page.inner_text("#f-template-hint")
+    # discover-walk: planar stages first, on the template's model revision
+    page.select_option("#f-template", "discover-walk")
+    hint = page.inner_text("#f-template-hint")
+    assert "planar bootstrap 3 s" in hint and "planar stages stay planar" in hint
+    assert page.inner_text("#f-model option[value='']") == "As the template: revision 3"
+    page.select_option("#f-template", "re-tune")
+    assert page.inner_text("#f-model option[value='']").startswith("As the start")
     page.fill("#f-target_speed", "1.4")
     page.fill("#f-seed", "8")
     page.get_by_role("button", name="Start run").click()
@@ -41,20 +50,25 @@ def test_a_template_chosen_in_the_form_submits_a_staged_run(admin_page, stack: L
     page.select_option("#f-template", "re-tune")
     page.select_option("#f-template", "")
     assert not page.is_disabled("#f-popsize") and not page.is_disabled("#f-duration")
+    assert not page.is_disabled("#f-planar-true")
 
 
 def test_the_cost_curve_marks_the_stages(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
+    # two planar stages, then the 3D walker (the preset's body): a planar stage's default name
+    # says so on the curve
     run = create_run(
         stack,
+        preset="walk-1.25",
         stages=[
-            {"name": "first", "duration": 0.3, "generations": 2},
+            {"name": "first", "planar": True, "duration": 0.3, "generations": 2},
             {
-                "name": "second",
+                "planar": True,
                 "objective": "paced",
                 "duration": 0.5,
                 "generations": 2,
                 "sigma0": 0.1,
             },
+            {"duration": 0.3, "generations": 1, "sigma0": 0.1},
         ],
     )
     page = admin_page
@@ -64,21 +78,21 @@ def test_the_cost_curve_marks_the_stages(admin_page, stack: LiveApp) -> None:  #
     )
     page.wait_for_selector("#run-state .badge:text('completed')", timeout=SLOW * 1000)
     page.wait_for_function(
-        "() => (document.querySelector('#cost-plot').layout.shapes || []).length === 1",
+        "() => (document.querySelector('#cost-plot').layout.shapes || []).length === 2",
         timeout=30_000,
     )
     shapes = page.evaluate("() => document.querySelector('#cost-plot').layout.shapes")
     notes = page.evaluate("() => document.querySelector('#cost-plot').layout.annotations")
-    assert [(s["x0"], s["x1"]) for s in shapes] == [(1.5, 1.5)]
-    assert [n["text"] for n in notes] == ["second"]
+    assert [(s["x0"], s["x1"]) for s in shapes] == [(1.5, 1.5), (3.5, 3.5)]
+    assert [n["text"] for n in notes] == ["planar paced 0.5 s", "paper 0.3 s"]
     meta = page.evaluate(
         "() => Object.fromEntries([...document.querySelectorAll('dl.meta > div')]"
         ".map(d => [d.querySelector('dt').textContent, d.querySelector('dd').textContent]))"
     )
-    assert meta["Stage"] == "2 of 2: second"
+    assert meta["Stage"] == "3 of 3: paper 0.3 s"
     # a fresh page on the finished run draws them from the run's stages
     page.reload()
     page.wait_for_function(
-        "() => (document.querySelector('#cost-plot')?.layout?.shapes || []).length === 1",
+        "() => (document.querySelector('#cost-plot')?.layout?.shapes || []).length === 2",
         timeout=30_000,
     )

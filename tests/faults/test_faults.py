@@ -23,6 +23,7 @@ from sqlalchemy import func, select
 
 from backend.client import Client, Event
 from backend.models import Candidate, Generation, utcnow
+from catalogue import THREE_D_ONLY
 
 from .conftest import SMALL, ServiceProcess, Stack, wait_for
 
@@ -129,11 +130,15 @@ def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack
     stack.check_history(two, generations, popsize)
 
 
-def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(stack: Stack) -> None:
+@pytest.mark.parametrize("bodies", ["planar", "planar-3D"])
+def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(
+    stack: Stack, bodies: str
+) -> None:
     """kill -9 of the only worker while the last generation of a stage is half evaluated (its
     tell, which starts the next stage, never ran), and again just after the run entered the
     next stage: restarted, the worker's watchdog re-drives the run, which completes with every
-    generation once and in its stage, the stage entered once, the streams whole."""
+    generation once and in its stage, the stage entered once, the streams whole. `planar-3D`:
+    the stage boundary is from the planar model to the 3D one (the run's preset's)."""
     _, (worker,) = stack.up(workers=1, concurrency=2)
     client = stack.client()
     body = {
@@ -144,6 +149,9 @@ def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(stack:
             {"name": "second", "objective": "paced", "popsize": 6, "sigma0": 0.1, "generations": 2},
         ],
     }
+    if bodies == "planar-3D":
+        body["preset"] = "walk-1.25"
+        body["stages"][0]["planar"] = True
     run_id = client.submit(body)["id"]
     watcher = Watcher(client, run_id)
     wait_for(
@@ -173,8 +181,14 @@ def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(stack:
             .group_by(Candidate.generation)
             .order_by(Candidate.generation)
         ).all()
+        names = session.execute(
+            select(Candidate.generation, Candidate.values).where(Candidate.run_id == run_id)
+        ).all()
     assert [tuple(r) for r in rows] == [(0, 0), (1, 0), (2, 1), (3, 1)]
     assert [tuple(r) for r in sizes] == [(0, 4), (1, 4), (2, 6), (3, 6)]
+    # each stage's candidates on its own body (the 3D model's parameters after the boundary)
+    for generation, values in names:
+        assert bool(THREE_D_ONLY & set(values)) == (bodies == "planar-3D" and generation >= 2)
     events = watcher.result()
     check_stream(events, 4)
     assert [(e.data["stage"], e.data["generation"]) for e in events if e.kind == "stage"] == [

@@ -393,6 +393,9 @@ def test_submit_a_template(server, capsys) -> None:  # type: ignore[no-untyped-d
         run = api.run(run_id)
     assert run["preset"] == "walk-1.25" and run["config"]["template"] == "discover-walk"
     assert [s["name"] for s in run["stages"]] == [
+        "planar bootstrap 3 s",
+        "planar bootstrap 5 s",
+        "planar paper 10 s",
         "bootstrap 3 s",
         "bootstrap 5 s",
         "paper 10 s",
@@ -400,8 +403,18 @@ def test_submit_a_template(server, capsys) -> None:  # type: ignore[no-untyped-d
         "paced 20 s",
     ]
     assert {s["target_speed"] for s in run["stages"]} == {1.4}
-    assert [s["sigma0"] for s in run["stages"]] == [0.6, 0.4, 0.2, 0.12, 0.05]
+    assert [s["sigma0"] for s in run["stages"]] == [0.6, 0.4, 0.2, 0.4, 0.3, 0.2, 0.12, 0.05]
     assert run["config"]["start_values"] == {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
+    assert run["config"]["model"] == 3  # the template's model revision
+    # the model revision is a run field: `--set model=N`, for every stage
+    for argv, model in [
+        (["--template", "discover-walk", "--set", "model=2"], 2),
+        (["--preset", "walk-1.25", "--set", "model=3"], 3),
+    ]:
+        assert cli.main(["submit", *argv, *common]) == 0
+        with Client(url, token) as api:
+            submitted = api.run(int(capsys.readouterr().out.strip()))
+        assert (submitted["config"]["model"], submitted["sim"]["model"]) == (model, model)
     # a run field given applies to every stage, the template's own values otherwise
     argv = ["submit", "--template", "re-tune", "--set", "generations=2", *common]
     assert cli.main(argv) == 0
@@ -419,13 +432,19 @@ def test_submit_a_template(server, capsys) -> None:  # type: ignore[no-untyped-d
         ),
         (["--preset", "walk-1.0", "--set", 'stages=[{"until": "never"}]'], "stages.0.until"),
         (["--preset", "walk-1.0", "--set", "stages=[]"], "stages"),
+        (["--preset", "walk-1.0", "--set", "model=9"], "model"),
+        (
+            ["--preset", "walk-1.0", "--set", 'stages=[{}, {"planar": true}]'],
+            "stages.1.planar",
+        ),
     ]:
         assert cli.main(["submit", *argv, *common]) == 1, argv
         assert field in one_line_error(capsys), argv
     assert cli.main(["submit", "--set", "popsize=4", *common]) == 2
     assert "--template" in one_line_error(capsys)
     assert cli.main(["runs", "--json", *common]) == 0
-    assert len(json.loads(capsys.readouterr().out)) == 2
+    # the two template runs and the two of a model revision given
+    assert len(json.loads(capsys.readouterr().out)) == 4
     assert cli.main(["templates", "--json", *common]) == 0
     listed = json.loads(capsys.readouterr().out)
     assert [t["name"] for t in listed] == ["discover-walk", "discover-run", "re-tune"]

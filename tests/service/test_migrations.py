@@ -130,7 +130,9 @@ def _old_run_reads(url: str) -> None:
             assert (run.stage, run.stage_starts, generation.stage) == (0, None, 0)
             assert pipeline.stage_of(run, 1) == 0
         assert view.stage == 0 and len(view.stages) == 1
-        assert view.stages[0].name == "paper 0.5 s" and view.stages[0].first_generation == 0
+        # a planar run (its config's body), its one stage on it
+        assert view.stages[0].name == "planar paper 0.5 s" and view.stages[0].planar
+        assert view.stages[0].first_generation == 0
         assert (view.stages[0].popsize, view.stages[0].generations) == (4, 3)
     finally:
         database.dispose()

@@ -16,6 +16,7 @@ from sqlalchemy.orm.attributes import set_committed_value
 from backend.models import Candidate, Event, Generation, Run
 from backend.runs import pipeline
 from backend.runs.state import StageError, enter_stage
+from catalogue import THREE_D_ONLY
 
 runner = pytest.importorskip("worker.runner")
 runsetup = pytest.importorskip("worker.runsetup")
@@ -177,7 +178,7 @@ def test_a_stop_rule_ends_a_stage_early(client, users, db, local) -> None:  # ty
             "run_id": rid,
             "stage": 1,
             "previous": 0,
-            "name": "paper 0.3 s",
+            "name": "planar paper 0.3 s",
             "generation": 1,
             "reason": "no_fall",
         }
@@ -268,10 +269,11 @@ def test_a_run_without_stages_is_one_stage_as_before(client, users, db, local) -
     body = client.get(f"/api/runs/{rid}", headers=users.ana).json()
     assert body["stage"] == 0 and len(body["stages"]) == 1
     assert body["stages"][0] | {"index": 0} == {
-        "name": "paper 0.3 s",
+        "name": "planar paper 0.3 s",
         "objective": "paper",
         "duration": 0.3,
         "target_speed": 1.25,
+        "planar": True,
         "popsize": 4,
         "sigma0": 0.3,
         "generations": 2,
@@ -284,7 +286,8 @@ def test_a_run_without_stages_is_one_stage_as_before(client, users, db, local) -
 
 
 def test_a_template_runs_through_every_stage(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
-    # discover-walk on the 3D walker, shrunk by run fields that apply to every stage
+    # discover-walk: the planar stages, then the 3D ones, on model revision 3, shrunk by run
+    # fields that apply to every stage
     rid = submit(
         client,
         users,
@@ -298,11 +301,14 @@ def test_a_template_runs_through_every_stage(client, users, db, local) -> None: 
         start = dict(session.get(Run, rid).config["start_values"])
     # the template's start: the supplement's values with the chains' three changes
     assert start == {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
-    assert drive(db, rid) == ["stage 1", "stage 2", "stage 3", "stage 4", "completed"]
-    assert [(g.index, g.stage) for g in generation_rows(db, rid)] == [(i, i) for i in range(5)]
+    assert drive(db, rid) == [f"stage {k}" for k in range(1, 8)] + ["completed"]
+    assert [(g.index, g.stage) for g in generation_rows(db, rid)] == [(i, i) for i in range(8)]
     stage_events = [p for k, p in events(db, rid) if k == "stage"]
-    # the stages' names follow the duration the run gave them all
+    # the stages' names follow the duration the run gave them all, and say which are planar
     assert [(p["name"], p["reason"]) for p in stage_events] == [
+        ("planar bootstrap 0.3 s", "max_generations"),
+        ("planar paper 0.3 s", "max_generations"),
+        ("bootstrap 0.3 s", "max_generations"),
         ("bootstrap 0.3 s", "max_generations"),
         ("paper 0.3 s", "max_generations"),
         ("paper 0.3 s", "max_generations"),
@@ -318,17 +324,117 @@ def test_a_template_runs_through_every_stage(client, users, db, local) -> None: 
             for c in rows
             if c.generation == g
         }
-        for g in range(5)
+        for g in range(8)
     }
-    assert terms == {
-        0: {(False, True)},
-        1: {(False, True)},
-        2: {(True, False)},
-        3: {(True, False)},
-        4: {(True, True)},
-    }
+    bootstrap, paper, paced = {(False, True)}, {(True, False)}, {(True, True)}
+    assert terms == dict(
+        enumerate([bootstrap, bootstrap, paper, bootstrap, bootstrap, paper, paper, paced])
+    )
+    # the first three stages on the planar model (its parameters only), then the 3D one
+    for c in rows:
+        assert bool(THREE_D_ONLY & set(c.values)) == (c.generation >= 3), c.generation
     assert {c.metrics["duration_s"] for c in rows} == {0.3}  # the run's duration, every stage
-    assert run.state == "COMPLETED" and run.stage == 4 and run.stage_starts == [0, 1, 2, 3, 4]
+    assert run.state == "COMPLETED" and run.stage == 7 and run.stage_starts == list(range(8))
+    assert run.config["model"] == 3 and run.sim["planar"] is False
     # each stage's best was recorded when it ended (the latest kept)
     recorded = [p["generation"] for k, p in events(db, rid) if k == "recording"]
-    assert recorded == [0, 1, 2, 3, 4]
+    assert recorded == list(range(8))
+
+
+# a planar stage, then a 3D one, on model revision 3; the start sets a 3D-only parameter
+PLANAR_THEN_3D = {
+    "preset": "walk-1.25",
+    "seed": 5,
+    "model": 3,
+    "warm_start": {"values": {"K_trunk": 8.0, "c_d_cor": 0.5}},
+    "stages": [
+        {"planar": True, "duration": 0.3, "popsize": 4, "sigma0": 0.3, "generations": 2},
+        {"objective": "paced", "duration": 0.3, "popsize": 6, "sigma0": 0.1, "generations": 2},
+    ],
+}
+
+
+def test_a_planar_stage_hands_on_to_a_3d_stage_by_name(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    from worker.optimize import Optimization
+    from worker.optimize.engine import CheckpointError
+    from worker.sim import param_space
+
+    rid = submit(client, users, PLANAR_THEN_3D)
+    body = client.get(f"/api/runs/{rid}", headers=users.ana).json()
+    assert [(s["name"], s["planar"]) for s in body["stages"]] == [
+        ("planar paper 0.3 s", True),
+        ("paced 0.3 s", False),
+    ]
+    assert body["sim"]["planar"] is False and body["config"]["model"] == 3
+    assert runner.start_run(rid) == "started"
+    with db.read() as session:
+        run = session.get(Run, rid)
+        mjcf = run.model_mjcf
+    assert "hip_adduction" in mjcf  # the run's model is its result's: 3D
+    assert [step(db, rid), step(db, rid)] == ["told", "stage 1"]
+    with db.read() as session:
+        run = session.get(Run, rid)
+        planar_best = dict(run.best_values)
+        config = dict(run.config)
+        blob = pipeline.checkpoint(session, rid, 2)
+        first = pipeline.candidates(session, rid, 2)
+    setup = runsetup.run_setup(config)
+    planar_space, space = setup.stage(0).space, setup.stage(1).space
+    assert planar_space.names == param_space(setup.stage(0).config).names
+    assert not THREE_D_ONLY & set(planar_best) and set(space.names) >= THREE_D_ONLY
+    # stage 1's CMA-ES is on the 3D space: its mean is the planar best by name, the 3D-only
+    # parameters at the run's start values (given: c_d_cor) or else the initial ones
+    opt = runner.restore(config, blob, 1)
+    start = {**space.initial, "c_d_cor": 0.5, **planar_best}
+    # (the start, as CMA-ES keeps it; its mean is the start in pycma's bounded coordinates)
+    assert opt.base_values == pytest.approx(start)
+    assert opt.to_values(opt.mean_z)["c_d_cor"] == pytest.approx(0.5)
+    assert opt.base_values["c_d_cor"] == 0.5 and opt.base_values["a_hip"] == space.initial["a_hip"]
+    assert opt.sigma == pytest.approx(0.1) and opt.config["planar"] is False
+    assert opt.config["model"] == 3 and opt.settings.popsize == 6
+    with pytest.raises(CheckpointError, match="free parameters differ"):
+        Optimization.restore(blob, space=planar_space)  # a checkpoint is its stage's
+    assert len(first) == 6 and all(set(c.values) >= THREE_D_ONLY for c in first)
+    assert drive(db, rid) == ["told", "completed"]
+    rows = generation_rows(db, rid)
+    assert [(g.index, g.stage) for g in rows] == [(0, 0), (1, 0), (2, 1), (3, 1)]
+    kinds = [(k, p.get("generation")) for k, p in events(db, rid)]
+    # the planar stage's best was recorded (on its own body) before the 3D stage began
+    assert kinds[kinds.index(("stage", 2)) - 1][0] == "recording"
+
+
+def test_pause_resume_and_recovery_across_a_planar_to_3d_boundary(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    rid = submit(client, users, PLANAR_THEN_3D)
+    runner.start_run(rid)
+    assert step(db, rid) == "told"
+    with db.read() as session:
+        missing = pipeline.missing(session, rid, 1)
+    runner.evaluate(rid, 1, missing)
+    # paused while the planar stage's last generation is in flight: the run enters the 3D
+    # stage paused, with its checkpoint and no candidates
+    assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).json()["state"] == "PAUSED"
+    assert runner.tell_generation(rid, 1) == "stage 1"
+    with db.read() as session:
+        run = session.get(Run, rid)
+        assert (run.state, run.stage, run.generation) == ("PAUSED", 1, 2)
+        assert not pipeline.has_candidates(session, rid, 2)
+    assert client.post(f"/api/runs/{rid}/resume", headers=users.ana).json()["state"] == "RUNNING"
+    # what the resume message does: the 3D stage's checkpoint restored on the 3D space
+    assert runner.advance(rid) == "dispatched"
+    with db.read() as session:
+        population = pipeline.candidates(session, rid, 2)
+    assert len(population) == 6 and all(set(c.values) >= THREE_D_ONLY for c in population)
+    # a worker lost after evaluating part of the 3D stage's first generation: the watchdog's
+    # re-drive sends the rest, and the tell restores the 3D checkpoint
+    runner.evaluate(rid, 2, [0, 1])
+    assert runner.advance(rid, redispatch_missing=True) == "re-dispatched 4"
+    with db.read() as session:
+        missing = pipeline.missing(session, rid, 2)
+    runner.evaluate(rid, 2, missing)
+    assert runner.advance(rid) == "tell sent"
+    assert runner.tell_generation(rid, 2) == "told"
+    assert drive(db, rid) == ["completed"]
+    rows = generation_rows(db, rid)
+    assert [(g.index, g.stage) for g in rows] == [(0, 0), (1, 0), (2, 1), (3, 1)]
+    states = [p["state"] for k, p in events(db, rid) if k == "state"]
+    assert states == ["RUNNING", "PAUSED", "RUNNING", "COMPLETED"]

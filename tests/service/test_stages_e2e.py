@@ -1,8 +1,9 @@
 """Staged runs on real workers (subprocesses) on the embedded stack: a worker SIGKILLed on
 either side of a stage boundary and restarted, while a share link follows the run; and a
 backup taken in a run's second stage, restored into a fresh database, where the run goes on
-in that stage and through the next boundary. Nothing persisted is lost or repeated, and each
-generation is in its stage."""
+in that stage and through the next boundary. The kill at a boundary is also one from a planar
+stage to a 3D one. Nothing persisted is lost or repeated, and each generation is in its stage
+(and on its body)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from backend.backup import backup as backup_database
 from backend.client import Client
 from backend.db import Database
 from backend.models import Candidate, Generation, Run
+from catalogue import THREE_D_ONLY
 
 from .conftest import PG_SERVER, create_pg_database, drop_pg_database, postgres_available
 from .test_backup import cli, told_rows
@@ -89,7 +91,12 @@ def embedded(tmp_path: Path) -> Iterator[Stack]:
     stack.close()
 
 
-def test_worker_killed_at_a_stage_boundary_goes_on_in_the_right_stage(embedded: Stack) -> None:
+@pytest.mark.parametrize("bodies", ["planar", "planar-3D"])
+def test_worker_killed_at_a_stage_boundary_goes_on_in_the_right_stage(
+    embedded: Stack, bodies: str
+) -> None:
+    """`planar-3D`: the planar stage's best hands on to a 3D stage (the run's preset's body)
+    by parameter name, the boundary crossed by a worker killed on either side of it."""
     stages = [(2, 12), (2, 6)]
     # stage 0 long enough to catch half evaluated: twelve candidates near a walking gait, each
     # walking its whole 2 s (the supplement's values fall within a second and are done at once)
@@ -98,13 +105,16 @@ def test_worker_killed_at_a_stage_boundary_goes_on_in_the_right_stage(embedded: 
         {
             "name": "second",
             "objective": "paced",
-            "duration": 1.0,
+            "duration": 1.0 if bodies == "planar" else 0.3,
             "popsize": 6,
             "generations": 2,
             "sigma0": 0.1,
         },
     )
     body["warm_start"] = {"controller": "planar-walk-1.25"}
+    if bodies == "planar-3D":  # the first stage planar, the second on walk-1.25's body, 3D
+        body["preset"] = "walk-1.25"
+        body["stages"][0]["planar"] = True
     run_id = embedded.api.submit(body)["id"]
     share = embedded.api.share(run_id, "watcher")
     viewer = Client("", share["token"], http=embedded.http)
@@ -144,6 +154,15 @@ def test_worker_killed_at_a_stage_boundary_goes_on_in_the_right_stage(embedded: 
     ]
     history = viewer.generations(run_id)["items"]
     assert [g["stage"] for g in history] == [0, 0, 1, 1]
+    # each stage's candidates on its own body: the planar model's parameters, then the 3D's
+    three_d = bodies == "planar-3D"
+    assert [s["planar"] for s in shared["stages"]] == [True, not three_d]
+    with embedded.db.read() as session:
+        candidates = session.scalars(select(Candidate).where(Candidate.run_id == run_id)).all()
+    for c in candidates:
+        assert bool(THREE_D_ONLY & set(c.values)) == (three_d and c.generation >= 2)
+    recorded = {e.data["generation"] for e in events if e.kind == "recording"}
+    assert recorded & {0, 1} and recorded & {2, 3}  # each stage's best, on its body
 
 
 @pytest.mark.parametrize("kind", ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)])

@@ -25,17 +25,22 @@ def test_templates_are_listed_with_their_stages(client) -> None:  # type: ignore
     assert walk["fields"]["warm_start"] == {
         "values": {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
     }
+    # the chain of walk-1.25-rev3: planar first, then 3D, on model revision 3
+    assert walk["fields"]["model"] == 3 and "walk-1.25-rev3.json" in walk["source"]
     assert [
-        (s["objective"], s["duration"], s["generations"], s["sigma0"], s["popsize"])
+        (s["name"], s["duration"], s["generations"], s["sigma0"], s["popsize"], s["planar"])
         for s in walk["stages"]
     ] == [
-        ("bootstrap", 3.0, 60, 0.6, 24),
-        ("bootstrap", 5.0, 100, 0.4, 24),
-        ("paper", 10.0, 60, 0.2, 16),
-        ("paper", 20.0, 40, 0.12, 16),
-        ("paced", 20.0, 30, 0.05, 16),
+        ("planar bootstrap 3 s", 3.0, 60, 0.6, 24, True),
+        ("planar bootstrap 5 s", 5.0, 100, 0.4, 24, True),
+        ("planar paper 10 s", 10.0, 60, 0.2, 16, True),
+        ("bootstrap 3 s", 3.0, 50, 0.4, 24, None),
+        ("bootstrap 5 s", 5.0, 80, 0.3, 24, None),
+        ("paper 10 s", 10.0, 60, 0.2, 16, None),
+        ("paper 20 s", 20.0, 40, 0.12, 16, None),
+        ("paced 20 s", 20.0, 30, 0.05, 16, None),
     ]
-    assert [s["until"] for s in walk["stages"]][:2] == ["no_fall", "no_fall"]
+    assert {s["until"] for s in walk["stages"]} == {None}  # each runs its generations
     assert body["items"][2]["fields"] == {"warm_start": {"controller": "walk-1.25"}}
     catalogue = client.get("/api/catalogue").json()
     assert catalogue["templates"] == list(TEMPLATES)
@@ -53,24 +58,42 @@ def test_a_template_run_is_stored_with_every_stage_resolved(client, users, db) -
     with db.read() as session:
         stored = dict(session.get(Run, run["id"]).config)
     assert run["preset"] == "run-3.0" and stored["template"] == "discover-run"
-    assert len(stored["stages"]) == 5 and {s["target_speed"] for s in stored["stages"]} == {3.5}
+    assert len(stored["stages"]) == 10 and {s["target_speed"] for s in stored["stages"]} == {3.5}
     assert stored["stages"][0] == {
-        "name": "bootstrap 3 s",
+        "name": "planar bootstrap 3 s",
         "objective": "bootstrap",
         "duration": 3.0,
         "target_speed": 3.5,
+        "planar": True,
         "popsize": 24,
         "sigma0": 0.6,
         "generations": 60,
         "tolfun": 1e-11,
         "stagnation_generations": None,
-        "until": "no_fall",
+        "until": None,
     }
+    # planar, then the preset's body (3D), on the run's model revision (run-3.0's chain: 1)
+    assert [s["planar"] for s in stored["stages"]] == [True] * 4 + [False] * 6
+    assert stored["planar"] is False and stored["model"] == 1 and run["sim"]["planar"] is False
     # the run's own fields are its last stage's, its generations all its stages'
-    assert (stored["objective"], stored["duration"], stored["popsize"]) == ("paced", 20.0, 16)
-    assert run["progress"]["max_generations"] == 60 + 100 + 60 + 40 + 30
+    assert (stored["objective"], stored["duration"], stored["popsize"]) == ("paced", 20.0, 24)
+    assert run["progress"]["max_generations"] == 60 + 100 + 60 + 40 + 50 + 80 + 40 + 30 + 30 + 40
     assert stored["start_values"] == {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
-    assert run["stage"] == 0 and [s["first_generation"] for s in run["stages"]] == [0] + [None] * 4
+    assert run["stage"] == 0 and [s["first_generation"] for s in run["stages"]] == [0] + [None] * 9
+    # without a target speed given, the chain's faster stage keeps its own
+    plain = client.post(
+        "/api/runs", json={"template": "discover-run", "seed": 4}, headers=users.ana
+    ).json()
+    assert [s["target_speed"] for s in plain["stages"]] == [3.0] * 8 + [3.4, 3.0]
+    # discover-walk: model revision 3 unless the request says another
+    walk = client.post(
+        "/api/runs", json={"template": "discover-walk", "seed": 4}, headers=users.ana
+    ).json()
+    assert walk["config"]["model"] == 3 and walk["sim"]["model"] == 3
+    other = client.post(
+        "/api/runs", json={"template": "discover-walk", "model": 2}, headers=users.ana
+    ).json()
+    assert other["config"]["model"] == 2
     # a start and a preset given replace the template's
     other = client.post(
         "/api/runs",
@@ -104,7 +127,7 @@ def test_stages_given_take_their_own_values_then_the_runs(client, users) -> None
     ).json()
     first, last = run["stages"]
     assert (first["name"], first["objective"], first["popsize"], first["duration"]) == (
-        "bootstrap 2 s",
+        "planar bootstrap 2 s",
         "bootstrap",
         12,
         2.0,
@@ -140,7 +163,22 @@ def test_a_clone_changes_every_stage_or_takes_another_template(client, users) ->
     walk = client.post(
         f"/api/runs/{source['id']}/clone", json={"template": "discover-walk"}, headers=users.ana
     ).json()
-    assert len(walk["stages"]) == 5 and walk["config"]["template"] == "discover-walk"
+    assert len(walk["stages"]) == 8 and walk["config"]["template"] == "discover-walk"
+    # a clone on another preset: the stages on the run's body take the new preset's, the
+    # planar stages of a 3D run stay planar
+    walk = client.post(
+        "/api/runs", json={"template": "discover-walk", "seed": 2}, headers=users.ana
+    ).json()
+    planar = client.post(
+        f"/api/runs/{walk['id']}/clone", json={"preset": "planar-walk-1.25"}, headers=users.ana
+    ).json()
+    assert [s["planar"] for s in planar["stages"]] == [True] * 8
+    assert planar["stages"][3]["name"] == "planar bootstrap 3 s"
+    running = client.post(
+        f"/api/runs/{walk['id']}/clone", json={"preset": "run-3.0"}, headers=users.ana
+    ).json()
+    assert [s["planar"] for s in running["stages"]] == [True] * 3 + [False] * 5
+    assert running["config"]["planar"] is False
 
 
 def test_bad_templates_and_stages_are_refused_naming_the_field(client, users, db) -> None:  # type: ignore[no-untyped-def]
@@ -178,6 +216,27 @@ def test_bad_templates_and_stages_are_refused_naming_the_field(client, users, db
         ({"template": "discover-walk", "target_speed": 4.0}, "stages.0.target_speed", "got 4"),
         ({"template": "discover-walk", "generations": 0}, "generations", ""),
         ({"preset": "walk-1.0", "stages": [{"name": "x" * 101}]}, "stages.0.name", ""),
+        ({"preset": "walk-1.0", "stages": [{"planar": "sideways"}]}, "stages.0.planar", ""),
+        (  # the model revision is the run's, for every stage
+            {"preset": "walk-1.0", "stages": [{"model": 3}]},
+            "stages.0.model",
+            "Extra inputs",
+        ),
+        (
+            {"preset": "walk-1.0", "stages": [{"planar": True}, {}, {"planar": True}]},
+            "stages.2.planar",
+            "a planar stage cannot follow a 3D one (stage 1 is 3D)",
+        ),
+        (  # the second stage takes the run's body, planar, after a 3D one
+            {"preset": "planar-walk-1.25", "stages": [{"planar": False}, {}]},
+            "stages.1.planar",
+            "put the planar stages first",
+        ),
+        (
+            {"template": "discover-walk", "free": ["c_d_cor", "a_hip"]},
+            "free",
+            "the planar model has none of these parameters",
+        ),
     ]
     for body, field, reason in cases:
         content = json.dumps(body)  # allow_nan: Infinity, as some JSON encoders send it

@@ -40,6 +40,7 @@ from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
 from worker.optimize.restarts import Restarts, schedule
 from worker.optimize.settings import OptimizerSettings
+from worker.optimize.space import carry_over
 from worker.sim import (
     EFFORTS,
     MODELS,
@@ -149,9 +150,8 @@ def main(argv: list[str] | None = None) -> int:
             ),
         )
         space = param_space(cfg)
-        base = dict(space.initial)
-        if a.start:
-            base.update({k: v for k, v in load_params(a.start).items() if k in space.names})
+        # a start made on the other model (a planar one for the 3D model) by name
+        base = carry_over(space, load_params(a.start) if a.start else None)
         for item in a.set:
             name, _, value = item.partition("=")
             base[name] = float(value)

@@ -6,6 +6,12 @@ shape the optimizer needs (``names``, ``initial``, ``lower``, ``upper``, ``free`
 ``to_normalized``, ``from_normalized``): the same coordinates as ``space`` for the chosen
 parameters, the others held at their base values by the optimizer. ``restrict`` gives the
 space itself when no subset is asked for.
+
+``carry_over(space, *sources)`` is how a parameter set made on one model starts an
+optimization on another, by name: a planar curriculum's result for the 3D model
+(``curriculum --preset walk-1.25 --from planar.json``), a service run's planar stage's best for
+its 3D stage. The parameters the sources lack (the 3D-only ones) keep their values from the
+earlier sources, else the space's initial values.
 """
 
 from __future__ import annotations
@@ -47,3 +53,13 @@ class FreeSubspace:
 def restrict(space: Any, free: Sequence[str] | None) -> Any:
     """``space`` with only ``free`` left free; ``space`` itself when ``free`` is empty/None."""
     return FreeSubspace(space, free) if free else space
+
+
+def carry_over(space: Any, *sources: Mapping[str, float] | None) -> dict[str, float]:
+    """The start values on ``space`` from parameter sets made on it or on another model: the
+    space's initial values, then each source's values, in order, for the parameters the space
+    has (a later source wins; a parameter of a source the space lacks is left out)."""
+    values = {str(name): float(value) for name, value in dict(space.initial).items()}
+    for source in sources:
+        values.update({k: float(v) for k, v in (source or {}).items() if k in values})
+    return values

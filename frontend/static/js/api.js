@@ -223,7 +223,7 @@ export function normalizeRun(run) {
     hasModel: run.has_model,
     allowedActions: run.allowed_actions,
     stage: run.stage ?? 0,
-    stages: (run.stages || []).map((s) => ({ index: s.index, name: s.name, firstGeneration: s.first_generation })),
+    stages: (run.stages || []).map((s) => ({ index: s.index, name: s.name, planar: Boolean(s.planar), firstGeneration: s.first_generation })),
     template: config.template ?? null,
     tags: run.tags || [],
     notes: run.notes || '',

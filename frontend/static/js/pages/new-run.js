@@ -17,8 +17,9 @@ const SIGMA_HINT = {
 // The numeric fields of the form, each with the catalogue's run option of the same name.
 const RANGED = ['target_speed', 'duration', 'popsize', 'generations', 'sigma0', 'seed'];
 // The fields each stage of a template (or of a staged run cloned) sets for itself: not sent
-// with one, since a run field given applies to every stage.
-const STAGE_FIELDS = ['objective', 'duration', 'popsize', 'generations', 'sigma0'];
+// with one, since a run field given applies to every stage (a template's planar stages keep
+// their body; its other stages take the preset's).
+const STAGE_FIELDS = ['objective', 'duration', 'popsize', 'generations', 'sigma0', 'planar'];
 
 export async function newRunPage(main) {
   const params = new URLSearchParams(window.location.search);
@@ -71,6 +72,8 @@ export async function newRunPage(main) {
       set value(v) { for (const r of list) r.checked = r.value === String(v); },
       focus() { (list.find((r) => r.checked) || list[0]).focus(); },
       addEventListener(ev, fn) { for (const r of list) r.addEventListener(ev, fn); },
+      get disabled() { return list.every((r) => r.disabled); },
+      set disabled(v) { for (const r of list) r.disabled = Boolean(v); },
       setCustomValidity() {},
       checkValidity() { return true; },
       setAttribute(k, v) { for (const r of list) r.setAttribute(k, v); },
@@ -117,8 +120,9 @@ export async function newRunPage(main) {
   if (controllers.length) warm.append(libraryGroup);
   const nameIn = h('input', { type: 'text', maxlength: '200', autocomplete: 'off' });
   // The model revision: '' takes the warm start's (a library gait's or a run's), else the default.
-  const modelSelect = h('select', {},
-    h('option', { value: '', text: `As the start, else revision ${catalogue.default_model ?? 1}` }),
+  const modelAsStart = `As the start, else revision ${catalogue.default_model ?? 1}`;
+  const modelDefault = h('option', { value: '', text: modelAsStart });
+  const modelSelect = h('select', {}, modelDefault,
     (catalogue.models || []).map((m) => h('option', { value: String(m.revision), text: `${m.label}: ${m.description}` })));
   // the shortest rollout of the run as the form stands: a push must start before it
   const rollout = () => {
@@ -215,6 +219,8 @@ export async function newRunPage(main) {
       clearError(name);
     }
     const hint = document.getElementById('f-template-hint');
+    // the template's model revision, unless one is chosen
+    modelDefault.textContent = t && t.fields && t.fields.model ? `As the template: revision ${t.fields.model}` : modelAsStart;
     if (t) {
       if (fill) {
         const p = presets.find((x) => x.name === t.preset);
@@ -222,7 +228,8 @@ export async function newRunPage(main) {
         applySpeedRange();
       }
       const list = t.stages.map((s) => `${s.name} (${s.generations} generations, population ${s.popsize}, σ₀ ${s.sigma0})`);
-      hint.textContent = `${t.description} Stages: ${list.join('; ')}. The target speed, effort and seed below apply to every stage.`;
+      const planar = t.stages.some((s) => s.planar) ? ' Its planar stages stay planar; the others are on the preset’s model.' : '';
+      hint.textContent = `${t.description} Stages: ${list.join('; ')}.${planar} The target speed, effort and seed below apply to every stage.`;
     } else if (staged && source) {
       hint.textContent = `The stages of run #${source.id}: ${source.stages.map((s) => s.name).join('; ')}.`;
     } else {
