@@ -23,10 +23,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import tempfile
 import time
 import uuid
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -155,16 +157,17 @@ class Embedded:
 
         run = self.api.submit(request(template_name, seed, scale))
         run_id = int(run["id"])
-        told = -1
+        t0, entered = time.monotonic(), -1
         while True:
             time.sleep(1.0)
             run = self.api.run(run_id)
-            done = int(run["progress"]["generation"])
-            if done != told:
-                told = done
+            if run["stage"] != entered:  # a line as each stage begins
+                entered = run["stage"]
+                stage = run["stages"][entered]
                 print(
-                    f"  seed {seed}: run {run_id} stage {run['stage'] + 1}/{len(run['stages'])}, "
-                    f"{done}/{run['progress']['max_generations']} generations",
+                    f"  seed {seed}: run {run_id} in stage {entered + 1}/{len(run['stages'])} "
+                    f"({stage['name']}) at generation {run['progress']['generation']}, "
+                    f"{time.monotonic() - t0:.0f} s",
                     flush=True,
                 )
             if is_terminal(run["state"]):
@@ -260,7 +263,7 @@ class Pool:
                 if stage_stop(stage, record) is not None:
                     break
             print(
-                f"  seed {seed}: {stage.name} done ({opt.generation} generations, best "
+                f"  seed {seed}: {stage.name} done ({plural(opt.generation, 'generation')}, best "
                 f"{opt.best_cost:.2f}, {time.monotonic() - t0:.0f} s)",
                 flush=True,
             )
@@ -279,6 +282,10 @@ class Pool:
 
 
 # ---------------------------------------------------------------------- the report
+def plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
 def minutes(seconds: float) -> str:
     return f"{seconds / 60:.1f} min ({seconds:.0f} s)"
 
@@ -347,6 +354,9 @@ def positive(text: str) -> float:
 def main(argv: list[str] | None = None) -> int:
     from catalogue import TEMPLATES
 
+    # the API's test client (in this process) warns of its HTTP library, not of the service
+    warnings.filterwarnings("ignore", message="Using `httpx` with `starlette.testclient`")
+
     p = argparse.ArgumentParser(prog="python -m bench.discovery", description=__doc__)
     p.add_argument("--seeds", type=seeds_of, default=[1, 2, 3], help="e.g. 1,2,3 (one run each)")
     p.add_argument("--stack", choices=["embedded", "pool"], default="embedded")
@@ -362,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
     template = TEMPLATES[args.template]
     stages = scaled_stages(template, args.budget_scale)
     print(
-        f"{args.template} ({template.source}), {len(stages)} stages of "
+        f"{args.template}: {template.source}, {len(stages)} stages of "
         f"{', '.join(str(s['generations']) for s in stages)} generations"
         + (f" (budget scale {args.budget_scale:g})" if args.budget_scale != 1.0 else "")
         + f"; {args.stack} stack, {args.workers} worker processes, seeds "
@@ -380,10 +390,10 @@ def main(argv: list[str] | None = None) -> int:
                 found.append(outcome)
     finally:
         stack.close()
-    times = sorted(o.first_walk[2] for o in found if o.first_walk is not None)
+    times = [o.first_walk[2] for o in found if o.first_walk is not None]
     summary = f"{len(found)}/{len(args.seeds)} seeds found a 20 s walk"
     if times:
-        summary += f"; median wall time to it {minutes(times[len(times) // 2])}"
+        summary += f"; median wall time to it {minutes(statistics.median(times))}"
     print(summary)
     return 0
 
