@@ -4,7 +4,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from worker.sim.body import HEEL_RADIUS, anthropometry, build_model, export_mjcf
+from worker.sim.body import (
+    HEEL_RADIUS,
+    PHYSICS_DISABLED,
+    anthropometry,
+    build_model,
+    build_terrain_model,
+    export_mjcf,
+)
 
 HINGES_3D = 30
 
@@ -68,14 +75,40 @@ def test_standing_pose_touches_the_floor_with_flat_feet():
         assert ball == pytest.approx(0.0, abs=1e-6)
 
 
-def test_only_the_feet_collide():
-    m = build_model()
-    colliding = [
-        m.geom(g).name for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]
-    ]
-    assert sorted(colliding) == sorted(
-        ["floor"] + [f"{p}_{s}" for p in ("heel", "ball", "toe") for s in "lr"]
-    )
+FEET = [f"{p}_{s}" for s in "lr" for p in ("heel", "ball", "toe")]
+
+
+def _pairs(m) -> list[tuple[str, str]]:
+    return [(m.geom(m.pair_geom1[i]).name, m.geom(m.pair_geom2[i]).name) for i in range(m.npair)]
+
+
+@pytest.mark.parametrize("model", [1, 2, 3])
+@pytest.mark.parametrize("planar", [False, True])
+def test_only_the_feet_collide_and_only_with_the_ground(model, planar):
+    m = build_model(planar=planar, model=model)
+    # nothing in MuJoCo's broad phase: the explicit pairs are every collision there is
+    assert not m.geom_contype.any() and not m.geom_conaffinity.any()
+    assert _pairs(m) == [("floor", foot) for foot in FEET]
+    # the pairs carry what the geoms' mixing gave the dynamic contacts
+    for i in range(m.npair):
+        g = m.pair_geom2[i]
+        assert m.pair_dim[i] == m.geom_condim[g] == 3
+        assert list(m.pair_friction[i]) == [1.0, 1.0, 0.005, 0.0001, 0.0001]
+        assert m.pair_margin[i] == 0.0 and m.pair_gap[i] == 0.0
+        assert list(m.pair_solref[i]) == list(m.geom_solref[g])
+        assert list(m.pair_solimp[i]) == list(m.geom_solimp[g])
+    t = build_terrain_model(planar=planar, model=model)
+    assert not t.geom_contype.any() and not t.geom_conaffinity.any()
+    assert _pairs(t) == [("terrain", foot) for foot in FEET]
+
+
+@pytest.mark.parametrize("model", [1, 2, 3])
+def test_every_revision_steps_without_constraint_islands(model):
+    for m in (build_model(model=model), build_terrain_model(model=model)):
+        assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND
+        assert m.opt.disableflags == PHYSICS_DISABLED
+        assert m.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+        assert (m.opt.iterations, m.opt.ls_iterations) == (20, 10)
 
 
 def test_export_round_trips():

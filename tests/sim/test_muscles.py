@@ -137,3 +137,18 @@ def test_implicit_fibre_update_is_stable_at_1ms(k):
     # no chatter: the 1 ms force has no more sign changes of its slope than the reference
     flips = lambda f: int(np.sum(np.diff(np.sign(np.diff(f))) != 0))  # noqa: E731
     assert flips(coarse) <= flips(fine) + 4
+
+
+def test_the_loops_length_and_arms_are_mtu_length_and_moment_arm_bit_for_bit():
+    params, geom = mu.muscle_tables(1.1, 0.97)
+    sines = mu.reference_sines(geom)
+    arms = np.empty(3)
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-1.5, 2.5, size=(50, 3)):
+        for k in range(mu.N_MUSCLES):
+            lopt, lsl, rho = params[k, mu.P_LOPT], params[k, mu.P_LSLACK], params[k, mu.P_RHO]
+            length = mu.mtu_length_and_arms(geom[k], lopt, lsl, rho, sines[k], *q, arms)
+            assert length == mu.mtu_length(geom[k], lopt, lsl, rho, *q)
+            for j in range(3):
+                crosses = geom[k, j, 0] != 0.0
+                assert arms[j] == (mu.moment_arm(geom[k], j, q[j]) if crosses else 0.0)

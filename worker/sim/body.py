@@ -280,6 +280,40 @@ def geometry_revision(model: int) -> int:
     return TOE_HINGE_AT_BALL_FROM if model >= TOE_HINGE_AT_BALL_FROM else 1
 
 
+#: The parts of each foot that touch the ground, in the order of their geoms (and contacts).
+FOOT_PARTS = ("heel", "ball", "toe")
+#: MuJoCo pipeline stages the rollout does without (docs/model.md, "Speed"): constraint islands
+#: (the body is one tree, so every contact joins one island, and finding it costs 5 % of a step).
+#: Turning it off leaves every result bit for bit as it was.
+PHYSICS_DISABLED = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+
+
+def add_foot_pairs(spec: mujoco.MjSpec, ground: str) -> None:
+    """Collide only what can touch: each foot's heel, ball and toe box with the ground, as
+    explicit contact pairs, and no geom in MuJoCo's broad phase (every contype and conaffinity
+    0). The fall check reads the centre of mass's height, so nothing else needs to collide.
+
+    Each pair carries what MuJoCo's mixing of the two geoms gave the dynamic contacts before
+    (condim 3, the larger friction of each kind, default solref/solimp, no margin), and the
+    pairs are listed in the order the broad phase found them (ground first, then the geoms by
+    id), so the contacts, and every rollout, are bit for bit those of the filtered broad phase
+    at a fraction of its cost.
+    """
+    for g in spec.geoms:
+        g.contype = 0
+        g.conaffinity = 0
+    for s in SIDES:
+        for part in FOOT_PARTS:
+            spec.add_pair(
+                geomname1=ground,
+                geomname2=f"{part}_{s}",
+                condim=3,
+                friction=[FRICTION, FRICTION, 0.005, 0.0001, 0.0001],
+                margin=0.0,
+                gap=0.0,
+            )
+
+
 def build_spec(
     stature: float = 1.75, mass: float = 72.0, planar: bool = False, model: int = 1
 ) -> mujoco.MjSpec:
@@ -297,6 +331,7 @@ def build_spec(
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     spec.option.iterations = 20
     spec.option.ls_iterations = 10
+    spec.option.disableflags |= PHYSICS_DISABLED
 
     world = spec.worldbody
     floor = world.add_geom()
@@ -305,8 +340,6 @@ def build_spec(
     floor.size = [200.0, 20.0, 0.1]
     floor.friction = [FRICTION, 0.005, 0.0001]
     floor.rgba = [0.85, 0.87, 0.9, 1]
-    floor.conaffinity = 1
-    floor.contype = 1
 
     table = {jt.name: jt for jt in joint_table()}
     seg = a.segments
@@ -473,14 +506,7 @@ def build_spec(
         sens.objtype = mujoco.mjtObj.mjOBJ_SITE
         sens.objname = f"toe_{s}"
 
-    # Only the feet collide, and only with the floor.
-    for g in spec.geoms:
-        if g.name in ("floor",) or g.contype == 0:
-            continue
-        g.contype = 2
-        g.conaffinity = 0
-    floor.contype = 0
-    floor.conaffinity = 2
+    add_foot_pairs(spec, "floor")
     light = world.add_light()
     light.pos = [0, -2, 3]
     light.dir = [0, 0.5, -1]
@@ -546,10 +572,9 @@ def _terrain_compiled(stature: float, mass: float, planar: bool, geometry: int) 
     g.hfieldname = "terrain"
     g.pos = [half_x - TERRAIN_BEHIND, 0.0, -TERRAIN_RANGE / 2]
     g.friction = list(floor.friction)
-    g.contype = floor.contype
-    g.conaffinity = floor.conaffinity
-    floor.conaffinity = 0
-    floor.contype = 0
+    g.contype = g.conaffinity = 0
+    for pair in spec.pairs:  # the feet stand on the height field instead of the plane
+        pair.geomname1 = "terrain"
     return spec.compile()
 
 

@@ -320,6 +320,8 @@ def run_steps(
     fs = np.empty(nm)
     ls = np.empty(nm)
     u = np.empty(nm)
+    arms = np.empty(3)  # one MTU's moment arms at hip, knee and ankle
+    sines = mu.reference_sines(mg)
     pw = np.zeros(1)  # the servos' positive power this step
     n_push = push.shape[0]
     sn = F[F_SENSOR_NOISE]
@@ -503,7 +505,9 @@ def run_steps(
                 lopt = mp[k, mu.P_LOPT]
                 lsl = mp[k, mu.P_LSLACK]
                 act[k] += (exc[k] - act[k]) * alpha
-                lmtu = mu.mtu_length(mg[k], lopt, lsl, mp[k, mu.P_RHO], qh, qk, qa)
+                lmtu = mu.mtu_length_and_arms(
+                    mg[k], lopt, lsl, mp[k, mu.P_RHO], sines[k], qh, qk, qa, arms
+                )
                 old = lce[k]
                 new_l = mu.integrate_fibre(old, lmtu, act[k], f0, lopt, lsl, dt)
                 v = (new_l - old) / dt
@@ -528,9 +532,9 @@ def run_steps(
                 if sensor_noisy:
                     buf_f[k, w] += sn * rnd.normal(rng)
                     buf_l[k, w] += sn * rnd.normal(rng)
-                th -= mg[k, 0, 0] * mu.moment_arm(mg[k], 0, qh) * fse
-                tk -= mg[k, 1, 0] * mu.moment_arm(mg[k], 1, qk) * fse
-                ta -= mg[k, 2, 0] * mu.moment_arm(mg[k], 2, qa) * fse
+                th -= mg[k, 0, 0] * arms[0] * fse
+                tk -= mg[k, 1, 0] * arms[1] * fse
+                ta -= mg[k, 2, 0] * arms[2] * fse
             tau_m[3 * s + 0] = th
             tau_m[3 * s + 1] = tk
             tau_m[3 * s + 2] = ta

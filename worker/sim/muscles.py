@@ -186,6 +186,42 @@ def moment_arm(geom_k, j, theta):
 
 
 @njit(cache=True)
+def reference_sines(geom):
+    """sin(φ_R − φ_M) of every MTU at every joint (0 where it does not cross): the constant
+    part of eq. 11, for `mtu_length_and_arms`."""
+    out = np.zeros((geom.shape[0], 3))
+    for k in range(geom.shape[0]):
+        for j in range(1, 3):
+            if geom[k, j, 0] != 0.0:
+                out[k, j] = np.sin(geom[k, j, 3] - geom[k, j, 2])
+    return out
+
+
+@njit(cache=True)
+def mtu_length_and_arms(geom_k, lopt, lslack, rho, sines_k, q_hip, q_knee, q_ankle, arms):
+    """`mtu_length` and `moment_arm` at every joint in one pass, as the compiled loop uses them:
+    one sine and one cosine of θ − φ_M per joint the MTU crosses (none for the others, whose
+    arm is 0), and the reference sines (`reference_sines`) computed once. The same operations
+    on the same numbers as the two functions, so the same bits."""
+    length = lopt + lslack
+    for j in range(3):
+        sign = geom_k[j, 0]
+        if sign == 0.0:
+            arms[j] = 0.0
+            continue
+        r = geom_k[j, 1]
+        theta = q_hip if j == 0 else (q_knee if j == 1 else q_ankle)
+        if j == 0:
+            length += sign * rho * r * (theta - geom_k[j, 3])
+            arms[j] = r
+        else:
+            x = theta - geom_k[j, 2]
+            length += sign * rho * r * (np.sin(x) - sines_k[j])
+            arms[j] = r * np.cos(x)
+    return length
+
+
+@njit(cache=True)
 def ce_velocity(l_ce, l_mtu, a, f0, lopt, lslack):
     """v_CE (m/s) from the force balance at fibre length l_ce."""
     ln = l_ce / lopt

@@ -77,10 +77,12 @@ def _tables(stature: float, mass: float, planar: bool, terrain: bool = False) ->
     return _Tables(qadr, dadr, bid, sadr, contact, hinges, bodies)
 
 
-def _model(config: SimConfig) -> mujoco.MjModel:
+def _model(config: SimConfig, base: mujoco.MjModel | None = None) -> mujoco.MjModel:
     if config.terrain_roughness > 0.0:
         m = copy.copy(
-            bd.build_terrain_model(config.stature, config.mass, config.planar, config.model)
+            base
+            if base is not None
+            else bd.build_terrain_model(config.stature, config.mass, config.planar, config.model)
         )
         h = terrain_heights(config.terrain_roughness, config.terrain_seed)
         m.hfield_data[:] = (h / bd.TERRAIN_RANGE + 0.5).ravel()
@@ -90,7 +92,11 @@ def _model(config: SimConfig) -> mujoco.MjModel:
         m.geom_pos[gid, :2] = (cx * ch, cx * sh)
         m.geom_quat[gid] = (math.cos(config.heading / 2), 0.0, 0.0, math.sin(config.heading / 2))
     else:
-        m = copy.copy(build_model(config.stature, config.mass, config.planar, config.model))
+        m = copy.copy(
+            base
+            if base is not None
+            else build_model(config.stature, config.mass, config.planar, config.model)
+        )
     m.opt.timestep = config.timestep
     if config.model >= 2:
         # the hard ranges of the muscle-driven joints only as a last guard (stops.py)
@@ -219,14 +225,22 @@ def _lowest_contact_point(m: mujoco.MjModel, d: mujoco.MjData, geoms) -> tuple[f
 class Rollout:
     """One rollout's state: the model and data, the compiled loop's arrays, the recorder."""
 
-    def __init__(self, values: Mapping[str, float], config: SimConfig):
+    def __init__(
+        self,
+        values: Mapping[str, float],
+        config: SimConfig,
+        base_model: mujoco.MjModel | None = None,
+    ):
+        """`base_model`: a compiled model of the configuration's body and revision to use
+        instead of the per-process one, e.g. with other solver settings (bench.sim_speed); the
+        configuration's changes are made on a copy of it as on the usual one."""
         if not isinstance(config, SimConfig):
             raise TypeError("config: expected a SimConfig")
         self.config = config
         self.space = param_space(config)
         self.values = self.space.validate(values)
         self.par = self.space.vector(self.values)
-        self.m = _model(config)
+        self.m = _model(config, base_model)
         self.d = mujoco.MjData(self.m)
         self.tab = _tables(config.stature, config.mass, config.planar, config.terrain_roughness > 0)
         self.anthro = anthropometry(config.stature, config.mass)
