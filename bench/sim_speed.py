@@ -16,7 +16,11 @@ trajectory of its own, recorded under it, so its bare step replays its own state
 whether they are the shipped settings' states bit for bit. The compiled loop's own cost is
 timed with a step that does nothing (the loop over a frozen state).
 
-    python -m bench.sim_speed [--planar] [--seconds 5] [--repeats 5] [--quick]
+With --instructions each row's bare replay also runs under valgrind's callgrind, which counts
+the instructions executed inside mj_step (bench/step_replay.py): a cost that the load of a
+shared machine does not disturb.
+
+    python -m bench.sim_speed [--planar] [--seconds 5] [--repeats 5] [--quick] [--instructions]
                               [--params FILE [--model N] | --controller NAME]
 """
 
@@ -24,10 +28,15 @@ from __future__ import annotations
 
 import argparse
 import copy
+import re
 import resource
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -137,6 +146,7 @@ def base_model(cfg: SimConfig, setting: Setting) -> mujoco.MjModel:
 
 @dataclass
 class Trajectory:
+    start: dict[str, np.ndarray]  # qpos, qvel and warm start before the first step
     forces: np.ndarray
     dampings: np.ndarray
     final_qpos: np.ndarray
@@ -148,6 +158,11 @@ class Trajectory:
 def record(values, cfg: SimConfig, model: mujoco.MjModel) -> Trajectory:
     """The rollout's applied forces and damping, step by step (untimed)."""
     ro = Rollout(values, cfg, model)
+    start = {
+        "qpos": ro.d.qpos.copy(),
+        "qvel": ro.d.qvel.copy(),
+        "warmstart": ro.d.qacc_warmstart.copy(),
+    }
     forces, damps, ncon, nefc = [], [], 0, 0
     while not ro.done:
         ro.advance(1)
@@ -158,8 +173,41 @@ def record(values, cfg: SimConfig, model: mujoco.MjModel) -> Trajectory:
     n = len(forces)
     stable = ro.d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0
     return Trajectory(
-        np.array(forces), np.array(damps), ro.d.qpos.copy(), ncon / n, nefc / n, stable
+        start, np.array(forces), np.array(damps), ro.d.qpos.copy(), ncon / n, nefc / n, stable
     )
+
+
+def instructions(model: mujoco.MjModel, tr: Trajectory, directory: Path, name: str) -> float:
+    """Instructions executed inside mj_step per step of the bare replay, counted by callgrind
+    (bench/step_replay.py): the same for a setting on a quiet machine and on a loaded one."""
+    mujoco.mj_saveModel(model, str(directory / f"{name}.mjb"), None)
+    np.savez(
+        directory / f"{name}.npz",
+        **tr.start,
+        forces=tr.forces,
+        dampings=tr.dampings,
+        final_qpos=tr.final_qpos,
+    )
+    out = directory / f"{name}.callgrind"
+    run = subprocess.run(
+        [
+            "valgrind",
+            "--tool=callgrind",
+            "--toggle-collect=mj_step",
+            f"--callgrind-out-file={out}",
+            sys.executable,
+            "-m",
+            "bench.step_replay",
+            str(directory),
+            name,
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    collected = re.search(r"Collected : (\d+)", run.stderr)
+    assert collected, run.stderr[-2000:]
+    return int(collected.group(1)) / len(tr.forces)
 
 
 #: Full and bare rollouts advance in turns of this many steps, so that both see the same load.
@@ -255,6 +303,11 @@ def main() -> None:
     )
     p.add_argument("--model", type=int, default=1, help="model revision (SimConfig.model)")
     p.add_argument("--quick", action="store_true", help="only the shipped and former settings")
+    p.add_argument(
+        "--instructions",
+        action="store_true",
+        help="also count each bare step's instructions with valgrind (minutes a row)",
+    )
     a = p.parse_args()
     if a.controller:
         c = load_controller(a.controller)
@@ -271,6 +324,9 @@ def main() -> None:
     steps = len(tracks[shipped.name].forces) // SEGMENT * SEGMENT
     time_segments(values, cfg, models[shipped.name], tracks[shipped.name], True)  # compiles
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # before the other models
+    # a diverging setting's warnings are counted in its data and reported in the table, not
+    # printed and logged to MUJOCO_LOG.TXT
+    mujoco.set_mju_user_warning(lambda message: None)
     for s in rows[1:]:
         models[s.name] = base_model(cfg, s)
         tracks[s.name] = record(values, cfg, models[s.name if s.full else shipped.name])
@@ -292,6 +348,13 @@ def main() -> None:
     full = {s.name: per_step(s.name, 0) for s in rows if times[s.name]}
     bare = {s.name: per_step(s.name, 1) for s in rows if times[s.name]}
     o, b = full[shipped.name], bare[shipped.name]
+    counts: dict[str, float] = {}
+    if a.instructions:
+        with tempfile.TemporaryDirectory() as tmp:
+            for i, s in enumerate(rows):
+                tr = tracks[s.name]
+                if tr.stable:
+                    counts[s.name] = instructions(models[s.name], tr, Path(tmp), f"row{i}")
     kind = "planar" if a.planar else "3D"
     print(
         f"model: {kind}, revision {cfg.model}, timestep {cfg.timestep * 1e3:.1f} ms, "
@@ -308,11 +371,11 @@ def main() -> None:
     ref = tracks[shipped.name].final_qpos
     print(
         f"| {'setting':40s} | bare us | full us | ratio | real time | vs shipped bare "
-        "| same states | contacts | rows |"
+        "| same states | contacts | rows |" + (" k instr | vs shipped |" if counts else "")
     )
     print(
         f"|{'-' * 42}|---------|---------|-------|-----------|-----------------|"
-        "-------------|----------|------|"
+        "-------------|----------|------|" + ("---------|------------|" if counts else "")
     )
     for s in rows:
         tr = tracks[s.name]
@@ -328,9 +391,12 @@ def main() -> None:
             if s.full
             else f"{'–':>7s} | {'–':>5s} | {'–':>9s}"
         )
+        ir = ""
+        if counts:
+            ir = f" {counts[s.name] / 1e3:7.1f} | {counts[s.name] / counts[shipped.name]:10.3f} |"
         print(
             f"| {s.name:40s} | {sb * 1e6:7.1f} | {full_cells} | {sb / b:15.3f} | {same:11s} "
-            f"| {tr.contacts:8.1f} | {tr.rows:4.1f} |"
+            f"| {tr.contacts:8.1f} | {tr.rows:4.1f} |" + ir
         )
 
 
