@@ -12,9 +12,12 @@ task uses one when `GAITLAB_RESULT_BACKEND` is set.
 from __future__ import annotations
 
 import os
+import threading
 import time
 import uuid
 from collections.abc import Sequence
+from queue import Empty
+from typing import Any
 
 from celery import Celery
 from kombu.exceptions import ChannelError
@@ -44,9 +47,71 @@ class _AtomicFilesystemChannel(filesystem.Channel):
         except OSError as exc:
             raise ChannelError(f"cannot add message {name!r} to the queue folder") from exc
 
+    def basic_ack(self, delivery_tag: Any, multiple: bool = False) -> None:
+        super().basic_ack(delivery_tag, multiple)
+        self.connection.wake()
+
+    def basic_reject(self, delivery_tag: Any, requeue: bool = False) -> None:
+        super().basic_reject(delivery_tag, requeue)
+        self.connection.wake()
+
+
+# the consumer polls this often for a while after it last took or finished a message, then
+# backs off (doubling) to the configured `polling_interval`
+ACTIVE_WINDOW_S = 2.0
+
 
 class FilesystemTransport(filesystem.Transport):
+    """kombu's filesystem transport, polling adaptively and woken by its own acks.
+
+    kombu's consumer polls the queue folder every `polling_interval` (sleeping in between),
+    so every hand-off (a message sent by another process, a pool slot freed by an ack) waits
+    half that interval on average, and a generation makes several. Here the consumer polls
+    every `active_polling_interval` while messages come and go, backs off to
+    `polling_interval` when idle, and an ack or reject of this connection (a pool slot
+    freed, so that one more message may be taken) wakes it at once.
+    """
+
     Channel = _AtomicFilesystemChannel
+
+    def __init__(self, client: Any, **kwargs: Any) -> None:
+        super().__init__(client, **kwargs)
+        options = client.transport_options
+        self.active_polling_interval = float(
+            options.get("active_polling_interval", self.polling_interval)
+        )
+        self._woken = threading.Event()
+        self._active_at = time.monotonic()
+
+    def wake(self) -> None:
+        self._active_at = time.monotonic()
+        self._woken.set()
+
+    def drain_events(  # type: ignore[override]
+        self, connection: Any, timeout: float | None = None
+    ) -> None:
+        started = time.monotonic()
+        interval = self.active_polling_interval
+        while True:
+            self._woken.clear()
+            try:
+                self.cycle.get(self._deliver, timeout=timeout)  # type: ignore[attr-defined]
+            except Empty:
+                now = time.monotonic()
+                if timeout is not None and now - started >= timeout:
+                    raise TimeoutError() from None
+                if now - self._active_at < ACTIVE_WINDOW_S:
+                    interval = self.active_polling_interval
+                else:
+                    backed_off = min(2 * interval, self.polling_interval)
+                    interval = max(self.active_polling_interval, backed_off)
+                wait = interval
+                if timeout is not None:
+                    wait = min(wait, max(0.0, timeout - (now - started)))
+                self._woken.wait(wait)
+            else:
+                self._active_at = time.monotonic()
+                return
 
 
 def _broker_options(settings: Settings) -> dict[str, object]:
@@ -62,6 +127,7 @@ def _broker_options(settings: Settings) -> dict[str, object]:
             "control_folder": str(root / "control"),
             "store_processed": False,
             "polling_interval": settings.broker_polling_interval_s,
+            "active_polling_interval": settings.broker_active_polling_interval_s,
         }
     if url.startswith(("redis://", "rediss://")):
         return {"visibility_timeout": settings.visibility_timeout_s}

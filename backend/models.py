@@ -117,6 +117,8 @@ class Run(Base):
     # liveness: any committed candidate or generation moves it; the watchdog reads it
     progress_at: Mapped[dt.datetime] = mapped_column(UTCDateTime(), default=utcnow)
     watchdog_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    # when a mid-run recording of the best was last asked for (`pipeline.recording_due`)
+    record_sent_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     event_seq: Mapped[int] = mapped_column(Integer, default=0)
     # stages (a run without stages is one): the current one, and the generation each began
     # with (null: [0], a run stored before stages existed); changed by backend/runs/state.py
@@ -171,6 +173,26 @@ class Candidate(Base):
     wall_time_s: Mapped[float | None] = mapped_column(Float, nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime(), default=utcnow)
     evaluated_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    # the worker (`WorkerBeat.name`) whose task holds it while it has no cost; NULL once costed
+    claimed_by: Mapped[str | None] = mapped_column(String(200), nullable=True, index=True)
+
+
+class WorkerBeat(Base):
+    """A started worker (the Celery worker process, parent of its pool) and its heartbeat.
+
+    Every worker beats every `heartbeat_interval_s`; one silent for `worker_gone_after_s` is
+    gone, and the first live worker to notice (a compare-and-set on `gone_at`) re-dispatches
+    the evaluations it held (`Candidate.claimed_by`). A name is unique per start."""
+
+    __tablename__ = "workers"
+
+    name: Mapped[str] = mapped_column(String(200), primary_key=True)
+    hostname: Mapped[str] = mapped_column(String(200))
+    pid: Mapped[int] = mapped_column(Integer)
+    concurrency: Mapped[int] = mapped_column(Integer)
+    started_at: Mapped[dt.datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    beat_at: Mapped[dt.datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    gone_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
 
 
 class Generation(Base):

@@ -72,7 +72,10 @@ class Settings(BaseSettings):
     task_time_limit_s: int = 600  # hard limit per evaluation task
     worker_max_tasks_per_child: int = 200
     eval_chunk_size: int = 0  # candidates per evaluation task; 0 = popsize / (2 · CPUs)
-    broker_polling_interval_s: float = 0.1  # filesystem broker only
+    # filesystem broker only: the consumer polls every `broker_active_polling_interval_s`
+    # while messages come and go, backing off to `broker_polling_interval_s` when idle
+    broker_polling_interval_s: float = Field(default=0.1, gt=0)
+    broker_active_polling_interval_s: float = Field(default=0.005, gt=0)
     visibility_timeout_s: int = 3600  # redis: unacked messages come back after this
     recordings_kept: int = 3
     record_every_s: float = 30.0  # the best gait is re-recorded at most this often while running
@@ -93,6 +96,10 @@ class Settings(BaseSettings):
     # watchdog
     watchdog_interval_s: float = 10.0
     stale_after_s: float = 120.0  # a RUNNING run with no progress for this long is re-driven
+    # every worker beats this often (0: never); one silent for `worker_gone_after_s` is gone,
+    # and a live worker re-dispatches the evaluations it held (backend/runs/liveness.py)
+    heartbeat_interval_s: float = Field(default=1.0, ge=0)
+    worker_gone_after_s: float = Field(default=6.0, gt=0)
 
     # webhooks (backend/webhooks): a delivery is tried this many times, waiting
     # webhook_retry_base_s · 2^(n-1) after the n-th failed attempt; each attempt waits at most

@@ -27,6 +27,12 @@ from backend.settings import get_settings
 
 __all__ = ["FilesystemTransport", "app", "make_celery"]
 
+# One BLAS thread per process, set before numpy loads (the task modules import it): the pool is
+# the parallelism, and a threaded eigendecomposition in a tell waits for cores the rollouts
+# hold (CMA-ES's 65 × 65 `eigh` took 70 ms instead of 1 ms on two busy cores).
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
 TASK_MODULES = ("worker.tasks",)
 
 app = make_celery(include=TASK_MODULES)
@@ -118,16 +124,26 @@ def _forget_inherited_connections(**_kwargs: object) -> None:
     dispose_inherited()
 
 
+@worker_init.connect
+def _become_worker(sender: object = None, **_kwargs: object) -> None:
+    """Name this worker before its pool forks, so that the pool's processes claim their
+    candidates under the name its heartbeat carries (worker.runner.become_worker)."""
+    from worker import runner
+
+    runner.become_worker(int(getattr(sender, "concurrency", None) or os.cpu_count() or 1))
+
+
 @worker_ready.connect
 def _start_watchdog(sender: object = None, **_kwargs: object) -> None:
-    """Each worker process (the parent of the pool) runs a watchdog thread, started once
-    everything it uses is imported and created (`_prepare_for_threads`)."""
+    """Each worker process (the parent of the pool) runs a watchdog thread (its heartbeat, the
+    re-dispatch of a gone worker's work, the stale runs), started once everything it uses is
+    imported and created (`_prepare_for_threads`)."""
     settings = get_settings()
-    if settings.watchdog_interval_s > 0:
+    if settings.watchdog_interval_s > 0 or settings.heartbeat_interval_s > 0:
         from worker.runner import Watchdog
 
         _prepare_for_threads()
-        watchdog = Watchdog(settings.watchdog_interval_s)
+        watchdog = Watchdog(settings.watchdog_interval_s, settings.heartbeat_interval_s)
         watchdog.start()
         _watchdogs.append(watchdog)
 
@@ -136,6 +152,13 @@ def _start_watchdog(sender: object = None, **_kwargs: object) -> None:
 def _stop_watchdog(**_kwargs: object) -> None:
     for watchdog in _watchdogs:
         watchdog.stop()  # type: ignore[attr-defined]
+    if _watchdogs:
+        from worker import runner
+
+        try:
+            runner.leave()  # a clean stop: no peer re-dispatches what this worker finished
+        except Exception as exc:
+            log.warning("could not sign the worker off: %s", exc)
 
 
 @after_setup_logger.connect

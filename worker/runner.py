@@ -2,7 +2,7 @@
 
     start_run(run)                 QUEUED → RUNNING, model + checkpoint 0 + population 0 stored
     evaluate(run, g, indices)      costs of some candidates of g, each committed as it is done;
-                                   the step that finds g complete enqueues the tell
+                                   the step that finds g complete tells it
     tell_generation(run, g)        one generation step: CMA-ES told; generation, checkpoint g+1
                                    and population g+1 stored in one transaction; the next
                                    evaluations dispatched; the best recorded when it is due.
@@ -14,6 +14,9 @@
     record_best(run, g)            the best gait re-simulated with recording on (a CANCELLING
                                    run becomes CANCELLED with it)
     watchdog_pass()                re-drive the runs that made no progress for a while
+    heartbeat(), gone_worker_pass()
+                                   this worker's beat; the re-dispatch of what a worker that
+                                   stopped beating held (backend/runs/liveness.py)
 
 The database side (every query, the recording policy) is backend.runs.pipeline; the reading of
 a run's configuration is worker.runsetup; the optimizer is worker.optimize. This module joins
@@ -22,9 +25,11 @@ them and holds each process's database, queue and settings.
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 import os
 import socket
+import uuid
 from collections.abc import Sequence
 from typing import Any
 
@@ -35,7 +40,7 @@ from backend import tasknames
 from backend.db import Database, database_for
 from backend.models import Run, utcnow
 from backend.queue import TaskQueue
-from backend.runs import pipeline
+from backend.runs import liveness, pipeline
 from backend.runs.state import EVALUATING, Action, RunState, transition
 from backend.settings import Settings, get_settings
 from backend.webhooks import delivery as webhook_delivery
@@ -71,6 +76,19 @@ def queue() -> TaskQueue:
 
 def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def become_worker(concurrency: int) -> str:
+    """Name this process a worker (in the Celery worker's process, before its pool forks: the
+    pool's processes claim their candidates under the name of the worker that beats)."""
+    _state["worker_id"] = f"{worker_name()}:{uuid.uuid4().hex[:8]}"
+    _state["concurrency"] = max(1, int(concurrency))
+    return str(_state["worker_id"])
+
+
+def worker_id() -> str | None:
+    """The name this process's worker beats under (`become_worker`); None outside a worker."""
+    return _state.get("worker_id")
 
 
 def model_mjcf(config: Any) -> str:
@@ -116,9 +134,24 @@ def stage_stop(stage_setup: Any, record: dict[str, Any]) -> str | None:
     return "no_fall" if stage_setup.until == "no_fall" and walks_on else None
 
 
+def worker_slots() -> int:
+    """The pool processes of the live workers (by their beats), or this machine's CPUs when no
+    worker beats (the API before any worker started, a test without workers)."""
+    since = utcnow() - dt.timedelta(seconds=settings().worker_gone_after_s)
+    with db().read() as session:
+        slots = liveness.live_slots(session, since)
+    return slots or os.cpu_count() or 1
+
+
+def chunk_size(popsize: int) -> int:
+    """Candidates per evaluation task: `eval_chunk_size`, or two tasks per live pool process
+    (a task's overhead is a message and a few queries; smaller tasks balance better)."""
+    return settings().eval_chunk_size or max(1, math.ceil(popsize / (2 * worker_slots())))
+
+
 def dispatch(run_id: int, generation: int, indices: Sequence[int], popsize: int) -> bool:
     """Send the evaluations of `indices`; True if every message went out."""
-    size = settings().eval_chunk_size or max(1, math.ceil(popsize / (2 * (os.cpu_count() or 1))))
+    size = chunk_size(popsize)
     indices = list(indices)
     sent = [
         queue().send(tasknames.EVALUATE, run_id, generation, indices[start : start + size])
@@ -260,6 +293,11 @@ def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
             (c.index, dict(c.values))
             for c in pipeline.pending(session, run_id, generation, indices)
         ]
+    holder = worker_id()
+    if todo and holder is not None:
+        # recorded, so that a peer re-dispatches them should this worker die (liveness)
+        with db().write() as session:
+            liveness.claim(session, run_id, generation, [i for i, _ in todo], holder)
     config = run_setup(run_config).stage(stage).config_dict
     warm_up(config)
     judge = _judge(run_config, stage, generation)
@@ -278,7 +316,9 @@ def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
         complete = not pipeline.missing(session, run_id, generation)
         told = pipeline.is_told(session, run_id, generation)
     if complete and not told:
-        queue().send(tasknames.TELL, run_id, generation)
+        # told here, not through the broker: the generation's last hand-off costs no round
+        # trip (two tasks that both see it complete: one tells, the other finds it told)
+        tell_generation(run_id, generation)
     return done
 
 
@@ -579,6 +619,92 @@ def watchdog_pass() -> list[tuple[int, str]]:
     return acted
 
 
+def heartbeat() -> bool:
+    """This worker's beat (`workers`); False outside a worker, or when it had been declared
+    gone meanwhile (logged: a peer re-dispatched what it held)."""
+    name = worker_id()
+    if name is None:
+        return False
+    host, pid = socket.gethostname(), os.getpid()
+    with db().write() as session:
+        alive = liveness.beat(session, name, host, pid, int(_state.get("concurrency", 1)), utcnow())
+    if not alive:
+        log.warning("worker %s was declared gone (its beats stopped) and beats again", name)
+    return alive
+
+
+def leave() -> None:
+    """This worker's clean shutdown: it beats no more, and nothing it held is re-dispatched."""
+    name = worker_id()
+    if name is not None:
+        with db().write() as session:
+            liveness.leave(session, name)
+
+
+def redispatch(run_id: int, generation: int, indices: Sequence[int]) -> str:
+    """Send the evaluations of `indices` of the run's `generation` again."""
+    with db().read() as session:
+        run = session.get(Run, run_id)
+        if run is None or run.state not in EVALUATING:
+            return "not running"
+        run_config = dict(run.config)
+        stage = pipeline.stage_of(run, generation)
+    popsize = run_setup(run_config).stage(stage).settings.popsize
+    indices = list(indices)
+    if dispatch(run_id, generation, indices, popsize):
+        return f"re-dispatched {len(indices)} of generation {generation}"
+    return f"re-dispatch of {len(indices)} of generation {generation} {NOT_SENT}"
+
+
+def gone_worker_pass() -> list[tuple[str, list[tuple[int, str]]]]:
+    """Re-drive what the workers silent for `worker_gone_after_s` held.
+
+    A worker killed outright (SIGKILL, a lost machine) takes the messages it held with it: on
+    the filesystem broker they are gone, on Redis they come back only after the visibility
+    timeout. Its claimed candidates are dispatched again at once, and every active run that
+    made no progress since its last beat is re-driven (`advance`: a start, a tell or a
+    recording it may have held is sent again; evaluations in flight elsewhere are left alone).
+    Several workers may run this; `mark_gone` lets exactly one act on each gone worker."""
+    me = worker_id() or ""
+    now = utcnow()
+    threshold = now - dt.timedelta(seconds=settings().worker_gone_after_s)
+    with db().read() as session:
+        names = liveness.silent(session, threshold, me)
+    acted = []
+    for name in names:
+        with db().write() as session:
+            last = liveness.mark_gone(session, name, threshold, now)
+            held = liveness.release_claims(session, name) if last is not None else {}
+        if last is None:
+            continue
+        outcomes = [
+            (run_id, redispatch(run_id, generation, indices))
+            for (run_id, generation), indices in held.items()
+        ]
+        with db().read() as session:
+            idle = liveness.idle_since(session, last)
+        done = {run_id for run_id, _ in held}
+        outcomes += [(run_id, advance(run_id)) for run_id in idle if run_id not in done]
+        silent_s = (now - last).total_seconds()
+        if not outcomes:
+            log.warning(
+                "watchdog: worker %s is gone (silent %.1f s), holding nothing", name, silent_s
+            )
+        for run_id, outcome in outcomes:
+            log.warning(
+                "watchdog: worker %s is gone (silent %.1f s): run %s: %s",
+                name,
+                silent_s,
+                run_id,
+                outcome,
+            )
+        acted.append((name, outcomes))
+    if acted:
+        with db().write() as session:
+            liveness.forget_gone(session, now)
+    return acted
+
+
 def deliver_webhook(delivery_id: int) -> webhook_delivery.Outcome:
     """One attempt of a webhook delivery (backend/webhooks/delivery.py); its `retry_in_s`
     says when the task is to try again, if it is."""
@@ -609,13 +735,15 @@ def retention_pass() -> int:
 
 
 class Watchdog:
-    """`watchdog_pass` (and `webhook_pass`) every `interval_s` seconds on a daemon thread of
-    the worker process."""
+    """On a daemon thread of the worker process: this worker's `heartbeat` and the
+    `gone_worker_pass` every `heartbeat_s` seconds (none when 0), `watchdog_pass` and
+    `webhook_pass` every `interval_s` seconds (none when 0)."""
 
-    def __init__(self, interval_s: float):
+    def __init__(self, interval_s: float, heartbeat_s: float = 0.0):
         import threading
 
         self.interval_s = interval_s
+        self.heartbeat_s = heartbeat_s
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="gaitlab-watchdog", daemon=True)
 
@@ -628,15 +756,32 @@ class Watchdog:
     def _loop(self) -> None:
         import time
 
-        thinned_at = time.monotonic()
-        while not self._stop.wait(self.interval_s):
+        ticks = [s for s in (self.interval_s, self.heartbeat_s) if s > 0]
+        if not ticks:
+            return
+        tick = min(ticks)
+        thinned_at = watched_at = time.monotonic()
+        if self.heartbeat_s > 0:
+            self._guarded(heartbeat)
+        while not self._stop.wait(tick):
+            if self.heartbeat_s > 0:
+                self._guarded(heartbeat)
+                self._guarded(gone_worker_pass)
+            if self.interval_s <= 0 or time.monotonic() - watched_at < self.interval_s - 1e-3:
+                continue
+            watched_at = time.monotonic()
             if time.monotonic() - thinned_at >= settings().retention_interval_s:
                 thinned_at = time.monotonic()
                 retention_pass()
-            try:
-                watchdog_pass()
-                webhook_pass()
-            except (OperationalError, InterfaceError) as exc:  # the database is away
-                log.warning("watchdog pass skipped: %s", str(exc.orig or exc).splitlines()[0])
-            except Exception:  # the next pass tries again
-                log.exception("watchdog pass failed")
+            self._guarded(watchdog_pass)
+            self._guarded(webhook_pass)
+
+    @staticmethod
+    def _guarded(step: Any) -> None:
+        try:
+            step()
+        except (OperationalError, InterfaceError) as exc:  # the database is away
+            reason = str(exc.orig or exc).splitlines()[0]
+            log.warning("watchdog: %s skipped: %s", step.__name__, reason)
+        except Exception:  # the next pass tries again
+            log.exception("watchdog: %s failed", step.__name__)

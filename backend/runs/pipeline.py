@@ -185,6 +185,7 @@ def record_evaluation(
             wall_time_s=evaluation.get("wall_time_s"),
             worker=worker,
             evaluated_at=now,
+            claimed_by=None,
         )
         .execution_options(synchronize_session=False)
     )
@@ -509,8 +510,9 @@ def recording_due(
     its best gait is recorded at most every `every_s` seconds. An improvement inside that
     window is not dropped but deferred: every told generation looks again, so the first one
     told after the window's end records the run's best (the latest improvement). No message
-    waits in the broker for the window to end; one that is lost is sent again by the next
-    generation. A completed run's final best is recorded by the step that completes it
+    waits in the broker for the window to end; one that is asked for opens the window as a
+    stored one does (`record_sent_at`), so that the generations told while it is recorded do
+    not ask again, and one that is lost is asked for again after the window. A completed run's final best is recorded by the step that completes it
     (`persist_generation`'s `final_recording`); what is left here is a final best that step
     could not record.
     """
@@ -520,7 +522,13 @@ def recording_due(
     if outcome["completed"] or outcome.get("stage_entered"):
         return generation
     last = session.scalar(select(func.max(Recording.created_at)).where(Recording.run_id == run.id))
+    # a recording asked for and not stored yet (it takes a rollout) opens the window too:
+    # the generations told meanwhile do not ask again (one that was lost is asked for again
+    # once the window is over)
+    if run.record_sent_at is not None and (last is None or run.record_sent_at > last):
+        last = run.record_sent_at
     if last is None or now - last >= dt.timedelta(seconds=every_s):
+        run.record_sent_at = now
         return generation
     return None
 

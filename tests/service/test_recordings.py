@@ -13,7 +13,7 @@ import pytest
 from sqlalchemy import update
 
 from backend.client import Client
-from backend.models import Recording, utcnow
+from backend.models import Recording, Run, utcnow
 from backend.queue import TaskQueue
 from backend.tasknames import RECORD
 
@@ -77,12 +77,12 @@ def test_an_improvement_inside_the_window_is_recorded_after_it(client, users, db
     best = run["best_generation"]
     assert run["state"] == "RUNNING" and best > 0, run  # improved after the first recording
     assert recorded(client, users, rid) == [0]  # inside the window: not recorded yet
-    with db.write() as session:  # the window ends
+    with db.write() as session:  # the window ends (it runs from the last recording asked for)
+        long_ago = utcnow() - dt.timedelta(seconds=3601)
         session.execute(
-            update(Recording)
-            .where(Recording.run_id == rid)
-            .values(created_at=utcnow() - dt.timedelta(seconds=3601))
+            update(Recording).where(Recording.run_id == rid).values(created_at=long_ago)
         )
+        session.execute(update(Run).where(Run.id == rid).values(record_sent_at=long_ago))
     tell(rid, 6, sent)
     after = client.get(f"/api/runs/{rid}", headers=users.ana).json()
     assert after["best_generation"] == best  # generation 6 did not improve: no new best
@@ -91,6 +91,19 @@ def test_an_improvement_inside_the_window_is_recorded_after_it(client, users, db
     latest = client.get(f"/api/runs/{rid}/recordings/latest", headers=users.ana).json()
     assert latest["generation"] == best
     assert latest["cost"] == pytest.approx(run["best_cost"])
+
+
+def test_a_recording_asked_for_is_not_asked_again_while_it_is_made(client, users, sent) -> None:  # type: ignore[no-untyped-def]
+    """The generations told while the best is recorded (a rollout long) do not ask for it again:
+    the recording asked for opens the window as a stored one does."""
+    rid = client.post("/api/runs", json={**RUN, "generations": 50}, headers=users.ana).json()["id"]
+    assert runner.start_run(rid) == "started"
+    assert runner.evaluate(rid, 0, [0, 1, 2, 3]) == 4  # the last evaluation tells it
+    assert sent.take(RECORD) == [(rid, 0)]  # generation 0's best, not stored yet
+    for generation in range(1, 4):
+        assert runner.evaluate(rid, generation, [0, 1, 2, 3]) == 4
+    assert sent.take(RECORD) == []
+    assert recorded(client, users, rid) == []
 
 
 def test_the_recording_step_records_the_latest_best(client, users, sent) -> None:  # type: ignore[no-untyped-def]
