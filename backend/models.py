@@ -174,7 +174,7 @@ class Candidate(Base):
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime(), default=utcnow)
     evaluated_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     # the worker (`WorkerBeat.name`) whose task holds it while it has no cost; NULL once costed
-    claimed_by: Mapped[str | None] = mapped_column(String(200), nullable=True, index=True)
+    claimed_by: Mapped[str | None] = mapped_column(String(200), nullable=True)
 
 
 class WorkerBeat(Base):

@@ -281,9 +281,14 @@ def _judge(run_config: dict[str, Any], stage: int, generation: int) -> Any:
 
 
 def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
+    """Evaluate the candidates of `indices` still without a cost, storing each as it is done;
+    the task that finds the generation complete tells it. Two transactions per candidate at
+    most: the claim (for the whole task, with the reading of what is left) and the cost (with
+    the run's state, so that a paused or cancelled run stops before its next rollout)."""
     from worker.optimize.evaluators import warm_up
 
-    with db().read() as session:
+    holder = worker_id()
+    with db().write() as session:
         run = session.get(Run, run_id)
         if run is None or run.state not in EVALUATING:
             return 0
@@ -293,28 +298,30 @@ def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
             (c.index, dict(c.values))
             for c in pipeline.pending(session, run_id, generation, indices)
         ]
-    holder = worker_id()
-    if todo and holder is not None:
-        # recorded, so that a peer re-dispatches them should this worker die (liveness)
-        with db().write() as session:
+        if todo and holder is not None:
+            # recorded, so that a peer re-dispatches them should this worker die (liveness)
             liveness.claim(session, run_id, generation, [i for i, _ in todo], holder)
     config = run_setup(run_config).stage(stage).config_dict
     warm_up(config)
     judge = _judge(run_config, stage, generation)
     done = 0
-    for index, values in todo:
-        with db().read() as session:
-            state = pipeline.run_state(session, run_id)
-        if state not in EVALUATING:
-            return done
+    complete = told = False
+    for n, (index, values) in enumerate(todo):
         evaluation = judge(config, values).to_dict()
         with db().write() as session:
             done += pipeline.record_evaluation(
                 session, run_id, generation, index, evaluation, worker_name()
             )
-    with db().read() as session:
-        complete = not pipeline.missing(session, run_id, generation)
-        told = pipeline.is_told(session, run_id, generation)
+            state = pipeline.run_state(session, run_id)
+            if n == len(todo) - 1:
+                complete = not pipeline.missing(session, run_id, generation)
+                told = pipeline.is_told(session, run_id, generation)
+        if state not in EVALUATING:
+            return done
+    if not todo:  # a message sent again for work done: the tell may be what was lost
+        with db().read() as session:
+            complete = not pipeline.missing(session, run_id, generation)
+            told = pipeline.is_told(session, run_id, generation)
     if complete and not told:
         # told here, not through the broker: the generation's last hand-off costs no round
         # trip (two tasks that both see it complete: one tells, the other finds it told)
@@ -342,7 +349,6 @@ def tell_generation(run_id: int, generation: int) -> str:
         run_config = dict(run.config)
         stage = pipeline.stage_of(run, generation)
         elapsed = pipeline.elapsed_s(session, run_id)
-        previous_best = pipeline.best_of_run(session, run_id, unrecorded=True)
     setup = run_setup(run_config)
     opt = restore(run_config, blob)
     zs = opt.ask()
@@ -394,7 +400,8 @@ def tell_generation(run_id: int, generation: int) -> str:
                 dict(rows[int(record["best_index"])].values),
             )
         else:
-            best_at = previous_best
+            with db().read() as session:
+                best_at = pipeline.best_of_run(session, run_id, unrecorded=True)
         if best_at is not None:
             final_recording = recording_of(run_id, run_config, *best_at, stage=stage)
     with db().write() as session:
@@ -661,10 +668,11 @@ def gone_worker_pass() -> list[tuple[str, list[tuple[int, str]]]]:
 
     A worker killed outright (SIGKILL, a lost machine) takes the messages it held with it: on
     the filesystem broker they are gone, on Redis they come back only after the visibility
-    timeout. Its claimed candidates are dispatched again at once, and every active run that
+    timeout. Once it is gone, the candidates of the current generations that no live worker
+    holds are dispatched again at once (`liveness.orphaned`), and every other active run that
     made no progress since its last beat is re-driven (`advance`: a start, a tell or a
-    recording it may have held is sent again; evaluations in flight elsewhere are left alone).
-    Several workers may run this; `mark_gone` lets exactly one act on each gone worker."""
+    recording it may have held is sent again). Several workers run this; `mark_gone` lets
+    exactly one act on each gone worker."""
     me = worker_id() or ""
     now = utcnow()
     threshold = now - dt.timedelta(seconds=settings().worker_gone_after_s)
@@ -674,22 +682,20 @@ def gone_worker_pass() -> list[tuple[str, list[tuple[int, str]]]]:
     for name in names:
         with db().write() as session:
             last = liveness.mark_gone(session, name, threshold, now)
-            held = liveness.release_claims(session, name) if last is not None else {}
         if last is None:
             continue
+        with db().read() as session:
+            orphans = liveness.orphaned(session, threshold)
+            idle = liveness.idle_since(session, last)
         outcomes = [
             (run_id, redispatch(run_id, generation, indices))
-            for (run_id, generation), indices in held.items()
+            for (run_id, generation), indices in orphans.items()
         ]
-        with db().read() as session:
-            idle = liveness.idle_since(session, last)
-        done = {run_id for run_id, _ in held}
+        done = {run_id for run_id, _ in orphans}
         outcomes += [(run_id, advance(run_id)) for run_id in idle if run_id not in done]
         silent_s = (now - last).total_seconds()
         if not outcomes:
-            log.warning(
-                "watchdog: worker %s is gone (silent %.1f s), holding nothing", name, silent_s
-            )
+            log.warning("watchdog: worker %s is gone (silent %.1f s): nothing held", name, silent_s)
         for run_id, outcome in outcomes:
             log.warning(
                 "watchdog: worker %s is gone (silent %.1f s): run %s: %s",

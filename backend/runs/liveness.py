@@ -5,8 +5,8 @@ Every worker (the Celery worker process, parent of its pool) beats in `workers` 
 `heartbeat_interval_s`. An evaluation task claims the candidates it is about to evaluate
 (`Candidate.claimed_by`, its worker's name; cleared when the cost is stored). A worker silent
 for `worker_gone_after_s` is gone: the first live worker to see it marks it so
-(`mark_gone`, a compare-and-set: one acts) and takes its claims back (`release_claims`) to
-dispatch them again. A worker declared gone that was only slow does no harm: its evaluations
+(`mark_gone`, a compare-and-set: one acts) and dispatches again what no live worker holds
+(`orphaned`). A worker declared gone that was only slow does no harm: its evaluations
 are idempotent, so the same candidate evaluated twice is stored once.
 
 A claim is a record, not a lock: any task may still evaluate a claimed candidate (a message
@@ -125,28 +125,33 @@ def claim(
     )
 
 
-def release_claims(session: Session, name: str) -> dict[tuple[int, int], list[int]]:
-    """Take back what the gone worker `name` held: the candidates without a cost of running
-    runs, by (run, generation), in index order; their claims are cleared."""
+def orphaned(session: Session, live_since: dt.datetime) -> dict[tuple[int, int], list[int]]:
+    """The candidates of running runs' current generations without a cost that no live worker
+    (one that beat since `live_since`) holds, by (run, generation), in index order: those a
+    gone worker held, and those whose message a worker took and died with before claiming
+    them (or that wait in the broker still: sent again, the copy that comes second finds the
+    cost stored and does nothing)."""
+    live = set(
+        session.scalars(
+            select(WorkerBeat.name).where(
+                WorkerBeat.gone_at.is_(None), WorkerBeat.beat_at >= live_since
+            )
+        )
+    )
     rows = session.execute(
-        select(Candidate.run_id, Candidate.generation, Candidate.index)
+        select(Candidate.run_id, Candidate.generation, Candidate.index, Candidate.claimed_by)
         .join(Run, Run.id == Candidate.run_id)
         .where(
-            Candidate.claimed_by == name,
-            Candidate.cost.is_(None),
             Run.state.in_(sorted(s.value for s in EVALUATING)),
+            Candidate.generation == Run.generation,
+            Candidate.cost.is_(None),
         )
         .order_by(Candidate.run_id, Candidate.generation, Candidate.index)
     ).all()
-    session.execute(
-        update(Candidate)
-        .where(Candidate.claimed_by == name)
-        .values(claimed_by=None)
-        .execution_options(synchronize_session=False)
-    )
     held: dict[tuple[int, int], list[int]] = {}
-    for run_id, generation, index in rows:
-        held.setdefault((int(run_id), int(generation)), []).append(int(index))
+    for run_id, generation, index, holder in rows:
+        if holder not in live:
+            held.setdefault((int(run_id), int(generation)), []).append(int(index))
     return held
 
 

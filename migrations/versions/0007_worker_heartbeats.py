@@ -32,7 +32,6 @@ def upgrade() -> None:
     # candidates stored before hold no claim
     with op.batch_alter_table("candidates", schema=None) as batch_op:
         batch_op.add_column(sa.Column("claimed_by", sa.String(length=200), nullable=True))
-        batch_op.create_index(batch_op.f("ix_candidates_claimed_by"), ["claimed_by"], unique=False)
     with op.batch_alter_table("runs", schema=None) as batch_op:
         batch_op.add_column(sa.Column("record_sent_at", sa.DateTime(timezone=True), nullable=True))
 
@@ -41,6 +40,5 @@ def downgrade() -> None:
     with op.batch_alter_table("runs", schema=None) as batch_op:
         batch_op.drop_column("record_sent_at")
     with op.batch_alter_table("candidates", schema=None) as batch_op:
-        batch_op.drop_index(batch_op.f("ix_candidates_claimed_by"))
         batch_op.drop_column("claimed_by")
     op.drop_table("workers")

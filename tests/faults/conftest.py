@@ -429,7 +429,9 @@ def _api_ready(port: int) -> Callable[[ServiceProcess], bool]:
 
 class Stack:
     """One test's gaitlab: a fresh database on the private cluster, its own queue on the private
-    Redis, and worker and API subprocesses started on demand (all stopped by `close`)."""
+    Redis, and worker and API subprocesses started on demand (all stopped by `close`).
+    `embedded`: the embedded default instead, a SQLite file and the filesystem broker under the
+    test's directory."""
 
     def __init__(
         self,
@@ -439,18 +441,24 @@ class Stack:
         *,
         stale_after_s: float = 5.0,
         env: dict[str, str] | None = None,
+        embedded: bool = False,
     ):
         self.tmp = tmp
         self.redis = redis
         self.postgres = postgres
-        self.database_url = postgres.create_database()
+        self.embedded = embedded
+        if embedded:
+            tmp.mkdir(parents=True, exist_ok=True)
+            self.database_url = f"sqlite:///{tmp / 'gaitlab.sqlite'}"
+        else:
+            self.database_url = postgres.create_database()
         upgrade(self.database_url)
         self.queue = f"faults-{uuid.uuid4().hex[:8]}"
         self.env = {
             **{k: v for k, v in os.environ.items() if not k.startswith("GAITLAB_")},
             "GAITLAB_VAR_DIR": str(tmp / "var"),
             "GAITLAB_DATABASE_URL": self.database_url,
-            "GAITLAB_BROKER_URL": redis.url,
+            "GAITLAB_BROKER_URL": "filesystem://" if embedded else redis.url,
             "GAITLAB_QUEUE": self.queue,
             "GAITLAB_WATCHDOG_INTERVAL_S": "1",
             "GAITLAB_MAX_ACTIVE_RUNS": "100",  # the queue scenario submits 20 runs at once
@@ -530,10 +538,17 @@ class Stack:
         parts = [f"--- {p.name}\n{p.log_tail(4000)}" for p in [*self.workers, self.api] if p]
         return "\n".join(parts)
 
+    def _worker_log_lines(self) -> list[str]:
+        lines = "".join(w.log.read_text(errors="replace") for w in self.workers if w.log.exists())
+        return lines.splitlines()
+
     def watchdog_actions(self) -> list[str]:
         """The log lines of every watchdog that re-drove a stale run (all starts of all workers)."""
-        lines = "".join(w.log.read_text(errors="replace") for w in self.workers if w.log.exists())
-        return [line for line in lines.splitlines() if "watchdog: run" in line]
+        return [line for line in self._worker_log_lines() if "watchdog: run" in line]
+
+    def recoveries(self) -> list[str]:
+        """The log lines of every worker that re-drove what a gone worker held."""
+        return [line for line in self._worker_log_lines() if "watchdog: worker" in line]
 
     # ------------------------------------------------------------------ the database's view
     def run_row(self, run_id: int) -> Run:

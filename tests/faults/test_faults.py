@@ -23,11 +23,17 @@ from sqlalchemy import func, select
 
 from backend.client import Client, Event
 from backend.models import Candidate, Generation, utcnow
+from backend.settings import Settings
 
 from .conftest import SMALL, ServiceProcess, Stack, wait_for
 
 pytest.importorskip("worker.optimize")
 pytestmark = [pytest.mark.faults, pytest.mark.slow]
+
+# longer than any test: a run re-driven within a test was re-driven by something else than
+# the stale watchdog
+STALE_NEVER_S = 3600.0
+GONE_AFTER_S = Settings(_env_file=None).worker_gone_after_s  # the default, as deployed
 
 
 class Watcher(threading.Thread):
@@ -91,12 +97,32 @@ def evaluators_since(stack: Stack, run_id: int, since: dt.datetime) -> set[int]:
     return {int(str(w).rsplit(":", 1)[1]) for w in workers}
 
 
-def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack) -> None:
+@pytest.mark.parametrize("kind", ["production", "embedded"])
+def held_by(stack: Stack, worker: ServiceProcess, run_id: int) -> list[int]:
+    """The run's candidates without a cost that `worker` (killed: its claims stay) held."""
+    with stack.db.read() as session:
+        claims = session.execute(
+            select(Candidate.index, Candidate.claimed_by).where(
+                Candidate.run_id == run_id, Candidate.cost.is_(None)
+            )
+        ).all()
+    return [i for i, holder in claims if holder and f":{worker.pid}:" in holder]
+
+
+def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(
+    make_stack: Callable[..., Stack], kind: str
+) -> None:
     """kill -9 of a worker mid-generation: its run goes on on the other worker; then the killed
-    worker, restarted, carries a second run alone after the other one is killed in turn."""
+    worker, restarted, carries a second run alone after the other one is killed in turn. On
+    both stacks, what the killed worker held is dispatched again once its heartbeat stops
+    (GAITLAB_WORKER_GONE_AFTER_S), not when the run looks stale: the stale watchdog waits
+    longer than the test lasts, and Redis gives an unacknowledged message back only after its
+    visibility timeout (an hour); the filesystem broker never does."""
     generations, popsize = 8, 4
+    stack = make_stack(stale_after_s=STALE_NEVER_S, embedded=kind == "embedded")
     _, (first, second) = stack.up(workers=2)
     client = stack.client()
+    recoveries = []
 
     def kill_mid_generation(victim: ServiceProcess, survivor: ServiceProcess, run_id: int) -> None:
         wait_for(
@@ -106,12 +132,20 @@ def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack
             0.02,
         )
         killed = victim.pids()
+        generation = stack.run_row(run_id).generation
         victim.kill()
-        killed_at = utcnow()
+        killed_at, started = utcnow(), time.monotonic()
         assert stack.run_row(run_id).state == "RUNNING"
-        told = len(stack.told(run_id))
+        held = held_by(stack, victim, run_id)
         # what the killed worker held is re-driven; the run goes on on the survivor alone
-        wait_for(lambda: told_at_least(stack, run_id, told + 2), "progress after the kill")
+        wait_for(
+            lambda: told_at_least(stack, run_id, generation + 1),
+            "the generation in flight told after the kill",
+        )
+        recoveries.append((time.monotonic() - started, held))
+        if held:  # re-dispatched once the killed worker was found gone
+            assert [line for line in stack.recoveries() if f"run {run_id}: re-dispatched" in line]
+        wait_for(lambda: told_at_least(stack, run_id, generation + 2), "progress after the kill")
         after = evaluators_since(stack, run_id, killed_at)
         assert after and not after & killed, (after, killed)
         assert after <= survivor.pids(), (after, survivor.pids())
@@ -127,13 +161,23 @@ def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack
     kill_mid_generation(second, first, two)
     stack.wait_finished([two])
     stack.check_history(two, generations, popsize)
+    print(
+        f"{kind}: the generation in flight was told "
+        + ", ".join(f"{s:.1f} s ({len(h)} candidates held)" for s, h in recoveries)
+        + f" after its worker was killed (gone after {GONE_AFTER_S:g} s without a heartbeat)"
+    )
+    assert stack.watchdog_actions() == []  # the stale watchdog never acted
 
 
-def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(stack: Stack) -> None:
+def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(
+    make_stack: Callable[..., Stack],
+) -> None:
     """kill -9 of the only worker while the last generation of a stage is half evaluated (its
     tell, which starts the next stage, never ran), and again just after the run entered the
-    next stage: restarted, the worker's watchdog re-drives the run, which completes with every
-    generation once and in its stage, the stage entered once, the streams whole."""
+    next stage: restarted, the worker finds the killed one gone (no heartbeat) and re-drives
+    the run, which completes with every generation once and in its stage, the stage entered
+    once, the streams whole. (The stale watchdog waits longer than the test.)"""
+    stack = make_stack(stale_after_s=STALE_NEVER_S)
     _, (worker,) = stack.up(workers=1, concurrency=2)
     client = stack.client()
     body = {
@@ -180,7 +224,8 @@ def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(stack:
     assert [(e.data["stage"], e.data["generation"]) for e in events if e.kind == "stage"] == [
         (1, 2)
     ]
-    assert [line for line in stack.watchdog_actions() if f"run {run_id} " in line]
+    assert len([line for line in stack.recoveries() if f"run {run_id}: re-dispatched" in line]) == 2
+    assert stack.watchdog_actions() == []
 
 
 def test_broker_restart_mid_run(stack: Stack) -> None:

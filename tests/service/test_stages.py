@@ -56,13 +56,31 @@ def submit(client, users, body):  # type: ignore[no-untyped-def]
     return response.json()["id"]
 
 
-def step(db, rid: int) -> str:  # type: ignore[no-untyped-def]
-    """Evaluate the run's current generation and tell it (what the tasks do)."""
+def evaluate(rid: int, generation: int, indices: list[int]) -> str | None:
+    """runner.evaluate, as the tasks run it; the outcome of the tell its last evaluation made
+    (None when it made none)."""
+    outcomes: list[str] = []
+    tell = runner.tell_generation
+
+    def telling(*args: int) -> str:
+        outcomes.append(tell(*args))
+        return outcomes[-1]
+
+    runner.tell_generation = telling
+    try:
+        runner.evaluate(rid, generation, indices)
+    finally:
+        runner.tell_generation = tell
+    return outcomes[-1] if outcomes else None
+
+
+def step(db, rid: int) -> str | None:  # type: ignore[no-untyped-def]
+    """Evaluate the run's current generation, which its last evaluation tells (what the tasks
+    do); the tell's outcome."""
     with db.read() as session:
         generation = session.get(Run, rid).generation
         missing = pipeline.missing(session, rid, generation)
-    runner.evaluate(rid, generation, missing)
-    return runner.tell_generation(rid, generation)
+    return evaluate(rid, generation, missing)
 
 
 def drive(db, rid: int, limit: int = 20) -> list[str]:  # type: ignore[no-untyped-def]
@@ -190,11 +208,11 @@ def test_pause_at_a_stage_boundary_then_resume_and_cancel(client, users, db, loc
     assert step(db, rid) == "told"
     with db.read() as session:
         missing = pipeline.missing(session, rid, 1)
-    runner.evaluate(rid, 1, missing)
+    assert evaluate(rid, 1, missing[:-1]) is None
     # paused while the stage's last generation is in flight: it is told, the run enters the
     # next stage, paused, and nothing of that stage is evaluated until it is resumed
     assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).json()["state"] == "PAUSED"
-    assert runner.tell_generation(rid, 1) == "stage 1"
+    assert evaluate(rid, 1, missing[-1:]) == "stage 1"
     with db.read() as session:
         run = session.get(Run, rid)
         assert (run.state, run.stage, run.generation) == ("PAUSED", 1, 2)
