@@ -97,7 +97,6 @@ def evaluators_since(stack: Stack, run_id: int, since: dt.datetime) -> set[int]:
     return {int(str(w).rsplit(":", 1)[1]) for w in workers}
 
 
-@pytest.mark.parametrize("kind", ["production", "embedded"])
 def held_by(stack: Stack, worker: ServiceProcess, run_id: int) -> list[int]:
     """The run's candidates without a cost that `worker` (killed: its claims stay) held."""
     with stack.db.read() as session:
@@ -109,6 +108,7 @@ def held_by(stack: Stack, worker: ServiceProcess, run_id: int) -> list[int]:
     return [i for i, holder in claims if holder and f":{worker.pid}:" in holder]
 
 
+@pytest.mark.parametrize("kind", ["production", "embedded"])
 def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(
     make_stack: Callable[..., Stack], kind: str
 ) -> None:
