@@ -97,15 +97,16 @@ def evaluators_since(stack: Stack, run_id: int, since: dt.datetime) -> set[int]:
     return {int(str(w).rsplit(":", 1)[1]) for w in workers}
 
 
-def held_by(stack: Stack, worker: ServiceProcess, run_id: int) -> list[int]:
-    """The run's candidates without a cost that `worker` (killed: its claims stay) held."""
+def held_by(stack: Stack, pid: int, run_id: int) -> list[int]:
+    """The run's candidates without a cost that the worker of main process `pid` (killed: its
+    claims stay) held."""
     with stack.db.read() as session:
         claims = session.execute(
             select(Candidate.index, Candidate.claimed_by).where(
                 Candidate.run_id == run_id, Candidate.cost.is_(None)
             )
         ).all()
-    return [i for i, holder in claims if holder and f":{worker.pid}:" in holder]
+    return [i for i, holder in claims if holder and f":{pid}:" in holder]
 
 
 @pytest.mark.parametrize("kind", ["production", "embedded"])
@@ -131,12 +132,12 @@ def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(
             120,
             0.02,
         )
-        killed = victim.pids()
+        killed, pid = victim.pids(), victim.pid
         generation = stack.run_row(run_id).generation
         victim.kill()
         killed_at, started = utcnow(), time.monotonic()
         assert stack.run_row(run_id).state == "RUNNING"
-        held = held_by(stack, victim, run_id)
+        held = held_by(stack, pid, run_id)
         # what the killed worker held is re-driven; the run goes on on the survivor alone
         wait_for(
             lambda: told_at_least(stack, run_id, generation + 1),
