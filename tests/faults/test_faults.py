@@ -23,12 +23,18 @@ from sqlalchemy import func, select
 
 from backend.client import Client, Event
 from backend.models import Candidate, Generation, utcnow
+from backend.settings import Settings
 from catalogue import THREE_D_ONLY
 
 from .conftest import SMALL, ServiceProcess, Stack, wait_for
 
 pytest.importorskip("worker.optimize")
 pytestmark = [pytest.mark.faults, pytest.mark.slow]
+
+# longer than any test: a run re-driven within a test was re-driven by something else than
+# the stale watchdog
+STALE_NEVER_S = 3600.0
+GONE_AFTER_S = Settings(_env_file=None).worker_gone_after_s  # the default, as deployed
 
 
 class Watcher(threading.Thread):
@@ -92,12 +98,33 @@ def evaluators_since(stack: Stack, run_id: int, since: dt.datetime) -> set[int]:
     return {int(str(w).rsplit(":", 1)[1]) for w in workers}
 
 
-def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack) -> None:
+def held_by(stack: Stack, pid: int, run_id: int) -> list[int]:
+    """The run's candidates without a cost that the worker of main process `pid` (killed: its
+    claims stay) held."""
+    with stack.db.read() as session:
+        claims = session.execute(
+            select(Candidate.index, Candidate.claimed_by).where(
+                Candidate.run_id == run_id, Candidate.cost.is_(None)
+            )
+        ).all()
+    return [i for i, holder in claims if holder and f":{pid}:" in holder]
+
+
+@pytest.mark.parametrize("kind", ["production", "embedded"])
+def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(
+    make_stack: Callable[..., Stack], kind: str
+) -> None:
     """kill -9 of a worker mid-generation: its run goes on on the other worker; then the killed
-    worker, restarted, carries a second run alone after the other one is killed in turn."""
+    worker, restarted, carries a second run alone after the other one is killed in turn. On
+    both stacks, what the killed worker held is dispatched again once its heartbeat stops
+    (GAITLAB_WORKER_GONE_AFTER_S), not when the run looks stale: the stale watchdog waits
+    longer than the test lasts, and Redis gives an unacknowledged message back only after its
+    visibility timeout (an hour); the filesystem broker never does."""
     generations, popsize = 8, 4
+    stack = make_stack(stale_after_s=STALE_NEVER_S, embedded=kind == "embedded")
     _, (first, second) = stack.up(workers=2)
     client = stack.client()
+    recoveries = []
 
     def kill_mid_generation(victim: ServiceProcess, survivor: ServiceProcess, run_id: int) -> None:
         wait_for(
@@ -106,13 +133,21 @@ def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack
             120,
             0.02,
         )
-        killed = victim.pids()
+        killed, pid = victim.pids(), victim.pid
+        generation = stack.run_row(run_id).generation
         victim.kill()
-        killed_at = utcnow()
+        killed_at, started = utcnow(), time.monotonic()
         assert stack.run_row(run_id).state == "RUNNING"
-        told = len(stack.told(run_id))
+        held = held_by(stack, pid, run_id)
         # what the killed worker held is re-driven; the run goes on on the survivor alone
-        wait_for(lambda: told_at_least(stack, run_id, told + 2), "progress after the kill")
+        wait_for(
+            lambda: told_at_least(stack, run_id, generation + 1),
+            "the generation in flight told after the kill",
+        )
+        recoveries.append((time.monotonic() - started, held))
+        if held:  # re-dispatched once the killed worker was found gone
+            assert [line for line in stack.recoveries() if f"run {run_id}: re-dispatched" in line]
+        wait_for(lambda: told_at_least(stack, run_id, generation + 2), "progress after the kill")
         after = evaluators_since(stack, run_id, killed_at)
         assert after and not after & killed, (after, killed)
         assert after <= survivor.pids(), (after, survivor.pids())
@@ -128,17 +163,25 @@ def test_worker_killed_mid_evaluation_run_goes_on_on_another_worker(stack: Stack
     kill_mid_generation(second, first, two)
     stack.wait_finished([two])
     stack.check_history(two, generations, popsize)
+    print(
+        f"{kind}: the generation in flight was told "
+        + ", ".join(f"{s:.1f} s ({len(h)} candidates held)" for s, h in recoveries)
+        + f" after its worker was killed (gone after {GONE_AFTER_S:g} s without a heartbeat)"
+    )
+    assert stack.watchdog_actions() == []  # the stale watchdog never acted
 
 
 @pytest.mark.parametrize("bodies", ["planar", "planar-3D"])
 def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(
-    stack: Stack, bodies: str
+    make_stack: Callable[..., Stack], bodies: str
 ) -> None:
     """kill -9 of the only worker while the last generation of a stage is half evaluated (its
     tell, which starts the next stage, never ran), and again just after the run entered the
-    next stage: restarted, the worker's watchdog re-drives the run, which completes with every
-    generation once and in its stage, the stage entered once, the streams whole. `planar-3D`:
-    the stage boundary is from the planar model to the 3D one (the run's preset's)."""
+    next stage: restarted, the worker finds the killed one gone (no heartbeat) and re-drives
+    the run, which completes with every generation once and in its stage, the stage entered
+    once, the streams whole. (The stale watchdog waits longer than the test.) `planar-3D`: the
+    stage boundary is from the planar model to the 3D one (the run's preset's)."""
+    stack = make_stack(stale_after_s=STALE_NEVER_S)
     _, (worker,) = stack.up(workers=1, concurrency=2)
     client = stack.client()
     body = {
@@ -194,7 +237,8 @@ def test_worker_killed_at_a_stage_boundary_run_goes_on_in_the_right_stage(
     assert [(e.data["stage"], e.data["generation"]) for e in events if e.kind == "stage"] == [
         (1, 2)
     ]
-    assert [line for line in stack.watchdog_actions() if f"run {run_id} " in line]
+    assert len([line for line in stack.recoveries() if f"run {run_id}: re-dispatched" in line]) == 2
+    assert stack.watchdog_actions() == []
 
 
 def test_broker_restart_mid_run(stack: Stack) -> None:
