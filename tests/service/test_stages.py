@@ -427,11 +427,11 @@ def test_pause_resume_and_recovery_across_a_planar_to_3d_boundary(client, users,
     assert step(db, rid) == "told"
     with db.read() as session:
         missing = pipeline.missing(session, rid, 1)
-    runner.evaluate(rid, 1, missing)
-    # paused while the planar stage's last generation is in flight: the run enters the 3D
-    # stage paused, with its checkpoint and no candidates
+    assert evaluate(rid, 1, missing[:-1]) is None
+    # paused while the planar stage's last generation is in flight: its last evaluation tells
+    # it, and the run enters the 3D stage paused, with its checkpoint and no candidates
     assert client.post(f"/api/runs/{rid}/pause", headers=users.ana).json()["state"] == "PAUSED"
-    assert runner.tell_generation(rid, 1) == "stage 1"
+    assert evaluate(rid, 1, missing[-1:]) == "stage 1"
     with db.read() as session:
         run = session.get(Run, rid)
         assert (run.state, run.stage, run.generation) == ("PAUSED", 1, 2)
@@ -448,9 +448,7 @@ def test_pause_resume_and_recovery_across_a_planar_to_3d_boundary(client, users,
     assert runner.advance(rid, redispatch_missing=True) == "re-dispatched 4"
     with db.read() as session:
         missing = pipeline.missing(session, rid, 2)
-    runner.evaluate(rid, 2, missing)
-    assert runner.advance(rid) == "tell sent"
-    assert runner.tell_generation(rid, 2) == "told"
+    assert evaluate(rid, 2, missing) == "told"  # the tell restores the 3D checkpoint
     assert drive(db, rid) == ["completed"]
     rows = generation_rows(db, rid)
     assert [(g.index, g.stage) for g in rows] == [(0, 0), (1, 0), (2, 1), (3, 1)]
