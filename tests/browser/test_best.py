@@ -113,7 +113,9 @@ def test_the_run_page_names_the_best_generation_it_shows(
 
 def test_a_finished_run_no_longer_says_live(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
-    run = create_run(stack, generations=3)
+    # long enough that the page opens while it runs: a warm worker tells a generation of four
+    # 0.5 s rollouts faster than the page loads
+    run = create_run(stack, generations=6, duration=2.0)
     page.goto(f"/runs/{run['id']}")
     page.wait_for_selector("#cost-plot")
     # the generations arrive live ...
@@ -126,7 +128,7 @@ def test_a_finished_run_no_longer_says_live(admin_page, stack: LiveApp) -> None:
     page.wait_for_selector("#run-state .badge:text('completed')", timeout=SLOW * 1000)
     # ... and once the run has ended, the note says how many there are, not "live"
     wait_for(
-        lambda: page.locator("#history-note").inner_text() == "3 generations.",
+        lambda: page.locator("#history-note").inner_text() == "6 generations.",
         10,
         what="the note of a finished run",
     )
