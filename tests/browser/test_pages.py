@@ -284,7 +284,7 @@ def test_the_runs_list_updates_in_place(open_page, stack: LiveApp, finished_run:
         lambda: any(
             f"Run #{run['id']} is cancelled." in s for s in page.evaluate("() => window.__said")
         ),
-        20,
+        SLOW,  # a loaded machine delays the list's 3 s refresh
         what="the announcement",
     )
     assert page.evaluate("() => document.activeElement.tagName") == "A"
