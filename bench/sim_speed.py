@@ -43,7 +43,7 @@ import numpy as np
 from numba import cfunc, njit, types
 
 from worker.optimize.library import load_controller
-from worker.sim import SimConfig, kernel, load_params, param_space
+from worker.sim import SimConfig, load_params, param_space
 from worker.sim import body as bd
 from worker.sim.kernel import MJ_STEP_ADDRESS, _call_step
 from worker.sim.rollout import Rollout
@@ -90,29 +90,16 @@ def _opt(**fields) -> Change:
     return change
 
 
-def _broad_phase(spec: mujoco.MjSpec) -> None:
-    """The collisions as they were: no explicit pairs; the foot geoms (contype 2) found against
-    the floor (conaffinity 2) by MuJoCo's broad phase, every other geom filtered out."""
-    for pair in list(spec.pairs):
-        spec.delete(pair)
-    feet = {f"{p}_{s}" for p in bd.FOOT_PARTS for s in bd.SIDES}
-    for g in spec.geoms:
-        if g.name in feet:
-            g.contype, g.conaffinity = 2, 0
-        elif g.name == "floor":
-            g.contype, g.conaffinity = 0, 2
-
-
 D = mujoco.mjtDisableBit
 SETTINGS = (
     Setting("shipped: foot-ground pairs, no islands"),
-    Setting("broad phase instead of pairs", spec_change=_broad_phase),
-    Setting("  and its midphase off", _opt(disable=D.mjDSBL_MIDPHASE), _broad_phase),
+    Setting("broad phase instead of pairs", spec_change=bd.broad_phase_collisions),
+    Setting("  and its midphase off", _opt(disable=D.mjDSBL_MIDPHASE), bd.broad_phase_collisions),
     Setting("constraint islands on", _opt(restore=D.mjDSBL_ISLAND)),
     Setting(
         "as before: broad phase, islands",
         _opt(restore=D.mjDSBL_ISLAND),
-        _broad_phase,
+        bd.broad_phase_collisions,
     ),
     Setting("touch sensors off (bare only)", _opt(disable=D.mjDSBL_SENSOR), full=False),
     Setting("parent filter off", _opt(disable=D.mjDSBL_FILTERPARENT)),
@@ -246,49 +233,8 @@ def time_segments(values, cfg, model, tr: Trajectory, full: bool) -> np.ndarray:
 def time_loop_alone(values, cfg, model, steps: int) -> float:
     """The compiled loop with a step that does nothing: its own cost on a frozen state."""
     ro = Rollout(values, cfg, model)
-    d, m, t = ro.d, ro.m, ro.tab
     t0 = time.perf_counter()
-    kernel.run_steps(
-        _no_step.address,
-        m._address,
-        d._address,
-        steps,
-        d.qpos,
-        d.qvel,
-        d.qfrc_applied,
-        d.xfrc_applied,
-        d.xpos,
-        d.xmat,
-        d.subtree_com,
-        d.sensordata,
-        m.dof_damping,
-        t.qadr,
-        t.dadr,
-        t.bid,
-        t.sadr,
-        ro.C,
-        ro.F,
-        ro.par,
-        ro.mp,
-        ro.mg,
-        ro.lce,
-        ro.act,
-        ro.exc,
-        ro.fmtu,
-        ro.fce,
-        ro.vce,
-        ro.metab,
-        ro.tau_m,
-        ro.buf_f,
-        ro.buf_l,
-        ro.buf_sig,
-        ro.leg,
-        ro.S,
-        ro.A,
-        ro.ev,
-        ro.push,
-        ro.rng,
-    )
+    ro.advance(steps, _no_step.address)
     return time.perf_counter() - t0
 
 

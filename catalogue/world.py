@@ -22,7 +22,8 @@ from typing import Any
 from catalogue.perturbations import MIX_RANGES
 
 #: the bodies a push may act on: every body of the model, in the model's order (the planar and
-#: the 3D model have the same; worker/sim/layout.py's BODY_NAMES, checked equal by the tests)
+#: the 3D model have the same); worker/sim/layout.py's BODY_NAMES is this list, and
+#: tests/sim/test_perturbations.py checks it against the built models
 PUSH_BODIES = (
     "pelvis",
     "torso",

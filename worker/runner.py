@@ -300,13 +300,11 @@ def evaluate(run_id: int, generation: int, indices: list[int]) -> int:
             return 0
         run_config = dict(run.config)
         stage = pipeline.stage_of(run, generation)
-        todo = [
-            (c.index, dict(c.values))
-            for c in pipeline.pending(session, run_id, generation, indices)
-        ]
-        if todo and holder is not None:
+        pending = pipeline.pending(session, run_id, generation, indices)
+        todo = [(c.index, dict(c.values)) for c in pending]
+        if holder is not None:
             # recorded, so that a peer re-dispatches them should this worker die (liveness)
-            liveness.claim(session, run_id, generation, [i for i, _ in todo], holder)
+            liveness.claim(pending, holder)
     config = run_setup(run_config).stage(stage).config_dict
     warm_up(config)
     judge = _judge(run_config, stage, generation)

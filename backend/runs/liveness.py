@@ -108,21 +108,11 @@ def forget_gone(session: Session, now: dt.datetime) -> None:
     )
 
 
-def claim(
-    session: Session, run_id: int, generation: int, indices: Sequence[int], name: str
-) -> None:
-    """Record that the worker `name` holds the generation's `indices` (those without a cost)."""
-    session.execute(
-        update(Candidate)
-        .where(
-            Candidate.run_id == run_id,
-            Candidate.generation == generation,
-            Candidate.index.in_(list(indices)),
-            Candidate.cost.is_(None),
-        )
-        .values(claimed_by=name)
-        .execution_options(synchronize_session=False)
-    )
+def claim(candidates: Sequence[Candidate], name: str) -> None:
+    """Record that the worker `name` holds `candidates` (rows of an open session, read by
+    `pipeline.pending`: those still without a cost)."""
+    for candidate in candidates:
+        candidate.claimed_by = name
 
 
 def orphaned(session: Session, live_since: dt.datetime) -> dict[tuple[int, int], list[int]]:

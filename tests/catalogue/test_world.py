@@ -65,11 +65,7 @@ def test_a_bad_world_names_the_field(world, durations, field) -> None:  # type: 
 
 def test_the_ranges_are_the_simulations() -> None:
     sim = pytest.importorskip("worker.sim")
-    from worker.sim import config as sim_config
-    from worker.sim.layout import BODY_NAMES
 
-    assert worlds.PUSH_BODIES == BODY_NAMES
-    assert worlds.PUSH_FRAMES == sim_config.PUSH_FRAMES
     # what the check takes at the ends of every range, the simulation takes
     ends = []
     for lo_or_hi in (0, 1):

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import random
 import statistics
+from typing import Any
+
+import pytest
 
 from backend.db import Database
 from backend.models import Run
+from backend.queue import TaskQueue
 from backend.runs import pipeline
 from backend.runs.state import Action, transition
 
@@ -77,3 +81,43 @@ def grow_history(
             )
         bests.append(summary["best_cost"])
     return bests
+
+
+class Sent:
+    """Every message sent through a TaskQueue, the API's and the worker's: (name, args). Made
+    with a test's monkeypatch, which undoes the capture at the test's end."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch):
+        self.messages: list[tuple[str, tuple[Any, ...]]] = []
+
+        def send(_queue: TaskQueue, name: str, *args: Any) -> bool:
+            self.messages.append((name, args))
+            return True
+
+        monkeypatch.setattr(TaskQueue, "send", send)
+
+    def take(self, name: str) -> list[tuple[Any, ...]]:
+        """The arguments of every message `name` sent so far, in order; taken off the list."""
+        taken = [args for n, args in self.messages if n == name]
+        self.messages = [m for m in self.messages if m[0] != name]
+        return taken
+
+
+def evaluate_and_tell(rid: int, generation: int, indices: list[int]) -> str | None:
+    """`worker.runner.evaluate`, as the tasks run it; the outcome of the tell its last
+    evaluation made in-process (None when it made none)."""
+    from worker import runner
+
+    outcomes: list[str] = []
+    tell = runner.tell_generation
+
+    def telling(*args: int) -> str:
+        outcomes.append(tell(*args))
+        return outcomes[-1]
+
+    runner.tell_generation = telling  # type: ignore[assignment]
+    try:
+        runner.evaluate(rid, generation, indices)
+    finally:
+        runner.tell_generation = tell  # type: ignore[assignment]
+    return outcomes[-1] if outcomes else None

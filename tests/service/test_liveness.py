@@ -6,39 +6,20 @@ the messages sent. (Real workers killed with SIGKILL: tests/faults.)"""
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any
 
 import pytest
 from sqlalchemy import select, update
 
 from backend.models import Candidate, Run, WorkerBeat, utcnow
-from backend.queue import TaskQueue
-from backend.runs import liveness
+from backend.runs import liveness, pipeline
 from backend.tasknames import EVALUATE, START_RUN, TELL
 
 from .conftest import SMALL_RUN
+from .factories import Sent
 
 runner = pytest.importorskip("worker.runner")
 
 RUN = {**SMALL_RUN, "duration": 0.2, "generations": 5, "seed": 5}
-
-
-class Sent:
-    """Every message sent through a TaskQueue: (name, args)."""
-
-    def __init__(self, monkeypatch: pytest.MonkeyPatch):
-        self.messages: list[tuple[str, tuple[Any, ...]]] = []
-
-        def send(_queue: TaskQueue, name: str, *args: Any) -> bool:
-            self.messages.append((name, args))
-            return True
-
-        monkeypatch.setattr(TaskQueue, "send", send)
-
-    def take(self, name: str) -> list[tuple[Any, ...]]:
-        taken = [args for n, args in self.messages if n == name]
-        self.messages = [m for m in self.messages if m[0] != name]
-        return taken
 
 
 @pytest.fixture
@@ -106,12 +87,12 @@ def test_what_a_gone_worker_held_is_dispatched_again_once(client, users, db, sen
     # the worker evaluates candidate 0, then holds 1 (claimed) when it is killed
     assert runner.evaluate(rid, 0, [0]) == 1
     with db.write() as session:
-        liveness.claim(session, rid, 0, [1], "host:1:dead")
+        liveness.claim(pipeline.pending(session, rid, 0, [1]), "host:1:dead")
     # another worker holds candidate 2; candidate 3 waits in the broker still
     as_worker("host:2:live")
     runner.heartbeat()
     with db.write() as session:
-        liveness.claim(session, rid, 0, [2], "host:2:live")
+        liveness.claim(pipeline.pending(session, rid, 0, [2]), "host:2:live")
     assert claims(db, rid, 0) == {0: None, 1: "host:1:dead", 2: "host:2:live", 3: None}
     assert runner.gone_worker_pass() == []  # every worker beats
     silence(db, "host:1:dead", 3600)

@@ -7,41 +7,22 @@ database, with the broker replaced by a list of the messages sent."""
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any
 
 import pytest
 from sqlalchemy import update
 
 from backend.client import Client
 from backend.models import Recording, Run, utcnow
-from backend.queue import TaskQueue
 from backend.tasknames import RECORD
 
 from .conftest import SMALL_RUN
+from .factories import Sent
 
 runner = pytest.importorskip("worker.runner")
 pytestmark = pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
 
 # a seed whose run improves after generation 0 (each test checks that it does)
 RUN = {**SMALL_RUN, "duration": 0.3, "sigma0": 0.5, "seed": 5}
-
-
-class Sent:
-    """Every message sent through a TaskQueue, the API's and the worker's: (name, args)."""
-
-    def __init__(self, monkeypatch: pytest.MonkeyPatch):
-        self.messages: list[tuple[str, tuple[Any, ...]]] = []
-
-        def send(_queue: TaskQueue, name: str, *args: Any) -> bool:
-            self.messages.append((name, args))
-            return True
-
-        monkeypatch.setattr(TaskQueue, "send", send)
-
-    def take(self, name: str) -> list[tuple[Any, ...]]:
-        taken = [args for n, args in self.messages if n == name]
-        self.messages = [m for m in self.messages if m[0] != name]
-        return taken
 
 
 @pytest.fixture

@@ -18,6 +18,8 @@ from backend.runs import pipeline
 from backend.runs.state import StageError, enter_stage
 from catalogue import THREE_D_ONLY
 
+from .factories import evaluate_and_tell as evaluate
+
 runner = pytest.importorskip("worker.runner")
 runsetup = pytest.importorskip("worker.runsetup")
 
@@ -55,24 +57,6 @@ def submit(client, users, body):  # type: ignore[no-untyped-def]
     response = client.post("/api/runs", json=body, headers=users.ana)
     assert response.status_code == 201, response.text
     return response.json()["id"]
-
-
-def evaluate(rid: int, generation: int, indices: list[int]) -> str | None:
-    """runner.evaluate, as the tasks run it; the outcome of the tell its last evaluation made
-    (None when it made none)."""
-    outcomes: list[str] = []
-    tell = runner.tell_generation
-
-    def telling(*args: int) -> str:
-        outcomes.append(tell(*args))
-        return outcomes[-1]
-
-    runner.tell_generation = telling
-    try:
-        runner.evaluate(rid, generation, indices)
-    finally:
-        runner.tell_generation = tell
-    return outcomes[-1] if outcomes else None
 
 
 def step(db, rid: int) -> str | None:  # type: ignore[no-untyped-def]

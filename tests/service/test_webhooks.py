@@ -17,30 +17,13 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.models import WebhookDelivery
-from backend.queue import TaskQueue
 from backend.tasknames import DELIVER_WEBHOOK, RECORD
 from backend.webhooks import delivery, notices, signing
 from tests.receiver import receiver
 
+from .factories import Sent
+
 runner = pytest.importorskip("worker.runner")
-
-
-class Sent:
-    """Every message sent through a TaskQueue: (name, args)."""
-
-    def __init__(self, monkeypatch: pytest.MonkeyPatch):
-        self.messages: list[tuple[str, tuple[Any, ...]]] = []
-
-        def send(_queue: TaskQueue, name: str, *args: Any) -> bool:
-            self.messages.append((name, args))
-            return True
-
-        monkeypatch.setattr(TaskQueue, "send", send)
-
-    def take(self, name: str) -> list[tuple[Any, ...]]:
-        taken = [args for n, args in self.messages if n == name]
-        self.messages = [m for m in self.messages if m[0] != name]
-        return taken
 
 
 @pytest.fixture

@@ -13,7 +13,10 @@ import pytest
 from sqlalchemy import select
 
 from backend.models import Candidate
+from backend.runs import pipeline
 from catalogue import world as worlds
+
+from .factories import evaluate_and_tell
 
 runner = pytest.importorskip("worker.runner")
 runsetup = pytest.importorskip("worker.runsetup")
@@ -105,15 +108,11 @@ def test_a_staged_run_is_optimized_and_recorded_in_its_world(client, users, db, 
 
     # its candidates are judged in it, stage after stage, and its best recorded in it
     assert runner.start_run(rid) == "started"
-    tell, told = runner.tell_generation, []
     for generation, outcome in ((0, "stage 1"), (1, "completed")):
-        told.clear()  # the last evaluation tells its generation, in-process
-        runner.tell_generation = lambda *args: told.append(tell(*args)) or told[-1]  # type: ignore[assignment]
-        try:
-            assert runner.evaluate(rid, generation, list(range(4))) == 4
-        finally:
-            runner.tell_generation = tell  # type: ignore[assignment]
-        assert told == [outcome]
+        # the last evaluation tells its generation, in-process
+        assert evaluate_and_tell(rid, generation, list(range(4))) == outcome
+        with db.read() as session:
+            assert pipeline.missing(session, rid, generation) == []  # all four evaluated
     with db.read() as session:
         rows = session.scalars(
             select(Candidate).where(Candidate.run_id == rid, Candidate.generation == 1)

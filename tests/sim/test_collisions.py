@@ -13,14 +13,7 @@ def _broad_phase_model(config) -> mujoco.MjModel:
     """The body as it collided before: no pairs, the foot geoms found against the ground by
     contype 2 / conaffinity 2 in the broad phase, constraint islands on."""
     spec = bd.build_spec(config.stature, config.mass, config.planar, config.model)
-    for pair in list(spec.pairs):
-        spec.delete(pair)
-    feet = {f"{p}_{s}" for p in bd.FOOT_PARTS for s in bd.SIDES}
-    for g in spec.geoms:
-        if g.name in feet:
-            g.contype, g.conaffinity = 2, 0
-        elif g.name == "floor":
-            g.contype, g.conaffinity = 0, 2
+    bd.broad_phase_collisions(spec)
     spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
     return spec.compile()
 

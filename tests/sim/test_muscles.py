@@ -139,7 +139,7 @@ def test_implicit_fibre_update_is_stable_at_1ms(k):
     assert flips(coarse) <= flips(fine) + 4
 
 
-def test_the_loops_length_and_arms_are_mtu_length_and_moment_arm_bit_for_bit():
+def test_the_loops_length_is_eq_11_and_its_arms_are_moment_arm_bit_for_bit():
     params, geom = mu.muscle_tables(1.1, 0.97)
     sines = mu.reference_sines(geom)
     arms = np.empty(3)
@@ -148,7 +148,18 @@ def test_the_loops_length_and_arms_are_mtu_length_and_moment_arm_bit_for_bit():
         for k in range(mu.N_MUSCLES):
             lopt, lsl, rho = params[k, mu.P_LOPT], params[k, mu.P_LSLACK], params[k, mu.P_RHO]
             length = mu.mtu_length_and_arms(geom[k], lopt, lsl, rho, sines[k], *q, arms)
-            assert length == mu.mtu_length(geom[k], lopt, lsl, rho, *q)
+            expected = lopt + lsl
+            for j in range(3):
+                sign, r, phim, phir = geom[k, j]
+                if sign != 0.0:
+                    expected += (
+                        sign
+                        * rho
+                        * r
+                        * (q[j] - phir if j == 0 else np.sin(q[j] - phim) - np.sin(phir - phim))
+                    )
+            assert length == pytest.approx(expected, rel=1e-13, abs=1e-15)
+            assert mu.mtu_length(geom[k], lopt, lsl, rho, *q) == length
             for j in range(3):
                 crosses = geom[k, j, 0] != 0.0
                 assert arms[j] == (mu.moment_arm(geom[k], j, q[j]) if crosses else 0.0)

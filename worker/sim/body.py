@@ -314,6 +314,21 @@ def add_foot_pairs(spec: mujoco.MjSpec, ground: str) -> None:
             )
 
 
+def broad_phase_collisions(spec: mujoco.MjSpec, ground: str = "floor") -> None:
+    """The collisions as they were before `add_foot_pairs`: no explicit pairs; the foot geoms
+    (contype 2) found against the ground (conaffinity 2) by MuJoCo's broad phase, every other
+    geom filtered out. Not used by the model: bench.sim_speed times it, and
+    tests/sim/test_collisions.py holds the pairs to its contacts bit for bit."""
+    for pair in list(spec.pairs):
+        spec.delete(pair)
+    feet = {f"{p}_{s}" for p in FOOT_PARTS for s in SIDES}
+    for g in spec.geoms:
+        if g.name in feet:
+            g.contype, g.conaffinity = 2, 0
+        elif g.name == ground:
+            g.contype, g.conaffinity = 0, 2
+
+
 def build_spec(
     stature: float = 1.75, mass: float = 72.0, planar: bool = False, model: int = 1
 ) -> mujoco.MjSpec:

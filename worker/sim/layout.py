@@ -7,6 +7,8 @@ constants.
 
 from __future__ import annotations
 
+from catalogue.world import PUSH_BODIES
+
 # Centre joints, then per side (left, then right) the side joints, N_SIDE_JOINTS each.
 J_BACK_FLEX, J_BACK_BEND, J_BACK_ROT, J_NECK_FLEX, J_NECK_BEND, J_NECK_ROT = range(6)
 N_CENTRE_JOINTS = 6
@@ -60,23 +62,9 @@ B_PELVIS, B_TORSO, B_HEAD, B_THIGH_L, B_THIGH_R, B_FOOT_L, B_FOOT_R = range(7)
 BODY_KEYS = ("pelvis", "torso", "head", "thigh_l", "thigh_r", "foot_l", "foot_r")
 
 #: Every body of the model (both variants), in the model's order; pushes name one of these.
-BODY_NAMES = (
-    "pelvis",
-    "torso",
-    "head",
-    "upper_arm_l",
-    "forearm_l",
-    "upper_arm_r",
-    "forearm_r",
-    "thigh_l",
-    "shank_l",
-    "foot_l",
-    "toes_l",
-    "thigh_r",
-    "shank_r",
-    "foot_r",
-    "toes_r",
-)
+#: The list is the catalogue's, so the API checks a push's body without loading the model;
+#: tests/sim/test_perturbations.py holds it equal to the built model's bodies.
+BODY_NAMES = PUSH_BODIES
 #: A leg's bodies, per side: the extra mass of a leg is spread over them in proportion to
 #: their own masses.
 LEG_BODIES = ("thigh", "shank", "foot", "toes")

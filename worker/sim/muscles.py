@@ -159,21 +159,12 @@ def f_lpe(l_ce_norm, f0):
 
 @njit(cache=True)
 def mtu_length(geom_k, lopt, lslack, rho, q_hip, q_knee, q_ankle):
-    """l_MTU = l_opt + l_slack + Σ_j Δ_j(θ_j) (supplement eq. 11)."""
-    length = lopt + lslack
-    for j in range(3):
-        sign = geom_k[j, 0]
-        if sign == 0.0:
-            continue
-        r = geom_k[j, 1]
-        phim = geom_k[j, 2]
-        phir = geom_k[j, 3]
-        theta = q_hip if j == 0 else (q_knee if j == 1 else q_ankle)
-        if j == 0:
-            length += sign * rho * r * (theta - phir)
-        else:
-            length += sign * rho * r * (np.sin(theta - phim) - np.sin(phir - phim))
-    return length
+    """l_MTU = l_opt + l_slack + Σ_j Δ_j(θ_j) (supplement eq. 11): the compiled loop's
+    `mtu_length_and_arms`, with its constant part computed here."""
+    sines = reference_sines(geom_k.reshape((1, geom_k.shape[0], geom_k.shape[1])))[0]
+    return mtu_length_and_arms(
+        geom_k, lopt, lslack, rho, sines, q_hip, q_knee, q_ankle, np.empty(3)
+    )
 
 
 @njit(cache=True)
@@ -199,10 +190,9 @@ def reference_sines(geom):
 
 @njit(cache=True)
 def mtu_length_and_arms(geom_k, lopt, lslack, rho, sines_k, q_hip, q_knee, q_ankle, arms):
-    """`mtu_length` and `moment_arm` at every joint in one pass, as the compiled loop uses them:
-    one sine and one cosine of θ − φ_M per joint the MTU crosses (none for the others, whose
-    arm is 0), and the reference sines (`reference_sines`) computed once. The same operations
-    on the same numbers as the two functions, so the same bits."""
+    """l_MTU (eq. 11) and `moment_arm` at every joint in one pass, as the compiled loop uses
+    them: one sine and one cosine of θ − φ_M per joint the MTU crosses (none for the others,
+    whose arm is 0), with the reference sines (`reference_sines`) computed once."""
     length = lopt + lslack
     for j in range(3):
         sign = geom_k[j, 0]

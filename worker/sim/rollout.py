@@ -355,10 +355,13 @@ class Rollout:
         self.half_com: float | None = None
 
     # -----------------------------------------------------------------------------------------
-    def advance(self, n_steps: int) -> int:
+    def advance(self, n_steps: int, step_address: int = K.MJ_STEP_ADDRESS) -> int:
+        """Run the compiled loop for up to `n_steps` steps; `step_address` is the C step it
+        calls (MuJoCo's mj_step; bench.sim_speed passes one that does nothing, to time the
+        loop alone)."""
         d, m, t = self.d, self.m, self.tab
         return K.run_steps(
-            K.MJ_STEP_ADDRESS,
+            step_address,
             m._address,
             d._address,
             n_steps,
@@ -546,6 +549,7 @@ class _Recorder:
                 "moments",
                 "soft_stops",
                 "hard_stops",
+                "toe_stops",
             )
         }
         # the muscle-driven joints: (name, joint table index, stops.py's index), per side
@@ -613,28 +617,28 @@ class _Recorder:
         for i in range(d.nefc):
             if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT:
                 limit[int(d.efc_id[i])] = limit.get(int(d.efc_id[i]), 0.0) + d.efc_force[i]
+
+        def range_torque(jid: int) -> float:
+            """The hard range's torque on joint `jid`: a limit pushes into the range."""
+            q, f = d.qpos[m.jnt_qposadr[jid]], limit.get(jid, 0.0)
+            lo, hi = m.jnt_range[jid]
+            return float(f if q < 0.5 * (lo + hi) else -f)
+
         for k, (_, jt, j) in enumerate(self.sagittal):
             qa, da = ro.tab.qadr[jt], ro.tab.dadr[jt]
             q, dq = d.qpos[qa], d.qvel[da]
             tau_soft = float(joint_stop(c.model, j, q, dq))
-            jid = self.joint_ids[k]
-            f = limit.get(jid, 0.0)
-            lo, hi = m.jnt_range[jid]
-            tau_hard = float(f if q < 0.5 * (lo + hi) else -f)  # a limit pushes into the range
+            tau_hard = range_torque(self.joint_ids[k])
             soft.append(tau_soft)
             hard.append(tau_hard)
             side, which = divmod(k, 3)
             moments.append(
                 ro.tau_m[3 * side + which] + tau_soft + tau_hard - m.dof_damping[da] * dq
             )
-        for _, jid in self.toe_ids:
-            q = d.qpos[m.jnt_qposadr[jid]]
-            lo, hi = m.jnt_range[jid]
-            f = limit.get(jid, 0.0)
-            hard.append(float(f if q < 0.5 * (lo + hi) else -f))
         r["moments"].append(moments)
         r["soft_stops"].append(soft)
         r["hard_stops"].append(hard)
+        r["toe_stops"].append([range_torque(jid) for _, jid in self.toe_ids])
 
     def finish(self) -> dict:
         r = self.rows
@@ -686,9 +690,9 @@ class _Recorder:
             "stop_torques_nm": {
                 "soft": sagittal(r["soft_stops"]),
                 "hard": {
-                    **sagittal([row[: len(self.sagittal)] for row in r["hard_stops"]]),
+                    **sagittal(r["hard_stops"]),
                     **{
-                        name: np.array(r["hard_stops"])[:, len(self.sagittal) + i].round(4).tolist()
+                        name: np.array(r["toe_stops"])[:, i].round(4).tolist()
                         for i, (name, _) in enumerate(self.toe_ids)
                     },
                 },
