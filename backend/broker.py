@@ -27,6 +27,23 @@ from kombu.utils.json import dumps
 from backend.settings import Settings, get_settings
 
 
+_stamp_lock = threading.Lock()
+_last_stamp = 0
+
+
+def _message_stamp() -> str:
+    """A message file's sort key: consumers take the files in name order, so the names must
+    sort as the messages were sent. The wall clock in nanoseconds, zero-padded to a fixed
+    width (kombu's own names use unpadded milliseconds since boot: two messages sent in one
+    millisecond come out in random order, and at 10^k ms every newer one sorts before the
+    older), strictly increasing within a process; a queue folder outlives a reboot, so the
+    clock is the wall clock, not the boot-relative one."""
+    global _last_stamp
+    with _stamp_lock:
+        _last_stamp = max(time.time_ns(), _last_stamp + 1)
+        return f"{_last_stamp:020d}"
+
+
 class _AtomicFilesystemChannel(filesystem.Channel):
     """kombu's filesystem channel, writing each message atomically.
 
@@ -37,7 +54,7 @@ class _AtomicFilesystemChannel(filesystem.Channel):
     """
 
     def _put(self, queue: str, payload: object, **kwargs: object) -> None:  # type: ignore[override]
-        name = f"{int(round(time.monotonic() * 1000))}_{uuid.uuid4()}.{queue}.msg"
+        name = f"{_message_stamp()}_{uuid.uuid4()}.{queue}.msg"
         final = os.path.join(self.data_folder_out, name)
         partial = os.path.join(self.data_folder_out, f".{name}.part")
         try:

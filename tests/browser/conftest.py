@@ -119,6 +119,16 @@ def create_run(stack: LiveApp, **changes) -> dict:  # type: ignore[no-untyped-de
         return res.json()
 
 
+def live_run(stack: LiveApp, **changes) -> dict:  # type: ignore[no-untyped-def]
+    """A tiny run that stays live for the length of any test: its stopping rules are off (a
+    run of 0.5 s rollouts stagnates within seconds, and a warm worker tells a generation in
+    a fraction of one), and its generations last minutes, not forever, should a test fail
+    before it cancels the run."""
+    return create_run(
+        stack, generations=5000, tolfun=0.0, stagnation_generations=100_000, **changes
+    )
+
+
 @pytest.fixture(scope="session")
 def finished_run(stack: LiveApp) -> dict:
     """A tiny planar run, finished (three generations of four 1 s rollouts)."""

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from tests.browser.conftest import SLOW, create_run, new_page, run_state, wait_for
+from tests.browser.conftest import SLOW, create_run, live_run, new_page, run_state, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -418,7 +418,7 @@ QUIET = 8.0  # s without a new generation that counts as none in flight [the tes
 
 def test_pause_and_resume(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
-    run = create_run(stack, generations=400, seed=5)
+    run = live_run(stack, seed=5)
     page.goto(f"/runs/{run['id']}")
     wait_for_points(page, stack, run["id"], 0)
     page.locator("[data-action='pause']").click()

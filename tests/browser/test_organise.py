@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.browser.conftest import create_run, wait_for
+from tests.browser.conftest import live_run, wait_for
 from tests.browser.live import LiveApp
 from tests.browser.test_pages import axe_violations, open_page  # noqa: F401  (a fixture)
 
@@ -21,7 +21,7 @@ HOSTILE = (
 
 
 def cancelled_run(stack: LiveApp, **changes) -> dict:  # type: ignore[no-untyped-def]
-    run = create_run(stack, generations=400, **changes)
+    run = live_run(stack, **changes)
     with stack.client() as c:
         c.post(f"/api/runs/{run['id']}/cancel")
     return run
@@ -141,7 +141,7 @@ def test_rename_archive_and_delete_from_the_run_page(admin_page, stack: LiveApp)
 
 def test_deleting_a_running_run_from_its_page_cancels_it_first(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
-    run = create_run(stack, generations=400, seed=23)
+    run = live_run(stack, seed=23)
     page.goto(f"/runs/{run['id']}")
     page.wait_for_selector("#delete-run")
     messages = []

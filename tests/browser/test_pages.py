@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.browser.conftest import SLOW, create_run, run_state, wait_for
+from tests.browser.conftest import SLOW, create_run, live_run, run_state, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -102,7 +102,7 @@ def fresh_run(stack: LiveApp) -> dict:
     """A run with no generation and no recording: cancelled before a worker started it (a run
     the worker started first is cancelled too, and another one tried)."""
     for seed in range(21, 26):
-        run = create_run(stack, generations=400, seed=seed, name="fresh")
+        run = live_run(stack, seed=seed, name="fresh")
         with stack.client() as c:
             c.post(f"/api/runs/{run['id']}/cancel")
             if not c.get(f"/api/runs/{run['id']}/recordings").json()["items"]:
@@ -251,7 +251,7 @@ def test_a_long_label_never_pushes_the_columns_off_screen(open_page, stack: Live
 
 
 def test_the_runs_list_updates_in_place(open_page, stack: LiveApp, finished_run: dict) -> None:  # type: ignore[no-untyped-def]
-    run = create_run(stack, generations=400, seed=31)
+    run = live_run(stack, seed=31)
     watched = open_page(stack.admin_token)
     page = watched.page
     page.goto("/")

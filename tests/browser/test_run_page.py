@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from tests.browser.conftest import SLOW, create_run, run_state, wait_for
+from tests.browser.conftest import SLOW, create_run, live_run, run_state, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -16,7 +16,7 @@ pytestmark = pytest.mark.browser
 
 def test_the_buttons_follow_allowed_actions(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
-    run = create_run(stack, generations=400, seed=13)
+    run = live_run(stack, seed=13)
     with stack.client() as c:
         c.post(f"/api/runs/{run['id']}/cancel")
         true = c.get(f"/api/runs/{run['id']}").json()

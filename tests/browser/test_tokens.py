@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.browser.conftest import create_run, new_page, wait_for
+from tests.browser.conftest import live_run, new_page, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -14,7 +14,7 @@ pytestmark = pytest.mark.browser
 
 def test_the_event_stream_carries_its_token_in_a_header(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
-    run = create_run(stack, generations=400, seed=11)
+    run = live_run(stack, seed=11)
     requests: list[tuple[str, dict[str, str]]] = []
     page.on("request", lambda r: requests.append((r.url, r.headers)))
     page.goto(f"/runs/{run['id']}")

@@ -54,3 +54,39 @@ def test_an_ack_wakes_the_consumer_for_the_next_message(tmp_path: Path) -> None:
                 timer.cancel()
             assert [m.payload["n"] for m in received] == [0, 1]
             received[1].ack()
+
+
+def test_messages_are_taken_in_the_order_they_were_sent(tmp_path: Path) -> None:
+    """Many messages sent within one millisecond come out first in, first out (the queue
+    folder is read in name order, so the names must sort as the messages were sent)."""
+    # a name of its own: kombu keeps the bindings it made in a process-wide table, and one
+    # already made for another test's folder would not be written to this one
+    queue = Queue("fifo", Exchange("fifo"), routing_key="fifo")
+    sent = 200
+    with connection(tmp_path) as producer_connection:
+        producer = Producer(producer_connection.channel())
+        for n in range(sent):
+            producer.publish(
+                {"n": n}, exchange=queue.exchange, routing_key="fifo", declare=[queue]
+            )
+    taken: list[int] = []
+    with connection(tmp_path) as consumer_connection:
+        simple = consumer_connection.SimpleQueue(queue)
+        for _ in range(sent):
+            message = simple.get(timeout=10)
+            taken.append(message.payload["n"])
+            message.ack()
+        simple.close()
+    assert taken == list(range(sent))
+
+
+def test_message_names_sort_by_sending_time_across_a_power_of_ten(monkeypatch: Any) -> None:
+    """A stamp keeps its width when the clock gains a digit (unpadded numbers sort 10 before 9)."""
+    from backend import broker
+
+    clock = iter([9_999, 10_000, 10_000, 9_000])  # the clock stepping back is never followed
+    monkeypatch.setattr(broker.time, "time_ns", lambda: next(clock))
+    monkeypatch.setattr(broker, "_last_stamp", 0)
+    stamps = [broker._message_stamp() for _ in range(4)]
+    assert stamps == sorted(stamps)
+    assert len(set(stamps)) == 4 and len(set(map(len, stamps))) == 1
