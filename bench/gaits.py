@@ -1,6 +1,6 @@
 """The gait library's criteria: replay every shipped controller for 20 s and judge it.
 
-    python -m bench.gaits [--duration 20] [--markdown] [--human] [NAME_OR_FILE ...]
+    python -m bench.gaits [--duration 20] [--model N] [--markdown] [--human] [NAME_OR_FILE ...]
 
 Criteria: the model does not fall; its mean speed over the last 10 s is within
 ±0.1 m/s of the target; running gaits also have a flight phase (no foot on the ground) in every
@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from catalogue.bodies import MODELS
 from worker.optimize.library import (
     ControllerError,
     controller_path,
@@ -127,7 +128,7 @@ def human_checks_of(
     return human, checks, bounds
 
 
-def judge(path: Path, duration: float) -> bool:
+def judge(path: Path, duration: float, model: int | None = None) -> bool:
     from worker.sim import simulate
 
     try:
@@ -137,6 +138,8 @@ def judge(path: Path, duration: float) -> bool:
         print(f"{path.name}: FAIL (does not load: {exc})")
         return False
     config = controller.config(duration=duration, record=True)
+    if model is not None:
+        config = config.replace(model=model)
     result = simulate(dict(controller.values), config)
     metrics = result.metrics
     label = controller.name + (" (planar)" if controller.planar else "")
@@ -209,6 +212,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("controllers", nargs="*", help="names or files (default: the library)")
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument(
+        "--model",
+        type=int,
+        choices=MODELS,
+        help="replay on this model revision instead of the one each controller was made on",
+    )
+    parser.add_argument(
         "--markdown", action="store_true", help="also print the library table in Markdown"
     )
     parser.add_argument(
@@ -222,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     if not paths:
         print("no controllers in data/controllers/")
         return 1
-    results = [judge(path, args.duration) for path in paths]
+    results = [judge(path, args.duration, args.model) for path in paths]
     print(f"{sum(results)}/{len(results)} controllers pass")
     if args.markdown:
         print(

@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 #: The model revisions (docs/model.md, "Model revisions"); a controller names the one it was made on.
-MODELS = (1, 2, 3)
+MODELS = (1, 2, 3, 4)
 DEFAULT_MODEL = 1
 #: each revision in a line (docs/model.md, "Model revisions", gives the evidence)
 MODEL_LABELS: dict[int, tuple[str, str]] = {
@@ -22,6 +22,11 @@ MODEL_LABELS: dict[int, tuple[str, str]] = {
     3: (
         "Revision 3",
         "revision 2 with the toes hinged on the ball, so a rising heel rolls the foot over it",
+    ),
+    4: (
+        "Revision 4",
+        "revision 3 with the toes' spring as the passive tissue it is: its recoil is no longer "
+        "charged as servo work, nor its torque as servo torque",
     ),
 }
 

@@ -308,6 +308,7 @@ def run_steps(
     bw = F[F_BW]
     model = C[C_MODEL]
     full_servo = model >= 2
+    toe_passive = model >= servos.TOE_SPRING_PASSIVE_FROM
     planar = C[C_PLANAR] == 1
     nbuf = C[C_NBUF]
     n_eval = C[C_NSTEPS_EVAL]
@@ -554,7 +555,7 @@ def run_steps(
         for s in range(2):
             o = 1 - s
             tau2 = servos.arms_and_toe(
-                par, s, qpos, qvel, qfrc, damping, qadr, dadr, full_servo, pw, tau2
+                par, s, qpos, qvel, qfrc, damping, qadr, dadr, full_servo, toe_passive, pw, tau2
             )
             if planar:
                 continue

@@ -37,6 +37,12 @@ from .params import PIdx as P
 #: segment from ringing at its spring's ~9 Hz.
 TOE_DAMPING = 0.5
 
+#: From this model revision on the toe spring is passive tissue (the foot's plantar structures):
+#: its torque is applied as before, but its positive power (the recoil of energy the ground
+#: stored in it) is not charged as servo work, and its torque is not counted in the torque
+#: effort. Revisions 2–3 charge it like an actuated servo (docs/model.md, "Revision 4").
+TOE_SPRING_PASSIVE_FROM = 4
+
 
 #: Model 2's range of the swing-thigh target (rad from vertical, + forward) [ours]: a human
 #: thigh reaches about 25–35° of flexion before heel strike (Bovi et al. 2011's hip band peaks
@@ -89,9 +95,10 @@ def spine(par, qpos, qvel, qfrc, damping, qadr, dadr, full, pw, tau2):
 
 
 @njit(cache=True)
-def arms_and_toe(par, s, qpos, qvel, qfrc, damping, qadr, dadr, full, pw, tau2):
+def arms_and_toe(par, s, qpos, qvel, qfrc, damping, qadr, dadr, full, toe_passive, pw, tau2):
     """Side s's arm and toe: the shoulder's flexion follows the opposite hip's (arm swing), the
-    elbow holds its flexion target, the other arm DOFs and the toe hold 0."""
+    elbow holds its flexion target, the other arm DOFs and the toe hold 0. With `toe_passive`
+    (TOE_SPRING_PASSIVE_FROM) the toe spring's torque and power are left out of the efforts."""
     o = 1 - s
     base = N_CENTRE_JOINTS + s * N_SIDE_JOINTS
     tgt = par[P.arm_coupling] * qpos[qadr[N_CENTRE_JOINTS + o * N_SIDE_JOINTS + HIP_FLEX]]
@@ -109,6 +116,8 @@ def arms_and_toe(par, s, qpos, qvel, qfrc, damping, qadr, dadr, full, pw, tau2):
         tq = kp * (target - qpos[a])
         qfrc[dadr[base + jj]] += tq
         damping[dadr[base + jj]] = kd
+        if toe_passive and jj == TOE:
+            continue
         c = _counted(tq, kd, qvel[dadr[base + jj]], full, pw)
         tau2 += c * c
     return tau2
