@@ -9,7 +9,7 @@ import re
 
 import pytest
 
-from tests.browser.conftest import SLOW, create_run, wait_for
+from tests.browser.conftest import SLOW, create_run, run_state, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -113,11 +113,17 @@ def test_the_run_page_names_the_best_generation_it_shows(
 
 def test_a_finished_run_no_longer_says_live(admin_page, stack: LiveApp) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
-    # long enough that the page opens while it runs: a warm worker tells a generation of four
-    # 0.5 s rollouts faster than the page loads
-    run = create_run(stack, generations=6, duration=2.0)
+    # a warm worker tells a tiny run's generations faster than a page loads: the run is paused
+    # as soon as it starts, and resumed once the page is open
+    run = create_run(stack, generations=20, duration=2.0)
+    wait_for(lambda: run_state(stack, run["id"]) != "QUEUED", SLOW, 0.02, what="the start")
+    with stack.client() as c:
+        paused = c.post(f"/api/runs/{run['id']}/pause")
+    assert paused.status_code == 200, paused.text
     page.goto(f"/runs/{run['id']}")
     page.wait_for_selector("#cost-plot")
+    page.wait_for_selector("#run-state .badge:text('paused')")
+    page.locator("[data-action='resume']").click()
     # the generations arrive live ...
     wait_for(
         lambda: "live" in page.locator("#history-note").inner_text(),
@@ -127,8 +133,10 @@ def test_a_finished_run_no_longer_says_live(admin_page, stack: LiveApp) -> None:
     )
     page.wait_for_selector("#run-state .badge:text('completed')", timeout=SLOW * 1000)
     # ... and once the run has ended, the note says how many there are, not "live"
+    with stack.client() as c:
+        told = c.get(f"/api/runs/{run['id']}/generations").json()["total"]
     wait_for(
-        lambda: page.locator("#history-note").inner_text() == "6 generations.",
+        lambda: page.locator("#history-note").inner_text() == f"{told} generations.",
         10,
         what="the note of a finished run",
     )

@@ -13,6 +13,7 @@ from backend.catalogue.library import CONTROLLERS_DIR, Library
 from backend.client import Client
 from backend.models import Run
 from catalogue import OBJECTIVES
+from catalogue.bodies import MODELS
 
 from .conftest import SMALL_RUN
 
@@ -237,10 +238,13 @@ def test_a_run_from_a_what_if_controller_takes_its_body(
     assert plain.json()["config"]["body"] is None
 
 
+UNKNOWN_MODEL = max(MODELS) + 1
+
+
 @pytest.mark.parametrize(
     ("changes", "field", "reason"),
     [
-        ({"model": 4}, "model", "unknown model revision 4"),
+        ({"model": UNKNOWN_MODEL}, "model", f"unknown model revision {UNKNOWN_MODEL}"),
         (
             {"body": {"strength": {"calf": 0.5}}},
             "body",

@@ -263,13 +263,16 @@ def test_the_watchdog_sends_an_overdue_delivery_again(settings, db, client, user
 
 # ------------------------------------------------------------------------- a real run's notices
 # warm-started from the shipped planar walk (which passes the 20 s criteria), over 20 s
+# σ₀ small: every candidate stays near the shipped walk (an optimum of this objective), so each
+# walks its 20 s and the best cost soon stops falling (a larger step makes some candidates fall,
+# and whether a generation improves then hangs on the last bits of the machine's BLAS)
 RUN = {
     "preset": "planar-walk-1.25",
     "warm_start": {"controller": "planar-walk-1.25"},
     "duration": 20,
     "popsize": 4,
-    "generations": 4,
-    "sigma0": 0.05,
+    "generations": 6,
+    "sigma0": 0.01,
     "seed": 3,
 }
 
