@@ -91,7 +91,9 @@ def embedded(tmp_path: Path) -> Iterator[Stack]:
     stack.close()
 
 
-@pytest.mark.parametrize("bodies", ["planar", "planar-3D"])
+# the planar-to-planar boundary under the same kills is the fault suite's
+# (tests/faults/test_faults.py); here the planar-to-3D one, read through a share link
+@pytest.mark.parametrize("bodies", ["planar-3D"])
 def test_worker_killed_at_a_stage_boundary_goes_on_in_the_right_stage(
     embedded: Stack, bodies: str
 ) -> None:
