@@ -54,6 +54,14 @@ CONFIG_KEYS = (
     "mass",
     "extra_mass_torso",
     "extra_mass_legs",
+    # the world it was optimized in (worker/optimize/world.py), replayed with it
+    "pushes",
+    "slope_deg",
+    "sensor_noise",
+    "motor_noise",
+    "noise_seed",
+    "terrain_roughness",
+    "terrain_seed",
 )
 
 

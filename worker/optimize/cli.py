@@ -28,6 +28,7 @@ from typing import Any, NoReturn
 from catalogue.choices import EFFORTS, OBJECTIVES
 from worker.argtypes import nonnegative_int, positive_float, positive_int
 from worker.optimize import robust, whatif
+from worker.optimize import world as worldflags
 from worker.optimize.engine import CheckpointError, Optimization
 from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
@@ -109,6 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
     whatif.add_arguments(parser)
+    worldflags.add_arguments(parser)
     robust.add_arguments(parser)
     return parser
 
@@ -162,6 +164,7 @@ def reproduce_command(opt: Optimization) -> str:
         parts.append("--planar")
     if meta.get("preset") in _presets():
         parts += whatif.to_flags(cfg, config_to_dict(_presets()[meta["preset"]].config))
+    parts += worldflags.to_flags(cfg)
     parts += robust.to_flags(meta.get("robust"))
     if meta.get("from"):
         parts += ["--from", str(meta["from"])]
@@ -268,7 +271,7 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         given = [name for name in DEFINING if getattr(args, name) is not None]
         given += [
             flag[2:]
-            for flag, attr in (*whatif.FLAGS, *robust.FLAGS)
+            for flag, attr in (*whatif.FLAGS, *worldflags.FLAGS, *robust.FLAGS)
             if getattr(args, attr) is not None
         ]
         if args.planar:
@@ -307,6 +310,8 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
     try:
         body = whatif.changes_from_args(args)
         whatif.check(body, lambda **c: replace_config(preset_config, **c))
+        duration = args.duration if args.duration is not None else preset_config.duration
+        body.update(worldflags.config_changes(worldflags.from_args(args, [duration])))
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
     try:

@@ -35,6 +35,7 @@ from typing import Any
 
 from worker.argtypes import positive_int
 from worker.optimize import robust, whatif
+from worker.optimize import world as worldflags
 from worker.optimize.engine import Optimization
 from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
@@ -135,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--out", type=Path, required=True)
     whatif.add_arguments(p)
+    worldflags.add_arguments(p)
     robust.add_arguments(p)
     a = p.parse_args(argv)
     try:
@@ -142,11 +144,17 @@ def main(argv: list[str] | None = None) -> int:
         body = whatif.changes_from_args(a)
         preset = PRESETS[a.preset]
         stages = parse_stages(a.stages)
+        world = worldflags.from_args(a, [duration for _, duration, *_ in stages])
         target = a.target_speed if a.target_speed is not None else preset.config.target_speed
         cfg = whatif.check(
             body,
             lambda **c: preset.config.replace(
-                target_speed=target, effort=a.effort, w_effort=a.w_effort, model=a.model, **c
+                target_speed=target,
+                effort=a.effort,
+                w_effort=a.w_effort,
+                model=a.model,
+                **c,
+                **worldflags.config_changes(world),
             ),
         )
         space = param_space(cfg)
@@ -270,7 +278,9 @@ def main(argv: list[str] | None = None) -> int:
         "metrics": best_metrics,
         "robust": None if robust_settings is None else robust_settings.to_dict(),
         "restarts": restart_log or None,  # each run of the stages that restart, and its best
+        "world": world or None,  # the world every rollout met, as a run's `world` gives it
         **body,  # a what-if body's changes, read back by the controller's config
+        **worldflags.config_changes(world),  # and the world's, replayed with it
     }
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(
