@@ -26,7 +26,6 @@ from kombu.utils.json import dumps
 
 from backend.settings import Settings, get_settings
 
-
 _stamp_lock = threading.Lock()
 _last_stamp = 0
 

@@ -66,9 +66,7 @@ def test_messages_are_taken_in_the_order_they_were_sent(tmp_path: Path) -> None:
     with connection(tmp_path) as producer_connection:
         producer = Producer(producer_connection.channel())
         for n in range(sent):
-            producer.publish(
-                {"n": n}, exchange=queue.exchange, routing_key="fifo", declare=[queue]
-            )
+            producer.publish({"n": n}, exchange=queue.exchange, routing_key="fifo", declare=[queue])
     taken: list[int] = []
     with connection(tmp_path) as consumer_connection:
         simple = consumer_connection.SimpleQueue(queue)
