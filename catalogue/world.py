@@ -290,7 +290,36 @@ def parse_push(text: str, flag: str = "--push") -> dict[str, Any]:
     return push
 
 
+def world_from_flags(
+    pushes: Sequence[str],
+    numbers: Mapping[str, Any],
+    roughness: float | None,
+    seed: int | None,
+    *,
+    push_flag: str = "--push",
+    number_pushes: bool = False,
+    terrain_flags: tuple[str, str] = ("--terrain-roughness", "--terrain-seed"),
+) -> dict[str, Any]:
+    """The world a command line's flags give, unchecked ({} without any): `pushes` as
+    PUSH_SYNTAX texts (an error names `push_flag`, with the push's number when
+    `number_pushes`), `numbers` the fields given (None: left out), the terrain's roughness and
+    seed (a seed alone is refused). ValueError naming the flag."""
+    world: dict[str, Any] = {}
+    if pushes:
+        world["pushes"] = [
+            parse_push(text, f"{push_flag} {i + 1}" if number_pushes else push_flag)
+            for i, text in enumerate(pushes)
+        ]
+    world.update({k: v for k, v in numbers.items() if v is not None})
+    if roughness is not None:
+        world["terrain"] = {"roughness": roughness, "seed": seed or 0}
+    elif seed is not None:
+        raise ValueError(f"{terrain_flags[1]}: give {terrain_flags[0]} too")
+    return world
+
+
 __all__ = [
+    "world_from_flags",
     "DEFAULT_PUSH_BODY",
     "DEFAULT_PUSH_FRAME",
     "FRAME_LABELS",

@@ -22,7 +22,7 @@ from backend.cli.common import (
 )
 from catalogue import reference
 from catalogue.runs import RUN_STATES
-from catalogue.world import PUSH_SYNTAX, parse_push
+from catalogue.world import PUSH_SYNTAX, world_from_flags
 from worker.argtypes import finite_float, nonnegative_int, positive_int
 
 STATES = list(RUN_STATES)
@@ -62,20 +62,15 @@ WORLD_FLAGS = (
 def _world_flags(args: argparse.Namespace) -> dict[str, Any]:
     """The world the flags give (each replaces that field of a --file's or --set's world); the
     API checks the ranges and names the field it refuses."""
-    world: dict[str, Any] = {}
-    if args.push:
-        try:
-            world["pushes"] = [parse_push(text) for text in args.push]
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-    for flag, field in WORLD_FLAGS:
-        if getattr(args, flag) is not None:
-            world[field] = getattr(args, flag)
-    if args.terrain_roughness is not None:
-        world["terrain"] = {"roughness": args.terrain_roughness, "seed": args.terrain_seed or 0}
-    elif args.terrain_seed is not None:
-        raise UsageError("--terrain-seed: give --terrain-roughness too")
-    return world
+    try:
+        return world_from_flags(
+            args.push,
+            {field: getattr(args, flag) for flag, field in WORLD_FLAGS},
+            args.terrain_roughness,
+            args.terrain_seed,
+        )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def cmd_submit(args: argparse.Namespace) -> int:

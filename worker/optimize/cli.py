@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from catalogue.choices import EFFORTS, OBJECTIVES
+from catalogue.world import sim_fields
 from worker.argtypes import nonnegative_int, positive_float, positive_int
 from worker.optimize import robust, whatif
 from worker.optimize import world as worldflags
@@ -311,7 +312,7 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         body = whatif.changes_from_args(args)
         whatif.check(body, lambda **c: replace_config(preset_config, **c))
         duration = args.duration if args.duration is not None else preset_config.duration
-        body.update(worldflags.config_changes(worldflags.from_args(args, [duration])))
+        body.update(sim_fields(worldflags.from_args(args, [duration])))
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
     try:

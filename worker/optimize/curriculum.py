@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from catalogue.world import sim_fields
 from worker.argtypes import positive_int
 from worker.optimize import robust, whatif
 from worker.optimize import world as worldflags
@@ -154,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
                 w_effort=a.w_effort,
                 model=a.model,
                 **c,
-                **worldflags.config_changes(world),
+                **sim_fields(world),
             ),
         )
         space = param_space(cfg)
@@ -280,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
         "restarts": restart_log or None,  # each run of the stages that restart, and its best
         "world": world or None,  # the world every rollout met, as a run's `world` gives it
         **body,  # a what-if body's changes, read back by the controller's config
-        **worldflags.config_changes(world),  # and the world's, replayed with it
+        **sim_fields(world),  # and the world's, replayed with it
     }
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(

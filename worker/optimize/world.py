@@ -14,7 +14,7 @@ import argparse
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from catalogue.world import PUSH_SYNTAX, WorldError, check_world, parse_push, sim_fields
+from catalogue.world import PUSH_SYNTAX, WorldError, check_world, world_from_flags
 
 #: (flag, argparse attribute, the world's field) of the numbers
 NUMBERS = (
@@ -71,31 +71,19 @@ def _flag_of(field: str) -> str:
 def from_args(args: argparse.Namespace, durations: Sequence[float]) -> dict[str, Any]:
     """The checked world the flags give ({} without any), every push within each of
     `durations` (the stages' rollouts); ValueError naming the flag (a push by its number)."""
-    world: dict[str, Any] = {}
-    for i, text in enumerate(getattr(args, "world_push", None) or ()):
-        try:
-            world.setdefault("pushes", []).append(parse_push(text, f"--world-push {i + 1}"))
-        except ValueError as exc:
-            raise ValueError(str(exc)) from None
-    for _flag, attr, field in NUMBERS:
-        value = getattr(args, attr, None)
-        if value is not None:
-            world[field] = value
-    roughness = getattr(args, "world_terrain_roughness", None)
-    seed = getattr(args, "world_terrain_seed", None)
-    if roughness is not None:
-        world["terrain"] = {"roughness": roughness, "seed": 0 if seed is None else seed}
-    elif seed is not None:
-        raise ValueError("--world-terrain-seed: give --world-terrain-roughness too")
+    world = world_from_flags(
+        args.world_push or (),
+        {field: getattr(args, attr) for _flag, attr, field in NUMBERS},
+        args.world_terrain_roughness,
+        args.world_terrain_seed,
+        push_flag="--world-push",
+        number_pushes=True,
+        terrain_flags=("--world-terrain-roughness", "--world-terrain-seed"),
+    )
     try:
         return check_world(world, durations)
     except WorldError as exc:
         raise ValueError(f"{_flag_of(exc.field)}: {exc.reason}") from None
-
-
-def config_changes(world: Mapping[str, Any]) -> dict[str, Any]:
-    """The SimConfig fields a checked world sets."""
-    return sim_fields(world)
 
 
 def to_flags(config: Mapping[str, Any]) -> list[str]:
@@ -119,4 +107,4 @@ def to_flags(config: Mapping[str, Any]) -> list[str]:
     return out
 
 
-__all__ = ["FLAGS", "add_arguments", "config_changes", "from_args", "to_flags"]
+__all__ = ["FLAGS", "add_arguments", "from_args", "to_flags"]
