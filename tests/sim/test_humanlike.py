@@ -203,3 +203,59 @@ def test_the_toes_hard_range_load_is_recorded_where_the_toes_reach_it():
     assert at_top.any() and np.all(hard[at_top] <= 0.0) and hard[at_top].min() < -5.0
     toe_load = r.human["stops_in_stance_nm"]["toe"]
     assert toe_load["soft"] == 0.0 and toe_load["hard"] > 1.0
+
+
+def _human_knee_recording():
+    """The bands' mean knee curve, strides of 1.1 s for 4.4 s, toe-off at 62 % of the cycle
+    (where the band's vertical GRF ends)."""
+    band = BANDS["knee_flexion_deg"]
+    grf_band = BANDS["grf_vertical_bw"]["mean"]
+    toe_off_pct = float(band["percent"][np.nonzero(grf_band > 0)[0][-1] + 1])
+    stride = 1.1
+    t = np.round(np.arange(0, 4.4001, 0.01), 6)
+    phase = 100.0 * ((t % stride) / stride)
+    knee = np.interp(phase, band["percent"], band["mean"])
+    strikes = [1.1, 2.2, 3.3]
+    traj = {
+        "time": t.tolist(),
+        "joint_angles_deg": {"knee_flexion_l": knee.tolist(), "knee_flexion_r": knee.tolist()},
+        "grf_bw": {"left_vertical": [0.0] * len(t), "right_vertical": [0.0] * len(t)},
+    }
+    events = {
+        "heel_strikes": {"left": strikes, "right": []},
+        "toe_offs": {"left": [h + toe_off_pct / 100 * stride for h in strikes], "right": []},
+    }
+    return traj, events, band
+
+
+def test_a_persons_knee_passes_the_stance_knee_criteria():
+    # the human mean flexes to 19° in loading response and to 37–45° by toe-off (pre-swing):
+    # the stance flexion peak is the first, which the 10–25° criterion is about
+    traj, events, band = _human_knee_recording()
+    f = hl.figures(traj, {}, events, {}, gait="walk", target_speed=1.25, mass=70.0, bands=BANDS)
+    loading = band["mean"][band["percent"] <= 30]
+    assert f["stance_knee_flexion_peak_deg"] == pytest.approx(float(loading.max()), abs=0.3)
+    assert f["stance_knee_flexion_min_deg"] == pytest.approx(
+        float(band["mean"][30:45].min()), abs=0.3
+    )
+    stance = band["mean"][band["percent"] <= 62]
+    assert stance.max() > 30  # the toe-off angle, which is not the peak judged
+    judged = dict(hl.criteria(f, "walk", 1.25))
+    knee = {k: v for k, v in judged.items() if k.startswith("stance knee")}
+    assert len(knee) == 2 and all(knee.values())
+
+
+def test_the_walking_stance_peak_is_the_loading_one_and_running_takes_the_whole_stance():
+    traj, events, _ = _recording()
+    knee = np.asarray(traj["joint_angles_deg"]["knee_flexion_l"])
+    t = np.asarray(traj["time"])
+    # a knee that flexes to 50° in its last 10 % of stance (t − hs in 0.54–0.6 s)
+    late = np.zeros_like(t, dtype=bool)
+    for hs in (1.0, 2.0, 3.0):
+        late |= (t >= hs + 0.545) & (t <= hs + 0.6)
+    knee[late] = 50.0
+    traj["joint_angles_deg"]["knee_flexion_l"] = knee.tolist()
+    walk = hl.figures(traj, {}, events, metrics={}, gait="walk", target_speed=1.3, mass=70.0)
+    run = hl.figures(traj, {}, events, metrics={}, gait="run", target_speed=3.0, mass=70.0)
+    assert walk["stance_knee_flexion_peak_deg"] == pytest.approx(20.0, abs=0.05)
+    assert run["stance_knee_flexion_peak_deg"] == pytest.approx(50.0)

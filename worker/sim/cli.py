@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.table import Table
@@ -41,11 +42,26 @@ def name_values(flag: str, items: list[str]) -> dict[str, float]:
 
 
 def simulate_main(argv: list[str]) -> int:
-    from . import EFFORTS, PRESETS, ConfigError, ParamError, load_params, param_space, simulate
+    from . import EFFORTS, PRESETS, ConfigError, ParamError, param_space, simulate
+    from .config import MODELS
 
     p = _Parser(prog="gaitlab simulate", description="Run one rollout and print its cost.")
-    p.add_argument("--preset", default="walk-1.25", help=f"one of: {', '.join(PRESETS)}")
-    p.add_argument("--params", type=Path, help="parameter set (JSON); default: the preset's")
+    p.add_argument(
+        "--preset",
+        help=f"one of: {', '.join(PRESETS)}; default: the controller's own configuration when "
+        "--params is a controller file (its preset, model, body and world), else walk-1.25",
+    )
+    p.add_argument(
+        "--params",
+        type=Path,
+        help="parameter set (JSON): a controller file or {name: value}; default: the preset's",
+    )
+    p.add_argument(
+        "--model",
+        type=int,
+        choices=MODELS,
+        help="model revision (docs/model.md); default: the controller's, else the preset's",
+    )
     p.add_argument("--duration", type=float, default=None, help="simulated seconds")
     p.add_argument("--effort", choices=EFFORTS)
     p.add_argument("--target-speed", type=float)
@@ -79,9 +95,11 @@ def simulate_main(argv: list[str]) -> int:
     g.add_argument("--stature", type=float, help="stature [m]")
     g.add_argument("--timestep", type=float, help="physics step [s]")
     a = p.parse_args(argv)
-    if a.preset not in PRESETS:
+    if a.preset is not None and a.preset not in PRESETS:
         return _fail("simulate", f"--preset: unknown preset {a.preset!r}")
-    changes = {}
+    changes: dict = {}
+    if a.model is not None:
+        changes["model"] = a.model
     if a.duration is not None:
         changes["duration"] = a.duration
     if a.effort:
@@ -113,15 +131,13 @@ def simulate_main(argv: list[str]) -> int:
         if getattr(a, flag) is not None:
             changes[field] = getattr(a, flag)
     try:
-        config = PRESETS[a.preset].config.replace(**changes)
-        values = param_space(config).initial
-        if a.params:
-            values = load_params(a.params)
+        values, base = _values_and_config(a.params, a.preset)
+        config = base.replace(**changes)
+        if values is None:
+            values = param_space(config).initial
         result = simulate(values, config)
     except (ConfigError, ParamError) as e:
         return _fail("simulate", str(e))
-    except (OSError, json.JSONDecodeError) as e:
-        return _fail("simulate", f"--params: {e}")
     out = result.to_dict()
     if a.record:
         a.record.write_text(
@@ -133,7 +149,9 @@ def simulate_main(argv: list[str]) -> int:
         print(json.dumps(out, indent=2))
         return 0
     con = Console()
-    t = Table(title=f"{a.preset}: cost {result.cost:.3f}")
+    t = Table(
+        title=f"{a.preset or (a.params.stem if a.params else 'walk-1.25')}: cost {result.cost:.3f}"
+    )
     t.add_column("term")
     t.add_column("value", justify="right")
     for k, v in result.breakdown.items():
@@ -146,6 +164,33 @@ def simulate_main(argv: list[str]) -> int:
         m.add_row(k, "–" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
     con.print(m)
     return 0
+
+
+def _values_and_config(params: Path | None, preset: str | None) -> tuple[Any, Any]:
+    """The values to replay (None: the preset's) and the configuration to replay them in.
+
+    A controller file replays in its own configuration (preset, model, body, world) when no
+    --preset is given; with one, in that preset's, on the controller's model revision (the body
+    its values were made for). A bare {name: value} file, or none, replays in the preset's
+    (walk-1.25 by default)."""
+    from catalogue.controllers import ControllerError, parameter_values, read_json
+    from worker.optimize.library import Controller
+
+    from . import PRESETS, ParamError
+
+    if params is None:
+        return None, PRESETS[preset or "walk-1.25"].config
+    try:
+        values, metadata = parameter_values(read_json(params), str(params))
+        if "preset" not in metadata and "config" not in metadata:
+            return values, PRESETS[preset or "walk-1.25"].config
+        controller = Controller(name=params.stem, values=values, metadata=metadata)
+        own = controller.config()
+    except ControllerError as exc:
+        raise ParamError(f"--params: {exc}") from exc
+    if preset is None:
+        return values, own
+    return values, PRESETS[preset].config.replace(model=own.model)
 
 
 def model_main(argv: list[str]) -> int:

@@ -2,7 +2,8 @@
 
 From a recorded rollout (`Result.trajectories`, `Result.gait_cycle`, its events and metrics):
 per-joint band coverage (hip, knee, ankle, pelvis tilt against the Bovi et al. 2011 walking
-bands), cadence, stride length, the stance knee's flexion peak and minimum, peak vertical GRF
+bands), cadence, stride length, the stance knee's flexion peak (walking: in the first half of
+stance, ``LOADING_PART``) and minimum, peak vertical GRF
 (the 100 Hz samples, and low-passed at 15 Hz as the human data were), the COM's vertical
 excursion, net joint moments and their peaks, cost of transport, the torque each joint stop
 carries in stance, and one human-likeness score (docs/model.md, "Human-likeness"). Nothing here
@@ -43,6 +44,13 @@ SCORED_BANDS = ("hip", "knee", "ankle")
 GRF_CUTOFF_HZ = 15.0  # the human GRF data's low-pass (Bovi et al. 2011 filter their force plates)
 #: samples before this (s) are the start's transient and not judged [ours]
 SETTLE_S = 1.0
+#: the part of each stance whose knee flexion peak is the "stance flexion peak", walking: the
+#: first half, loading response and mid-stance (Perry's phases: 0–30 % of a 60 % stance), where
+#: a person's knee flexes to about 19° and extends again. The second half ends in pre-swing,
+#: where the knee flexes for the swing (a person's is at about 37° at toe-off), so a peak over
+#: the whole stance would be the toe-off angle. Running: the whole stance (its peak is at
+#: mid-stance; the knee extends to toe-off).
+LOADING_PART = {"walk": 0.5, "run": 1.0}
 SIDES = ("left", "right")
 
 Bands = dict[str, dict[str, np.ndarray]]
@@ -210,8 +218,9 @@ def figures(
                 continue
             w = (t >= a) & (t <= b)
             mask |= w
+            loading = (t >= a) & (t <= a + LOADING_PART.get(gait, 1.0) * (b - a))
             if w.any():
-                peaks.append(float(knee[w].max()))
+                peaks.append(float(knee[loading].max()))
                 low = float(knee[w].min())
                 stance_min = low if stance_min is None else min(stance_min, low)
         stance_masks[side] = mask
