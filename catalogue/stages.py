@@ -1,8 +1,8 @@
 """A run's stages as plain data: what a stage sets, the rules that can end one early, and how
 a stored run's configuration reads as its list of stages.
 
-A run is a sequence of stages; each is one CMA-ES optimization with its own objective,
-rollout duration, target speed, body (planar or 3D), population, σ₀ and stopping rules, whose
+A run is a sequence of stages; each is one CMA-ES optimization with its own objective, effort
+model, rollout duration, target speed, body (planar or 3D), population, σ₀ and stopping rules, whose
 mean starts at the previous stage's best (the first stage starts at the run's start values).
 The model revision is the run's, for every stage. A planar stage's best hands on to a 3D stage
 by parameter name, the 3D-only parameters keeping the run's start values (as the library's
@@ -11,8 +11,9 @@ model lacks, so a planar stage never follows a 3D one (`planar_after_3d`). A run
 stages is one stage made of its own fields, as every run was before stages existed, so a run
 stored then reads the same.
 
-    run_stages(run_config)   [{name, objective, duration, target_speed, planar, popsize,
-                               sigma0, generations, tolfun, stagnation_generations, until}, ...]
+    run_stages(run_config)   [{name, objective, effort, duration, target_speed, planar,
+                               popsize, sigma0, generations, tolfun, stagnation_generations,
+                               until}, ...]
 
 The worker (`worker/runsetup.py`) turns each into a simulation config and optimizer settings;
 the API (`backend/runs/schemas.py`) validates them and reports them.
@@ -29,6 +30,7 @@ from catalogue.choices import Choice
 STAGE_FIELDS: tuple[str, ...] = (
     "name",
     "objective",
+    "effort",
     "duration",
     "target_speed",
     "planar",
@@ -43,6 +45,8 @@ STAGE_FIELDS: tuple[str, ...] = (
 RUN_STAGE_FIELDS: tuple[str, ...] = tuple(f for f in STAGE_FIELDS if f not in ("name", "until"))
 #: the most stages a run takes
 MAX_STAGES = 20
+#: how a stage's own effort model reads in its name
+EFFORT_LABELS = {"activation": "min. activation", "torque": "min. torque", "metabolic": "metabolic"}
 
 #: rules that end a stage before its generations are spent (besides CMA-ES's own criteria and
 #: the stagnation rule); the stage's stop reason is the rule's name
@@ -57,17 +61,25 @@ STOP_RULES: tuple[Choice, ...] = (
 STOP_RULE_NAMES: tuple[str, ...] = tuple(r.name for r in STOP_RULES)
 
 
-def stage_name(stage: Mapping[str, Any]) -> str:
-    """A stage's default name: its objective and duration, e.g. "bootstrap 3 s", and its body
-    when planar, e.g. "planar bootstrap 3 s"."""
+def stage_name(stage: Mapping[str, Any], run_effort: str | None = None) -> str:
+    """A stage's default name: its objective and duration, e.g. "bootstrap 3 s", its body when
+    planar, e.g. "planar bootstrap 3 s", and its effort model when it is its own (not
+    `run_effort`, the run's), e.g. "paper 10 s, min. activation"."""
     body = "planar " if stage.get("planar") else ""
-    return f"{body}{stage['objective']} {float(stage['duration']):g} s"
+    name = f"{body}{stage['objective']} {float(stage['duration']):g} s"
+    effort = stage.get("effort")
+    if effort and effort != run_effort:
+        name = f"{name}, {EFFORT_LABELS.get(effort, effort)}"
+    return name
 
 
 def is_default_name(name: str, stage: Mapping[str, Any]) -> bool:
     """Whether `name` only says what the stage's default name says (its objective and
-    duration, with or without the body): such a name follows the stage's fields."""
-    return name.removeprefix("planar ") == stage_name({**stage, "planar": False})
+    duration, with or without the body and its effort model): such a name follows the
+    stage's fields."""
+    bare = name.removeprefix("planar ")
+    flat = {**stage, "planar": False}
+    return bare in (stage_name(flat, run_effort=stage.get("effort")), stage_name(flat))
 
 
 def planar_after_3d(stages: Sequence[Mapping[str, Any]]) -> int | None:
@@ -91,12 +103,20 @@ def run_stages(run_config: Mapping[str, Any]) -> list[dict[str, Any]]:
     """
     stored = run_config.get("stages")
     if stored:
-        # stages stored before a stage had a body of its own ran on the run's
+        # stages stored before a stage had a body (or an effort model) of its own ran on the
+        # run's
         planar = bool(run_config.get("planar"))
-        return [{**stage, "planar": bool(stage.get("planar", planar))} for stage in stored]
+        return [
+            {
+                **stage,
+                "planar": bool(stage.get("planar", planar)),
+                "effort": stage.get("effort") or run_config.get("effort"),
+            }
+            for stage in stored
+        ]
     stage = {key: run_config.get(key) for key in RUN_STAGE_FIELDS}
     stage["objective"] = stage["objective"] or "paper"  # runs stored before it was an option
     stage["planar"] = bool(stage["planar"])
     stage["until"] = None
-    stage["name"] = stage_name(stage)
+    stage["name"] = stage_name(stage, run_effort=stage["effort"])
     return [stage]

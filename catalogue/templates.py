@@ -63,20 +63,24 @@ def _stage(
     *,
     planar: bool = False,
     target_speed: float | None = None,
+    effort: str | None = None,
 ) -> dict[str, Any]:
     """A stage of a library chain: its generations, σ₀ and population as the command gave
     them, pycma's default tolerances and no stagnation rule, as the curriculum runs a stage;
     `planar` a stage of the planar model (else the run's body); `target_speed` a stage's own
+    (else the run's); `effort` a stage's own effort model, which the run's does not replace
     (else the run's)."""
     stage = {
         "objective": objective,
         "duration": duration,
         "planar": True if planar else None,
         "target_speed": target_speed,
+        "effort": effort,
     }
     return {
         "name": stage_name(stage),
         "objective": objective,
+        "effort": effort,
         "duration": duration,
         "planar": stage["planar"],
         "target_speed": target_speed,
@@ -91,6 +95,11 @@ def _stage(
 
 #: the model revision the library's latest walks (the -rev3 controllers) were made on
 DISCOVERY_MODEL = 3
+#: the discovery stages' effort model: min. activation finds the walk whose ankle dorsiflexes
+#: through mid-stance (Geyer & Herr's soleus gain), which the metabolic stages after it keep
+#: and make cheaper; metabolic stages from the start find a cheaper-looking vault over a
+#: saturated soleus (docs/gaits/effort-models.md, "Metabolic from the min-activation walk")
+DISCOVERY_EFFORT = "activation"
 
 TEMPLATES: dict[str, Template] = {
     t.name: t
@@ -99,25 +108,32 @@ TEMPLATES: dict[str, Template] = {
             name="discover-walk",
             label="Discover a walk",
             description="From the supplement's initial values (a stiffer, upright trunk and a "
-            "stronger swing) to a 20 s walk on model revision 3, as the library's walks were "
-            "made: on the planar model, bootstrap stages over 3 s and 5 s, then the paper's "
-            "objective over 10 s; on the 3D model from the planar best (its own parameters at "
-            "their start values), bootstrap stages over 3 s and 5 s, the paper's objective over "
-            "10 s and 20 s, then the paced objective to hold the target speed. Each stage runs "
-            "its generations (or until CMA-ES converges); stage k draws from the run's seed + k.",
+            "stronger swing) to a 20 s walk on model revision 3, as walk-1.25-rev3-act-start "
+            "was made: under min. activation, on the planar model, bootstrap stages over 3 s "
+            "and 5 s, then the paper's objective over 10 s; on the 3D model from the planar "
+            "best (its own parameters at their start values), bootstrap stages over 3 s and "
+            "5 s, the paper's objective over 10 s and 20 s and the paced objective; then under "
+            "the run's effort (metabolic by default) the paper's objective over 20 s and three "
+            "paced stages over 20 s. Each stage runs its generations (or until CMA-ES converges); stage k "
+            "draws from the run's seed + k.",
             preset="walk-1.25",
             fields={"warm_start": {"values": dict(DISCOVERY_START)}, "model": DISCOVERY_MODEL},
             stages=(
-                _stage("bootstrap", 3.0, 60, 0.6, 24, planar=True),
-                _stage("bootstrap", 5.0, 100, 0.4, 24, planar=True),
-                _stage("paper", 10.0, 60, 0.2, 16, planar=True),
-                _stage("bootstrap", 3.0, 50, 0.4, 24),
-                _stage("bootstrap", 5.0, 80, 0.3, 24),
-                _stage("paper", 10.0, 60, 0.2, 16),
-                _stage("paper", 20.0, 40, 0.12, 16),
+                _stage("bootstrap", 3.0, 60, 0.6, 24, planar=True, effort=DISCOVERY_EFFORT),
+                _stage("bootstrap", 5.0, 100, 0.4, 24, planar=True, effort=DISCOVERY_EFFORT),
+                _stage("paper", 10.0, 60, 0.2, 16, planar=True, effort=DISCOVERY_EFFORT),
+                _stage("bootstrap", 3.0, 50, 0.4, 24, effort=DISCOVERY_EFFORT),
+                _stage("bootstrap", 5.0, 80, 0.3, 24, effort=DISCOVERY_EFFORT),
+                _stage("paper", 10.0, 60, 0.2, 16, effort=DISCOVERY_EFFORT),
+                _stage("paper", 20.0, 40, 0.12, 16, effort=DISCOVERY_EFFORT),
+                _stage("paced", 20.0, 30, 0.05, 16, effort=DISCOVERY_EFFORT),
+                _stage("paper", 20.0, 40, 0.08, 16),
                 _stage("paced", 20.0, 30, 0.05, 16),
+                _stage("paced", 20.0, 60, 0.05, 16),
+                _stage("paced", 20.0, 100, 0.04, 16),
             ),
-            source="the chain of walk-1.25-rev3 (data/controllers/walk-1.25-rev3.json)",
+            source="the chain of walk-1.25-rev3-act-start "
+            "(data/controllers/walk-1.25-rev3-act-start.json)",
         ),
         Template(
             name="discover-run",

@@ -63,6 +63,11 @@ class StageTemplateOut(BaseModel):
 
     name: str
     objective: str
+    effort: str | None = Field(
+        default=None,
+        description="the stage's own effort model, which the run's does not replace; null: the "
+        "run's",
+    )
     duration: float = Field(description="s of simulated time per rollout")
     popsize: int
     sigma0: float = Field(description="the step size its CMA-ES starts with, around the best")

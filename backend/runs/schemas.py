@@ -153,6 +153,12 @@ class StageOptions(BaseModel):
 
     name: Text | None = Field(default=None, max_length=100)
     objective: Objective | None = None
+    effort: Effort | None = Field(
+        default=None,
+        description="the stage's effort model (metabolic, activation, torque); default: the "
+        "run's. A template's stage that sets one keeps it (it is part of the recipe: e.g. the "
+        "discovery stages under min. activation); the run's effort is the other stages'",
+    )
     duration: float | None = _ranged("duration", "s of simulated time per rollout")
     target_speed: float | None = _ranged(
         "target_speed", "m/s; each gait takes its own range (GET /api/catalogue)"
@@ -178,6 +184,7 @@ class Stage(BaseModel):
 
     name: str
     objective: Objective
+    effort: Effort
     duration: float
     target_speed: float
     planar: bool
@@ -796,7 +803,11 @@ class HumanFigures(BaseModel):
     )
     cadence_steps_per_min: float | None = None
     stance_knee_flexion_min_deg: float | None = None
-    stance_knee_flexion_peak_deg: float | None = None
+    stance_knee_flexion_peak_deg: float | None = Field(
+        default=None,
+        description="walking: the peak in the first half of stance (loading response, "
+        "mid-stance); running: over the whole stance",
+    )
     peak_grf_raw_bw: float | None = None
     peak_grf_filtered_bw: float | None = Field(default=None, description="low-passed at 15 Hz")
     com_vertical_excursion_m: float | None = None

@@ -178,7 +178,15 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
         last = data["stages"][-1]
         # the run's own fields are its last stage's (what its result is optimized for), its
         # generations the sum of its stages'
-        for key in ("objective", "duration", "target_speed", "planar", "popsize", "sigma0"):
+        for key in (
+            "objective",
+            "effort",
+            "duration",
+            "target_speed",
+            "planar",
+            "popsize",
+            "sigma0",
+        ):
             data[key] = last[key]
         data["generations"] = sum(int(stage["generations"]) for stage in data["stages"])
     data["world"] = _world(data)
@@ -223,6 +231,17 @@ def invalid_fields(exc: ValidationError, detail: str | None = None) -> ApiError:
 NULLABLE_STAGE_FIELDS = ("stagnation_generations", "until")
 
 
+def _own_effort(
+    stage: dict[str, Any], run: dict[str, Any], changed: dict[str, Any]
+) -> dict[str, Any]:
+    """A stored stage's effort model when it is its own (not the run's: a template's discovery
+    stages), which a clone's new effort leaves as it is; else nothing."""
+    own = stage.get("effort")
+    if "effort" in changed and own and own != run.get("effort"):
+        return {"effort": own}
+    return {}
+
+
 def _stage(
     index: int, stage: dict[str, Any], overrides: dict[str, Any], run: dict[str, Any]
 ) -> dict[str, Any]:
@@ -235,9 +254,17 @@ def _stage(
     # a name that only says the objective, duration and body ("planar bootstrap 3 s") follows
     # them
     named = bool(out["name"]) and not is_default_name(str(out["name"]), out)
-    out.update({k: v for k, v in overrides.items() if k in RUN_STAGE_FIELDS})
+    # a stage's own effort model is part of its recipe (a template's discovery stages): the
+    # request's effort is the other stages'
+    out.update(
+        {
+            k: v
+            for k, v in overrides.items()
+            if k in RUN_STAGE_FIELDS and not (k == "effort" and stage.get("effort"))
+        }
+    )
     if not named:
-        out["name"] = stage_name(out)
+        out["name"] = stage_name(out, run_effort=run.get("effort"))
     if out["generations"] is None:
         raise invalid(f"stages.{index}.generations", "a stage needs a number of generations")
     return out
@@ -410,7 +437,10 @@ class RunService:
                 base.pop("stages")
             else:  # a run field changed applies to every stage, as it does to a template's
                 changed = {k: v for k, v in delta.items() if k in RUN_STAGE_FIELDS}
-                base["stages"] = [{**stage, **changed} for stage in base["stages"]]
+                base["stages"] = [
+                    {**stage, **changed, **_own_effort(stage, base, changed)}
+                    for stage in base["stages"]
+                ]
         if "preset" in delta and delta["preset"] != base["preset"]:
             run_planar = bool(base.get("planar"))
             for key in SIM_FIELDS:  # the new preset's own values unless changed too

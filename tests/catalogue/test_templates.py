@@ -1,7 +1,7 @@
 """The discovery templates are the library's chains: each stage of discover-walk and
-discover-run is a stage of a command of the chain in walk-1.25-rev3's and run-3.0's metadata,
-in order, on that command's body (its preset planar or not), population and model revision,
-from the chain's starting values; and the rules of a run's stages (their names and bodies)."""
+discover-run is a stage of a command of the chain in walk-1.25-rev3-act-start's and run-3.0's
+metadata, in order, on that command's body (its preset planar or not), effort model,
+population and model revision, from the chain's starting values; and the rules of a run's stages (their names and bodies)."""
 
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ from catalogue import (
     stage_name,
 )
 from catalogue.controllers import CONTROLLERS_DIR
+from catalogue.stages import EFFORT_LABELS
 from catalogue.templates import DISCOVERY_START
 
 
@@ -39,6 +40,7 @@ def chain_stages(controller: str) -> tuple[list[dict[str, Any]], dict[str, Any]]
         preset = PRESETS[options["--preset"][0]]
         models.add(int(options.get("--model", ["1"])[0]))
         speed = float(options.get("--target-speed", [preset.target_speed])[0])
+        effort = options.get("--effort", [preset.effort])[0]
         if not stages:
             sets = {k: float(v) for k, v in (s.split("=") for s in options.get("--set", []))}
         for part in options["--stages"][0].split(","):
@@ -52,6 +54,7 @@ def chain_stages(controller: str) -> tuple[list[dict[str, Any]], dict[str, Any]]
                     "popsize": int(options["--popsize"][0]),
                     "planar": preset.planar,
                     "target_speed": speed,
+                    "effort": effort,
                 }
             )
     return stages, {"sets": sets, "models": models}
@@ -71,13 +74,15 @@ def template_stages(name: str) -> list[dict[str, Any]]:
             "popsize": s["popsize"],
             "planar": bool(s["planar"]) if s["planar"] is not None else preset.planar,
             "target_speed": s["target_speed"] or preset.target_speed,
+            "effort": s["effort"] or preset.effort,
         }
         for s in template.stages
     ]
 
 
 @pytest.mark.parametrize(
-    ("template", "controller"), [("discover-walk", "walk-1.25-rev3"), ("discover-run", "run-3.0")]
+    ("template", "controller"),
+    [("discover-walk", "walk-1.25-rev3-act-start"), ("discover-run", "run-3.0")],
 )
 def test_a_discovery_template_is_its_controllers_chain(template: str, controller: str) -> None:
     stages, start = chain_stages(controller)
@@ -95,7 +100,8 @@ def test_a_discovery_template_is_its_controllers_chain(template: str, controller
         (1e-11, None, None)
     }
     for stage in t.stages:
-        assert stage["name"] == stage_name(stage)
+        own = f", {EFFORT_LABELS[stage['effort']]}" if stage["effort"] else ""
+        assert stage["name"] == stage_name({**stage, "effort": None}) + own
         assert stage["name"].startswith("planar ") == bool(stage["planar"])
 
 

@@ -17,6 +17,7 @@ from backend.models import Candidate, Event, Generation, Run
 from backend.runs import pipeline
 from backend.runs.state import StageError, enter_stage
 from catalogue import THREE_D_ONLY
+from worker.runsetup import run_setup
 
 from .factories import evaluate_and_tell as evaluate
 
@@ -273,6 +274,7 @@ def test_a_run_without_stages_is_one_stage_as_before(client, users, db, local) -
     assert body["stages"][0] | {"index": 0} == {
         "name": "planar paper 0.3 s",
         "objective": "paper",
+        "effort": "metabolic",
         "duration": 0.3,
         "target_speed": 1.25,
         "planar": True,
@@ -303,18 +305,27 @@ def test_a_template_runs_through_every_stage(client, users, db, local) -> None: 
         start = dict(session.get(Run, rid).config["start_values"])
     # the template's start: the supplement's values with the chains' three changes
     assert start == {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
-    assert drive(db, rid) == [f"stage {k}" for k in range(1, 8)] + ["completed"]
-    assert [(g.index, g.stage) for g in generation_rows(db, rid)] == [(i, i) for i in range(8)]
+    assert drive(db, rid) == [f"stage {k}" for k in range(1, 12)] + ["completed"]
+    assert [(g.index, g.stage) for g in generation_rows(db, rid)] == [(i, i) for i in range(12)]
     stage_events = [p for k, p in events(db, rid) if k == "stage"]
     # the stages' names follow the duration the run gave them all, and say which are planar
+    # and which have an effort model of their own
+    act = ", min. activation"
     assert [(p["name"], p["reason"]) for p in stage_events] == [
-        ("planar bootstrap 0.3 s", "max_generations"),
-        ("planar paper 0.3 s", "max_generations"),
-        ("bootstrap 0.3 s", "max_generations"),
-        ("bootstrap 0.3 s", "max_generations"),
-        ("paper 0.3 s", "max_generations"),
-        ("paper 0.3 s", "max_generations"),
-        ("paced 0.3 s", "max_generations"),
+        (name, "max_generations")
+        for name in (
+            "planar bootstrap 0.3 s" + act,
+            "planar paper 0.3 s" + act,
+            "bootstrap 0.3 s" + act,
+            "bootstrap 0.3 s" + act,
+            "paper 0.3 s" + act,
+            "paper 0.3 s" + act,
+            "paced 0.3 s" + act,
+            "paper 0.3 s",
+            "paced 0.3 s",
+            "paced 0.3 s",
+            "paced 0.3 s",
+        )
     ]
     with db.read() as session:
         rows = session.scalars(select(Candidate).where(Candidate.run_id == rid)).all()
@@ -326,21 +337,30 @@ def test_a_template_runs_through_every_stage(client, users, db, local) -> None: 
             for c in rows
             if c.generation == g
         }
-        for g in range(8)
+        for g in range(12)
     }
     bootstrap, paper, paced = {(False, True)}, {(True, False)}, {(True, True)}
     assert terms == dict(
-        enumerate([bootstrap, bootstrap, paper, bootstrap, bootstrap, paper, paper, paced])
+        enumerate(
+            [bootstrap, bootstrap, paper, bootstrap, bootstrap, paper, paper, paced]
+            + [paper, paced, paced, paced]
+        )
     )
+    # the discovery under min. activation, then the run's effort: each stage's rollouts are
+    # simulated (and charged) under its own
+    setup = run_setup(dict(run.config))
+    assert [setup.stage(k).config.effort for k in range(12)] == ["activation"] * 8 + [
+        "metabolic"
+    ] * 4
     # the first three stages on the planar model (its parameters only), then the 3D one
     for c in rows:
         assert bool(THREE_D_ONLY & set(c.values)) == (c.generation >= 3), c.generation
     assert {c.metrics["duration_s"] for c in rows} == {0.3}  # the run's duration, every stage
-    assert run.state == "COMPLETED" and run.stage == 7 and run.stage_starts == list(range(8))
+    assert run.state == "COMPLETED" and run.stage == 11 and run.stage_starts == list(range(12))
     assert run.config["model"] == 3 and run.sim["planar"] is False
     # each stage's best was recorded when it ended (the latest kept)
     recorded = [p["generation"] for k, p in events(db, rid) if k == "recording"]
-    assert recorded == list(range(8))
+    assert recorded == list(range(12))
 
 
 # a planar stage, then a 3D one, on model revision 3; the start sets a 3D-only parameter

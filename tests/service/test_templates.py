@@ -25,20 +25,27 @@ def test_templates_are_listed_with_their_stages(client) -> None:  # type: ignore
     assert walk["fields"]["warm_start"] == {
         "values": {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
     }
-    # the chain of walk-1.25-rev3: planar first, then 3D, on model revision 3
-    assert walk["fields"]["model"] == 3 and "walk-1.25-rev3.json" in walk["source"]
+    # the chain of walk-1.25-rev3-act-start: planar first, then 3D, on model revision 3; the
+    # discovery under min. activation, then the run's effort
+    assert walk["fields"]["model"] == 3 and "walk-1.25-rev3-act-start.json" in walk["source"]
+    act = ", min. activation"
     assert [
-        (s["name"], s["duration"], s["generations"], s["sigma0"], s["popsize"], s["planar"])
+        (s["name"], s["effort"], s["duration"], s["generations"], s["sigma0"], s["popsize"])
+        + (s["planar"],)
         for s in walk["stages"]
     ] == [
-        ("planar bootstrap 3 s", 3.0, 60, 0.6, 24, True),
-        ("planar bootstrap 5 s", 5.0, 100, 0.4, 24, True),
-        ("planar paper 10 s", 10.0, 60, 0.2, 16, True),
-        ("bootstrap 3 s", 3.0, 50, 0.4, 24, None),
-        ("bootstrap 5 s", 5.0, 80, 0.3, 24, None),
-        ("paper 10 s", 10.0, 60, 0.2, 16, None),
-        ("paper 20 s", 20.0, 40, 0.12, 16, None),
-        ("paced 20 s", 20.0, 30, 0.05, 16, None),
+        ("planar bootstrap 3 s" + act, "activation", 3.0, 60, 0.6, 24, True),
+        ("planar bootstrap 5 s" + act, "activation", 5.0, 100, 0.4, 24, True),
+        ("planar paper 10 s" + act, "activation", 10.0, 60, 0.2, 16, True),
+        ("bootstrap 3 s" + act, "activation", 3.0, 50, 0.4, 24, None),
+        ("bootstrap 5 s" + act, "activation", 5.0, 80, 0.3, 24, None),
+        ("paper 10 s" + act, "activation", 10.0, 60, 0.2, 16, None),
+        ("paper 20 s" + act, "activation", 20.0, 40, 0.12, 16, None),
+        ("paced 20 s" + act, "activation", 20.0, 30, 0.05, 16, None),
+        ("paper 20 s", None, 20.0, 40, 0.08, 16, None),
+        ("paced 20 s", None, 20.0, 30, 0.05, 16, None),
+        ("paced 20 s", None, 20.0, 60, 0.05, 16, None),
+        ("paced 20 s", None, 20.0, 100, 0.04, 16, None),
     ]
     assert {s["until"] for s in walk["stages"]} == {None}  # each runs its generations
     assert body["items"][2]["fields"] == {"warm_start": {"controller": "walk-1.25"}}
@@ -62,6 +69,7 @@ def test_a_template_run_is_stored_with_every_stage_resolved(client, users, db) -
     assert stored["stages"][0] == {
         "name": "planar bootstrap 3 s",
         "objective": "bootstrap",
+        "effort": "metabolic",
         "duration": 3.0,
         "target_speed": 3.5,
         "planar": True,
@@ -90,6 +98,13 @@ def test_a_template_run_is_stored_with_every_stage_resolved(client, users, db) -
         "/api/runs", json={"template": "discover-walk", "seed": 4}, headers=users.ana
     ).json()
     assert walk["config"]["model"] == 3 and walk["sim"]["model"] == 3
+    # its discovery stages keep their effort model; the run's effort is the others'
+    torque = client.post(
+        "/api/runs", json={"template": "discover-walk", "effort": "torque"}, headers=users.ana
+    ).json()
+    assert [s["effort"] for s in torque["stages"]] == ["activation"] * 8 + ["torque"] * 4
+    assert [s["effort"] for s in walk["stages"]] == ["activation"] * 8 + ["metabolic"] * 4
+    assert torque["config"]["effort"] == "torque" and walk["config"]["effort"] == "metabolic"
     other = client.post(
         "/api/runs", json={"template": "discover-walk", "model": 2}, headers=users.ana
     ).json()
@@ -163,7 +178,7 @@ def test_a_clone_changes_every_stage_or_takes_another_template(client, users) ->
     walk = client.post(
         f"/api/runs/{source['id']}/clone", json={"template": "discover-walk"}, headers=users.ana
     ).json()
-    assert len(walk["stages"]) == 8 and walk["config"]["template"] == "discover-walk"
+    assert len(walk["stages"]) == 12 and walk["config"]["template"] == "discover-walk"
     # a clone on another preset: the stages on the run's body take the new preset's, the
     # planar stages of a 3D run stay planar
     walk = client.post(
@@ -172,13 +187,18 @@ def test_a_clone_changes_every_stage_or_takes_another_template(client, users) ->
     planar = client.post(
         f"/api/runs/{walk['id']}/clone", json={"preset": "planar-walk-1.25"}, headers=users.ana
     ).json()
-    assert [s["planar"] for s in planar["stages"]] == [True] * 8
-    assert planar["stages"][3]["name"] == "planar bootstrap 3 s"
+    assert [s["planar"] for s in planar["stages"]] == [True] * 12
+    assert planar["stages"][3]["name"] == "planar bootstrap 3 s, min. activation"
     running = client.post(
         f"/api/runs/{walk['id']}/clone", json={"preset": "run-3.0"}, headers=users.ana
     ).json()
-    assert [s["planar"] for s in running["stages"]] == [True] * 3 + [False] * 5
+    assert [s["planar"] for s in running["stages"]] == [True] * 3 + [False] * 9
     assert running["config"]["planar"] is False
+    # another effort: the stages that had the run's take it, the discovery stages keep theirs
+    torque = client.post(
+        f"/api/runs/{walk['id']}/clone", json={"effort": "torque"}, headers=users.ana
+    ).json()
+    assert [s["effort"] for s in torque["stages"]] == ["activation"] * 8 + ["torque"] * 4
 
 
 def test_bad_templates_and_stages_are_refused_naming_the_field(client, users, db) -> None:  # type: ignore[no-untyped-def]
@@ -203,9 +223,9 @@ def test_bad_templates_and_stages_are_refused_naming_the_field(client, users, db
         ),
         ({"preset": "walk-1.0", "stages": [{"sigma0": float("inf")}]}, "stages.0.sigma0", ""),
         (
-            {"preset": "walk-1.0", "stages": [{"effort": "torque"}]},
+            {"preset": "walk-1.0", "stages": [{"effort": "laziness"}]},
             "stages.0.effort",
-            "Extra inputs",
+            "expected one of metabolic, activation, torque",
         ),
         ({"preset": "walk-1.0", "stages": ["paper"]}, "stages.0", ""),
         (

@@ -33,7 +33,7 @@ function humanRows(hl, gait) {
   }
   rows.push(
     ['Cadence', fmt.withUnit(hl.cadence_steps_per_min, 'steps/min', 0), '', gait === 'run' ? ['≈ 170 at 3 m/s', ''] : ['≈ 100–120 at 1.25 m/s', 'Umberger & Martin 2007']],
-    ['Stance knee', `min ${fmt.withUnit(hl.stance_knee_flexion_min_deg, '°', 1)}, peak ${fmt.withUnit(hl.stance_knee_flexion_peak_deg, '°', 1)}`, 'flexion', gait === 'run' ? ['peak ≈ 30–50°', ''] : ['never below −2°, peak 10–25°', 'Bovi et al. 2011']],
+    ['Stance knee', `min ${fmt.withUnit(hl.stance_knee_flexion_min_deg, '°', 1)}, peak ${fmt.withUnit(hl.stance_knee_flexion_peak_deg, '°', 1)}`, 'flexion', gait === 'run' ? ['peak ≈ 30–50°', ''] : ['never below −2°, loading peak 10–25°', 'Bovi et al. 2011']],
     ['Peak vertical GRF, 15 Hz', fmt.withUnit(hl.peak_grf_filtered_bw, 'BW'), `${fmt.withUnit(hl.peak_grf_raw_bw, 'BW')} unfiltered`, gait === 'run' ? ['≈ 2.2–2.6 BW at 3 m/s', 'Keller et al. 1996'] : ['≈ 1.1–1.2 BW', 'Bovi et al. 2011']],
     ['COM vertical excursion', hl.com_vertical_excursion_m === null || hl.com_vertical_excursion_m === undefined ? '–' : fmt.withUnit(100 * hl.com_vertical_excursion_m, 'cm', 1), '', gait === 'run' ? ['≈ 6–10 cm', ''] : ['≈ 3–6 cm', '']],
   );

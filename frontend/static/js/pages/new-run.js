@@ -229,7 +229,11 @@ export async function newRunPage(main) {
       }
       const list = t.stages.map((s) => `${s.name} (${s.generations} generations, population ${s.popsize}, σ₀ ${s.sigma0})`);
       const planar = t.stages.some((s) => s.planar) ? ' Its planar stages stay planar; the others are on the preset’s model.' : '';
-      hint.textContent = `${t.description} Stages: ${list.join('; ')}.${planar} The target speed, effort and seed below apply to every stage.`;
+      const ownEffort = t.stages.some((s) => s.effort);
+      const applies = ownEffort
+        ? 'The target speed and seed below apply to every stage, the effort to the stages without one of their own.'
+        : 'The target speed, effort and seed below apply to every stage.';
+      hint.textContent = `${t.description} Stages: ${list.join('; ')}.${planar} ${applies}`;
     } else if (staged && source) {
       hint.textContent = `The stages of run #${source.id}: ${source.stages.map((s) => s.name).join('; ')}.`;
     } else {
