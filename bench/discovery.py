@@ -15,7 +15,7 @@ the gait library's 20 s check (no fall over a rollout of at least 20 s, the spee
 half within 0.1 m/s of the target, on the run's own body), the total wall time, and the final
 best re-simulated for 20 s with recording on: the 20 s check and the human-like criteria
 (worker/sim/humanlike.py `criteria`, as `python -m bench.gaits` prints them). A full run is long
-(the template's 500 generations, tens of minutes a seed on a few cores); `--budget-scale F`
+(the template's 710 generations, tens of minutes a seed on a few cores); `--budget-scale F`
 multiplies every stage's generations (at least one each) for a short try: it exercises the
 whole path, and says nothing of what the full budget finds.
 """

@@ -27,6 +27,9 @@ def test_a_template_chosen_in_the_form_submits_a_staged_run(admin_page, stack: L
     page.select_option("#f-template", "discover-walk")
     hint = page.inner_text("#f-template-hint")
     assert "planar bootstrap 3 s" in hint and "planar stages stay planar" in hint
+    # its discovery stages have their own effort model, which the form's does not replace
+    assert "planar bootstrap 3 s, min. activation" in hint
+    assert "the effort to the stages without one of their own" in hint
     assert page.inner_text("#f-model option[value='']") == "As the template: revision 3"
     page.select_option("#f-template", "re-tune")
     assert page.inner_text("#f-model option[value='']").startswith("As the start")

@@ -129,3 +129,22 @@ def test_stages_stored_without_a_body_are_on_the_runs() -> None:
     assert [s["planar"] for s in run_stages({"planar": False, "stages": mixed})] == [True, False]
     (one,) = run_stages({"planar": True, "objective": None, "duration": 0.5})
     assert one["planar"] is True and one["name"] == "planar paper 0.5 s"
+    # stages stored before a stage had an effort model of its own are on the run's
+    assert [s["effort"] for s in run_stages({"effort": "torque", "stages": [stored] * 2})] == [
+        "torque",
+        "torque",
+    ]
+    own = [{**stored, "effort": "activation"}, stored]
+    assert [s["effort"] for s in run_stages({"effort": "metabolic", "stages": own})] == [
+        "activation",
+        "metabolic",
+    ]
+    # a run of one stage: its name does not repeat the run's effort
+    (plain,) = run_stages({"effort": "activation", "objective": "paced", "duration": 2.0})
+    assert plain["effort"] == "activation" and plain["name"] == "paced 2 s"
+    # a stage's own effort model is in its default name, which follows it
+    stage = {"objective": "paper", "duration": 10.0, "planar": False, "effort": "activation"}
+    assert stage_name(stage) == "paper 10 s, min. activation"
+    assert stage_name(stage, run_effort="activation") == "paper 10 s"
+    assert is_default_name("paper 10 s, min. activation", stage)
+    assert is_default_name("paper 10 s", stage) and not is_default_name("paper 10 s, x", stage)

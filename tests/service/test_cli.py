@@ -392,18 +392,29 @@ def test_submit_a_template(server, capsys) -> None:  # type: ignore[no-untyped-d
     with Client(url, token) as api:
         run = api.run(run_id)
     assert run["preset"] == "walk-1.25" and run["config"]["template"] == "discover-walk"
+    act = ", min. activation"
     assert [s["name"] for s in run["stages"]] == [
-        "planar bootstrap 3 s",
-        "planar bootstrap 5 s",
-        "planar paper 10 s",
-        "bootstrap 3 s",
-        "bootstrap 5 s",
-        "paper 10 s",
+        "planar bootstrap 3 s" + act,
+        "planar bootstrap 5 s" + act,
+        "planar paper 10 s" + act,
+        "bootstrap 3 s" + act,
+        "bootstrap 5 s" + act,
+        "paper 10 s" + act,
+        "paper 20 s" + act,
+        "paced 20 s" + act,
         "paper 20 s",
+        "paced 20 s",
+        "paced 20 s",
         "paced 20 s",
     ]
     assert {s["target_speed"] for s in run["stages"]} == {1.4}
-    assert [s["sigma0"] for s in run["stages"]] == [0.6, 0.4, 0.2, 0.4, 0.3, 0.2, 0.12, 0.05]
+    assert [s["sigma0"] for s in run["stages"]] == [0.6, 0.4, 0.2, 0.4, 0.3, 0.2, 0.12, 0.05] + [
+        0.08,
+        0.05,
+        0.05,
+        0.04,
+    ]
+    assert [s["effort"] for s in run["stages"]] == ["activation"] * 8 + ["metabolic"] * 4
     assert run["config"]["start_values"] == {"K_trunk": 8.0, "theta_ref": 0.0, "G_HFL": 2.0}
     assert run["config"]["model"] == 3  # the template's model revision
     # the model revision is a run field: `--set model=N`, for every stage
