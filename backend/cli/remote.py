@@ -144,7 +144,7 @@ def cmd_templates(args: argparse.Namespace) -> int:
             t["preset"],
             len(t["stages"]),
             sum(s["generations"] for s in t["stages"]),
-            ", ".join(s["name"] for s in t["stages"]),
+            "; ".join(s["name"] for s in t["stages"]),
         ]
         for t in items
     ]
