@@ -51,6 +51,7 @@ from catalogue.runs import (
     is_terminal,
 )
 from catalogue.stages import (
+    LAST_STAGE_FIELDS,
     MAX_STAGES,
     RUN_STAGE_FIELDS,
     STAGE_FIELDS,
@@ -81,6 +82,7 @@ __all__ = [
     "PRESETS",
     "RUN_DEFAULTS",
     "RUN_OPTIONS",
+    "LAST_STAGE_FIELDS",
     "RUN_STAGE_FIELDS",
     "RUN_STATES",
     "STAGE_FIELDS",

@@ -43,6 +43,11 @@ STAGE_FIELDS: tuple[str, ...] = (
 )
 #: the stage fields that are also fields of a run (the run's value is their default)
 RUN_STAGE_FIELDS: tuple[str, ...] = tuple(f for f in STAGE_FIELDS if f not in ("name", "until"))
+#: the run fields a staged run takes from its last stage (what its result is optimized for);
+#: its generations are the sum of its stages', its stopping rules its own
+LAST_STAGE_FIELDS: tuple[str, ...] = tuple(
+    f for f in RUN_STAGE_FIELDS if f not in ("generations", "tolfun", "stagnation_generations")
+)
 #: the most stages a run takes
 MAX_STAGES = 20
 #: how a stage's own effort model reads in its name

@@ -37,6 +37,7 @@ from backend.tasknames import ADVANCE as ADVANCE_RUN
 from backend.tasknames import RECORD, START_RUN
 from backend.version import code_version
 from catalogue import (
+    LAST_STAGE_FIELDS,
     PRESETS,
     RUN_DEFAULTS,
     RUN_OPTIONS,
@@ -178,15 +179,7 @@ def resolve_config(fields: dict[str, Any]) -> RunConfig:
         last = data["stages"][-1]
         # the run's own fields are its last stage's (what its result is optimized for), its
         # generations the sum of its stages'
-        for key in (
-            "objective",
-            "effort",
-            "duration",
-            "target_speed",
-            "planar",
-            "popsize",
-            "sigma0",
-        ):
+        for key in LAST_STAGE_FIELDS:
             data[key] = last[key]
         data["generations"] = sum(int(stage["generations"]) for stage in data["stages"])
     data["world"] = _world(data)
