@@ -7,7 +7,8 @@ names) is replayed for 20 s under each perturbation alone (docs/model.md, "Pertu
 
 - torso pushes of 50 N and 100 N for 0.1 s, sideways (to the left; 3D models only), forward
   and backward (heading frame), each starting at six phases of the gait: 6.0, 6.18, …, 6.9 s;
-- a ground slope of −5° and +5° (tilted gravity);
+- a ground slope of −5° and +5° that starts 3 m ahead, after level ground (the walker walks
+  onto it; tilted gravity that follows the ground under the centre of mass, `slope_start_m`);
 - body mass −10 % and +10 % (`SimConfig.mass`: the whole body is scaled by de Leva's tables and
   the muscles' forces with mass^(2/3), as for any body mass);
 - a time step of 0.5 ms instead of 1 ms.
@@ -33,14 +34,16 @@ from worker.optimize.library import controller_path, list_controllers, load_cont
 PUSH_TIMES = tuple(float(t) for t in np.round(np.linspace(6.0, 6.9, 6), 3))
 PUSH_DURATION = 0.1  # s
 PUSH_FORCES = (50.0, 100.0)  # N
+#: the slopes start this far ahead [m]: level ground first, as a walker meets a hill
+SLOPE_START_M = 3.0
 DIRECTIONS = {  # unit force in the heading frame (forward, left, up)
     "sideways": (0.0, 1.0, 0.0),
     "forward": (1.0, 0.0, 0.0),
     "backward": (-1.0, 0.0, 0.0),
 }
 SINGLE = {  # label -> what it does to the controller's SimConfig
-    "slope −5°": lambda c: {"slope_deg": -5.0},
-    "slope +5°": lambda c: {"slope_deg": 5.0},
+    "slope −5°": lambda c: {"slope_deg": -5.0, "slope_start_m": SLOPE_START_M},
+    "slope +5°": lambda c: {"slope_deg": 5.0, "slope_start_m": SLOPE_START_M},
     "mass −10 %": lambda c: {"mass": round(c.mass * 0.9, 6)},
     "mass +10 %": lambda c: {"mass": round(c.mass * 1.1, 6)},
     "0.5 ms step": lambda c: {"timestep": 0.0005},

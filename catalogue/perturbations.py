@@ -20,6 +20,7 @@ MIX_RANGES: dict[str, tuple[float, float]] = {
     "push_window_s": (0.0, 120.0),  # each of [start, end]
     "push_duration_s": (1e-3, 10.0),
     "slope_deg": (0.0, 20.0),
+    "slope_start_m": (0.0, 50.0),  # where the drawn slopes start, as world.slope_start_m
     "mass_fraction": (0.0, 0.5),
     "timesteps": (0.0001, 0.002),  # each
     "sensor_noise": (0.0, 1.0),
@@ -36,6 +37,7 @@ MIX_DEFAULTS: dict[str, Any] = {
     "push_window_s": None,
     "push_duration_s": 0.1,
     "slope_deg": 0.0,
+    "slope_start_m": 0.0,
     "mass_fraction": 0.0,
     "timesteps": (),
     "sensor_noise": 0.0,
@@ -48,6 +50,7 @@ MIX_LABELS: dict[str, tuple[str, str]] = {
     "push_window_s": ("Push start window", "s"),
     "push_duration_s": ("Push duration", "s"),
     "slope_deg": ("Slope, either way", "deg"),
+    "slope_start_m": ("Slopes start ahead", "m"),
     "mass_fraction": ("Body mass change, either way", "fraction"),
     "timesteps": ("Time steps", "s"),
     "sensor_noise": ("Sensor noise", "SD"),

@@ -6,7 +6,7 @@ push given on a command line, and the simulation fields a world sets.
     check_world(world, durations=(3.0, 10.0))   the world, checked and filled in; a WorldError
                                                 names the field (world.pushes.0.time)
     sim_fields(world)                           the SimConfig fields it sets (pushes, slope_deg,
-                                                terrain_roughness, terrain_seed, the noises)
+                                                slope_start_m, terrain_roughness, terrain_seed, the noises)
     parse_push("6,0.1,0,100,0,pelvis")          a push as a command line gives it
 
 At its defaults (no pushes, level, flat, no noise) a world changes nothing: a run stored
@@ -57,6 +57,12 @@ PUSH_TIME_RANGE_S = (0.0, 60.0)
 PUSH_DURATION_RANGE_S = MIX_RANGES["push_duration_s"]
 #: the slope along the heading, uphill + [deg]: the robust objective's ± range
 SLOPE_RANGE_DEG = (-MIX_RANGES["slope_deg"][1], MIX_RANGES["slope_deg"][1])
+#: where the slope starts, metres ahead of the walker's start along the heading (0: the slope
+#: from the start, the walker set on it; > 0: level ground, then the ground turns to the slope
+#: over SLOPE_TRANSITION_M, and gravity follows the ground under the centre of mass)
+SLOPE_START_RANGE_M = (0.0, 50.0)
+#: how far the ground takes to turn from level to the slope [m] (the simulation's constant)
+SLOPE_TRANSITION_M = 2.0
 #: the SD of the uneven ground's heights [m] (0: the flat floor)
 ROUGHNESS_RANGE_M = (0.0, 0.03)
 SENSOR_NOISE_RANGE = MIX_RANGES["sensor_noise"]
@@ -64,7 +70,15 @@ MOTOR_NOISE_RANGE = MIX_RANGES["motor_noise"]
 SEED_RANGE = (0, 2**31 - 1)
 
 #: the world's fields, and a push's and the terrain's
-WORLD_FIELDS = ("pushes", "slope_deg", "terrain", "sensor_noise", "motor_noise", "noise_seed")
+WORLD_FIELDS = (
+    "pushes",
+    "slope_deg",
+    "slope_start_m",
+    "terrain",
+    "sensor_noise",
+    "motor_noise",
+    "noise_seed",
+)
 PUSH_FIELDS = ("time", "duration", "force", "body", "frame")
 TERRAIN_FIELDS = ("roughness", "seed")
 
@@ -72,6 +86,7 @@ TERRAIN_FIELDS = ("roughness", "seed")
 #: magnitude is at most MAX_PUSH_FORCE_N (each component within ±)
 WORLD_RANGES: dict[str, tuple[float, float, bool]] = {
     "slope_deg": (*SLOPE_RANGE_DEG, False),
+    "slope_start_m": (*SLOPE_START_RANGE_M, False),
     "sensor_noise": (*SENSOR_NOISE_RANGE, False),
     "motor_noise": (*MOTOR_NOISE_RANGE, False),
     "noise_seed": (*SEED_RANGE, True),
@@ -88,6 +103,7 @@ TERRAIN_RANGES: dict[str, tuple[float, float, bool]] = {
 #: the label and unit of each, as a form shows it
 WORLD_LABELS: dict[str, tuple[str, str]] = {
     "slope_deg": ("Slope, uphill +", "deg"),
+    "slope_start_m": ("Slope starts ahead", "m"),
     "sensor_noise": ("Sensor noise", "SD"),
     "motor_noise": ("Motor noise", "SD"),
     "noise_seed": ("Noise seed", ""),
@@ -231,7 +247,13 @@ def check_world(
             lo, hi, integer = WORLD_RANGES[key]
             if key.endswith("_noise") and isinstance(value, int | float) and value < 0:
                 raise WorldError(name, f"a noise's SD cannot be negative, got {value:g}")
+            if key == "slope_start_m" and isinstance(value, int | float) and value < 0:
+                raise WorldError(
+                    name, f"a slope cannot start behind the walker's start, got {value:g} m"
+                )
             out[key] = _number(name, value, lo, hi, integer)
+    if out.get("slope_start_m") and not out.get("slope_deg"):
+        raise WorldError(f"{prefix}.slope_start_m", "where a slope starts needs a slope_deg")
     return out
 
 
@@ -254,7 +276,7 @@ def sim_fields(world: Mapping[str, Any] | None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if world.get("pushes"):
         out["pushes"] = [dict(p, force=list(p["force"])) for p in world["pushes"]]
-    for key in ("slope_deg", "sensor_noise", "motor_noise", "noise_seed"):
+    for key in ("slope_deg", "slope_start_m", "sensor_noise", "motor_noise", "noise_seed"):
         if world.get(key) is not None:
             out[key] = world[key]
     terrain = world.get("terrain")
@@ -338,6 +360,8 @@ __all__ = [
     "SEED_RANGE",
     "SENSOR_NOISE_RANGE",
     "SLOPE_RANGE_DEG",
+    "SLOPE_START_RANGE_M",
+    "SLOPE_TRANSITION_M",
     "TERRAIN_FIELDS",
     "TERRAIN_LABELS",
     "TERRAIN_RANGES",

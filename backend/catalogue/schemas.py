@@ -168,7 +168,12 @@ class PushCatalogue(BaseModel):
 class WorldCatalogue(BaseModel):
     """What a run's `world` takes: catalogue/world.py."""
 
-    fields: list[BoundedOut] = Field(description="the slope, the noises and the noise's seed")
+    fields: list[BoundedOut] = Field(
+        description="the slope, where it starts, the noises and the noise's seed"
+    )
+    slope_transition_m: float = Field(
+        description="how far the ground takes to turn from level to a slope that starts ahead"
+    )
     push: PushCatalogue
     terrain: list[BoundedOut] = Field(description="the uneven ground's roughness and seed")
 
@@ -292,6 +297,7 @@ def world_catalogue() -> WorldCatalogue:
     }
     return WorldCatalogue(
         fields=[_bounded(n, world.WORLD_RANGES, world.WORLD_LABELS) for n in world.WORLD_RANGES],
+        slope_transition_m=world.SLOPE_TRANSITION_M,
         push=PushCatalogue(
             **push,
             max_force_n=world.MAX_PUSH_FORCE_N,

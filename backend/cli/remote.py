@@ -53,6 +53,7 @@ def _value(text: str) -> Any:
 #: the run's world as flags (catalogue/world.py; the same as `gaitlab simulate`'s): flag, field
 WORLD_FLAGS = (
     ("slope", "slope_deg"),
+    ("slope_start", "slope_start_m"),
     ("sensor_noise", "sensor_noise"),
     ("motor_noise", "motor_noise"),
     ("noise_seed", "noise_seed"),
@@ -575,6 +576,12 @@ def register(sub: Any) -> None:
         "in the heading frame (forward, left, up; default) or the world frame; repeatable",
     )
     g.add_argument("--slope", type=finite_float, metavar="DEG", help="the ground's slope, uphill +")
+    g.add_argument(
+        "--slope-start",
+        type=finite_float,
+        metavar="M",
+        help="the slope starts M metres ahead, after level ground (default: from the start)",
+    )
     g.add_argument(
         "--terrain-roughness",
         type=finite_float,

@@ -305,6 +305,13 @@ class WorldOptions(BaseModel):
         description="the ground's slope along the heading, uphill +",
         json_schema_extra=_bounds(*worlds.WORLD_RANGES["slope_deg"][:2]),
     )
+    slope_start_m: float | None = Field(
+        default=None,
+        description="where the slope starts, metres ahead of the start along the heading: "
+        f"level ground, then the slope over {worlds.SLOPE_TRANSITION_M:g} m (default 0: the "
+        "slope from the start)",
+        json_schema_extra=_bounds(*worlds.WORLD_RANGES["slope_start_m"][:2]),
+    )
     terrain: TerrainOptions | None = None
     sensor_noise: float | None = Field(
         default=None,

@@ -138,6 +138,38 @@ def test_the_3d_replay_draws_the_height_field_and_the_push(
         assert canvas.get_attribute("data-pushes-active") == active, t
 
 
+def test_the_3d_replay_walks_onto_a_slope_ahead(
+    admin_page, finished_run: dict, perturbed: dict
+) -> None:  # type: ignore[no-untyped-def]
+    """A recording whose slope starts ahead (worker/sim/world.py's slope_from): the scene is
+    level under the walker before it and on the slope beyond the transition."""
+    page = admin_page
+    traj = perturbed["trajectories"]
+    pelvis = traj["bodies"]["names"].index("pelvis")
+    x = [frame[pelvis][0] for frame in traj["bodies"]["pos"]]
+    k0, k1 = frame_at(perturbed, 0.1), len(x) - 1
+    assert x[k1] - x[k0] > 0.2  # the recording walks on past the slope's start
+    world = {
+        **perturbed["world"],
+        "terrain": None,
+        "slope_start_m": 0.5,
+        "slope_from": x[k0],
+        "slope_transition_m": 0.1,
+    }
+    serve(page, finished_run["id"], {**perturbed, "world": world})
+    open_run(page, finished_run["id"])
+    page.click(".replay-panel button[data-mode='3d']")
+    page.wait_for_function(
+        "() => Number(document.getElementById('replay3d-canvas')?.dataset.meshes) > 0"
+    )
+    canvas = page.locator("#replay3d-canvas")
+    assert "slope from 0.5 m ahead" in canvas.get_attribute("aria-label")
+    page.eval_on_selector("#replay3d-scrub", SCRUB, 0)
+    assert canvas.get_attribute("data-slope-here-deg") == "0.00"
+    page.eval_on_selector("#replay3d-scrub", SCRUB, k1)
+    assert canvas.get_attribute("data-slope-here-deg") == "5.00"
+
+
 def test_an_old_recording_replays_on_the_flat_floor(
     admin_page, finished_run: dict, recorded: dict
 ) -> None:  # type: ignore[no-untyped-def]

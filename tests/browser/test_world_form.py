@@ -64,6 +64,7 @@ def test_a_run_in_a_pushed_sloped_rough_noisy_world(admin_page, stack: LiveApp) 
     page.fill("#f-push-1-force-0", "60")
     page.select_option("#f-push-1-body", "pelvis")
     page.fill("#f-world-slope_deg", "3")
+    page.fill("#f-world-slope_start_m", "4")
     page.fill("#f-world-terrain-roughness", "0.005")
     page.fill("#f-world-terrain-seed", "2")
     page.fill("#f-world-sensor_noise", "0.01")
@@ -118,12 +119,13 @@ def test_a_run_in_a_pushed_sloped_rough_noisy_world(admin_page, stack: LiveApp) 
             }
         ],
         "slope_deg": 3.0,
+        "slope_start_m": 4.0,
         "terrain": {"roughness": 0.005, "seed": 2},
         "sensor_noise": 0.01,
     }
     page.wait_for_selector("dl.meta dt:text('World')")
     assert run_meta(page)["World"] == (
-        "a push: 60 N forward at 0.1 s for 0.05 s on the pelvis; 3° uphill; "
+        "a push: 60 N forward at 0.1 s for 0.05 s on the pelvis; 3° uphill from 4 m ahead; "
         "uneven ground, SD 0.005 m (seed 2); sensor noise 0.01 (seed 0)"
     )
 
@@ -134,9 +136,16 @@ def test_a_run_in_a_pushed_sloped_rough_noisy_world(admin_page, stack: LiveApp) 
     assert page.input_value("#f-push-1-force-0") == "60"
     assert page.input_value("#f-push-1-body") == "pelvis"
     assert page.input_value("#f-world-slope_deg") == "3"
+    assert page.input_value("#f-world-slope_start_m") == "4"
     assert page.input_value("#f-world-terrain-roughness") == "0.005"
     page.get_by_role("button", name="Remove push 1").click()
-    for field in ("slope_deg", "terrain-roughness", "terrain-seed", "sensor_noise"):
+    for field in (
+        "slope_deg",
+        "slope_start_m",
+        "terrain-roughness",
+        "terrain-seed",
+        "sensor_noise",
+    ):
         page.fill(f"#f-world-{field}", "")
     page.get_by_role("button", name=re.compile("Start clone")).click()
     page.wait_for_url(re.compile(r"/runs/\d+$"))

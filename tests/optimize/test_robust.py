@@ -87,6 +87,7 @@ def test_the_pool_spreads_the_pairs_and_gives_what_one_process_gives():
         (["--slope", "3"], "--slope needs --robust K"),
         (["--robust", "0"], "--robust: expected an integer in [1, 64], got 0"),
         (["--robust", "2", "--slope", "50"], "--slope: 50.0 is outside [0.0, 20.0]"),
+        (["--robust", "2", "--slope-start", "-2"], "--slope-start: -2.0 is outside [0.0, 50.0]"),
         (["--robust", "2", "--push", "9:1"], "--push: expected N or LO:HI with LO <= HI"),
         (["--robust", "2", "--push-directions", "up"], "--push-directions: expected some of"),
         (

@@ -203,4 +203,4 @@ def test_every_body_and_mix_number_is_taken_at_its_ends_and_refused_past_them(
                 value,
             )
         checked += 1
-    assert checked == 4 + 1 + 8 + 2
+    assert checked == 4 + 1 + 9 + 2

@@ -239,6 +239,13 @@ BAD = [
     ({"world": {"pushes": [PUSH] * 21}}, "world.pushes", "at most 20 pushes, got 21"),
     ({"world": {"slope_deg": 25}}, "world.slope_deg", "25 is outside [-20, 20]"),
     ({"world": {"slope_deg": -90}}, "world.slope_deg", "-90 is outside [-20, 20]"),
+    (
+        {"world": {"slope_deg": 5, "slope_start_m": -1}},
+        "world.slope_start_m",
+        "a slope cannot start behind the walker's start, got -1 m",
+    ),
+    ({"world": {"slope_deg": 5, "slope_start_m": 80}}, "world.slope_start_m", "outside [0, 50]"),
+    ({"world": {"slope_start_m": 3}}, "world.slope_start_m", "needs a slope_deg"),
     ({"world": {"sensor_noise": -0.1}}, "world.sensor_noise", "a noise's SD cannot be negative"),
     ({"world": {"motor_noise": 2}}, "world.motor_noise", "2 is outside [0, 1]"),
     ({"world": {"noise_seed": -1}}, "world.noise_seed", "-1 is outside [0, 2147483647]"),
@@ -307,7 +314,9 @@ def test_the_catalogue_serves_the_worlds_ranges(client, users) -> None:  # type:
     # every number is taken at its ends and refused past them, naming it
     def cases():  # type: ignore[no-untyped-def]
         for f in served["fields"]:
-            yield f, lambda v, n=f["name"]: {n: v}, f"world.{f['name']}"
+            # where a slope starts is given with a slope
+            slope = {"slope_deg": 3.0} if f["name"] == "slope_start_m" else {}
+            yield f, lambda v, n=f["name"], s=slope: {n: v, **s}, f"world.{f['name']}"
         for f in served["terrain"]:
             other = {"roughness": 0.0, "seed": 0}
 
@@ -347,4 +356,4 @@ def test_the_catalogue_serves_the_worlds_ranges(client, users) -> None:  # type:
             assert res.status_code == 422, (path, value)
             assert [e["field"] for e in res.json()["errors"]] == [path], (path, value, res.text)
         checked += 1
-    assert checked == 4 + 2 + 2 + 1
+    assert checked == 5 + 2 + 2 + 1

@@ -159,6 +159,7 @@ FLAGS = (
     ("--push", "push"),
     ("--push-directions", "push_directions"),
     ("--slope", "slope"),
+    ("--slope-start", "slope_start"),
     ("--mass-fraction", "mass_fraction"),
     ("--timesteps", "timesteps"),
     ("--sensor-noise", "sensor_noise"),
@@ -216,6 +217,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="forward,backward,sideways (default all)",
     )
     group.add_argument("--slope", type=float, metavar="DEG", help="ground slope up to ± DEG")
+    group.add_argument(
+        "--slope-start",
+        type=float,
+        metavar="M",
+        help="the slopes start M metres ahead, after level ground (default: from the start)",
+    )
     group.add_argument("--mass-fraction", type=float, metavar="F", help="body mass × (1 ± F)")
     group.add_argument(
         "--timesteps", type=_floats, metavar="LIST", help="time steps to draw from, s"
@@ -242,6 +249,7 @@ def settings_from_args(args: argparse.Namespace, seed: int) -> RobustSettings | 
         mix["push_directions"] = list(args.push_directions)
     for attr, key in (
         ("slope", "slope_deg"),
+        ("slope_start", "slope_start_m"),
         ("mass_fraction", "mass_fraction"),
         ("sensor_noise", "sensor_noise"),
         ("motor_noise", "motor_noise"),
@@ -266,6 +274,7 @@ def settings_from_args(args: argparse.Namespace, seed: int) -> RobustSettings | 
             ("robust.mix.push_force_n", "--push"),
             ("robust.mix.push_directions", "--push-directions"),
             ("robust.mix.slope_deg", "--slope"),
+            ("robust.mix.slope_start_m", "--slope-start"),
             ("robust.mix.mass_fraction", "--mass-fraction"),
             ("robust.mix.timesteps", "--timesteps"),
             ("robust.mix.sensor_noise", "--sensor-noise"),
@@ -291,6 +300,7 @@ def to_flags(settings: Mapping[str, Any] | None) -> list[str]:
         out += ["--push-directions", ",".join(mix["push_directions"])]
     for key, flag in (
         ("slope_deg", "--slope"),
+        ("slope_start_m", "--slope-start"),
         ("mass_fraction", "--mass-fraction"),
         ("sensor_noise", "--sensor-noise"),
         ("motor_noise", "--motor-noise"),

@@ -19,6 +19,7 @@ from catalogue.world import PUSH_SYNTAX, WorldError, check_world, world_from_fla
 #: (flag, argparse attribute, the world's field) of the numbers
 NUMBERS = (
     ("--world-slope", "world_slope", "slope_deg"),
+    ("--world-slope-start", "world_slope_start", "slope_start_m"),
     ("--world-sensor-noise", "world_sensor_noise", "sensor_noise"),
     ("--world-motor-noise", "world_motor_noise", "motor_noise"),
     ("--world-noise-seed", "world_noise_seed", "noise_seed"),
@@ -43,6 +44,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "in the heading frame (forward, left, up; default) or the world frame; repeatable",
     )
     group.add_argument("--world-slope", type=float, metavar="DEG", help="ground slope, uphill +")
+    group.add_argument(
+        "--world-slope-start",
+        type=float,
+        metavar="M",
+        help="the slope starts M metres ahead, after level ground (default: from the start)",
+    )
     group.add_argument(
         "--world-terrain-roughness", type=float, metavar="M", help="uneven ground: SD of heights"
     )

@@ -78,6 +78,12 @@ def simulate_main(argv: list[str]) -> int:
     )
     g.add_argument("--slope", type=float, help="ground slope along the heading [deg], uphill +")
     g.add_argument(
+        "--slope-start",
+        type=float,
+        metavar="M",
+        help="the slope starts M metres ahead, after level ground (default: from the start)",
+    )
+    g.add_argument(
         "--strength",
         action="append",
         default=[],
@@ -117,6 +123,7 @@ def simulate_main(argv: list[str]) -> int:
         return _fail("simulate", str(e))
     for flag, field in (
         ("slope", "slope_deg"),
+        ("slope_start", "slope_start_m"),
         ("extra_mass_torso", "extra_mass_torso"),
         ("extra_mass_legs", "extra_mass_legs"),
         ("sensor_noise", "sensor_noise"),

@@ -5,7 +5,7 @@ functions of `muscles.py`, `metabolics.py`, `reflexes.py`, `servos.py`, `stops.p
 `objective.py` into itself, so after an edit of one of those a cache keyed on `kernel.py` alone
 would go on running the old machine code. The locators here stamp every cached function of
 `worker/sim` with one digest of all its modules' sources and of the catalogue's parameter
-definitions (whose order the loop reads as constants): an edit of any of them recompiles all.
+definitions (whose order the loop reads as constants) and world constants: an edit of any of them recompiles all.
 
 `configure()` registers them through numba's `NUMBA_CACHE_LOCATOR_CLASSES` setting, ahead of
 numba's own locators (which keep serving every other package's functions); it must run before
@@ -22,12 +22,16 @@ from pathlib import Path
 from numba.core import caching, config
 
 import catalogue.parameters
+import catalogue.world
 
 SIM_DIR = Path(__file__).resolve().parent
 #: modules outside worker/sim whose contents the compiled code holds as constants: the
 #: catalogue's parameter definitions, whose order is the index at which the loop reads each
-#: parameter (`PIdx` in params.py)
-COMPILED_IN: tuple[Path, ...] = (Path(catalogue.parameters.__file__).resolve(),)
+#: parameter (`PIdx` in params.py), and the world's (the slope's transition length)
+COMPILED_IN: tuple[Path, ...] = (
+    Path(catalogue.parameters.__file__).resolve(),
+    Path(catalogue.world.__file__).resolve(),
+)
 
 
 @cache

@@ -26,6 +26,7 @@ from catalogue.world import (
     ROUGHNESS_RANGE_M,
     SENSOR_NOISE_RANGE,
     SLOPE_RANGE_DEG,
+    SLOPE_START_RANGE_M,
 )
 
 from .layout import BODY_NAMES
@@ -149,6 +150,7 @@ def _strength(value: Any) -> tuple[tuple[str, float], ...]:
 PERTURBATION_DEFAULTS: dict[str, Any] = {
     "pushes": (),
     "slope_deg": 0.0,
+    "slope_start_m": 0.0,
     "strength": (),
     "extra_mass_torso": 0.0,
     "extra_mass_legs": 0.0,
@@ -179,6 +181,10 @@ class SimConfig:
     # perturbations (docs/model.md, "Perturbations"); the defaults change nothing
     pushes: tuple[Push, ...] = ()
     slope_deg: float = 0.0  # ground slope along the heading, uphill + (tilted gravity)
+    # where the slope starts, metres ahead of the start (0: from the start; > 0: level ground,
+    # then over catalogue.world.SLOPE_TRANSITION_M the slope, gravity following the ground
+    # under the centre of mass)
+    slope_start_m: float = 0.0
     strength: tuple[tuple[str, float], ...] = ()  # (muscle or group, factor on F0) pairs
     extra_mass_torso: float = 0.0  # kg added to the torso
     extra_mass_legs: float = 0.0  # kg added to each leg, over its segments by their mass
@@ -225,6 +231,7 @@ class SimConfig:
         )
         object.__setattr__(self, "strength", _strength(self.strength))
         num("slope_deg", -MAX_SLOPE_DEG, MAX_SLOPE_DEG)
+        num("slope_start_m", *SLOPE_START_RANGE_M)
         num("extra_mass_torso", 0.0, MAX_EXTRA_MASS_KG)
         num("extra_mass_legs", 0.0, MAX_EXTRA_MASS_KG)
         num("sensor_noise", 0.0, MAX_NOISE)

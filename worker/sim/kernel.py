@@ -23,6 +23,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from catalogue.world import SLOPE_TRANSITION_M
+
 from . import muscles as mu
 from . import noise as rnd
 from . import objective as obj
@@ -171,8 +173,11 @@ N_C = 9
     F_ALPHA_ACT,
     F_SENSOR_NOISE,
     F_MOTOR_NOISE,
-) = range(11)
-N_F = 12
+    F_SLOPE_RAD,
+    F_SLOPE_FROM,
+    F_GRAVITY,
+) = range(14)
+N_F = 14
 
 # Columns of the push table (one row a push, in world coordinates; steps, not seconds).
 PUSH_STEP0, PUSH_STEP1, PUSH_BODY, PUSH_FX, PUSH_FY, PUSH_FZ = range(6)
@@ -227,6 +232,17 @@ def _wrap(a):
     while a < -np.pi:
         a += 2 * np.pi
     return a
+
+
+@njit(cache=True)
+def slope_angle(ahead, slope_rad):
+    """The ground's slope [rad] `ahead` metres beyond where a slope starts: level before it,
+    turning linearly to `slope_rad` over SLOPE_TRANSITION_M, then the slope."""
+    if ahead <= 0.0:
+        return 0.0
+    if ahead >= SLOPE_TRANSITION_M:
+        return slope_rad
+    return slope_rad * ahead / SLOPE_TRANSITION_M
 
 
 @njit(cache=True)
@@ -297,12 +313,14 @@ def run_steps(
     ev,
     push,
     rng,
+    grav,
 ):
     """Advance up to n_steps physics steps. Returns the number of steps taken.
 
     Stops early when the rollout ends (duration reached, or a fall with stop_on_fall).
     `push` is the push table (rows: first step, end step, body id, world force); `rng` the
-    noise generator's state (noise.py).
+    noise generator's state (noise.py); `grav` the model's gravity (its `opt.gravity`), which
+    a slope that starts ahead of the walker turns as the centre of mass walks onto it.
     """
     dt = F[F_DT]
     bw = F[F_BW]
@@ -316,6 +334,9 @@ def run_steps(
     ch = np.cos(heading)
     sh = np.sin(heading)
     total_steps = int(round(F[F_DURATION] / dt))
+    # a slope ahead (slope_start_m > 0): gravity follows the ground under the centre of mass
+    slope_ahead = F[F_SLOPE_FROM] > 0.0 and F[F_SLOPE_RAD] != 0.0
+    x0_along = S[S_X0] * ch + S[S_Y0] * sh
     taken = 0
     nm = mu.N_PER_LEG
     fs = np.empty(nm)
@@ -365,6 +386,12 @@ def run_steps(
         v_along = vx * ch + vy * sh
         v_across = -vx * sh + vy * ch
         com_along = comx * ch + comy * sh
+        if slope_ahead:
+            a = slope_angle(com_along - x0_along - F[F_SLOPE_FROM], F[F_SLOPE_RAD])
+            back = -F[F_GRAVITY] * np.sin(a)
+            grav[0] = back * ch
+            grav[1] = back * sh
+            grav[2] = -F[F_GRAVITY] * np.cos(a)
 
         f_l = sensor[sadr[0]] + sensor[sadr[1]] + sensor[sadr[2]]
         f_r = sensor[sadr[3]] + sensor[sadr[4]] + sensor[sadr[5]]

@@ -36,7 +36,8 @@ class PerturbationMix:
     push_force_n: the push's magnitude is uniform in [lo, hi] N (0, 0: no push); its direction
     one of `push_directions` (sideways: left or right, 3D only), its start uniform in
     `push_window_s` (default: the middle half of the rollout), its length `push_duration_s`.
-    slope_deg: the slope is uniform in ±slope_deg. mass_fraction: the body mass is scaled by
+    slope_deg: the slope is uniform in ±slope_deg; slope_start_m: where it starts, metres ahead
+    (0: the world's start; SimConfig.slope_start_m). mass_fraction: the body mass is scaled by
     1 + uniform(±mass_fraction). timesteps: the step is one of these (empty: the config's).
     sensor_noise, motor_noise: the SDs, with a noise seed drawn per rollout.
     """
@@ -46,6 +47,7 @@ class PerturbationMix:
     push_window_s: tuple[float, float] | None = None
     push_duration_s: float = 0.1
     slope_deg: float = 0.0
+    slope_start_m: float = 0.0
     mass_fraction: float = 0.0
     timesteps: tuple[float, ...] = ()
     sensor_noise: float = 0.0
@@ -68,6 +70,7 @@ class PerturbationMix:
                 raise ConfigError("mix.push_window_s: start after end")
         _finite("mix.push_duration_s", self.push_duration_s, *MIX_RANGES["push_duration_s"])
         _finite("mix.slope_deg", self.slope_deg, *MIX_RANGES["slope_deg"])
+        _finite("mix.slope_start_m", self.slope_start_m, *MIX_RANGES["slope_start_m"])
         _finite("mix.mass_fraction", self.mass_fraction, *MIX_RANGES["mass_fraction"])
         for dt in self.timesteps:
             _finite("mix.timesteps", dt, *MIX_RANGES["timesteps"])
@@ -82,6 +85,7 @@ class PerturbationMix:
             "push_window_s",
             "push_duration_s",
             "slope_deg",
+            "slope_start_m",
             "mass_fraction",
             "timesteps",
             "sensor_noise",
@@ -133,6 +137,8 @@ def perturbed_configs(
         slope = float(rng.uniform(-mix.slope_deg, mix.slope_deg))
         if mix.slope_deg > 0.0:
             changes["slope_deg"] = config.slope_deg + slope  # around the world's slope
+            if mix.slope_start_m > 0.0:  # where the mix's slopes start, else the world's
+                changes["slope_start_m"] = mix.slope_start_m
         scale = 1.0 + float(rng.uniform(-mix.mass_fraction, mix.mass_fraction))
         if mix.mass_fraction > 0.0:
             changes["mass"] = config.mass * scale

@@ -103,7 +103,8 @@ def _model(config: SimConfig, base: mujoco.MjModel | None = None) -> mujoco.MjMo
         for side in SIDES:
             for joint, (lo, hi) in GUARD_RANGES_DEG.items():
                 m.joint(f"{joint}_{side}").range[:] = (math.radians(lo), math.radians(hi))
-    if config.slope_deg != 0.0:
+    if config.slope_deg != 0.0 and config.slope_start_m == 0.0:
+        # the slope from the start; one ahead turns gravity in the compiled loop (slope_angle)
         m.opt.gravity[:] = slope_gravity(config.slope_deg, config.heading, m.opt.gravity)
     if config.extra_mass_torso > 0.0 or config.extra_mass_legs > 0.0:
         added = {"torso": config.extra_mass_torso}
@@ -351,6 +352,9 @@ class Rollout:
         self.F[K.F_ALPHA_ACT] = 1.0 - math.exp(-dt / mu.TAU_ACT)
         self.F[K.F_SENSOR_NOISE] = c.sensor_noise
         self.F[K.F_MOTOR_NOISE] = c.motor_noise
+        self.F[K.F_SLOPE_RAD] = math.radians(c.slope_deg)
+        self.F[K.F_SLOPE_FROM] = c.slope_start_m
+        self.F[K.F_GRAVITY] = float(np.linalg.norm(self.m.opt.gravity))
         self.total_steps = int(round(c.duration / dt))
         self.half_com: float | None = None
 
@@ -400,6 +404,7 @@ class Rollout:
             self.ev,
             self.push,
             self.rng,
+            m.opt.gravity,
         )
 
     @property

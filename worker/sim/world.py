@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from catalogue.world import SLOPE_TRANSITION_M
+
 from . import body as bd
 from . import kernel as K
 
@@ -104,15 +106,23 @@ def terrain(rollout: Any, positions: np.ndarray) -> dict[str, Any] | None:
 
 def world(rollout: Any, t_end: float, positions: np.ndarray) -> dict[str, Any]:
     """A recording's world: the heading, the slope and gravity, the pushes that acted and the
-    ground's heights (None: the flat floor)."""
+    ground's heights (None: the flat floor); with a slope ahead, where it starts."""
     c = rollout.config
-    return {
+    out: dict[str, Any] = {
         "heading": c.heading,
         "slope_deg": c.slope_deg,
         "gravity": [round(float(g), 9) for g in rollout.m.opt.gravity],
         "pushes": pushes(rollout, t_end),
         "terrain": terrain(rollout, positions),
     }
+    if c.slope_start_m > 0.0 and c.slope_deg != 0.0:
+        # a slope ahead: level up to `slope_from` (along the heading, the world's coordinate),
+        # turning to the slope over `slope_transition_m`; gravity above is the last step's
+        x0 = rollout.S[K.S_X0] * math.cos(c.heading) + rollout.S[K.S_Y0] * math.sin(c.heading)
+        out["slope_start_m"] = c.slope_start_m
+        out["slope_from"] = round(float(x0 + c.slope_start_m), 9)
+        out["slope_transition_m"] = SLOPE_TRANSITION_M
+    return out
 
 
 __all__ = ["pushes", "terrain", "world"]

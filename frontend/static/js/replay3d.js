@@ -12,9 +12,7 @@
 // first gait's; a ghost's pushes are drawn ghosted at its own bodies.
 import { h, saveBlob } from './dom.js';
 import { PUSH_COLOR, geomQuat, rotate, stopPlayback } from './replay.js';
-import {
-  PUSH_LEGEND_N, PUSH_MAX_M, PUSH_SCALE_M_PER_N, activePushes, describeWorld, heightAt, pushArrow, readWorld,
-} from './world.js';
+import { PUSH_LEGEND_N, PUSH_MAX_M, PUSH_SCALE_M_PER_N, activePushes, describeWorld, groundAt, heightAt, pushArrow, readWorld, slopeAt } from './world.js';
 
 const THREE_URL = '../vendor/three/three.module.js';
 const ORBIT_URL = '../vendor/three/OrbitControls.js';
@@ -279,6 +277,23 @@ export class Replay3D {
     this.render();
   }
 
+  /** With a slope ahead, the scene is the bent ground's tangent plane under the first gait's
+   * pelvis (simulated point `sim`): turned by the slope there and moved so that the ground's
+   * point under the pelvis is where the bent ground has it (world.js, groundAt). */
+  followSlope(world, sim) {
+    if (!this.tilted || !world || world.slopeFrom === null || !world.slopeDeg) return;
+    const THREE = this.three;
+    const [fx, fy] = [Math.cos(world.heading), Math.sin(world.heading)];
+    const s = sim[0] * fx + sim[1] * fy;
+    const th = slopeAt(world, s);
+    const [g, h] = groundAt(world, s);
+    this.tilted.quaternion.setFromAxisAngle(new THREE.Vector3(-fy, fx, 0), -th);
+    const da = g - s * Math.cos(th);
+    this.tilted.position.set(da * fx, da * fy, h - s * Math.sin(th));
+    this.tilted.updateMatrixWorld();
+    this.canvas.dataset.slopeHereDeg = ((th * 180) / Math.PI).toFixed(2);
+  }
+
   /** Where the floor's point under the simulated point p is shown (the slope turns it). */
   shownGround(p) {
     if (!this.tilted) return [p[0], p[1], 0];
@@ -418,7 +433,9 @@ export class Replay3D {
   setGround(THREE, world, main) {
     const lateral = new THREE.Vector3(-Math.sin(world.heading), Math.cos(world.heading), 0);
     this.tilted.quaternion.setFromAxisAngle(lateral, (-world.slopeDeg * Math.PI) / 180);
+    this.tilted.position.set(0, 0, 0);
     this.tilted.updateMatrixWorld();
+    if (main) this.followSlope(world, this.rootPosition(main, 0)); // a slope ahead: level first
     const t = world.terrain;
     this.grid.visible = !t;
     if (main) main.group.traverse((o) => { if (o.userData.plane) o.visible = !t; });
@@ -531,6 +548,7 @@ export class Replay3D {
       // the camera follows the pelvis over the ground (up or down a slope), keeping the angle
       // the user orbited to
       const sim = this.rootPosition(main, main.frame);
+      this.followSlope(main.world, sim);
       const p = this.shownGround(sim);
       if (this.followFrom) {
         const dx = p[0] - this.followFrom[0];

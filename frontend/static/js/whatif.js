@@ -326,6 +326,7 @@ export function whatIfFields({ rollout = () => null } = {}) {
   const terrainSpec = Object.fromEntries(worldCat.terrain.map((f) => [f.name, f]));
   const worldHints = {
     slope_deg: `${range(worldSpec.slope_deg)}; empty: level. The floor stays level and gravity tilts.`,
+    slope_start_m: `${range(worldSpec.slope_start_m)}; empty: the slope from the start. Level ground first, then the slope over ${worldCat.slope_transition_m ?? 2} m.`,
     sensor_noise: `${range(worldSpec.sensor_noise)}; on the delayed feedback signals; empty: none.`,
     motor_noise: `${range(worldSpec.motor_noise)}; on the excitations; empty: none.`,
     noise_seed: 'Empty: 0. The same seed gives the same noise.',

@@ -5,7 +5,10 @@
 //
 // The simulation keeps its floor level and tilts gravity on a slope; the replays show the
 // world as a person would see it, gravity down: every point is turned about the heading's
-// lateral axis by the slope (`tilt`), so that uphill rises ahead.
+// lateral axis by the slope (`tilt`), so that uphill rises ahead. A slope that starts ahead of
+// the walker (`slope_from` along the heading) bends the ground: level up to there, turning to
+// the slope over `slope_transition_m` (gravity followed the ground under the centre of mass),
+// and each point is shown over the bent ground's point under it.
 
 /** Metres of push arrow per newton (100 N: 30 cm), the 2D and the 3D replays alike. */
 export const PUSH_SCALE_M_PER_N = 0.003;
@@ -14,7 +17,9 @@ export const PUSH_MAX_M = 1.5;
 /** The force of the legend's reference arrow (N). */
 export const PUSH_LEGEND_N = 100;
 
-const FLAT = Object.freeze({ heading: 0, slopeDeg: 0, pushes: [], terrain: null, recorded: false });
+const FLAT = Object.freeze({
+  heading: 0, slopeDeg: 0, slopeFrom: null, slopeTransition: 0, pushes: [], terrain: null, recorded: false,
+});
 
 /** The recording's world, checked and read; the flat, still world for an old recording. */
 export function readWorld(world) {
@@ -44,7 +49,17 @@ export function readWorld(world) {
       roughness: num(t.roughness),
     };
   }
-  return { heading: num(world.heading), slopeDeg: num(world.slope_deg), pushes, terrain, recorded: true };
+  const ahead = Number.isFinite(Number(world.slope_from)) && world.slope_from !== null;
+  return {
+    heading: num(world.heading),
+    slopeDeg: num(world.slope_deg),
+    slopeFrom: ahead ? Number(world.slope_from) : null,
+    slopeTransition: ahead ? Math.max(0, num(world.slope_transition_m)) : 0,
+    startM: ahead ? num(world.slope_start_m) : 0,
+    pushes,
+    terrain,
+    recorded: true,
+  };
 }
 
 /**
@@ -78,18 +93,51 @@ export function heightAt(world, x, y) {
   return (1 - fv) * ((1 - fu) * at(i, j) + fu * at(i, j + 1)) + fv * ((1 - fu) * at(i + 1, j) + fu * at(i + 1, j + 1));
 }
 
-/** A function taking a simulated point [x, y, z] to the shown one: turned about the heading's
- * lateral axis by the slope, uphill rising ahead (the identity on level ground). */
-export function tilt(world) {
+/** The ground's slope (rad) at `along` metres along the heading (the simulation's coordinate):
+ * the slope everywhere, or, with a slope ahead, level up to slopeFrom and turning linearly to
+ * it over slopeTransition. */
+export function slopeAt(world, along) {
   const a = (world.slopeDeg * Math.PI) / 180;
-  if (!a) return (p) => p;
+  if (world.slopeFrom === null || world.slopeFrom === undefined) return a;
+  const u = along - world.slopeFrom;
+  if (u <= 0) return 0;
+  const L = world.slopeTransition;
+  return u >= L ? a : (a * u) / L;
+}
+
+/** Where the ground's point at `along` is shown: [distance along the heading, height], the
+ * ground's own length integrated over its slope (slopeAt). */
+export function groundAt(world, along) {
+  const a = (world.slopeDeg * Math.PI) / 180;
+  if (!a) return [along, 0];
+  if (world.slopeFrom === null || world.slopeFrom === undefined) return [along * Math.cos(a), along * Math.sin(a)];
+  const from = world.slopeFrom;
+  const L = world.slopeTransition;
+  const u = along - from;
+  if (u <= 0) return [along, 0];
+  const k = L > 0 ? a / L : 0;
+  const bend = (v) => (k ? [Math.sin(k * v) / k, (1 - Math.cos(k * v)) / k] : [0, 0]);
+  if (u <= L) {
+    const [x, z] = bend(u);
+    return [from + x, z];
+  }
+  const [x, z] = bend(L);
+  return [from + x + (u - L) * Math.cos(a), z + (u - L) * Math.sin(a)];
+}
+
+/** A function taking a simulated point [x, y, z] to the shown one: over the ground's point
+ * under it (groundAt), turned about the heading's lateral axis by the slope there, uphill
+ * rising ahead (the identity on level ground). */
+export function tilt(world) {
+  if (!world.slopeDeg) return (p) => p;
   const [fx, fy] = [Math.cos(world.heading), Math.sin(world.heading)];
-  const [ca, sa] = [Math.cos(a), Math.sin(a)];
   return (p) => {
     const along = p[0] * fx + p[1] * fy;
     const across = -p[0] * fy + p[1] * fx;
-    const a2 = along * ca - p[2] * sa;
-    const z2 = along * sa + p[2] * ca;
+    const th = slopeAt(world, along);
+    const [g, h] = groundAt(world, along);
+    const a2 = g - p[2] * Math.sin(th);
+    const z2 = h + p[2] * Math.cos(th);
     return [a2 * fx - across * fy, a2 * fy + across * fx, z2];
   };
 }
@@ -106,7 +154,11 @@ export function pushArrow(push, bodyPos, bodyQuat, rotate) {
 /** One line on what the world holds, for a note or a text alternative ('' when nothing). */
 export function describeWorld(world) {
   const parts = [];
-  if (world.slopeDeg) parts.push(`a ${Math.abs(world.slopeDeg).toFixed(1)}° ${world.slopeDeg > 0 ? 'uphill' : 'downhill'} slope`);
+  if (world.slopeDeg) {
+    const ahead = world.slopeFrom !== null && world.slopeFrom !== undefined && world.startM
+      ? ` from ${world.startM.toFixed(1)} m ahead` : '';
+    parts.push(`a ${Math.abs(world.slopeDeg).toFixed(1)}° ${world.slopeDeg > 0 ? 'uphill' : 'downhill'} slope${ahead}`);
+  }
   if (world.terrain) parts.push(`uneven ground (SD ${(world.terrain.roughness * 100).toFixed(1)} cm)`);
   if (world.pushes.length) {
     const list = world.pushes.map((p) => `${Math.round(p.newtons)} N on the ${p.body} at ${p.start.toFixed(2)} s`);

@@ -166,7 +166,7 @@ function pushText(p) {
 export function worldText(world) {
   const parts = [];
   if (world?.pushes?.length) parts.push(`${world.pushes.length === 1 ? 'a push' : `${world.pushes.length} pushes`}: ${world.pushes.map(pushText).join(', ')}`);
-  if (world?.slope_deg) parts.push(`${Math.abs(world.slope_deg)}° ${world.slope_deg > 0 ? 'uphill' : 'downhill'}`);
+  if (world?.slope_deg) parts.push(`${Math.abs(world.slope_deg)}° ${world.slope_deg > 0 ? 'uphill' : 'downhill'}${world.slope_start_m ? ` from ${world.slope_start_m} m ahead` : ''}`);
   if (world?.terrain?.roughness) parts.push(`uneven ground, SD ${world.terrain.roughness} m (seed ${world.terrain.seed ?? 0})`);
   const noise = [];
   if (world?.sensor_noise) noise.push(`sensor noise ${world.sensor_noise}`);
@@ -180,7 +180,7 @@ export function robustText(robust) {
   const mix = robust.mix || {};
   const parts = [];
   if (mix.push_force_n) parts.push(`pushes ${mix.push_force_n[0]}–${mix.push_force_n[1]} N`);
-  if (mix.slope_deg) parts.push(`slopes ±${mix.slope_deg}°`);
+  if (mix.slope_deg) parts.push(`slopes ±${mix.slope_deg}°${mix.slope_start_m ? ` from ${mix.slope_start_m} m ahead` : ''}`);
   if (mix.mass_fraction) parts.push(`mass ±${Math.round(mix.mass_fraction * 100)} %`);
   if (mix.timesteps) parts.push(`steps ${mix.timesteps.map((t) => `${t * 1000} ms`).join(' / ')}`);
   if (mix.sensor_noise) parts.push(`sensor noise ${mix.sensor_noise}`);
