@@ -55,7 +55,8 @@ def test_the_digest_covers_the_parameter_definitions(tmp_path):
 
     definitions = tmp_path / "parameters.py"
     definitions.write_bytes(COMPILED_IN[0].read_bytes())
-    before = sources_digest(SIM_DIR, (definitions,))
+    others = COMPILED_IN[1:]  # the world's constants
+    before = sources_digest(SIM_DIR, (definitions, *others))
     assert before == sources_digest()  # the same contents as the catalogue's
     text = definitions.read_text()
     first, second = '    _p("p_SOL", 0.01, 0.01, 0.5),\n', '    _p("p_TA", 0.01, 0.01, 0.5),\n'
@@ -64,7 +65,25 @@ def test_the_digest_covers_the_parameter_definitions(tmp_path):
     (tmp_path / "reordered").mkdir()
     reordered = tmp_path / "reordered" / "parameters.py"
     reordered.write_text(text.replace(first + second, second + first))
-    assert sources_digest(SIM_DIR, (reordered,)) != before
+    assert sources_digest(SIM_DIR, (reordered, *others)) != before
+
+
+def test_the_digest_covers_the_world_constants(tmp_path):
+    """The slope's transition length is compiled into the loop as a constant: an edit of the
+    catalogue's world module must recompile it."""
+    from worker.sim.compiled import COMPILED_IN, SIM_DIR, sources_digest
+
+    world = next(p for p in COMPILED_IN if p.name == "world.py")
+    copy = tmp_path / "world.py"
+    text = world.read_text()
+    assert "SLOPE_TRANSITION_M = 2.0\n" in text
+    copy.write_text(text)
+    rest = tuple(p for p in COMPILED_IN if p != world)
+    before = sources_digest(SIM_DIR, (*rest, copy))
+    (tmp_path / "edited").mkdir()
+    edited = tmp_path / "edited" / "world.py"
+    edited.write_text(text.replace("SLOPE_TRANSITION_M = 2.0\n", "SLOPE_TRANSITION_M = 3.0\n"))
+    assert sources_digest(SIM_DIR, (*rest, edited)) != before
 
 
 @pytest.mark.slow
