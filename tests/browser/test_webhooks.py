@@ -22,7 +22,9 @@ def test_the_user_page_adds_tests_and_deletes_a_webhook_and_logs_each_attempt(
 ) -> None:  # type: ignore[no-untyped-def]
     context, page = new_page(browser, stack, stack.other_token)
     try:
-        with receiver([500]) as rx:
+        # the statuses answer the test deliveries only: a run of this user's that an earlier
+        # test left going may change state meanwhile, and its delivery must not take the 500
+        with receiver([500], event="webhook.test") as rx:
             page.click("#account a.who")
             page.wait_for_selector("#webhook-form")
             assert page.title() == "Your account · gaitlab"
@@ -50,14 +52,14 @@ def test_the_user_page_adds_tests_and_deletes_a_webhook_and_logs_each_attempt(
             assert "secret" not in hook
             # the test delivery: 500 first, then 200 after the backoff (GAITLAB_WEBHOOK_RETRY_BASE_S=1)
             item.locator("button[data-action='test']").click()
-            row = page.locator("#delivery-log tbody tr").first
+            row = page.locator("#delivery-log tbody tr", has_text="Test").first
             wait_for(lambda: row.get_attribute("data-state") == "delivered", 90)
             attempts = row.locator("ol.attempts li")
             assert attempts.count() == 2
             assert attempts.nth(0).inner_text().startswith("HTTP 500")
             assert attempts.nth(1).inner_text().startswith("HTTP 200")
             assert "Test" in row.inner_text()
-            got = rx.wait_for(2)
+            got = rx.wait_for(2, event="webhook.test")
         for request in got:
             assert request.json["event"] == "webhook.test"
             assert signing.verify(
