@@ -129,10 +129,7 @@ def live_run(stack: LiveApp, **changes) -> dict:  # type: ignore[no-untyped-def]
     )
 
 
-@pytest.fixture(scope="session")
-def finished_run(stack: LiveApp) -> dict:
-    """A tiny planar run, finished (three generations of four 1 s rollouts)."""
-    run = create_run(stack, generations=3, duration=1.0)
+def _finished(stack: LiveApp, run: dict) -> dict:
     wait_for(
         lambda: run_state(stack, run["id"]) in {"COMPLETED", "FAILED"},
         SLOW,
@@ -140,4 +137,32 @@ def finished_run(stack: LiveApp) -> dict:
         f"run {run['id']} to finish\n{stack.logs()}",
     )
     assert run_state(stack, run["id"]) == "COMPLETED", stack.logs()
+    with stack.client() as c:
+        wait_for(
+            lambda: c.get(f"/api/runs/{run['id']}/recordings/latest").status_code == 200,
+            SLOW,
+            0.5,
+            f"run {run['id']}'s recording",
+        )
     return run
+
+
+@pytest.fixture(scope="session")
+def finished_runs(stack: LiveApp) -> tuple[dict, dict]:
+    """Two tiny planar runs, submitted together while the queue is empty (three and two
+    generations of four 1 s rollouts, seeds 0 and 5), each finished with its recording."""
+    first = create_run(stack, generations=3, duration=1.0)
+    second = create_run(stack, generations=2, duration=1.0, seed=5)
+    return _finished(stack, first), _finished(stack, second)
+
+
+@pytest.fixture(scope="session")
+def finished_run(finished_runs: tuple[dict, dict]) -> dict:
+    """A tiny planar run, finished (three generations of four 1 s rollouts)."""
+    return finished_runs[0]
+
+
+@pytest.fixture(scope="session")
+def second_finished_run(finished_runs: tuple[dict, dict]) -> dict:
+    """Another finished run, for the pages that compare two (two generations, seed 5)."""
+    return finished_runs[1]

@@ -8,7 +8,6 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from tests.browser.conftest import SLOW, create_run, run_state, wait_for
 from tests.browser.live import LiveApp
 from tests.browser.test_pages import axe_violations, open_page  # noqa: F401 (the fixture)
 
@@ -133,18 +132,11 @@ def test_the_run_page_with_the_3d_view_has_no_serious_axe_violation(
 
 
 def test_the_compare_view_overlays_two_gaits_in_3d(
-    admin_page, stack: LiveApp, finished_run: dict
+    admin_page, stack: LiveApp, finished_run: dict, second_finished_run: dict
 ) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
-    other = create_run(stack, generations=2, duration=1.0, seed=5)
-    wait_for(lambda: run_state(stack, other["id"]) == "COMPLETED", SLOW, 0.5, "the second run")
+    other = second_finished_run
     with stack.client() as c:
-        wait_for(
-            lambda: c.get(f"/api/runs/{other['id']}/recordings/latest").status_code == 200,
-            SLOW,
-            0.5,
-            "the second run's recording",
-        )
         types = geoms_of(c.get(f"/api/runs/{finished_run['id']}/model").text)
     page.goto(f"/compare?runs={finished_run['id']},{other['id']}")
     page.click("#compare-3d-show")

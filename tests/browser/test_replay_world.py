@@ -15,7 +15,6 @@ from typing import Any
 
 import pytest
 
-from tests.browser.conftest import SLOW, create_run, run_state, wait_for
 from tests.browser.live import LiveApp
 
 pytestmark = pytest.mark.browser
@@ -194,18 +193,10 @@ def test_an_old_recording_replays_on_the_flat_floor(
 
 
 def test_the_compare_replays_read_each_runs_world(
-    admin_page, stack: LiveApp, finished_run: dict, perturbed: dict, recorded: dict
+    admin_page, finished_run: dict, second_finished_run: dict, perturbed: dict, recorded: dict
 ) -> None:  # type: ignore[no-untyped-def]
     page = admin_page
-    other = create_run(stack, generations=2, duration=1.0, seed=6)
-    wait_for(lambda: run_state(stack, other["id"]) == "COMPLETED", SLOW, 0.5, "the second run")
-    with stack.client() as c:
-        wait_for(
-            lambda: c.get(f"/api/runs/{other['id']}/recordings/latest").status_code == 200,
-            SLOW,
-            0.5,
-            "the second run's recording",
-        )
+    other = second_finished_run
     serve(page, finished_run["id"], perturbed)
     serve(page, other["id"], {k: v for k, v in recorded.items() if k != "world"})
     page.goto(f"/compare?runs={finished_run['id']},{other['id']}")
