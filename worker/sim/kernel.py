@@ -246,6 +246,17 @@ def slope_angle(ahead, slope_rad):
 
 
 @njit(cache=True)
+def tilt_gravity(angle, ch, sh, g, out):
+    """Write into `out` gravity of magnitude `g` on a slope of `angle` [rad] (uphill +) along
+    the heading (ch, sh): the floor kept level, gravity rotated about the heading's lateral
+    axis so that it pulls back (down the slope) when walking uphill."""
+    back = -g * np.sin(angle)
+    out[0] = back * ch
+    out[1] = back * sh
+    out[2] = -g * np.cos(angle)
+
+
+@njit(cache=True)
 def _clip(x, lo, hi):
     if x < lo:
         return lo
@@ -337,6 +348,7 @@ def run_steps(
     # a slope ahead (slope_start_m > 0): gravity follows the ground under the centre of mass
     slope_ahead = F[F_SLOPE_FROM] > 0.0 and F[F_SLOPE_RAD] != 0.0
     x0_along = S[S_X0] * ch + S[S_Y0] * sh
+    slope_now = np.nan  # the angle gravity was last turned to (NaN: not yet this call)
     taken = 0
     nm = mu.N_PER_LEG
     fs = np.empty(nm)
@@ -388,10 +400,9 @@ def run_steps(
         com_along = comx * ch + comy * sh
         if slope_ahead:
             a = slope_angle(com_along - x0_along - F[F_SLOPE_FROM], F[F_SLOPE_RAD])
-            back = -F[F_GRAVITY] * np.sin(a)
-            grav[0] = back * ch
-            grav[1] = back * sh
-            grav[2] = -F[F_GRAVITY] * np.cos(a)
+            if a != slope_now:  # level before the slope and on it: nothing to turn
+                tilt_gravity(a, ch, sh, F[F_GRAVITY], grav)
+                slope_now = a
 
         f_l = sensor[sadr[0]] + sensor[sadr[1]] + sensor[sadr[2]]
         f_r = sensor[sadr[3]] + sensor[sadr[4]] + sensor[sadr[5]]

@@ -158,10 +158,15 @@ def slope_gravity(slope_deg: float, heading: float, gravity) -> np.ndarray:
     """Gravity on a slope of `slope_deg` (uphill + along the heading), the floor kept level:
     the gravity vector rotated about the heading's lateral axis, so that it pulls back (down
     the slope) when walking uphill."""
-    g = float(np.linalg.norm(gravity))
-    a = math.radians(slope_deg)
-    back = -g * math.sin(a)
-    return np.array([back * math.cos(heading), back * math.sin(heading), -g * math.cos(a)])
+    out = np.empty(3)
+    K.tilt_gravity(
+        math.radians(slope_deg),
+        math.cos(heading),
+        math.sin(heading),
+        float(np.linalg.norm(gravity)),
+        out,
+    )
+    return out
 
 
 def strength_factors(config: SimConfig) -> np.ndarray:
