@@ -420,6 +420,12 @@ class Rollout:
         c = self.config
         return self.S[K.S_COMX] * math.cos(c.heading) + self.S[K.S_COMY] * math.sin(c.heading)
 
+    @property
+    def start_along(self) -> float:
+        """The centre of mass's start along the heading [m] (where distances are measured from)."""
+        c = self.config
+        return self.S[K.S_X0] * math.cos(c.heading) + self.S[K.S_Y0] * math.sin(c.heading)
+
     def run(self) -> Result:
         half = self.total_steps // 2
         recorder = _Recorder(self) if self.config.record else None
@@ -442,7 +448,7 @@ class Rollout:
     # -----------------------------------------------------------------------------------------
     def _result(self, recorder) -> Result:
         c, S, A = self.config, self.S, self.A
-        x0 = S[K.S_X0] * math.cos(c.heading) + S[K.S_Y0] * math.sin(c.heading)
+        x0 = self.start_along
         distance = self._along() - x0
         t_end = S[K.S_T]
         fell = S[K.S_FELL] != 0.0

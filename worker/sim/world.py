@@ -118,9 +118,8 @@ def world(rollout: Any, t_end: float, positions: np.ndarray) -> dict[str, Any]:
     if c.slope_start_m > 0.0 and c.slope_deg != 0.0:
         # a slope ahead: level up to `slope_from` (along the heading, the world's coordinate),
         # turning to the slope over `slope_transition_m`; gravity above is the last step's
-        x0 = rollout.S[K.S_X0] * math.cos(c.heading) + rollout.S[K.S_Y0] * math.sin(c.heading)
         out["slope_start_m"] = c.slope_start_m
-        out["slope_from"] = round(float(x0 + c.slope_start_m), 9)
+        out["slope_from"] = round(float(rollout.start_along + c.slope_start_m), 9)
         out["slope_transition_m"] = SLOPE_TRANSITION_M
     return out
 
