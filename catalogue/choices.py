@@ -51,7 +51,9 @@ EFFORT_CHOICES: tuple[Choice, ...] = (
 #: i.e. the average speed must meet the same bar K_vel sets each step. Under the paper's
 #: objective alone a gait that already walks trades speed for posture and effort (K_vel is
 #: evaluated once a step, K_head and K_torso every 10 ms), drifting well below its target; the
-#: paced objective keeps the paper's terms and holds the target speed.
+#: paced objective keeps the paper's terms and holds the target speed. For a run it also charges
+#: 10 per step landed without a flight phase (after the first two): without it a slow run
+#: drifts toward a grounded gait, which the objective would otherwise score as well.
 OBJECTIVE_CHOICES: tuple[Choice, ...] = (
     Choice(
         "paper",
@@ -68,7 +70,7 @@ OBJECTIVE_CHOICES: tuple[Choice, ...] = (
         "paced",
         "Paced",
         "The paper’s objective plus 100 per metre short of the target speed on average; holds "
-        "the speed.",
+        "the speed. A run also pays 10 per step without a flight phase.",
     ),
 )
 

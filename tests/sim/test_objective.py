@@ -143,3 +143,16 @@ def test_a_non_finite_term_is_an_error():
             target_speed=1.0,
             lived=1.0,
         )
+
+
+def test_paced_objective_charges_a_run_for_each_step_without_flight():
+    cost_walk, walk = _eval("paced", distance=12.5)
+    cost_run, run = _eval("paced", distance=12.5, gait="run", grounded_steps=3)
+    # a walk has no flight term at all; a run pays W_FLIGHT = 10 per grounded step
+    assert "flight" not in walk
+    assert run["flight"] == pytest.approx(30.0)
+    assert cost_run == pytest.approx(cost_walk + 30.0)
+    assert _eval("paced", distance=12.5, gait="run")[1]["flight"] == 0.0
+    # the supplement's objective and the bootstrap have no such term
+    for objective in ("paper", "bootstrap"):
+        assert "flight" not in _eval(objective, gait="run", grounded_steps=3)[1]

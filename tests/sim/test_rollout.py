@@ -8,6 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from worker.optimize.library import load_controller
 from worker.sim import ParamError, SimConfig, load_params, param_space, simulate
 from worker.sim.config import ConfigError
 
@@ -186,3 +187,27 @@ def test_paced_objective_is_the_papers_plus_the_distance_shortfall():
     assert fast.breakdown["progress"] == pytest.approx(100.0 * (2.95 * 2.0 - distance))
     for term in ("effort", "head", "torso", "foot", "fall"):
         assert term in fast.breakdown
+
+
+def test_a_walk_judged_as_a_run_pays_for_every_step_without_flight():
+    """The paced objective's flight term counts the heel strikes (after the first two) that
+    come with a foot on the ground throughout since the previous one."""
+    values = load_params(CONTROLLERS / "planar-walk-1.25.json")
+    base = SimConfig(planar=True, duration=3.0, target_speed=1.25, objective="paced")
+    walk = simulate(values, base)
+    run = simulate(values, base.replace(gait="run"))
+    strikes = run.metrics["steps"]
+    grounded = round((1.0 - run.metrics["flight_fraction"]) * (strikes - 2))
+    assert strikes > 3 and grounded >= 2
+    assert "flight" not in walk.breakdown
+    assert run.breakdown["flight"] == pytest.approx(10.0 * grounded)
+    assert run.cost == pytest.approx(walk.cost + run.breakdown["flight"])
+    # the library's run-3.0 flies in most steps once under way, and pays for the others only
+    runner = load_controller("run-3.0")
+    config = runner.config()
+    assert config.gait == "run" and config.objective == "paced"
+    flying = simulate(runner.values, config)
+    rest = flying.metrics["steps"] - 2
+    grounded = round((1.0 - flying.metrics["flight_fraction"]) * rest)
+    assert 0 < grounded < rest / 4
+    assert flying.breakdown["flight"] == pytest.approx(10.0 * grounded)

@@ -140,6 +140,11 @@ class SpeedGoal:
 
 W_PROGRESS = 100.0  # per metre short of a speed goal
 W_FALL_TIME = 100.0  # per second of the rollout lost to a fall (the "time_lost" fall model)
+#: per step of a run that lands without a flight phase since the previous heel strike (the
+#: "flight" term; runs only: a run is a gait with a flight phase in every stride)
+W_FLIGHT = 10.0
+#: the first heel strikes leave the start's stance and are not charged (as `flight_fraction`)
+FLIGHT_FREE_STEPS = 2
 
 #: the paper's terms, in the order the breakdown lists (and sums) them
 PAPER_TERMS = ("effort", "fall", "vel", "head", "headv", "torso", "foot")
@@ -165,7 +170,8 @@ OBJECTIVES: dict[str, Objective] = {
         "bootstrap", ("effort", "fall", "vel"), "time_lost", SpeedGoal(fraction=0.9)
     ),
     # the paper's terms plus 100 per metre short of (target − 0.05 m/s) × T
-    "paced": Objective("paced", PAPER_TERMS, "evaluations", SpeedGoal(margin=0.05)),
+    # for a run, also W_FLIGHT per step landed without a flight phase
+    "paced": Objective("paced", PAPER_TERMS + ("flight",), "evaluations", SpeedGoal(margin=0.05)),
 }
 #: the bootstrap objective's distance goal, of target speed × T
 BOOTSTRAP_SPEED_FRACTION = OBJECTIVES["bootstrap"].goal.fraction  # type: ignore[union-attr]
@@ -192,11 +198,16 @@ def evaluate(
     duration: float,
     target_speed: float,
     lived: float,
+    gait: str = "walk",
+    grounded_steps: int = 0,
 ) -> tuple[float, dict[str, float]]:
     """The cost and its breakdown (term → value, in the objective's order).
 
     acc: the loop's accumulators; distance: metres covered along the heading; duration: the
-    configured T (s); lived: the time (s) the rollout lasted before a fall (T without one).
+    configured T (s); lived: the time (s) the rollout lasted before a fall (T without one);
+    gait: "walk" or "run" (the "flight" term is a run's only, and absent from a walk's
+    breakdown); grounded_steps: the heel strikes after the first FLIGHT_FREE_STEPS with no
+    flight phase since the previous one.
     """
     spec = OBJECTIVES[objective]
     out: dict[str, float] = {}
@@ -208,6 +219,9 @@ def evaluate(
                 out[term] = acc[A_FALL]
             else:
                 out[term] = W_FALL_TIME * (duration - lived)
+        elif term == "flight":
+            if gait == "run":
+                out[term] = W_FLIGHT * grounded_steps
         else:
             out[term] = acc[_ACCUMULATED[term]]
     if spec.goal is not None:

@@ -25,7 +25,7 @@ from .config import MUSCLE_GROUPS, SimConfig
 from .gaitcycle import gait_cycle_averages
 from .layout import LEG_BODIES
 from .metabolics import basal_rate
-from .objective import EVAL_INTERVAL_S, evaluate
+from .objective import EVAL_INTERVAL_S, FLIGHT_FREE_STEPS, evaluate
 from .params import ParamError, param_space
 from .result import Result
 from .stops import GUARD_RANGES_DEG, joint_stop
@@ -452,6 +452,8 @@ class Rollout:
         distance = self._along() - x0
         t_end = S[K.S_T]
         fell = S[K.S_FELL] != 0.0
+        nev = int(S[K.S_NEV])
+        ev = self.ev[:nev]
         cost, breakdown = evaluate(
             c.objective,
             c.effort,
@@ -462,9 +464,9 @@ class Rollout:
             duration=c.duration,
             target_speed=c.target_speed,
             lived=S[K.S_FALL_T] if fell else t_end,
+            gait=c.gait,
+            grounded_steps=grounded_steps(ev),
         )
-        nev = int(S[K.S_NEV])
-        ev = self.ev[:nev]
         hs = {
             s: [float(e[2]) for e in ev if e[0] == 0 and int(e[1]) == i]
             for i, s in enumerate(("left", "right"))
@@ -475,7 +477,11 @@ class Rollout:
         }
         stride_len, stride_freq = _stride_stats(ev)
         hs_all = ev[ev[:, 0] == 0]
-        flight = float(np.mean(hs_all[2:, 4])) if len(hs_all) > 2 else 0.0
+        flight = (
+            float(np.mean(hs_all[FLIGHT_FREE_STEPS:, 4]))
+            if len(hs_all) > FLIGHT_FREE_STEPS
+            else 0.0
+        )
         speed_last_half = None
         if self.half_com is not None and not fell and t_end > self.half_t:
             speed_last_half = (self._along() - self.half_com) / (t_end - self.half_t)
@@ -518,6 +524,13 @@ class Rollout:
                 self, float(t_end), np.asarray(result.trajectories["bodies"]["pos"])
             )
         return result
+
+
+def grounded_steps(ev: np.ndarray) -> int:
+    """Heel strikes (after the first FLIGHT_FREE_STEPS) with no flight phase of ≥ 10 ms since
+    the previous one: the steps the paced objective charges a run for."""
+    hs = ev[ev[:, 0] == 0]
+    return int(np.count_nonzero(hs[FLIGHT_FREE_STEPS:, 4] == 0.0))
 
 
 def _stride_stats(ev: np.ndarray) -> tuple[float | None, float | None]:
