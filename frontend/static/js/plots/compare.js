@@ -16,7 +16,7 @@ export const runDash = (i) => RUN_DASHES[i % RUN_DASHES.length];
 
 export const TERM_LABELS = {
   effort: 'effort', fall: 'fall', vel: 'velocity', head: 'head orientation', headv: 'head velocity',
-  torso: 'torso orientation', foot: 'foot contact',
+  torso: 'torso orientation', foot: 'foot contact', flight: 'steps without flight',
 };
 
 /** The cost terms found in the runs' histories, in the run page's order. */

@@ -4,10 +4,10 @@
 import { COLORS, CONFIG, axis, baseLayout, describe, extent, generationAxis, legendBelow, plotly, positive } from './common.js';
 import { cost as fmtCost } from '../format.js';
 
-export const TERM_ORDER = ['effort', 'fall', 'vel', 'head', 'headv', 'torso', 'foot'];
+export const TERM_ORDER = ['effort', 'fall', 'vel', 'head', 'headv', 'torso', 'foot', 'flight'];
 const TERM_LABELS = {
   effort: 'effort', fall: 'fall', vel: 'velocity', head: 'head orientation', headv: 'head velocity',
-  torso: 'torso orientation', foot: 'foot contact',
+  torso: 'torso orientation', foot: 'foot contact', flight: 'steps without flight',
 };
 const BASE = [
   { key: 'best', name: 'best', color: COLORS.best, width: 2.2 },
