@@ -51,9 +51,9 @@ EFFORT_CHOICES: tuple[Choice, ...] = (
 #: i.e. the average speed must meet the same bar K_vel sets each step. Under the paper's
 #: objective alone a gait that already walks trades speed for posture and effort (K_vel is
 #: evaluated once a step, K_head and K_torso every 10 ms), drifting well below its target; the
-#: paced objective keeps the paper's terms and holds the target speed. For a run it also charges
-#: 10 per step landed without a flight phase (after the first two): without it a slow run
-#: drifts toward a grounded gait, which the objective would otherwise score as well.
+#: paced objective keeps the paper's terms and holds the target speed. For a run, bootstrap and
+#: paced also charge 10 per step landed without a flight phase (after the first two): without
+#: it a run drifts toward a grounded gait, which the objective would otherwise score as well.
 OBJECTIVE_CHOICES: tuple[Choice, ...] = (
     Choice(
         "paper",
@@ -64,7 +64,7 @@ OBJECTIVE_CHOICES: tuple[Choice, ...] = (
         "bootstrap",
         "Bootstrap",
         "For a controller that does not walk yet: a fall costs 100 per second lost, slowness "
-        "100 per metre short.",
+        "100 per metre short. A run also pays 10 per step without a flight phase.",
     ),
     Choice(
         "paced",

@@ -153,6 +153,8 @@ def test_paced_objective_charges_a_run_for_each_step_without_flight():
     assert run["flight"] == pytest.approx(30.0)
     assert cost_run == pytest.approx(cost_walk + 30.0)
     assert _eval("paced", distance=12.5, gait="run")[1]["flight"] == 0.0
-    # the supplement's objective and the bootstrap have no such term
-    for objective in ("paper", "bootstrap"):
-        assert "flight" not in _eval(objective, gait="run", grounded_steps=3)[1]
+    # the bootstrap charges it too (a run's bootstrap must not settle on a grounded gait);
+    # the supplement's objective has no such term
+    assert _eval("bootstrap", gait="run", grounded_steps=3)[1]["flight"] == pytest.approx(30.0)
+    assert "flight" not in _eval("bootstrap", grounded_steps=3)[1]
+    assert "flight" not in _eval("paper", gait="run", grounded_steps=3)[1]

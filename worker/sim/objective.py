@@ -166,8 +166,9 @@ OBJECTIVES: dict[str, Objective] = {
     # the supplement's effort and K terms
     "paper": Objective("paper", PAPER_TERMS, "evaluations", None),
     # a fall costs 100 per second lost, slowness 100 per metre short of 90 % of the target
+    # (and, for a run, W_FLIGHT per step landed without a flight phase)
     "bootstrap": Objective(
-        "bootstrap", ("effort", "fall", "vel"), "time_lost", SpeedGoal(fraction=0.9)
+        "bootstrap", ("effort", "fall", "vel", "flight"), "time_lost", SpeedGoal(fraction=0.9)
     ),
     # the paper's terms plus 100 per metre short of (target − 0.05 m/s) × T
     # for a run, also W_FLIGHT per step landed without a flight phase
