@@ -69,24 +69,31 @@ export function headerPanel({ getRun, runId, readOnly, onChanged }) {
     }
   }
 
+  // The buttons are rebuilt only when one of them changes: rebuilt on every generation of a
+  // fast run, a button would be replaced between a press and its release, and the click lost.
+  let actionsKey = null;
   function renderActions(run) {
+    const hasBest = run.bestCost !== null && run.bestCost !== undefined;
+    const key = JSON.stringify([STATE_ACTIONS.map((a) => may(run, a.name)), may(run, 'clone'), hasBest]);
+    if (key === actionsKey) return;
+    actionsKey = key;
     const list = [];
     if (changes) {
       for (const a of STATE_ACTIONS) {
         list.push(button(a.name, a.label, may(run, a.name), () => {
-          if (a.confirm && !window.confirm(a.confirm(run))) return;
+          if (a.confirm && !window.confirm(a.confirm(getRun()))) return;
           act(a.name);
         }, a));
       }
     }
     if (may(run, 'clone')) list.push(button('clone', 'Clone…', true, () => navigate(`/new?clone=${run.id}`)));
     list.push(
-      button('download-best', 'Download parameters', run.bestCost !== null && run.bestCost !== undefined, () => download('best')),
+      button('download-best', 'Download parameters', hasBest, () => download('best')),
       button('download-csv', 'Download CSV', true, () => download('csv')),
       button('download-json', 'Download JSON', true, () => download('json')),
       // the latest recorded best gait for OpenSim or SCONE: joint angles, muscle activations
-      button('download-mot', 'OpenSim motion (.mot)', run.bestCost !== null && run.bestCost !== undefined, () => download('mot')),
-      button('download-sto', 'OpenSim activations (.sto)', run.bestCost !== null && run.bestCost !== undefined, () => download('sto')));
+      button('download-mot', 'OpenSim motion (.mot)', hasBest, () => download('mot')),
+      button('download-sto', 'OpenSim activations (.sto)', hasBest, () => download('sto')));
     replace(actions, list);
   }
 
