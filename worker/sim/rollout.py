@@ -454,6 +454,9 @@ class Rollout:
         fell = S[K.S_FELL] != 0.0
         nev = int(S[K.S_NEV])
         ev = self.ev[:nev]
+        hs_all = ev[ev[:, 0] == 0]
+        # per heel strike after the start's: a flight phase (≥ 10 ms) since the previous one
+        flights = hs_all[FLIGHT_FREE_STEPS:, 4]
         cost, breakdown = evaluate(
             c.objective,
             c.effort,
@@ -465,7 +468,7 @@ class Rollout:
             target_speed=c.target_speed,
             lived=S[K.S_FALL_T] if fell else t_end,
             gait=c.gait,
-            grounded_steps=grounded_steps(ev),
+            grounded_steps=int(np.count_nonzero(flights == 0.0)),
         )
         hs = {
             s: [float(e[2]) for e in ev if e[0] == 0 and int(e[1]) == i]
@@ -476,12 +479,7 @@ class Rollout:
             for i, s in enumerate(("left", "right"))
         }
         stride_len, stride_freq = _stride_stats(ev)
-        hs_all = ev[ev[:, 0] == 0]
-        flight = (
-            float(np.mean(hs_all[FLIGHT_FREE_STEPS:, 4]))
-            if len(hs_all) > FLIGHT_FREE_STEPS
-            else 0.0
-        )
+        flight = float(np.mean(flights)) if len(flights) else 0.0
         speed_last_half = None
         if self.half_com is not None and not fell and t_end > self.half_t:
             speed_last_half = (self._along() - self.half_com) / (t_end - self.half_t)
@@ -524,13 +522,6 @@ class Rollout:
                 self, float(t_end), np.asarray(result.trajectories["bodies"]["pos"])
             )
         return result
-
-
-def grounded_steps(ev: np.ndarray) -> int:
-    """Heel strikes (after the first FLIGHT_FREE_STEPS) with no flight phase of ≥ 10 ms since
-    the previous one: the steps the paced objective charges a run for."""
-    hs = ev[ev[:, 0] == 0]
-    return int(np.count_nonzero(hs[FLIGHT_FREE_STEPS:, 4] == 0.0))
 
 
 def _stride_stats(ev: np.ndarray) -> tuple[float | None, float | None]:

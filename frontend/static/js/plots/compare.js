@@ -3,7 +3,8 @@
 // bands. One colour per run, and one dash style per run as well, so that runs are told apart
 // without colour too.
 import { CONFIG, axis, baseLayout, describe, extent, generationAxis, legendBelow, plotly, positive } from './common.js';
-import { TERM_ORDER } from './cost.js';
+import { TERM_LABELS, TERM_ORDER } from './cost.js';
+export { TERM_LABELS }; // the run page's term names, for the compare page's term choice
 import { bandFor, bandTraces, gaitSlot } from './gait.js';
 import { cost as fmtCost } from '../format.js';
 
@@ -13,11 +14,6 @@ export const RUN_DASHES = ['solid', 'dash', 'dot', 'dashdot', 'longdash', 'longd
 
 export const runColor = (i) => RUN_COLORS[i % RUN_COLORS.length];
 export const runDash = (i) => RUN_DASHES[i % RUN_DASHES.length];
-
-export const TERM_LABELS = {
-  effort: 'effort', fall: 'fall', vel: 'velocity', head: 'head orientation', headv: 'head velocity',
-  torso: 'torso orientation', foot: 'foot contact', flight: 'steps without flight',
-};
 
 /** The cost terms found in the runs' histories, in the run page's order. */
 export function termsOf(runs) {

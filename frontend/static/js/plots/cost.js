@@ -5,7 +5,7 @@ import { COLORS, CONFIG, axis, baseLayout, describe, extent, generationAxis, leg
 import { cost as fmtCost } from '../format.js';
 
 export const TERM_ORDER = ['effort', 'fall', 'vel', 'head', 'headv', 'torso', 'foot', 'flight'];
-const TERM_LABELS = {
+export const TERM_LABELS = {
   effort: 'effort', fall: 'fall', vel: 'velocity', head: 'head orientation', headv: 'head velocity',
   torso: 'torso orientation', foot: 'foot contact', flight: 'steps without flight',
 };
