@@ -424,8 +424,10 @@ def test_the_rate_limit_holds_across_api_processes_on_redis(
 def test_a_short_window_lets_runs_through_again(
     settings: Settings, db: Database, redis_url: str
 ) -> None:
+    """The window slides: refused inside it, let through once the first run leaves it. The
+    window is a few seconds so that a loaded machine's slow first request still lands in it."""
     users = Users(db)
-    rate = limited(settings, "1/1s", redis_url=redis_url)
+    rate = limited(settings, "1/4s", redis_url=redis_url)
     rate = rate.model_copy(update={"deployment": uuid.uuid4().hex})  # a window of its own
     with TestClient(create_app(rate, db)) as client:
         create(client, users.ana)
