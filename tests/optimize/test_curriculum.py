@@ -91,3 +91,31 @@ def test_a_robust_chain_records_its_objective(tmp_path: Path, capsys) -> None:
         [*STAGE, "--stages", "bootstrap:0.3:2:0.3", "--slope", "2", "--out", str(out)]
     )
     assert code == 2 and "--slope needs --robust K" in capsys.readouterr().err
+
+
+def test_a_held_parameter_keeps_its_starting_value_through_every_stage(tmp_path: Path) -> None:
+    stages = "bootstrap:0.3:2:0.5,paper:0.3:2:0.5"
+    out = tmp_path / "held.json"
+    code = curriculum.main(
+        [*STAGE, "--stages", stages, "--set", "knee_target_sp=0.2", "--hold", "knee_target_sp"]
+        + ["--out", str(out)]
+    )
+    assert code == 0
+    made = json.loads(out.read_text())
+    free = run(tmp_path, "free", "--set", "knee_target_sp=0.2")
+    assert made["values"]["knee_target_sp"] == 0.2
+    assert free["values"]["knee_target_sp"] != 0.2  # free, CMA-ES moves it
+    moved = [n for n in made["values"] if made["values"][n] != free["values"][n]]
+    assert len(moved) > 10  # and the rest of the search goes on
+    assert made["metadata"]["held"] == ["knee_target_sp"]
+    assert free["metadata"]["held"] is None
+
+
+def test_holding_an_unknown_parameter_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "x.json"
+    code = curriculum.main(
+        [*STAGE, "--stages", "paper:1:2:0.2", "--hold", "knee_tagret_sp", "--out", str(out)]
+    )
+    assert code == 2 and not out.exists()
+    err = capsys.readouterr().err
+    assert "--hold" in err and "knee_tagret_sp" in err and err.count("\n") == 1

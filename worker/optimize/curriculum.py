@@ -42,7 +42,7 @@ from worker.optimize.evaluate import Evaluation
 from worker.optimize.evaluators import InProcessEvaluator, ProcessPoolEvaluator
 from worker.optimize.restarts import Restarts, schedule
 from worker.optimize.settings import OptimizerSettings
-from worker.optimize.space import carry_over
+from worker.optimize.space import carry_over, restrict
 from worker.sim import (
     EFFORTS,
     MODELS,
@@ -114,6 +114,14 @@ def _commit() -> str | None:
         return None
 
 
+def held(space: Any, names: list[str]) -> Any:
+    """``space`` with the parameters ``names`` held at their starting values (not free)."""
+    unknown = [n for n in names if n not in space.free]
+    if unknown:
+        raise ValueError(f"--hold: {unknown[0]!r} is not a free parameter of this model")
+    return restrict(space, [n for n in space.free if n not in set(names)]) if names else space
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m worker.optimize.curriculum")
     p.add_argument("--preset", default="planar-walk-1.25")
@@ -125,6 +133,13 @@ def main(argv: list[str] | None = None) -> int:
         default=[],
         metavar="NAME=VALUE",
         help="change one starting value (repeatable)",
+    )
+    p.add_argument(
+        "--hold",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="keep one parameter at its starting value through every stage (repeatable)",
     )
     p.add_argument("--popsize", type=positive_int, default=16)
     p.add_argument("--seed", type=int, default=1)
@@ -165,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
             name, _, value = item.partition("=")
             base[name] = float(value)
         base = space.validate(base)
+        space = held(space, a.hold)
         runs = [
             schedule(restarts, a.popsize, sigma, gens, a.seed + si)
             for si, (_, _, gens, sigma, restarts) in enumerate(stages)
@@ -270,6 +286,7 @@ def main(argv: list[str] | None = None) -> int:
         "generations": generations,
         "popsize": a.popsize,
         "stages": a.stages,
+        "held": a.hold or None,  # the parameters kept at their starting values
         "wall_time_s": own_wall,  # this command's, as `gaitlab optimize` writes it
         "total_wall_time_s": round(wall, 1),  # the whole chain's
         "command": " && ".join(chain),
