@@ -84,6 +84,20 @@ def test_report_writes_figures_and_a_table(tmp_path):
     assert "Bovi et al. 2011" in text and "7 (left) and 6 (right)" in text
 
 
+def test_report_names_the_held_parameters_with_their_values(tmp_path):
+    from worker.sim import PRESETS, param_space
+
+    values = dict(param_space(PRESETS["walk-1.25"].config).initial)
+    values["knee_target_sp"] = 0.14
+    meta = {"preset": "walk-1.25", "held": ["knee_target_sp"]}
+    text = write_report(Controller("walk-1.25", values, meta), tmp_path, result=FakeResult())
+    assert "| held at their starting values | knee_target_sp = 0.14 |" in text.read_text()
+    unheld = write_report(
+        Controller("walk-1.25", values, {"preset": "walk-1.25"}), tmp_path, result=FakeResult()
+    )
+    assert "held at" not in unheld.read_text()
+
+
 def test_report_needs_strides(tmp_path):
     result = FakeResult()
     result.gait_cycle = {"left": {"strides": 0}, "right": {"strides": 0}}

@@ -521,6 +521,9 @@ def write_report(
     ):
         if key in meta:
             lines.append(f"| {key} | {meta[key]} |")
+    if meta.get("held"):  # curriculum --hold: kept at the starting value through every stage
+        held = ", ".join(f"{name} = {controller.values[name]:.4g}" for name in meta["held"])
+        lines.append(f"| held at their starting values | {held} |")
     if meta.get("command"):
         lines.append(f"| command | `{meta['command']}` |")
     report = out_dir / f"{controller.name}.md"
