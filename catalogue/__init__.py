@@ -39,7 +39,14 @@ from catalogue.controllers import (
     load_controller,
     parse_controller,
 )
-from catalogue.parameters import DEFINITIONS, PARAMETER_NAMES, THREE_D_ONLY, ParamDef
+from catalogue.parameters import (
+    DEFINITIONS,
+    INHERITS,
+    PARAMETER_NAMES,
+    SINCE,
+    THREE_D_ONLY,
+    ParamDef,
+)
 from catalogue.presets import DEFAULT_PRESET, PRESETS, Preset
 from catalogue.runs import (
     RUN_DEFAULTS,
@@ -75,6 +82,7 @@ __all__ = [
     "EFFORT_CHOICES",
     "GAITS",
     "GAIT_CHOICES",
+    "INHERITS",
     "NAME_PATTERN",
     "OBJECTIVES",
     "OBJECTIVE_CHOICES",
@@ -85,6 +93,7 @@ __all__ = [
     "LAST_STAGE_FIELDS",
     "RUN_STAGE_FIELDS",
     "RUN_STATES",
+    "SINCE",
     "STAGE_FIELDS",
     "STOP_RULES",
     "STOP_RULE_NAMES",

@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 #: The model revisions (docs/model.md, "Model revisions"); a controller names the one it was made on.
-MODELS = (1, 2, 3, 4)
+MODELS = (1, 2, 3, 4, 5)
 DEFAULT_MODEL = 1
 #: each revision in a line (docs/model.md, "Model revisions", gives the evidence)
 MODEL_LABELS: dict[int, tuple[str, str]] = {
@@ -27,6 +27,11 @@ MODEL_LABELS: dict[int, tuple[str, str]] = {
         "Revision 4",
         "revision 3 with the toes' spring as the passive tissue it is: its recoil is no longer "
         "charged as servo work, nor its torque as servo torque",
+    ),
+    5: (
+        "Revision 5",
+        "revision 4 with the knee's own gains in the stance preparation (K_sp_knee, D_sp_knee), "
+        "no longer the hip's",
     ),
 }
 

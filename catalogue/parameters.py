@@ -24,6 +24,12 @@ class ParamDef:
     run: float | None = None  # initial value for running, where it differs
     planar: bool = True  # present in the planar model
     doc: str = ""
+    #: the first model revision whose controller reads it (before it the parameter is in the
+    #: files and the space but not free, and the controller reads ``inherits``' value instead)
+    since: int = 1
+    #: where a parameter set lacks it (a file made before it existed): take this parameter's
+    #: value, so that an older controller moves the same on every revision
+    inherits: str | None = None
 
     def initial(self, gait: str) -> float:
         return self.run if (gait == "run" and self.run is not None) else self.walk
@@ -38,8 +44,12 @@ def _p(
     run: float | None = None,
     planar: bool = True,
     doc: str = "",
+    since: int = 1,
+    inherits: str | None = None,
 ) -> ParamDef:
-    return ParamDef(name, float(walk), float(lower), float(upper), free, run, planar, doc)
+    return ParamDef(
+        name, float(walk), float(lower), float(upper), free, run, planar, doc, since, inherits
+    )
 
 
 # Order matters: the compiled controller reads parameters by index (worker.sim.params.INDEX).
@@ -134,12 +144,20 @@ DEFINITIONS: tuple[ParamDef, ...] = (
     _p("kp_elbow", 30.0, 0.0, 300.0, free=False),
     _p("kd_elbow", 3.0, 0.0, 30.0, free=False),
     _p("kp_toe", 30.0, 0.0, 300.0, free=False),
+    # The stance preparation's knee PD gains, the knee's own from revision 5 on (before it the
+    # knee shares K_sp and D_sp with the hip; docs/model.md, "Revision 5").
+    _p("K_sp_knee", 1.0, 0.0, 10.0, since=5, inherits="K_sp", doc="stance-preparation knee gain"),
+    _p("D_sp_knee", 0.2, 0.0, 3.0, since=5, inherits="D_sp", doc="its damping"),
 )
 
 #: every parameter's name, in the order the compiled controller reads them
 PARAMETER_NAMES: tuple[str, ...] = tuple(d.name for d in DEFINITIONS)
 #: the parameters of the 3D model only (the planar model lacks them)
 THREE_D_ONLY: frozenset[str] = frozenset(d.name for d in DEFINITIONS if not d.planar)
+#: the parameters a later model revision added: name → the first revision that reads it
+SINCE: dict[str, int] = {d.name: d.since for d in DEFINITIONS if d.since > 1}
+#: name → the parameter whose value it takes where a parameter set lacks it
+INHERITS: dict[str, str] = {d.name: d.inherits for d in DEFINITIONS if d.inherits}
 
 
 def definitions(planar: bool) -> tuple[ParamDef, ...]:

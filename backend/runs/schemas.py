@@ -28,6 +28,7 @@ from catalogue import (
     PARAMETER_NAMES,
     PRESETS,
     RUN_OPTIONS,
+    SINCE,
     STOP_RULE_NAMES,
     TEMPLATE_NAMES,
     THREE_D_ONLY,
@@ -480,6 +481,14 @@ class RunConfig(BaseModel):
                 f"a planar stage cannot follow a 3D one (stage {earlier} is 3D): a 3D stage's "
                 "best has parameters the planar model lacks; put the planar stages first",
                 True,
+            )
+        later = [name for name in self.free or [] if SINCE.get(name, 1) > self.model]
+        if later:
+            raise _field_error(
+                ("free",),
+                f"{later[0]} is a parameter of model revision {SINCE[later[0]]} on; this run is "
+                f"on revision {self.model} (set model to {SINCE[later[0]]} or leave it out of free)",
+                self.free,
             )
         bodies = [stage["planar"] for stage in stages] or [self.planar]
         if self.free and any(bodies) and all(name in THREE_D_ONLY for name in self.free):

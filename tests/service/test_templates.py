@@ -257,6 +257,11 @@ def test_bad_templates_and_stages_are_refused_naming_the_field(client, users, db
             "free",
             "the planar model has none of these parameters",
         ),
+        (  # revision 5's knee gains on a revision-4 run
+            {"preset": "walk-1.25", "model": 4, "free": ["K_sp", "K_sp_knee"]},
+            "free",
+            "K_sp_knee is a parameter of model revision 5 on; this run is on revision 4",
+        ),
     ]
     for body, field, reason in cases:
         content = json.dumps(body)  # allow_nan: Infinity, as some JSON encoders send it

@@ -61,8 +61,10 @@ def load_controller(name_or_path: str | os.PathLike[str]) -> Controller:
 def validate_controller(controller: Controller) -> Any:
     """Check the values against the controller's parameter space; returns its SimConfig.
 
-    Every parameter of the space must be given, no other, each within its bounds.
+    Every parameter of the space must be given, no other, each within its bounds; a controller
+    of an earlier model revision than a parameter's (`catalogue.parameters.SINCE`) may lack it.
     """
+    from catalogue.parameters import SINCE
     from worker.sim import param_space
 
     config = controller.config()
@@ -71,7 +73,7 @@ def validate_controller(controller: Controller) -> Any:
     unknown = sorted(set(controller.values) - set(names))
     if unknown:
         raise ControllerError(f"{controller.name}: {unknown[0]}: not a parameter of its space")
-    missing = [n for n in names if n not in controller.values]
+    missing = [n for n in names if n not in controller.values and SINCE.get(n, 1) <= space.model]
     if missing:
         raise ControllerError(f"{controller.name}: {missing[0]}: missing")
     try:

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from catalogue.parameters import INHERITS
+
 
 class FreeSubspace:
     """``space`` with only ``free`` (a subset of ``space.free``) left free."""
@@ -58,8 +60,14 @@ def restrict(space: Any, free: Sequence[str] | None) -> Any:
 def carry_over(space: Any, *sources: Mapping[str, float] | None) -> dict[str, float]:
     """The start values on ``space`` from parameter sets made on it or on another model: the
     space's initial values, then each source's values, in order, for the parameters the space
-    has (a later source wins; a parameter of a source the space lacks is left out)."""
+    has (a later source wins; a parameter of a source the space lacks is left out). A source
+    made before a parameter existed gives it the value of the one it inherits
+    (`catalogue.parameters.INHERITS`)."""
     values = {str(name): float(value) for name, value in dict(space.initial).items()}
     for source in sources:
-        values.update({k: float(v) for k, v in (source or {}).items() if k in values})
+        given = dict(source or {})
+        values.update({k: float(v) for k, v in given.items() if k in values})
+        for name, parent in INHERITS.items():
+            if name in values and name not in given and parent in given:
+                values[name] = values[parent]
     return values

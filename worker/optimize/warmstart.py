@@ -5,7 +5,10 @@ A parameter set may come from a preset (its initial values), a controller file o
 It may belong to another configuration: another target speed, a shorter rollout, or the planar
 model. ``adapt_values`` maps it onto the target space by parameter name: parameters the target
 space lacks are dropped, parameters the source lacks (the 3D-only ones when starting 3D from a
-planar set) keep the target space's initial values.
+planar set) keep the target space's initial values, except those a later model revision added
+(`catalogue.parameters.INHERITS`): they take the value of the parameter they inherit from, so
+that a controller made before them starts where it walked (revision 5's knee gains take the
+shared K_sp and D_sp).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from catalogue.controllers import ControllerError, parameter_values, read_json
+from catalogue.parameters import INHERITS
 from worker.optimize.engine import SpaceLike, _as_mapping
 
 
@@ -71,6 +75,9 @@ def adapt_values(values: Mapping[str, float], space: SpaceLike) -> WarmStart:
     for name in taken:
         value = float(values[name])
         adapted[name] = min(max(value, lower.get(name, value)), upper.get(name, value))
+    for name, source in INHERITS.items():
+        if name in adapted and name not in values and source in values:
+            adapted[name] = adapted[source]
     return WarmStart(
         values=adapted,
         taken=taken,

@@ -43,7 +43,9 @@ from .layout import BODY_NAMES
 #: their full torque (kp and kd parts) to the torque effort. 3: revision 2 with the toes'
 #: hinge on the ball cylinder's axis (body.TOE_HINGE_AT_BALL_FROM), so a rising heel rolls the
 #: foot over the ball instead of lifting it off the ground. 4: revision 3 with the toes' spring
-#: passive (servos.TOE_SPRING_PASSIVE_FROM): its recoil is not charged as servo work.
+#: passive (servos.TOE_SPRING_PASSIVE_FROM): its recoil is not charged as servo work. 5:
+#: revision 4 with the stance preparation's knee PD on its own gains, K_sp_knee and D_sp_knee
+#: (catalogue.parameters, `since`), not the hip's K_sp and D_sp.
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from catalogue.bodies import DEFAULT_MODEL
 from catalogue.controllers import ControllerError, load_parameter_values
-from catalogue.parameters import DEFINITIONS, PI, ParamDef, definitions
+from catalogue.parameters import DEFINITIONS, INHERITS, PI, ParamDef, definitions
 
 __all__ = [
     "DEFINITIONS",
@@ -49,17 +50,21 @@ SCALE = 10.0
 
 
 class ParamSpace:
-    """The parameters of one configuration (gait and planar/3D): names, bounds, free set."""
+    """The parameters of one configuration (gait, planar/3D and model revision): names,
+    bounds, free set. A parameter a later revision added (`ParamDef.since`) is in every space's
+    names but free only from its revision on; before it the controller reads the parameter it
+    inherits from (`vector`)."""
 
-    def __init__(self, gait: str = "walk", planar: bool = False):
+    def __init__(self, gait: str = "walk", planar: bool = False, model: int = DEFAULT_MODEL):
         self.gait = gait
         self.planar = planar
+        self.model = model
         self.defs = list(definitions(planar))
         self.names = [d.name for d in self.defs]
         self.initial = {d.name: d.initial(gait) for d in self.defs}
         self.lower = {d.name: d.lower for d in self.defs}
         self.upper = {d.name: d.upper for d in self.defs}
-        self.free = [d.name for d in self.defs if d.free]
+        self.free = [d.name for d in self.defs if d.free and d.since <= model]
         self._free_idx = np.array([self.names.index(n) for n in self.free])
         self._lo = np.array([self.lower[n] for n in self.free])
         self._hi = np.array([self.upper[n] for n in self.free])
@@ -93,6 +98,9 @@ class ParamSpace:
                     f"{name}: {fv} is outside its bounds [{self.lower[name]}, {self.upper[name]}]"
                 )
             out[name] = fv
+        for name, source in INHERITS.items():
+            if name in known and name not in values and source in values:
+                out[name] = out[source]  # a set made before the parameter existed
         return out
 
     def vector(self, values: Mapping[str, float]) -> np.ndarray:
@@ -101,6 +109,9 @@ class ParamSpace:
         full = np.array([d.initial(self.gait) for d in DEFINITIONS])
         for name, x in v.items():
             full[INDEX[name]] = x
+        for d in DEFINITIONS:
+            if d.since > self.model and d.inherits is not None:
+                full[INDEX[d.name]] = full[INDEX[d.inherits]]  # not this revision's: inherited
         return full
 
     def to_normalized(self, values: Mapping[str, float] | None = None) -> np.ndarray:
@@ -136,8 +147,9 @@ class ParamSpace:
 
 
 def param_space(config) -> ParamSpace:
-    """The space of a SimConfig (its gait decides initial values, `planar` the names)."""
-    return ParamSpace(config.gait, config.planar)
+    """The space of a SimConfig (its gait decides initial values, `planar` the names, `model`
+    which are free)."""
+    return ParamSpace(config.gait, config.planar, getattr(config, "model", DEFAULT_MODEL))
 
 
 def load_params(path: str | Path) -> dict[str, float]:

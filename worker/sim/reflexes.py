@@ -130,10 +130,13 @@ def stimulate(
             + par[P.G_HFL] * max(0.0, ls[mu.HFL] - par[P.H_HFL])
             - par[P.G_HAM_HFL] * max(0.0, ls[mu.HAM] - par[P.H_HAM_HFL])
         )
-    else:  # STANCE_PREP: muscle PD on hip and knee towards the placement targets
+    else:  # STANCE_PREP: muscle PD on hip and knee towards the placement targets (the knee's
+        # gains its own from revision 5 on)
         u[mu.TA] += ta_len
         tau_hip = par[P.K_sp] * (thigh_target - thigh_d) - par[P.D_sp] * dthigh_d
-        tau_knee = par[P.K_sp] * (par[P.knee_target_sp] - knee_d) - par[P.D_sp] * dknee_d
+        # the knee's own gains from revision 5 on; before it ParamSpace.vector gives them K_sp's
+        # and D_sp's values (the hip's)
+        tau_knee = par[P.K_sp_knee] * (par[P.knee_target_sp] - knee_d) - par[P.D_sp_knee] * dknee_d
         u[mu.HFL] += max(0.0, tau_hip)
         u[mu.GLU] += max(0.0, -tau_hip)
         u[mu.HAM] += max(0.0, -tau_hip) + max(0.0, tau_knee)
