@@ -9,6 +9,7 @@ checks a run's `free` list against `PARAMETER_NAMES`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 PI = math.pi
@@ -158,6 +159,16 @@ THREE_D_ONLY: frozenset[str] = frozenset(d.name for d in DEFINITIONS if not d.pl
 SINCE: dict[str, int] = {d.name: d.since for d in DEFINITIONS if d.since > 1}
 #: name → the parameter whose value it takes where a parameter set lacks it
 INHERITS: dict[str, str] = {d.name: d.inherits for d in DEFINITIONS if d.inherits}
+
+
+def fill_inherited(values: dict[str, float], given: Mapping[str, object]) -> dict[str, float]:
+    """``values`` (a complete set built from ``given``) with every parameter that ``given``
+    lacks but whose parent it has set to the parent's value in ``values``: a set made before
+    the parameter existed moves as it did (revision 5's knee gains take K_sp and D_sp)."""
+    for name, parent in INHERITS.items():
+        if name in values and name not in given and parent in given:
+            values[name] = values[parent]
+    return values
 
 
 def definitions(planar: bool) -> tuple[ParamDef, ...]:

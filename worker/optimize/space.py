@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from catalogue.parameters import INHERITS
+from catalogue.parameters import fill_inherited
 
 
 class FreeSubspace:
@@ -62,12 +62,10 @@ def carry_over(space: Any, *sources: Mapping[str, float] | None) -> dict[str, fl
     space's initial values, then each source's values, in order, for the parameters the space
     has (a later source wins; a parameter of a source the space lacks is left out). A source
     made before a parameter existed gives it the value of the one it inherits
-    (`catalogue.parameters.INHERITS`)."""
+    (`catalogue.parameters.fill_inherited`)."""
     values = {str(name): float(value) for name, value in dict(space.initial).items()}
     for source in sources:
-        given = dict(source or {})
+        given = source or {}
         values.update({k: float(v) for k, v in given.items() if k in values})
-        for name, parent in INHERITS.items():
-            if name in values and name not in given and parent in given:
-                values[name] = values[parent]
+        fill_inherited(values, given)
     return values

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from catalogue.controllers import ControllerError, parameter_values, read_json
-from catalogue.parameters import INHERITS
+from catalogue.parameters import fill_inherited
 from worker.optimize.engine import SpaceLike, _as_mapping
 
 
@@ -75,9 +75,7 @@ def adapt_values(values: Mapping[str, float], space: SpaceLike) -> WarmStart:
     for name in taken:
         value = float(values[name])
         adapted[name] = min(max(value, lower.get(name, value)), upper.get(name, value))
-    for name, source in INHERITS.items():
-        if name in adapted and name not in values and source in values:
-            adapted[name] = adapted[source]
+    fill_inherited(adapted, values)
     return WarmStart(
         values=adapted,
         taken=taken,

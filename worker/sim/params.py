@@ -18,7 +18,7 @@ import numpy as np
 
 from catalogue.bodies import DEFAULT_MODEL
 from catalogue.controllers import ControllerError, load_parameter_values
-from catalogue.parameters import DEFINITIONS, INHERITS, PI, ParamDef, definitions
+from catalogue.parameters import DEFINITIONS, PI, ParamDef, definitions, fill_inherited
 
 __all__ = [
     "DEFINITIONS",
@@ -98,10 +98,7 @@ class ParamSpace:
                     f"{name}: {fv} is outside its bounds [{self.lower[name]}, {self.upper[name]}]"
                 )
             out[name] = fv
-        for name, source in INHERITS.items():
-            if name in known and name not in values and source in values:
-                out[name] = out[source]  # a set made before the parameter existed
-        return out
+        return fill_inherited(out, values)
 
     def vector(self, values: Mapping[str, float]) -> np.ndarray:
         """All parameters (of every definition, in INDEX order) as the compiled code reads them."""
