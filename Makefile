@@ -22,7 +22,7 @@ run: install ## start the API, a worker and the dashboard on the embedded defaul
 	.venv/bin/gaitlab up
 
 test: install browser ## run the whole test suite
-	.venv/bin/pytest -q
+	.venv/bin/pytest -q -n 2 --dist loadfile
 
 test-fast: ## unit tests only, no install step
 	.venv/bin/pytest -q -m "not slow and not browser"

@@ -60,7 +60,10 @@ def test_normalize_run_maps_the_documented_run_only(admin_page, stack: LiveApp) 
     assert mapped["allowedActions"] == body["allowed_actions"]
     assert mapped["ownerName"] == body["owner"]["name"]
     assert mapped["maxGenerations"] == body["progress"]["max_generations"] == 2
-    assert mapped["bestSpeed"] is None  # undocumented fields are not read
+    # undocumented fields are not read: the speed is the documented best metrics' (none until
+    # the worker has finished a generation, which it may have by the time of the GET)
+    documented = (body.get("best_metrics") or {}).get("mean_speed")
+    assert mapped["bestSpeed"] == documented and mapped["bestSpeed"] not in (98, 99)
     assert "raw" not in mapped
 
 

@@ -259,3 +259,14 @@ def test_the_walking_stance_peak_is_the_loading_one_and_running_takes_the_whole_
     run = hl.figures(traj, {}, events, metrics={}, gait="run", target_speed=3.0, mass=70.0)
     assert walk["stance_knee_flexion_peak_deg"] == pytest.approx(20.0, abs=0.05)
     assert run["stance_knee_flexion_peak_deg"] == pytest.approx(50.0)
+
+
+def test_a_stance_shorter_than_one_sample_has_no_loading_peak():
+    """A foot that touches down for 11 ms between two samples gives a stance with one sample
+    in it and none in its loading part: it adds nothing to the peak and the figures stand."""
+    traj, events, metrics = _recording()
+    events["heel_strikes"]["left"].append(3.701)
+    events["toe_offs"]["left"].append(3.712)
+    f = hl.figures(traj, {}, events, metrics, gait="walk", target_speed=1.3, mass=70.0, bands=BANDS)
+    assert f["stance_knee_flexion_peak_deg"] == pytest.approx(20.0, abs=0.05)
+    assert f["stance_knee_flexion_min_deg"] == pytest.approx(5.0)

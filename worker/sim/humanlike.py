@@ -219,8 +219,9 @@ def figures(
             w = (t >= a) & (t <= b)
             mask |= w
             loading = (t >= a) & (t <= a + LOADING_PART.get(gait, 1.0) * (b - a))
-            if w.any():
+            if loading.any():  # a stance shorter than one sample has no loading peak
                 peaks.append(float(knee[loading].max()))
+            if w.any():
                 low = float(knee[w].min())
                 stance_min = low if stance_min is None else min(stance_min, low)
         stance_masks[side] = mask
