@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from catalogue.bodies import DEFAULT_MODEL, MODELS
+from catalogue.parameters import of_revision
 from catalogue.presets import PRESETS
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -115,6 +117,25 @@ def parse_values(values: Any, source: str) -> dict[str, float]:
     return clean
 
 
+def model_of(metadata: Mapping[str, Any]) -> int | None:
+    """The model revision a parameter set's metadata says it was made on (its stored config's,
+    else its own ``model``, else the default a preset replays on); None for one it cannot say
+    (a value that is no revision: left to the configuration's check)."""
+    config = metadata.get("config")
+    source = config if isinstance(config, Mapping) else metadata
+    model = source.get("model", DEFAULT_MODEL)
+    if isinstance(model, bool) or not isinstance(model, int) or model not in MODELS:
+        return None
+    return model
+
+
+def _own_revision(values: dict[str, float], metadata: Mapping[str, Any]) -> dict[str, float]:
+    """``values`` without a value for a parameter of a revision after the set's own
+    (`catalogue.parameters.of_revision`): such a value was never read by the gait."""
+    model = model_of(metadata)
+    return values if model is None else of_revision(values, model)
+
+
 def parse_controller(
     data: Any, source: str = "controller", default_name: str | None = None
 ) -> Controller:
@@ -135,7 +156,7 @@ def parse_controller(
         raise ControllerError(f"{source}: 'metadata' must be an object")
     if "config" not in metadata and "preset" not in metadata:
         raise ControllerError(f"{source}: metadata needs 'preset' or 'config'")
-    return Controller(name=name, values=values, metadata=dict(metadata))
+    return Controller(name=name, values=_own_revision(values, metadata), metadata=dict(metadata))
 
 
 def parameter_values(data: Any, source: str) -> tuple[dict[str, float], dict[str, Any]]:
@@ -144,10 +165,10 @@ def parameter_values(data: Any, source: str) -> tuple[dict[str, float], dict[str
     if not isinstance(data, Mapping):
         raise ControllerError(f"{source}: expected a JSON object of parameter values")
     if "values" in data:  # no parameter is called "values": this is a controller file
-        metadata = data.get("metadata")
-        return parse_values(data["values"], source), dict(
-            metadata if isinstance(metadata, Mapping) else {}
-        )
+        given = data.get("metadata")
+        metadata: dict[str, Any] = dict(given) if isinstance(given, Mapping) else {}
+        values = parse_values(data["values"], source)
+        return (_own_revision(values, metadata) if metadata else values), metadata
     return parse_values(data, source), {}
 
 

@@ -171,6 +171,14 @@ def fill_inherited(values: dict[str, float], given: Mapping[str, object]) -> dic
     return values
 
 
+def of_revision(values: Mapping[str, float], model: int) -> dict[str, float]:
+    """``values`` without the parameters a revision later than ``model`` added (`SINCE`): a set
+    made on revision ``model`` never read them (its controller reads the parameters they
+    inherit from), so a value stored for one is not part of its gait and must not reach a later
+    revision's replay or warm start, where it would replace the inherited value."""
+    return {name: value for name, value in values.items() if SINCE.get(name, 1) <= model}
+
+
 def definitions(planar: bool) -> tuple[ParamDef, ...]:
     """The parameters of the planar or the 3D model, in DEFINITIONS order."""
     return tuple(d for d in DEFINITIONS if d.planar or not planar)

@@ -4,10 +4,13 @@ D_sp_knee, instead of the hip's K_sp and D_sp (docs/model.md, "Revision 5")."""
 import numpy as np
 import pytest
 
-from catalogue.controllers import ControllerError
+from catalogue.controllers import ControllerError, parameter_values, parse_controller
+from catalogue.parameters import of_revision
+from worker.optimize.engine import Optimization
 from worker.optimize.library import Controller, load_controller, validate_controller
-from worker.optimize.space import carry_over
-from worker.optimize.warmstart import adapt_values
+from worker.optimize.settings import OptimizerSettings
+from worker.optimize.space import FreeSubspace, carry_over
+from worker.optimize.warmstart import adapt_values, load_parameter_set
 from worker.sim import SimConfig, param_space, simulate
 from worker.sim import muscles as mu
 from worker.sim import reflexes as rx
@@ -118,3 +121,39 @@ def test_a_curriculum_start_from_an_earlier_revision_carries_the_hips_gains_over
     assert (start["K_sp_knee"], start["D_sp_knee"]) == (0.7, 0.05)
     later = carry_over(space, {"K_sp": 0.7}, {"K_sp_knee": 2.0})
     assert later["K_sp_knee"] == 2.0
+
+
+def test_of_revision_drops_only_the_parameters_of_later_revisions():
+    values = {"K_sp": 0.7, "D_sp": 0.05, "K_sp_knee": 3.0, "D_sp_knee": 1.0}
+    assert of_revision(values, 4) == {"K_sp": 0.7, "D_sp": 0.05}
+    assert of_revision(values, 5) == values
+
+
+def test_a_files_value_for_a_later_revisions_parameter_is_not_read(held_knee, tmp_path):
+    """A revision-3 file that carries knee gains (written by an optimizer that wrote every
+    name) warm-starts a revision-5 run where it walked: its knee gains are the hip's."""
+    c, _ = held_knee
+    stray = {**c.to_dict(), "values": {**c.values, "K_sp_knee": 1.0, "D_sp_knee": 0.2}}
+    assert c.metadata["model"] == 3
+    assert parse_controller(stray).values == c.values
+    assert parameter_values(stray, "stray")[0] == c.values
+    path = tmp_path / "stray.json"
+    path.write_text(__import__("json").dumps(stray))
+    start = adapt_values(load_parameter_set(str(path)).values, param_space(SimConfig(model=5)))
+    assert (start.values["K_sp_knee"], start.values["D_sp_knee"]) == (
+        c.values["K_sp"],
+        c.values["D_sp"],
+    )
+    # a revision-5 file's own knee gains are read
+    own = {**stray, "metadata": {**c.metadata, "model": 5}}
+    assert parse_controller(own).values["K_sp_knee"] == 1.0
+
+
+@pytest.mark.parametrize("model", [3, 5])
+def test_an_optimization_writes_the_parameters_of_its_revision_only(model):
+    space = param_space(SimConfig(model=model))
+    for s in (space, FreeSubspace(space, ["K_sp", "G_SOL"])):
+        opt = Optimization.create(SimConfig(model=model), OptimizerSettings(), space=s)
+        written = set(opt.best_values) | set(opt.to_values(np.zeros(len(s.free))))
+        assert ("K_sp_knee" in written) == (model >= 5)
+        assert "K_sp" in written

@@ -211,3 +211,48 @@ def test_a_walk_judged_as_a_run_pays_for_every_step_without_flight():
     grounded = round((1.0 - flying.metrics["flight_fraction"]) * rest)
     assert 0 < grounded < rest / 4
     assert flying.breakdown["flight"] == pytest.approx(10.0 * grounded)
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.4, math.pi / 2, -2.5, math.pi])
+def test_lean_and_roll_are_measured_along_the_heading(heading):
+    """The trunk's and the thighs' lean (the reflexes' Θ and thigh angles) and the pelvis' roll
+    (the hip's frontal servo) are angles in the heading's planes: a body leaning 0.2 rad
+    forward and rolled 0.1 rad (left side up) reads so whatever the heading."""
+    import mujoco
+
+    from worker.sim import kernel as K
+
+    q_yaw = np.array([math.cos(heading / 2), 0, 0, math.sin(heading / 2)])
+    q_pitch = np.array([math.cos(0.1), 0, math.sin(0.1), 0])  # 0.2 rad about the body's y
+    q_roll = np.array([math.cos(0.05), math.sin(0.05), 0, 0])  # 0.1 rad about its x
+    q, out = np.zeros(4), np.zeros(4)
+    mujoco.mju_mulQuat(q, q_yaw, q_pitch)
+    xmat = np.zeros((1, 9))
+    mujoco.mju_quat2Mat(xmat[0], q)
+    ch, sh = math.cos(heading), math.sin(heading)
+    assert K._pitch_of(xmat, 0, ch, sh) == pytest.approx(0.2, abs=1e-12)
+    assert K._roll_of(xmat, 0, ch, sh) == pytest.approx(0.0, abs=1e-12)
+    mujoco.mju_mulQuat(out, q_yaw, q_roll)
+    mujoco.mju_quat2Mat(xmat[0], out)
+    assert K._roll_of(xmat, 0, ch, sh) == pytest.approx(0.1, abs=1e-12)
+    assert K._pitch_of(xmat, 0, ch, sh) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_walk_turned_half_round_walks_as_it_did():
+    """Heading π mirrors x and y: the pyramidal friction cone and every measure are symmetric
+    under it, so the shipped walk moves as at heading 0 (until the rounding of the turned
+    coordinates has grown), instead of falling on a lean read backwards."""
+    c = load_controller("walk-1.25-rev5-knee")
+    from worker.optimize.library import validate_controller
+
+    config = validate_controller(c).replace(duration=3.0, record=True)
+    ahead, turned = simulate(c.values, config), simulate(c.values, config.replace(heading=math.pi))
+    assert not turned.metrics["fell"]
+    assert turned.cost == pytest.approx(ahead.cost, rel=1e-6)
+    knee = "knee_flexion_l"
+    a = np.asarray(ahead.trajectories["joint_angles_deg"][knee])
+    b = np.asarray(turned.trajectories["joint_angles_deg"][knee])
+    assert np.max(np.abs(a - b)) < 0.01
+    tilt = np.asarray(ahead.trajectories["joint_angles_deg"]["pelvis_tilt"])
+    turned_tilt = np.asarray(turned.trajectories["joint_angles_deg"]["pelvis_tilt"])
+    assert np.max(np.abs(tilt - turned_tilt)) < 0.01  # the recording reads it along the heading too

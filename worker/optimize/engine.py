@@ -27,6 +27,7 @@ from typing import Any, Protocol
 import cma
 import numpy as np
 
+from catalogue.parameters import of_revision
 from worker.optimize.evaluate import Evaluation, penalty_cost
 from worker.optimize.settings import OptimizerSettings
 from worker.optimize.simconfig import ConfigLike, as_sim_config, config_duration, config_to_dict
@@ -319,16 +320,22 @@ class Optimization:
     def best_values(self) -> dict[str, float]:
         """The best parameter set so far (the start values before any generation)."""
         if self.best_z is None:
-            return dict(self.base_values)
+            return self._of_revision(dict(self.base_values))
         return self.to_values(self.best_z)
 
     def to_values(self, z: np.ndarray | Sequence[float]) -> dict[str, float]:
-        """The full parameter set of a normalised candidate (fixed parameters from the start)."""
+        """The full parameter set of a normalised candidate (fixed parameters from the start),
+        without the parameters of a later model revision than the space's: the gait never read
+        them, and a stored value would replace the inherited one on a later revision."""
         free_values = self.space.from_normalized(np.asarray(z, float))
         values = dict(self.base_values)
         for name in self.free:
             values[name] = float(free_values[name])
-        return values
+        return self._of_revision(values)
+
+    def _of_revision(self, values: dict[str, float]) -> dict[str, float]:
+        model = getattr(self.space, "model", None)
+        return values if not isinstance(model, int) else of_revision(values, model)
 
     def ask(self) -> list[np.ndarray]:
         """This generation's population in normalised coordinates.

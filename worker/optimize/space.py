@@ -35,6 +35,7 @@ class FreeSubspace:
             raise ValueError("free: name at least one parameter")
         chosen = set(free)
         self.base = space
+        self.model = getattr(space, "model", None)  # the revision whose parameters it writes
         self.names = list(space.names)
         self.initial = space.initial
         self.lower = space.lower

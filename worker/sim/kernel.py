@@ -209,15 +209,17 @@ POINT_N = 5.0  # N on one of heel/ball/toe that counts as a contact point [ours]
 
 
 @njit(cache=True)
-def _pitch_of(xmat, b):
-    """Forward lean of body b's z axis from vertical (rad, + forward)."""
-    return np.arctan2(xmat[b, 2], xmat[b, 8])
+def _pitch_of(xmat, b, ch, sh):
+    """Forward lean of body b's z axis from vertical (rad, + forward), in the vertical plane
+    of the heading (ch, sh) = (cos, sin) of it: at heading 0 the world's x–z plane."""
+    return np.arctan2(xmat[b, 2] * ch + xmat[b, 5] * sh, xmat[b, 8])
 
 
 @njit(cache=True)
-def _roll_of(xmat, b):
-    """Roll of body b about the world's +x axis (rad, + when its left side rises)."""
-    return np.arctan2(-xmat[b, 5], xmat[b, 8])
+def _roll_of(xmat, b, ch, sh):
+    """Roll of body b about the heading's forward axis (rad, + when its left side rises): its
+    z axis' lean to the heading's right, (sin, −cos) · (x, y); at heading 0 the world's +x."""
+    return np.arctan2(xmat[b, 2] * sh - xmat[b, 5] * ch, xmat[b, 8])
 
 
 @njit(cache=True)
@@ -419,7 +421,7 @@ def run_steps(
         S[S_GRF_SUM_R] += f_r
         S[S_GRF_N] += 1.0
 
-        pitch = _pitch_of(xmat, bid[B_PELVIS])  # upper-body lean, Θ
+        pitch = _pitch_of(xmat, bid[B_PELVIS], ch, sh)  # upper-body lean, Θ
         dpitch = 0.0 if step == 0 else (pitch - S[S_PREV_PITCH]) / dt
         S[S_PREV_PITCH] = pitch
 
@@ -433,7 +435,7 @@ def run_steps(
             buf_sig[SIG_KNEE_L + 2 * s, w] = qpos[qadr[base + KNEE]]
             buf_sig[SIG_DKNEE_L + 2 * s, w] = qvel[dadr[base + KNEE]]
             # thigh angle from vertical, + forward (flexion): its z axis points hip-ward.
-            thigh = -_pitch_of(xmat, bid[B_THIGH_L + s])
+            thigh = -_pitch_of(xmat, bid[B_THIGH_L + s], ch, sh)
             prev = S[S_PREV_THIGH_L + s] if step > 0 else thigh
             buf_sig[SIG_THIGH_L + 2 * s, w] = thigh
             buf_sig[SIG_DTHIGH_L + 2 * s, w] = (thigh - prev) / dt
@@ -588,7 +590,7 @@ def run_steps(
         pw[0] = 0.0
         tau2 = servos.spine(par, qpos, qvel, qfrc, damping, qadr, dadr, full_servo, pw, 0.0)
         pel = bid[B_PELVIS]
-        p_roll = _roll_of(xmat, pel)
+        p_roll = _roll_of(xmat, pel, ch, sh)
         p_yaw = _wrap(_yaw_of(xmat, pel) - heading)
         for s in range(2):
             o = 1 - s

@@ -625,8 +625,9 @@ class _Recorder:
         r["quat"].append(d.xquat[1:].copy())
         pel = ro.tab.bid[K.B_PELVIS]
         R = d.xmat[pel]
-        pitch = math.atan2(R[2], R[8])
-        roll = math.atan2(-R[5], R[8])
+        ch, sh = math.cos(c.heading), math.sin(c.heading)  # the kernel's, along the heading
+        pitch = math.atan2(R[2] * ch + R[5] * sh, R[8])
+        roll = math.atan2(R[2] * sh - R[5] * ch, R[8])
         yaw = math.atan2(R[3], R[0]) - c.heading
         r["pelvis"].append((pitch, roll, yaw))
         r["com"].append(d.subtree_com[1].copy())
