@@ -18,6 +18,12 @@ alternate, repeated, so that a busy machine slows each alike; the medians are co
 
     python -m bench.service_throughput [--stacks pool,embedded,production] [--workers 2]
         [--popsize 8] [--generations 11] [--duration 3] [--repeats 2]
+        [--controller walk-1.25-rev5-knee --sigma0 0.05]
+
+From the preset's initial values (the default) the population falls within about a second,
+so a rollout is short and each generation's fixed costs weigh the most; `--controller` starts
+every stack from a library controller instead (on its model revision, a re-tune's σ₀), whose
+candidates walk the whole rollout, as a user's re-tune does.
     python -m bench.service_throughput --scale 1,2,4 [--stacks …]
 
 `--scale` prints each stack's evaluations per second with 1, 2 and 4 worker processes (the
@@ -67,14 +73,21 @@ def pool_rate(args: argparse.Namespace, workers: int) -> Measure:
     from worker.sim import PRESETS, param_space
 
     config = PRESETS[args.preset].config.replace(duration=args.duration)
+    start = None
+    if args.controller:
+        from worker.optimize.library import load_controller, validate_controller
+
+        controller = load_controller(args.controller)
+        config = validate_controller(controller).replace(duration=args.duration)
+        start = controller.values
     settings = OptimizerSettings(
         popsize=args.popsize,
-        sigma0=0.3,
+        sigma0=args.sigma0,
         seed=args.seed,
         max_generations=args.generations,
         stagnation_generations=None,
     )
-    opt = Optimization.create(config, settings, space=param_space(config))
+    opt = Optimization.create(config, settings, start, space=param_space(config))
     rollouts: list[float] = []
     with ProcessPoolEvaluator(workers=workers) as evaluator:
         evaluator.start(config)
@@ -181,10 +194,10 @@ def service_rate(args: argparse.Namespace, stack: str, workers: int, processes: 
             run = RunService(db, TaskQueue(settings)).create(
                 admin,
                 RunCreate(
-                    preset=args.preset,
+                    **_start(args),
                     duration=args.duration,
                     popsize=args.popsize,
-                    sigma0=0.3,
+                    sigma0=args.sigma0,
                     seed=args.seed,
                     generations=args.generations,
                     stagnation_generations=100_000,
@@ -229,6 +242,20 @@ def service_rate(args: argparse.Namespace, stack: str, workers: int, processes: 
     return Measure(len(timed) / elapsed, statistics.mean(rollouts), sum(rollouts) / elapsed / total)
 
 
+def _start(args: argparse.Namespace) -> dict:
+    """The run's start: the preset, or the library controller (its preset and model)."""
+    if not args.controller:
+        return {"preset": args.preset}
+    from worker.optimize.library import load_controller
+
+    meta = load_controller(args.controller).metadata
+    return {
+        "preset": meta["preset"],
+        "model": int(meta.get("model", 1)),
+        "warm_start": {"controller": args.controller},
+    }
+
+
 def measure(args: argparse.Namespace, stack: str, processes: int, *, spread: bool) -> Measure:
     """`processes` processes: the pool's, or the service's (`spread`: one worker each)."""
     if stack == "pool":
@@ -253,7 +280,8 @@ def compare(args: argparse.Namespace, stacks: list[str]) -> None:
     rates = {s: statistics.median(m.rate for m in runs[s]) for s in stacks}
     print(
         f"{args.workers} processes, popsize {args.popsize}, {args.generations - 1} timed "
-        f"generations of {args.duration:g} s rollouts ({args.preset})"
+        f"generations of {args.duration:g} s rollouts ({args.controller or args.preset}, "
+        f"sigma0 {args.sigma0:g})"
     )
     for stack in stacks:
         m = runs[stack]
@@ -297,6 +325,8 @@ def main() -> None:
     p.add_argument("--duration", type=float, default=3.0)
     p.add_argument("--preset", default="walk-1.25")
     p.add_argument("--seed", type=int, default=11)
+    p.add_argument("--controller", default=None, help="start from this library controller")
+    p.add_argument("--sigma0", type=float, default=0.3, help="CMA-ES initial step size")
     p.add_argument("--repeats", type=int, default=2, help="alternating runs of each stack")
     args = p.parse_args()
     stacks = [s.strip() for s in args.stacks.split(",") if s.strip()]

@@ -377,6 +377,7 @@ PLANAR_THEN_3D = {
 
 
 def test_a_planar_stage_hands_on_to_a_3d_stage_by_name(client, users, db, local) -> None:  # type: ignore[no-untyped-def]
+    from catalogue.parameters import fill_inherited
     from worker.optimize import Optimization
     from worker.optimize.engine import CheckpointError
     from worker.sim import param_space
@@ -407,7 +408,8 @@ def test_a_planar_stage_hands_on_to_a_3d_stage_by_name(client, users, db, local)
     # stage 1's CMA-ES is on the 3D space: its mean is the planar best by name, the 3D-only
     # parameters at the run's start values (given: c_d_cor) or else the initial ones
     opt = runner.restore(config, blob, 1)
-    start = {**space.initial, "c_d_cor": 0.5, **planar_best}
+    # (a later revision's parameters the best does not carry take those they inherit from)
+    start = fill_inherited({**space.initial, "c_d_cor": 0.5, **planar_best}, planar_best)
     # (the start, as CMA-ES keeps it; its mean is the start in pycma's bounded coordinates)
     assert opt.base_values == pytest.approx(start)
     assert opt.to_values(opt.mean_z)["c_d_cor"] == pytest.approx(0.5)
