@@ -57,7 +57,7 @@ MIX_LABELS: dict[str, tuple[str, str]] = {
     "motor_noise": ("Motor noise", "SD"),
     "push_directions": ("Push directions", ""),
 }
-ROBUST_FIELDS = ("k", "mix", "quantile", "nominal")
+ROBUST_FIELDS = ("k", "mix", "quantile", "nominal", "stratified")
 
 
 def _pair(field: str, value: Any, lo: float, hi: float) -> list[float]:
@@ -97,7 +97,8 @@ def check_mix(mix: Mapping[str, Any], prefix: str = "mix.") -> dict[str, Any]:
 
 def check_robust(robust: Mapping[str, Any], prefix: str = "robust.") -> dict[str, Any]:
     """The robust objective's options, checked and filled in (quantile None: the mean; nominal:
-    world 0 unperturbed); ValueError names the field."""
+    world 0 unperturbed; stratified: the drawn worlds' slope, push force and mass spread over
+    their ranges, one world in each equal part); ValueError names the field."""
     unknown = sorted(set(robust) - set(ROBUST_FIELDS))
     if unknown:
         raise ValueError(
@@ -114,15 +115,21 @@ def check_robust(robust: Mapping[str, Any], prefix: str = "robust.") -> dict[str
     nominal = robust.get("nominal", DEFAULT_NOMINAL)
     if not isinstance(nominal, bool):
         raise ValueError(f"{prefix}nominal: expected true or false")
+    stratified = robust.get("stratified", False)
+    if not isinstance(stratified, bool):
+        raise ValueError(f"{prefix}stratified: expected true or false")
     mix = robust.get("mix") or {}
     if not isinstance(mix, Mapping):
         raise ValueError(f"{prefix}mix: expected an object")
-    return {
+    out = {
         "k": k,
         "mix": check_mix(mix, f"{prefix}mix."),
         "quantile": quantile,
         "nominal": nominal,
     }
+    if stratified:  # stored only when on: the runs made before it read as they were
+        out["stratified"] = True
+    return out
 
 
 __all__ = [

@@ -234,6 +234,11 @@ class RobustOptions(BaseModel):
     )
     quantile: float | None = Field(default=None, description="pool by this quantile, not the mean")
     nominal: bool = True
+    stratified: bool = Field(
+        default=False,
+        description="draw the slope, push force and mass one world in each equal part of their "
+        "range (a Latin hypercube), not independently; stored only when true",
+    )
 
     @model_validator(mode="after")
     def _in_range(self) -> RobustOptions:

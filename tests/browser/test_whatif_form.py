@@ -55,6 +55,7 @@ def test_a_what_if_run_with_a_weaker_soleus_and_a_robust_objective(
     page.fill("#f-robust-mix-push_force_n-0", "50")
     page.fill("#f-robust-mix-push_force_n-1", "100")
     page.fill("#f-robust-mix-slope_deg", "5")
+    page.check("#f-robust-stratified")
 
     # In the browser: a factor is required, a stature past the catalogue's range is refused.
     page.fill("#f-body-stature", "3")
@@ -93,11 +94,12 @@ def test_a_what_if_run_with_a_weaker_soleus_and_a_robust_objective(
         "push_force_n": [50.0, 100.0],
         "slope_deg": 5.0,
     }
+    assert config["robust"]["stratified"] is True
     page.wait_for_selector("dl.meta dt:text('Robust objective')")
     meta = run_meta(page)
     assert meta["Body"] == "changed: SOL at 80 %, +5 kg on the torso"
     assert meta["Robust objective"] == (
-        "2 rollouts a candidate (mean, one unperturbed): pushes 50–100 N, slopes ±5°"
+        "2 rollouts a candidate (mean, one unperturbed, stratified): pushes 50–100 N, slopes ±5°"
     )
 
     # A clone's form starts from its source's body and robust objective.
@@ -109,6 +111,7 @@ def test_a_what_if_run_with_a_weaker_soleus_and_a_robust_objective(
     assert page.input_value("#f-body-extra_mass_torso") == "5"
     assert page.is_checked("#f-robust") and page.input_value("#f-robust-k") == "2"
     assert page.input_value("#f-robust-mix-slope_deg") == "5"
+    assert page.is_checked("#f-robust-stratified")
     # removing the factor and the robust objective: the clone has neither
     page.get_by_role("button", name="Remove strength factor 1").click()
     page.fill("#f-body-extra_mass_torso", "")

@@ -149,3 +149,28 @@ def test_the_optimizer_tells_the_evaluator_each_generation_before_it_evaluates()
     recorder = Recorder()
     opt.run(recorder)
     assert recorder.seen == [0, 1, 2]
+
+
+def test_a_stratified_robust_objective_spreads_its_worlds_and_says_so(tmp_path):
+    """--stratified: the drawn worlds' slopes fall one in each part of ±3°; the run records it
+    (only when on), its command repeats it, and a settings dict without it reads as off."""
+    settings = RobustSettings(k=4, mix=MIX, seed=7, stratified=True)
+    worlds = [SimConfig.from_dict(w) for w in worlds_of(CONFIG, settings, 3)[1:]]
+    assert sorted(int((w.slope_deg + 3.0) / 2.0) for w in worlds) == [0, 1, 2]
+    assert worlds_of(CONFIG, RobustSettings(k=4, mix=MIX, seed=7), 3) != worlds_of(
+        CONFIG, settings, 3
+    )
+    assert settings.to_dict()["stratified"] is True
+    assert "stratified" not in RobustSettings(k=4, mix=MIX).to_dict()
+    assert RobustSettings.from_dict(settings.to_dict()) == settings
+    with pytest.raises(ValueError, match="robust.stratified: expected true or false"):
+        RobustSettings(k=4, mix=MIX, stratified="yes")  # type: ignore[arg-type]
+    short = [
+        "--preset", "planar-walk-1.25", "--duration", "0.3", "--popsize", "4", "--workers", "1",
+        "--quiet", "--seed", "5", "--robust", "3", "--slope", "2", "--stratified",
+        "--generations", "1", "--out", str(tmp_path / "s"),
+    ]  # fmt: skip
+    assert optimize_main(short) == 0
+    meta = json.loads((tmp_path / "s" / BEST_FILE).read_text())["metadata"]
+    assert meta["robust"]["stratified"] is True
+    assert "--stratified" in meta["command"]

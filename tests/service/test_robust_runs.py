@@ -90,3 +90,22 @@ def test_bad_robust_options_are_a_422_naming_the_field(client, users, robust, re
     assert response.status_code == 422, response.text
     (error,) = response.json()["errors"]
     assert error["field"] == "robust" and reason in error["reason"], error
+
+
+def test_a_stratified_robust_objective_is_stored_only_when_on(client, users) -> None:  # type: ignore[no-untyped-def]
+    on = client.post(
+        "/api/runs", json={**RUN, "robust": {**ROBUST, "stratified": True}}, headers=users.ana
+    )
+    assert on.status_code == 201, on.text
+    assert on.json()["config"]["robust"]["stratified"] is True
+    off = client.post(
+        "/api/runs", json={**RUN, "robust": {**ROBUST, "stratified": False}}, headers=users.ana
+    )
+    assert off.status_code == 201, off.text
+    assert "stratified" not in off.json()["config"]["robust"]
+    bad = client.post(
+        "/api/runs", json={**RUN, "robust": {**ROBUST, "stratified": "maybe"}}, headers=users.ana
+    )
+    assert bad.status_code == 422, bad.text
+    (error,) = bad.json()["errors"]
+    assert error["field"] == "robust.stratified", error

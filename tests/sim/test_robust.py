@@ -116,3 +116,28 @@ def test_the_catalogue_serves_the_mixs_own_defaults():
     defaults = {f.name: f.default for f in dataclasses.fields(PerturbationMix)}
     assert set(defaults) == set(MIX_FIELDS) == set(MIX_DEFAULTS)
     assert defaults == MIX_DEFAULTS
+
+
+def test_stratified_draws_put_one_world_in_each_part_of_each_range(walker):
+    """Stratified: each of K = 5 worlds' slope, push force and mass lies in its own fifth of
+    the range (a Latin hypercube), deterministic in (seed, generation); the push directions,
+    times and time steps are drawn as without it."""
+    _, config = walker
+    k = 5
+    plain = perturbed_configs(config, MIX, k, seed=4, generation=2)
+    worlds = perturbed_configs(config, MIX, k, seed=4, generation=2, stratified=True)
+    assert worlds == perturbed_configs(config, MIX, k, seed=4, generation=2, stratified=True)
+    assert worlds != perturbed_configs(config, MIX, k, seed=4, generation=3, stratified=True)
+
+    def parts(values, lo, hi):
+        return sorted(int((v - lo) / (hi - lo) * k) for v in values)
+
+    assert parts([w.slope_deg for w in worlds], -3.0, 3.0) == list(range(k))
+    forces = [float(np.linalg.norm(w.pushes[0].force)) for w in worlds]
+    assert parts(forces, 50.0, 150.0) == list(range(k))
+    assert parts([w.mass / config.mass for w in worlds], 0.9, 1.1) == list(range(k))
+    for a, b in zip(plain, worlds, strict=True):
+        assert a.timestep == b.timestep and a.pushes[0].time == b.pushes[0].time
+        assert np.sign(a.pushes[0].force).tolist() == np.sign(b.pushes[0].force).tolist()
+    # five independent draws of this generation do not spread so (the reason for the option)
+    assert parts([w.slope_deg for w in plain], -3.0, 3.0) != list(range(k))

@@ -35,27 +35,37 @@ class RobustSettings:
     quantile: float | None = None
     nominal: bool = True
     seed: int = 0
+    stratified: bool = False  # slope, push force and mass one world in each part of the range
 
     def __post_init__(self) -> None:
         # the one check of the robust options (catalogue.perturbations), as a run's are checked
         check_robust(
-            {"k": self.k, "mix": dict(self.mix), "quantile": self.quantile, "nominal": self.nominal}
+            {
+                "k": self.k,
+                "mix": dict(self.mix),
+                "quantile": self.quantile,
+                "nominal": self.nominal,
+                "stratified": self.stratified,
+            }
         )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"robust.seed: expected an integer >= 0, got {self.seed!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "k": self.k,
             "mix": dict(self.mix),
             "quantile": self.quantile,
             "nominal": self.nominal,
             "seed": self.seed,
         }
+        if self.stratified:  # only when on, as a run stores it
+            out["stratified"] = True
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RobustSettings:
-        unknown = set(data) - {"k", "mix", "quantile", "nominal", "seed"}
+        unknown = set(data) - {"k", "mix", "quantile", "nominal", "seed", "stratified"}
         if unknown:
             raise ValueError(f"robust: unknown field {sorted(unknown)[0]!r}")
         if "k" not in data:
@@ -66,6 +76,7 @@ class RobustSettings:
             quantile=data.get("quantile"),
             nominal=bool(data.get("nominal", True)),
             seed=int(data.get("seed", 0)),
+            stratified=data.get("stratified", False),
         )
 
 
@@ -78,7 +89,14 @@ def worlds_of(config: ConfigLike, settings: RobustSettings, generation: int) -> 
     drawn = settings.k - 1 if settings.nominal else settings.k
     worlds = [base] if settings.nominal else []
     if drawn:
-        worlds += perturbed_configs(base, mix, drawn, seed=settings.seed, generation=generation)
+        worlds += perturbed_configs(
+            base,
+            mix,
+            drawn,
+            seed=settings.seed,
+            generation=generation,
+            stratified=settings.stratified,
+        )
     return [config_to_dict(w) for w in worlds]
 
 
@@ -165,6 +183,7 @@ FLAGS = (
     ("--sensor-noise", "sensor_noise"),
     ("--motor-noise", "motor_noise"),
     ("--no-nominal", "no_nominal"),
+    ("--stratified", "stratified"),
 )
 
 
@@ -232,6 +251,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--no-nominal", action="store_true", default=None, help="no unperturbed world among the K"
     )
+    group.add_argument(
+        "--stratified",
+        action="store_true",
+        default=None,
+        help="slope, push force and mass: one drawn world in each equal part of the range",
+    )
 
 
 def settings_from_args(args: argparse.Namespace, seed: int) -> RobustSettings | None:
@@ -265,6 +290,7 @@ def settings_from_args(args: argparse.Namespace, seed: int) -> RobustSettings | 
             quantile=args.robust_quantile,
             nominal=not args.no_nominal,
             seed=seed,
+            stratified=bool(args.stratified),
         )
     except ValueError as exc:
         text = str(exc)
@@ -311,6 +337,8 @@ def to_flags(settings: Mapping[str, Any] | None) -> list[str]:
         out += ["--timesteps", ",".join(repr(float(t)) for t in mix["timesteps"])]
     if not settings.get("nominal", True):
         out.append("--no-nominal")
+    if settings.get("stratified"):
+        out.append("--stratified")
     return out
 
 

@@ -102,13 +102,25 @@ class PerturbationMix:
 
 
 def perturbed_configs(
-    config: SimConfig, mix: PerturbationMix, k: int, *, seed: int, generation: int
+    config: SimConfig,
+    mix: PerturbationMix,
+    k: int,
+    *,
+    seed: int,
+    generation: int,
+    stratified: bool = False,
 ) -> list[SimConfig]:
     """The K perturbed worlds of one generation: the same for every candidate of it (common
     random numbers), fresh for each generation. Deterministic in (seed, generation). Drawn on
     `config`'s own world (a run's `world`): a drawn push acts besides its pushes, a drawn
     slope is around its slope, a drawn noise replaces its noise (a noise the mix leaves at 0
-    keeps the config's); on an unperturbed config they are the drawn ones alone."""
+    keeps the config's); on an unperturbed config they are the drawn ones alone.
+
+    `stratified`: the push force, the slope and the mass are each drawn one world in each of
+    k equal parts of their range, the parts dealt to the worlds in a random order of their own
+    (a Latin hypercube): K = 4 slopes of ±4° are one in each of [−4, −2), [−2, 0), [0, 2),
+    [2, 4] instead of four independent draws that may all fall on one side. The other draws,
+    and the worlds' order of them, are as without it."""
     if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 1000:
         raise ConfigError(f"k: expected an integer in [1, 1000], got {k!r}")
     if generation < 0 or seed < 0:
@@ -118,11 +130,22 @@ def perturbed_configs(
     # mix gains a slope, and the worlds of two mixes share what they have in common
     directions = [d for d in mix.push_directions if not (config.planar and d == "sideways")]
     window = mix.push_window_s or (0.25 * config.duration, 0.75 * config.duration)
+    parts: dict[str, np.ndarray] = {}
+    if stratified:  # each quantity's part of its range, per world (a stream of their own)
+        deal = np.random.default_rng([seed, generation, 1])
+        parts = {name: deal.permutation(k) for name in ("force", "slope", "mass")}
+
+    def draw(name: str, i: int, lo: float, hi: float) -> float:
+        """uniform(lo, hi), or within world i's part of it: one draw from `rng` either way."""
+        if not stratified:
+            return float(rng.uniform(lo, hi))
+        return float(lo + (hi - lo) * (parts[name][i] + rng.random()) / k)
+
     out = []
-    for _ in range(k):
+    for i in range(k):
         changes: dict[str, Any] = {}
         lo, hi = mix.push_force_n
-        force = float(rng.uniform(lo, hi))
+        force = draw("force", i, lo, hi)
         direction = directions[int(rng.integers(len(directions)))] if directions else None
         start = float(rng.uniform(*window))
         side = 1.0 if rng.random() < 0.5 else -1.0
@@ -134,12 +157,12 @@ def perturbed_configs(
             }[direction]
             push = {"time": start, "duration": mix.push_duration_s, "force": list(f)}
             changes["pushes"] = [*config.pushes, push]  # besides the world's own
-        slope = float(rng.uniform(-mix.slope_deg, mix.slope_deg))
+        slope = draw("slope", i, -mix.slope_deg, mix.slope_deg)
         if mix.slope_deg > 0.0:
             changes["slope_deg"] = config.slope_deg + slope  # around the world's slope
             if mix.slope_start_m > 0.0:  # where the mix's slopes start, else the world's
                 changes["slope_start_m"] = mix.slope_start_m
-        scale = 1.0 + float(rng.uniform(-mix.mass_fraction, mix.mass_fraction))
+        scale = 1.0 + draw("mass", i, -mix.mass_fraction, mix.mass_fraction)
         if mix.mass_fraction > 0.0:
             changes["mass"] = config.mass * scale
         pick = int(rng.integers(max(1, len(mix.timesteps))))

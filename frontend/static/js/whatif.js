@@ -159,6 +159,7 @@ export function whatIfFields({ rollout = () => null } = {}) {
   const k = numberField('robust.k', robustCat.k, `${range(robustCat.k)} rollouts; world 0 is unperturbed unless unticked below.`, { required: true });
   const quantile = numberField('robust.quantile', robustCat.quantile, `${range(robustCat.quantile)}; empty: the mean (0.9: the cost of the worst tenth).`, { placeholder: 'mean' });
   const nominal = h('input', { type: 'checkbox', id: 'f-robust-nominal', name: 'robust.nominal', checked: robustCat.nominal_default });
+  const stratified = h('input', { type: 'checkbox', id: 'f-robust-stratified', name: 'robust.stratified', 'aria-describedby': 'f-robust-stratified-hint' });
   const mixInputs = {};
   const mixFields = robustCat.mix.map((spec) => {
     const path = `robust.mix.${spec.name}`;
@@ -218,6 +219,8 @@ export function whatIfFields({ rollout = () => null } = {}) {
 
   replace(robustBox, k.wrapper, quantile.wrapper,
     h('div', { class: 'field' }, h('label', { class: 'radio', for: nominal.id }, nominal, ' World 0 unperturbed (the nominal rollout)')),
+    h('div', { class: 'field' }, h('label', { class: 'radio', for: stratified.id }, stratified, ' Stratified draws'),
+      h('p', { class: 'hint', id: 'f-robust-stratified-hint', text: 'Slope, push force and mass: one world in each equal part of the range, not K independent draws.' })),
     ...mixFields, directionsBox);
   robustOn.addEventListener('change', () => {
     robustBox.hidden = !robustOn.checked;
@@ -391,6 +394,7 @@ export function whatIfFields({ rollout = () => null } = {}) {
     if (robustOn.checked) {
       robust = { k: k.input.value === '' ? null : Number(k.input.value), nominal: nominal.checked };
       if (quantile.input.value !== '') robust.quantile = Number(quantile.input.value);
+      if (stratified.checked) robust.stratified = true;
       const mix = {};
       for (const [name, f] of Object.entries(mixInputs)) {
         const v = f.read();
@@ -418,6 +422,7 @@ export function whatIfFields({ rollout = () => null } = {}) {
     k.input.value = numberText(robust.k);
     quantile.input.value = numberText(robust.quantile);
     nominal.checked = robust.nominal !== false;
+    stratified.checked = robust.stratified === true;
     const mix = robust.mix || {};
     for (const [name, f] of Object.entries(mixInputs)) f.fill(mix[name]);
     const chosen = mix.push_directions || robustCat.push_directions_default;

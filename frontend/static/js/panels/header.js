@@ -193,7 +193,8 @@ export function robustText(robust) {
   if (mix.sensor_noise) parts.push(`sensor noise ${mix.sensor_noise}`);
   if (mix.motor_noise) parts.push(`motor noise ${mix.motor_noise}`);
   const pool = robust.quantile == null ? 'mean' : `${robust.quantile} quantile`;
-  return `${robust.k} rollouts a candidate (${pool}${robust.nominal === false ? '' : ', one unperturbed'})${parts.length ? `: ${parts.join(', ')}` : ''}`;
+  const how = `${pool}${robust.nominal === false ? '' : ', one unperturbed'}${robust.stratified ? ', stratified' : ''}`;
+  return `${robust.k} rollouts a candidate (${how})${parts.length ? `: ${parts.join(', ')}` : ''}`;
 }
 
 /** How a run's warm start reads on its page: a library controller, a run's best, or values. */
