@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 #: The model revisions (docs/model.md, "Model revisions"); a controller names the one it was made on.
-MODELS = (1, 2, 3, 4, 5)
+MODELS = (1, 2, 3, 4, 5, 6)
 DEFAULT_MODEL = 1
 #: each revision in a line (docs/model.md, "Model revisions", gives the evidence)
 MODEL_LABELS: dict[int, tuple[str, str]] = {
@@ -32,6 +32,11 @@ MODEL_LABELS: dict[int, tuple[str, str]] = {
         "Revision 5",
         "revision 4 with the knee's own gains in the stance preparation (K_sp_knee, D_sp_knee), "
         "no longer the hip's",
+    ),
+    6: (
+        "Revision 6",
+        "revision 5 with the trunk's and thighs' lean, the head's pitch and the torso's tilt "
+        "measured from gravity's vertical, not the ground's normal (the same on level ground)",
     ),
 }
 

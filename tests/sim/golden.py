@@ -32,8 +32,9 @@ NEW_CYCLE_SIGNALS = {
 
 
 def cases() -> list[tuple[str, str, dict]]:
-    """(case id, controller name, SimConfig changes): every shipped controller over 20 s, and
-    walk-1.25 / planar-walk-1.25 under every effort and objective over 3 s, one recorded."""
+    """(case id, controller name, SimConfig changes): every shipped controller over 20 s,
+    walk-1.25 / planar-walk-1.25 under every effort and objective over 3 s, one recorded, and
+    revision 6 on two slopes."""
     out = [(p.stem, p.stem, {"duration": 20.0}) for p in list_controllers()]
     for name in ("walk-1.25", "planar-walk-1.25"):
         for effort in ("metabolic", "activation", "torque"):
@@ -46,6 +47,14 @@ def cases() -> list[tuple[str, str, dict]]:
                     )
                 )
     out.append(("walk-1.25/record", "walk-1.25", {"duration": 2.0, "record": True}))
+    # revision 6 on slopes, where it parts from revision 5: one ahead, one from the start
+    for case, changes in (
+        ("slope+4-ahead", {"duration": 6.0, "slope_deg": 4.0, "slope_start_m": 3.0}),
+        ("slope-4", {"duration": 3.0, "slope_deg": -4.0}),
+    ):
+        out.append(
+            (f"walk-1.25-rev5-knee/rev6/{case}", "walk-1.25-rev5-knee", {**changes, "model": 6})
+        )
     return out
 
 

@@ -45,7 +45,10 @@ from .layout import BODY_NAMES
 #: foot over the ball instead of lifting it off the ground. 4: revision 3 with the toes' spring
 #: passive (servos.TOE_SPRING_PASSIVE_FROM): its recoil is not charged as servo work. 5:
 #: revision 4 with the stance preparation's knee PD on its own gains, K_sp_knee and D_sp_knee
-#: (catalogue.parameters, `since`), not the hip's K_sp and D_sp.
+#: (catalogue.parameters, `since`), not the hip's K_sp and D_sp. 6: revision 5 with the leans the
+#: reflexes read and the objective charges measured from gravity's vertical
+#: (kernel.VESTIBULAR_FROM): on level ground revision 5 bit for bit, on a slope the trunk held
+#: upright to gravity rather than square to the ground.
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of

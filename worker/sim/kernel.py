@@ -205,6 +205,10 @@ N_SIG = 12
 
 MUSCLE_DELAY_CLASS = np.array([2, 2, 2, 1, 0, 0, 0, 0])  # per leg: 0 hip, 1 knee, 2 ankle
 CONTACT_N = 20.0  # N on a foot that counts as ground contact [ours]
+#: From this model revision on, the trunk's and the thighs' lean the reflexes read, and the head
+#: pitch and torso tilt the objective charges, are measured from gravity's vertical (a
+#: vestibular sense), not the ground's normal: the same on level ground, tilted on a slope.
+VESTIBULAR_FROM = 6
 POINT_N = 5.0  # N on one of heel/ball/toe that counts as a contact point [ours]
 
 
@@ -351,6 +355,11 @@ def run_steps(
     slope_ahead = F[F_SLOPE_FROM] > 0.0 and F[F_SLOPE_RAD] != 0.0
     x0_along = S[S_X0] * ch + S[S_Y0] * sh
     slope_now = np.nan  # the angle gravity was last turned to (NaN: not yet this call)
+    vestibular = model >= VESTIBULAR_FROM
+    # gravity's tilt from the ground's normal along the heading (rad, + uphill) as the body's
+    # sense of vertical reads it: 0 before revision 6 (and on level ground), where every lean
+    # below is the ground's as it always was, bit for bit (x − 0.0, 0.0 · y + 1.0 · z)
+    grav_tilt = F[F_SLOPE_RAD] if vestibular and not slope_ahead else 0.0
     taken = 0
     nm = mu.N_PER_LEG
     fs = np.empty(nm)
@@ -405,6 +414,8 @@ def run_steps(
             if a != slope_now:  # level before the slope and on it: nothing to turn
                 tilt_gravity(a, ch, sh, F[F_GRAVITY], grav)
                 slope_now = a
+            if vestibular:
+                grav_tilt = a
 
         f_l = sensor[sadr[0]] + sensor[sadr[1]] + sensor[sadr[2]]
         f_r = sensor[sadr[3]] + sensor[sadr[4]] + sensor[sadr[5]]
@@ -421,7 +432,7 @@ def run_steps(
         S[S_GRF_SUM_R] += f_r
         S[S_GRF_N] += 1.0
 
-        pitch = _pitch_of(xmat, bid[B_PELVIS], ch, sh)  # upper-body lean, Θ
+        pitch = _pitch_of(xmat, bid[B_PELVIS], ch, sh) - grav_tilt  # upper-body lean, Θ
         dpitch = 0.0 if step == 0 else (pitch - S[S_PREV_PITCH]) / dt
         S[S_PREV_PITCH] = pitch
 
@@ -435,7 +446,7 @@ def run_steps(
             buf_sig[SIG_KNEE_L + 2 * s, w] = qpos[qadr[base + KNEE]]
             buf_sig[SIG_DKNEE_L + 2 * s, w] = qvel[dadr[base + KNEE]]
             # thigh angle from vertical, + forward (flexion): its z axis points hip-ward.
-            thigh = -_pitch_of(xmat, bid[B_THIGH_L + s], ch, sh)
+            thigh = grav_tilt - _pitch_of(xmat, bid[B_THIGH_L + s], ch, sh)
             prev = S[S_PREV_THIGH_L + s] if step > 0 else thigh
             buf_sig[SIG_THIGH_L + 2 * s, w] = thigh
             buf_sig[SIG_DTHIGH_L + 2 * s, w] = (thigh - prev) / dt
@@ -661,8 +672,13 @@ def run_steps(
             hup_x = xmat[hb, 2] * ch + xmat[hb, 5] * sh
             hup_y = -xmat[hb, 2] * sh + xmat[hb, 5] * ch
             hup_z = xmat[hb, 8]
-            A[A_HEAD] += obj.head_term(np.arctan2(hup_x, hup_z), np.arctan2(hup_y, hup_z))
-            tilt = np.arccos(_clip(xmat[bid[B_TORSO], 8], -1.0, 1.0))
+            A[A_HEAD] += obj.head_term(
+                np.arctan2(hup_x, hup_z) - grav_tilt, np.arctan2(hup_y, hup_z)
+            )
+            tb = bid[B_TORSO]
+            # the torso's z axis against gravity's up, (sin, cos) of the tilt along the heading
+            up = np.sin(grav_tilt) * (xmat[tb, 2] * ch + xmat[tb, 5] * sh)
+            tilt = np.arccos(_clip(up + np.cos(grav_tilt) * xmat[tb, 8], -1.0, 1.0))
             A[A_TORSO] += obj.torso_term(p_yaw, tilt)
             if contact_l and pts_l == 1:
                 A[A_FOOT] += obj.K_FOOT
