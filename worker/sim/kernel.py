@@ -205,11 +205,11 @@ N_SIG = 12
 
 MUSCLE_DELAY_CLASS = np.array([2, 2, 2, 1, 0, 0, 0, 0])  # per leg: 0 hip, 1 knee, 2 ankle
 CONTACT_N = 20.0  # N on a foot that counts as ground contact [ours]
+POINT_N = 5.0  # N on one of heel/ball/toe that counts as a contact point [ours]
 #: From this model revision on, the trunk's and the thighs' lean the reflexes read, and the head
 #: pitch and torso tilt the objective charges, are measured from gravity's vertical (a
 #: vestibular sense), not the ground's normal: the same on level ground, tilted on a slope.
 VESTIBULAR_FROM = 6
-POINT_N = 5.0  # N on one of heel/ball/toe that counts as a contact point [ours]
 
 
 @njit(cache=True)
