@@ -246,12 +246,13 @@ def _start(args: argparse.Namespace) -> dict:
     """The run's start: the preset, or the library controller (its preset and model)."""
     if not args.controller:
         return {"preset": args.preset}
+    from catalogue.controllers import model_of
     from worker.optimize.library import load_controller
 
     meta = load_controller(args.controller).metadata
     return {
         "preset": meta["preset"],
-        "model": int(meta.get("model", 1)),
+        "model": model_of(meta),
         "warm_start": {"controller": args.controller},
     }
 

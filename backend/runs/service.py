@@ -49,6 +49,7 @@ from catalogue import (
     stage_name,
 )
 from catalogue.bodies import BODY_FIELDS, DEFAULT_MODEL, check_body
+from catalogue.controllers import model_of
 from catalogue.perturbations import check_robust
 from catalogue.runs import TERMINAL_STATES
 from catalogue.world import WorldError, check_robust_slope, check_world
@@ -376,7 +377,7 @@ class RunService:
                 raise invalid("warm_start.controller", reason)
             meta = controller.metadata
             body = {k: meta[k] for k in BODY_FIELDS if meta.get(k) is not None}
-            return dict(controller.values), (int(meta.get("model", DEFAULT_MODEL)), body)
+            return dict(controller.values), (model_of(meta) or DEFAULT_MODEL, body)
         source = repository.get_run(session, int(warm.run_id or 0))
         if source is None or not user_may_read(user, source, self.visibility):
             raise invalid("warm_start.run_id", f"run {warm.run_id} does not exist")

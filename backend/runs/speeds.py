@@ -22,6 +22,7 @@ from backend.runs.schemas import HumanCurve, SpeedChartOut, SpeedPoint
 from backend.runs.service import readable_runs
 from catalogue import reference
 from catalogue.bodies import DEFAULT_MODEL
+from catalogue.controllers import model_of
 
 
 def speed_chart(
@@ -76,15 +77,13 @@ def controller_point(controller: Controller) -> SpeedPoint:
     """A library controller at the speed its check rollout measured."""
     summary = controller.summary_dict()
     meta = controller.metadata
-    config = meta.get("config") if isinstance(meta.get("config"), Mapping) else {}
-    model = meta.get("model", config.get("model", DEFAULT_MODEL))  # type: ignore[union-attr]
     metrics = meta.get("metrics") if isinstance(meta.get("metrics"), Mapping) else {}
     return SpeedPoint(
         kind="controller",
         name=controller.name,
         gait=str(summary.get("gait") or "walk"),
         planar=bool(summary.get("planar")),
-        model=int(model) if isinstance(model, int) else DEFAULT_MODEL,
+        model=model_of(meta) or DEFAULT_MODEL,
         effort=summary.get("effort"),
         target_speed=_number(summary.get("target_speed")),
         source="check rollout",

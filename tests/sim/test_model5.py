@@ -1,6 +1,8 @@
 """Model revision 5: the stance preparation's knee PD has its own gains, K_sp_knee and
 D_sp_knee, instead of the hip's K_sp and D_sp (docs/model.md, "Revision 5")."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -138,7 +140,7 @@ def test_a_files_value_for_a_later_revisions_parameter_is_not_read(held_knee, tm
     assert parse_controller(stray).values == c.values
     assert parameter_values(stray, "stray")[0] == c.values
     path = tmp_path / "stray.json"
-    path.write_text(__import__("json").dumps(stray))
+    path.write_text(json.dumps(stray))
     start = adapt_values(load_parameter_set(str(path)).values, param_space(SimConfig(model=5)))
     assert (start.values["K_sp_knee"], start.values["D_sp_knee"]) == (
         c.values["K_sp"],

@@ -230,12 +230,12 @@ def test_lean_and_roll_are_measured_along_the_heading(heading):
     xmat = np.zeros((1, 9))
     mujoco.mju_quat2Mat(xmat[0], q)
     ch, sh = math.cos(heading), math.sin(heading)
-    assert K._pitch_of(xmat, 0, ch, sh) == pytest.approx(0.2, abs=1e-12)
-    assert K._roll_of(xmat, 0, ch, sh) == pytest.approx(0.0, abs=1e-12)
+    assert K.pitch_of(xmat, 0, ch, sh) == pytest.approx(0.2, abs=1e-12)
+    assert K.roll_of(xmat, 0, ch, sh) == pytest.approx(0.0, abs=1e-12)
     mujoco.mju_mulQuat(out, q_yaw, q_roll)
     mujoco.mju_quat2Mat(xmat[0], out)
-    assert K._roll_of(xmat, 0, ch, sh) == pytest.approx(0.1, abs=1e-12)
-    assert K._pitch_of(xmat, 0, ch, sh) == pytest.approx(0.0, abs=1e-12)
+    assert K.roll_of(xmat, 0, ch, sh) == pytest.approx(0.1, abs=1e-12)
+    assert K.pitch_of(xmat, 0, ch, sh) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_a_walk_turned_half_round_walks_as_it_did():

@@ -213,14 +213,14 @@ VESTIBULAR_FROM = 6
 
 
 @njit(cache=True)
-def _pitch_of(xmat, b, ch, sh):
+def pitch_of(xmat, b, ch, sh):
     """Forward lean of body b's z axis from vertical (rad, + forward), in the vertical plane
     of the heading (ch, sh) = (cos, sin) of it: at heading 0 the world's x–z plane."""
     return np.arctan2(xmat[b, 2] * ch + xmat[b, 5] * sh, xmat[b, 8])
 
 
 @njit(cache=True)
-def _roll_of(xmat, b, ch, sh):
+def roll_of(xmat, b, ch, sh):
     """Roll of body b about the heading's forward axis (rad, + when its left side rises): its
     z axis' lean to the heading's right, (sin, −cos) · (x, y); at heading 0 the world's +x."""
     return np.arctan2(xmat[b, 2] * sh - xmat[b, 5] * ch, xmat[b, 8])
@@ -360,6 +360,8 @@ def run_steps(
     # sense of vertical reads it: 0 before revision 6 (and on level ground), where every lean
     # below is the ground's as it always was, bit for bit (x − 0.0, 0.0 · y + 1.0 · z)
     grav_tilt = F[F_SLOPE_RAD] if vestibular and not slope_ahead else 0.0
+    tilt_s = np.sin(grav_tilt)  # its sine and cosine, for the torso's tilt from gravity's up
+    tilt_c = np.cos(grav_tilt)
     taken = 0
     nm = mu.N_PER_LEG
     fs = np.empty(nm)
@@ -414,8 +416,10 @@ def run_steps(
             if a != slope_now:  # level before the slope and on it: nothing to turn
                 tilt_gravity(a, ch, sh, F[F_GRAVITY], grav)
                 slope_now = a
-            if vestibular:
-                grav_tilt = a
+                if vestibular:
+                    grav_tilt = a
+                    tilt_s = np.sin(a)
+                    tilt_c = np.cos(a)
 
         f_l = sensor[sadr[0]] + sensor[sadr[1]] + sensor[sadr[2]]
         f_r = sensor[sadr[3]] + sensor[sadr[4]] + sensor[sadr[5]]
@@ -432,7 +436,7 @@ def run_steps(
         S[S_GRF_SUM_R] += f_r
         S[S_GRF_N] += 1.0
 
-        pitch = _pitch_of(xmat, bid[B_PELVIS], ch, sh) - grav_tilt  # upper-body lean, Θ
+        pitch = pitch_of(xmat, bid[B_PELVIS], ch, sh) - grav_tilt  # upper-body lean, Θ
         dpitch = 0.0 if step == 0 else (pitch - S[S_PREV_PITCH]) / dt
         S[S_PREV_PITCH] = pitch
 
@@ -446,7 +450,7 @@ def run_steps(
             buf_sig[SIG_KNEE_L + 2 * s, w] = qpos[qadr[base + KNEE]]
             buf_sig[SIG_DKNEE_L + 2 * s, w] = qvel[dadr[base + KNEE]]
             # thigh angle from vertical, + forward (flexion): its z axis points hip-ward.
-            thigh = grav_tilt - _pitch_of(xmat, bid[B_THIGH_L + s], ch, sh)
+            thigh = grav_tilt - pitch_of(xmat, bid[B_THIGH_L + s], ch, sh)
             prev = S[S_PREV_THIGH_L + s] if step > 0 else thigh
             buf_sig[SIG_THIGH_L + 2 * s, w] = thigh
             buf_sig[SIG_DTHIGH_L + 2 * s, w] = (thigh - prev) / dt
@@ -601,7 +605,7 @@ def run_steps(
         pw[0] = 0.0
         tau2 = servos.spine(par, qpos, qvel, qfrc, damping, qadr, dadr, full_servo, pw, 0.0)
         pel = bid[B_PELVIS]
-        p_roll = _roll_of(xmat, pel, ch, sh)
+        p_roll = roll_of(xmat, pel, ch, sh)
         p_yaw = _wrap(_yaw_of(xmat, pel) - heading)
         for s in range(2):
             o = 1 - s
@@ -677,8 +681,8 @@ def run_steps(
             )
             tb = bid[B_TORSO]
             # the torso's z axis against gravity's up, (sin, cos) of the tilt along the heading
-            up = np.sin(grav_tilt) * (xmat[tb, 2] * ch + xmat[tb, 5] * sh)
-            tilt = np.arccos(_clip(up + np.cos(grav_tilt) * xmat[tb, 8], -1.0, 1.0))
+            up = tilt_s * (xmat[tb, 2] * ch + xmat[tb, 5] * sh) + tilt_c * xmat[tb, 8]
+            tilt = np.arccos(_clip(up, -1.0, 1.0))
             A[A_TORSO] += obj.torso_term(p_yaw, tilt)
             if contact_l and pts_l == 1:
                 A[A_FOOT] += obj.K_FOOT

@@ -548,6 +548,7 @@ class _Recorder:
 
     def __init__(self, ro: Rollout):
         self.ro = ro
+        self.ch, self.sh = math.cos(ro.config.heading), math.sin(ro.config.heading)
         self.names = ro.tab.hinge_names
         self.qadr = [ro.m.joint(n).qposadr[0] for n in self.names]
         self.rows: dict[str, list] = {
@@ -625,9 +626,9 @@ class _Recorder:
         r["quat"].append(d.xquat[1:].copy())
         pel = ro.tab.bid[K.B_PELVIS]
         R = d.xmat[pel]
-        ch, sh = math.cos(c.heading), math.sin(c.heading)  # the kernel's, along the heading
-        pitch = math.atan2(R[2] * ch + R[5] * sh, R[8])
-        roll = math.atan2(R[2] * sh - R[5] * ch, R[8])
+        # the kernel's own measures, along the heading
+        pitch = float(K.pitch_of(d.xmat, pel, self.ch, self.sh))
+        roll = float(K.roll_of(d.xmat, pel, self.ch, self.sh))
         yaw = math.atan2(R[3], R[0]) - c.heading
         r["pelvis"].append((pitch, roll, yaw))
         r["com"].append(d.subtree_com[1].copy())
