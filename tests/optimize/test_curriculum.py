@@ -119,3 +119,64 @@ def test_holding_an_unknown_parameter_is_one_line_and_exit_2(tmp_path: Path, cap
     assert code == 2 and not out.exists()
     err = capsys.readouterr().err
     assert "--hold" in err and "knee_tagret_sp" in err and err.count("\n") == 1
+
+
+def test_a_robust_stage_keeps_the_candidate_best_on_its_held_out_worlds(tmp_path: Path) -> None:
+    from worker.optimize.evaluate import evaluate_candidate
+    from worker.optimize.robust import RobustSettings, held_out_worlds
+    from worker.sim import PRESETS
+
+    doc = run(
+        tmp_path,
+        "selected",
+        "--robust",
+        "2",
+        "--push",
+        "60",
+        "--seed",
+        "3",
+        "--select-worlds",
+        "3",
+        "--select-last",
+        "2",
+    )
+    meta = doc["metadata"]
+    (record,) = meta["selection"]
+    labels = [c["label"] for c in record["candidates"]]
+    # the last two generations' bests and the final mean (the kept best is one of the two)
+    assert labels == ["gen 0 best", "gen 1 best", "mean after gen 1"]
+    costs = [c["cost"] for c in record["candidates"]]
+    chosen = labels.index(record["chosen"])
+    assert costs[chosen] == min(costs) and meta["cost"] == costs[chosen]
+    # the written controller is the chosen one: its held-out cost is the recorded one
+    settings = RobustSettings.from_dict(meta["robust"])
+    stage = PRESETS["planar-walk-1.25"].config.replace(duration=0.3, objective="bootstrap")
+    worlds = held_out_worlds(stage, settings, 3)
+    again = [evaluate_candidate(w, doc["values"]).cost for w in worlds]
+    assert math.isclose(sum(again) / 3, costs[chosen], rel_tol=1e-12)
+    assert "--select-worlds 3" in meta["command"]
+
+
+def test_selection_needs_a_robust_objective(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "x.json"
+    code = curriculum.main(
+        [*STAGE, "--stages", "bootstrap:0.3:2:0.3", "--select-worlds", "4", "--out", str(out)]
+    )
+    assert code == 2 and "--select-worlds needs --robust K" in capsys.readouterr().err
+    code = curriculum.main(
+        [
+            *STAGE,
+            "--stages",
+            "bootstrap:0.3:2:0.3",
+            "--robust",
+            "2",
+            "--select-worlds",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
+    assert (
+        code == 2 and "--select-worlds: expected an integer in [2, 256]" in capsys.readouterr().err
+    )
+    assert not out.exists()

@@ -174,3 +174,37 @@ def test_a_stratified_robust_objective_spreads_its_worlds_and_says_so(tmp_path):
     meta = json.loads((tmp_path / "s" / BEST_FILE).read_text())["metadata"]
     assert meta["robust"]["stratified"] is True
     assert "--stratified" in meta["command"]
+
+
+def test_the_held_out_worlds_are_fixed_and_met_by_no_generation():
+    from worker.optimize.robust import held_out_worlds
+
+    settings = RobustSettings(k=4, mix=MIX, seed=7)
+    held = held_out_worlds(CONFIG, settings, 6)
+    assert len(held) == 6 and SimConfig.from_dict(held[0]) == CONFIG
+    assert held_out_worlds(CONFIG, settings, 6) == held  # the same for every stage and call
+    met = [w for g in range(40) for w in worlds_of(CONFIG, settings, g)[1:]]
+    assert not any(w in met for w in held[1:])
+    # stratified: the five drawn masses one in each fifth of the ±10 % range
+    masses = sorted(SimConfig.from_dict(w).mass / CONFIG.mass for w in held[1:])
+    edges = np.linspace(0.9, 1.1, 6)
+    assert all(edges[i] <= m < edges[i + 1] + 1e-12 for i, m in enumerate(masses))
+
+
+def test_selection_keeps_the_lowest_held_out_cost_of_its_candidates():
+    from worker.optimize.robust import held_out_worlds, select
+
+    settings = RobustSettings(k=3, mix=MIX, seed=2)
+    candidates = [
+        ("start", VALUES),
+        ("weaker", _other(VALUES, 0.7)),
+        ("stronger", _other(VALUES, 1.3)),
+    ]
+    chosen, lines, judged = select(InProcessEvaluator(), CONFIG, settings, candidates, 4)
+    worlds = held_out_worlds(CONFIG, settings, 4)
+    for (label, values), line, e in zip(candidates, lines, judged, strict=True):
+        alone = [evaluate_candidate(w, values).cost for w in worlds]
+        assert line["label"] == label and line["cost"] == e.cost == pytest.approx(np.mean(alone))
+    assert lines[chosen]["cost"] == min(line["cost"] for line in lines)
+    with pytest.raises(ValueError, match="--select-worlds"):
+        select(InProcessEvaluator(), CONFIG, settings, candidates, 1)

@@ -122,6 +122,31 @@ def held(space: Any, names: list[str]) -> Any:
     return restrict(space, [n for n in space.free if n not in set(names)]) if names else space
 
 
+def _select(
+    evaluator: Any,
+    config: Any,
+    settings: robust.RobustSettings,
+    candidates: robust.Candidates,
+    m: int,
+    stage: int,
+) -> tuple[dict[str, float], float, dict[str, Any] | None, dict[str, Any]]:
+    """A robust stage's keep, chosen on M held-out worlds: its values, held-out cost and
+    metrics, and the record of the choice for the controller's metadata."""
+    inner = evaluator.inner  # the RobustEvaluator's: the held-out worlds are given here
+    chosen, lines, judged = robust.select(inner, config, settings, candidates.entries, m)
+    label, values = candidates.entries[chosen]
+    print(f"stage {stage}: judged {len(lines)} candidates on {m} held-out worlds", flush=True)
+    for i, line in enumerate(lines):
+        mark = "*" if i == chosen else " "
+        print(
+            f" {mark} {line['label']}: cost {line['cost']:.2f} "
+            f"survived {100 * (line['survived'] or 0):.0f} %",
+            flush=True,
+        )
+    record = {"stage": stage, "worlds": m, "chosen": label, "candidates": lines}
+    return dict(values), lines[chosen]["cost"], judged[chosen].metrics, record
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m worker.optimize.curriculum")
     p.add_argument("--preset", default="planar-walk-1.25")
@@ -154,9 +179,31 @@ def main(argv: list[str] | None = None) -> int:
     whatif.add_arguments(p)
     worldflags.add_arguments(p)
     robust.add_arguments(p)
+    p.add_argument(
+        "--select-worlds",
+        type=int,
+        metavar="M",
+        help="a robust stage keeps, of its last generations' bests, its kept best and its "
+        "final mean, the lowest on M held-out worlds from the same mix (with --robust)",
+    )
+    p.add_argument(
+        "--select-last",
+        type=int,
+        default=10,
+        metavar="N",
+        help="the generations whose bests --select-worlds judges (default 10)",
+    )
     a = p.parse_args(argv)
     try:
         robust_settings = robust.settings_from_args(a, a.seed)
+        if a.select_worlds is not None:
+            if robust_settings is None:
+                raise ValueError("--select-worlds needs --robust K")
+            if not 2 <= a.select_worlds <= 256:
+                raise ValueError(
+                    f"--select-worlds: expected an integer in [2, 256], got {a.select_worlds}"
+                )
+            robust.Candidates(a.select_last)  # checks --select-last
         body = whatif.changes_from_args(a)
         preset = PRESETS[a.preset]
         stages = parse_stages(a.stages)
@@ -207,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     if robust_settings is not None:
         evaluator = robust.RobustEvaluator(evaluator, robust_settings)
     restart_log: list[dict[str, Any]] = []
+    selections: list[dict[str, Any]] = []
     with evaluator:
         for si, (objective, duration, _, _, restarts) in enumerate(stages):
             stage_config = cfg.replace(duration=duration, objective=objective)
@@ -214,6 +262,7 @@ def main(argv: list[str] | None = None) -> int:
                 evaluator.settings = dataclasses.replace(robust_settings, seed=a.seed + si)
             stage_start = best_values
             stage_best: Optimization | None = None
+            candidates = robust.Candidates(a.select_last) if a.select_worlds else None
             for run, run_settings in zip(runs[si], settings[si], strict=True):
                 opt = Optimization.create(
                     stage_config, run_settings, start=stage_start, space=space
@@ -226,9 +275,13 @@ def main(argv: list[str] | None = None) -> int:
                     label: str = label,
                     objective: str = objective,
                     duration: float = duration,
+                    candidates: robust.Candidates | None = candidates,
+                    prefix: str = "" if restarts is None else f"run {run.index} ",
                 ) -> None:
                     record = opt.history[-1]
                     m = record.get("best_metrics") or {}
+                    if candidates is not None:
+                        candidates.after_generation(opt, prefix)
                     print(
                         f"{label} ({objective}, {duration:g} s) gen {record['generation'] - 1}: "
                         f"best {record['best_cost']:.2f} median {record['median_cost']:.2f} "
@@ -239,6 +292,8 @@ def main(argv: list[str] | None = None) -> int:
 
                 opt.run(evaluator, on_generation=progress)
                 generations += opt.generation
+                if candidates is not None:
+                    candidates.after_run(opt, "" if restarts is None else f"run {run.index} ")
                 if restarts is not None:
                     restart_log.append(
                         {
@@ -264,6 +319,11 @@ def main(argv: list[str] | None = None) -> int:
             best_values = stage_best.best_values
             best_cost = stage_best.best_cost
             best_metrics = (stage_best.best_evaluation or {}).get("metrics")
+            if candidates is not None and robust_settings is not None:
+                best_values, best_cost, best_metrics, record = _select(
+                    evaluator, stage_config, robust_settings, candidates, a.select_worlds, si
+                )
+                selections.append(record)
     own_command = "python -m worker.optimize.curriculum " + shlex.join(argv or sys.argv[1:])
     own_wall = round(time.time() - t0, 1)
     chain, wall = [own_command], own_wall
@@ -295,7 +355,9 @@ def main(argv: list[str] | None = None) -> int:
         "cost": best_cost,
         "metrics": best_metrics,
         "robust": None if robust_settings is None else robust_settings.to_dict(),
-        "restarts": restart_log or None,  # each run of the stages that restart, and its best
+        "restarts": restart_log or None,
+        # each robust stage's choice on its held-out worlds (--select-worlds)
+        "selection": selections or None,  # each run of the stages that restart, and its best
         "world": world or None,  # the world every rollout met, as a run's `world` gives it
         **body,  # a what-if body's changes, read back by the controller's config
         **sim_fields(world),  # and the world's, replayed with it

@@ -150,6 +150,8 @@ class Optimization:
         self.best_z: np.ndarray | None = None
         self.best_evaluation: dict[str, Any] | None = None
         self.best_generation: int | None = None
+        # the last generation told in this process: its best candidate (not checkpointed)
+        self.generation_best_z: np.ndarray | None = None
         self.history: list[dict[str, Any]] = []
         self.elapsed_s = 0.0
         self.stop_reason: str | None = None
@@ -407,6 +409,7 @@ class Optimization:
         best_index = summary["best_index"]
         best_cost = summary["best_cost"]
         best_eval = evaluations[best_index].to_dict() if evaluations is not None else None
+        self.generation_best_z = pending[best_index].copy()
         threshold = self.best_cost - self.settings.tolfun if math.isfinite(self.best_cost) else None
         improved = best_cost < self.best_cost
         if improved:

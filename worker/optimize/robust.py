@@ -100,6 +100,112 @@ def worlds_of(config: ConfigLike, settings: RobustSettings, generation: int) -> 
     return [config_to_dict(w) for w in worlds]
 
 
+def judge(
+    inner: Any,
+    worlds: Sequence[Mapping[str, Any]],
+    values: Sequence[Mapping[str, float]],
+    quantile: float | None,
+) -> list[Evaluation]:
+    """Each parameter set's evaluations in every world, pooled (``pool``), through ``inner``:
+    every (candidate, world) pair in one batch where it can take mixed configs."""
+    pairs = [(dict(w), dict(v)) for v in values for w in worlds]
+    if hasattr(inner, "evaluate_pairs"):
+        flat = list(inner.evaluate_pairs(pairs))
+    else:  # one batch a world
+        by_world = [list(inner.evaluate(dict(w), [dict(v) for v in values])) for w in worlds]
+        flat = [by_world[j][i] for i in range(len(values)) for j in range(len(worlds))]
+    k = len(worlds)
+    return [pool(flat[i * k : (i + 1) * k], quantile) for i in range(len(values))]
+
+
+#: the perturbation stream of the held-out worlds (worker.sim.robust.perturbed_configs)
+HELD_OUT_STREAM = 1
+
+
+def held_out_worlds(config: ConfigLike, settings: RobustSettings, m: int) -> list[dict]:
+    """M worlds from the robust mix that no generation meets, the same for every stage and
+    every candidate: world 0 the nominal one (with ``settings.nominal``), the others drawn
+    stratified (slope, push force and mass one in each part of the range)."""
+    from worker.sim.robust import PerturbationMix, perturbed_configs
+
+    base = as_sim_config(config)
+    drawn = m - 1 if settings.nominal else m
+    worlds = [base] if settings.nominal else []
+    if drawn:
+        worlds += perturbed_configs(
+            base,
+            PerturbationMix.from_dict(settings.mix),
+            drawn,
+            seed=settings.seed,
+            generation=0,
+            stratified=True,
+            stream=HELD_OUT_STREAM,
+        )
+    return [config_to_dict(w) for w in worlds]
+
+
+class Candidates:
+    """What a robust stage may keep: the best of each of its last ``last`` generations, the
+    best it kept, and the search's mean at its end. A robust run ranks each generation on its
+    own K worlds, so the lowest cost of the run can be an easy generation's; ``select`` judges
+    these few on one set of held-out worlds and keeps the lowest there."""
+
+    def __init__(self, last: int) -> None:
+        if isinstance(last, bool) or not isinstance(last, int) or last < 1:
+            raise ValueError(f"--select-last: expected an integer >= 1, got {last!r}")
+        self.last = last
+        self.entries: list[tuple[str, dict[str, float]]] = []
+        self._tail: list[tuple[str, dict[str, float]]] = []
+
+    def after_generation(self, opt: Any, label: str = "") -> None:
+        """Note the generation just told (its best), keeping the last ``last``."""
+        if opt.generation_best_z is None:
+            return
+        name = f"{label}gen {opt.generation - 1} best"
+        self._tail = [*self._tail, (name, opt.to_values(opt.generation_best_z))][-self.last :]
+
+    def after_run(self, opt: Any, label: str = "") -> None:
+        """The run's tail, its kept best (when not in the tail) and its final mean."""
+        tail = self._tail
+        self._tail = []
+        kept = opt.best_values
+        self.entries += tail
+        if opt.best_generation is not None and all(v != kept for _, v in tail):
+            self.entries.append((f"{label}kept best, gen {opt.best_generation - 1}", kept))
+        self.entries.append(
+            (f"{label}mean after gen {opt.generation - 1}", opt.to_values(opt.mean_z))
+        )
+
+
+def select(
+    inner: Any,
+    config: ConfigLike,
+    settings: RobustSettings,
+    candidates: Sequence[tuple[str, Mapping[str, float]]],
+    m: int,
+) -> tuple[int, list[dict[str, Any]], list[Evaluation]]:
+    """The candidate with the lowest pooled cost on M held-out worlds (the first of equal
+    ones), each candidate's line (its label, held-out cost, share of worlds survived and
+    speed), and its pooled evaluation."""
+    if isinstance(m, bool) or not isinstance(m, int) or not 2 <= m <= 256:
+        raise ValueError(f"--select-worlds: expected an integer in [2, 256], got {m!r}")
+    if not candidates:
+        raise ValueError("select: no candidates")
+    worlds = held_out_worlds(config, settings, m)
+    judged = judge(inner, worlds, [v for _, v in candidates], settings.quantile)
+    chosen = min(range(len(judged)), key=lambda i: (judged[i].cost, i))
+    lines = [
+        {
+            "label": label,
+            "cost": e.cost,
+            "survived": e.metrics.get("robust_survived"),
+            "mean_speed": e.metrics.get("mean_speed"),
+        }
+        for (label, _), e in zip(candidates, judged, strict=True)
+    ]
+    return chosen, lines, judged
+
+
 def pool(evaluations: Sequence[Evaluation], quantile: float | None) -> Evaluation:
     """One candidate's K evaluations as one: the mean (or quantile) cost, mean breakdown and
     numeric metrics, ``fell`` if any world fell, and the share of worlds survived."""
@@ -150,14 +256,7 @@ class RobustEvaluator:
         self, config: ConfigLike, values: Sequence[Mapping[str, float]]
     ) -> list[Evaluation]:
         worlds = worlds_of(config, self.settings, self.generation)
-        pairs = [(w, dict(v)) for v in values for w in worlds]
-        if hasattr(self.inner, "evaluate_pairs"):
-            flat = list(self.inner.evaluate_pairs(pairs))
-        else:  # one batch a world
-            by_world = [list(self.inner.evaluate(w, [dict(v) for v in values])) for w in worlds]
-            flat = [by_world[j][i] for i in range(len(values)) for j in range(len(worlds))]
-        k = len(worlds)
-        return [pool(flat[i * k : (i + 1) * k], self.settings.quantile) for i in range(len(values))]
+        return judge(self.inner, worlds, values, self.settings.quantile)
 
     def close(self) -> None:
         self.inner.close()
@@ -343,10 +442,15 @@ def to_flags(settings: Mapping[str, Any] | None) -> list[str]:
 
 
 __all__ = [
+    "HELD_OUT_STREAM",
+    "Candidates",
     "RobustEvaluator",
     "RobustSettings",
     "add_arguments",
+    "held_out_worlds",
+    "judge",
     "pool",
+    "select",
     "settings_from_args",
     "to_flags",
     "worlds_of",

@@ -109,6 +109,7 @@ def perturbed_configs(
     seed: int,
     generation: int,
     stratified: bool = False,
+    stream: int = 0,
 ) -> list[SimConfig]:
     """The K perturbed worlds of one generation: the same for every candidate of it (common
     random numbers), fresh for each generation. Deterministic in (seed, generation). Drawn on
@@ -120,19 +121,27 @@ def perturbed_configs(
     k equal parts of their range, the parts dealt to the worlds in a random order of their own
     (a Latin hypercube): K = 4 slopes of ±4° are one in each of [−4, −2), [−2, 0), [0, 2),
     [2, 4] instead of four independent draws that may all fall on one side. The other draws,
-    and the worlds' order of them, are as without it."""
+    and the worlds' order of them, are as without it.
+
+    `stream`: 0 for a generation's worlds; another number draws worlds that no generation
+    meets (a selection's held-out worlds, ``worker.optimize.robust.held_out_worlds``)."""
     if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 1000:
         raise ConfigError(f"k: expected an integer in [1, 1000], got {k!r}")
-    if generation < 0 or seed < 0:
-        raise ConfigError("seed: seed and generation must not be negative")
-    rng = np.random.default_rng([seed, generation])
+    if generation < 0 or seed < 0 or stream < 0:
+        raise ConfigError("seed: seed, generation and stream must not be negative")
+    # stream 0 is the generations' own entropy; any other a separate one
+    rng = np.random.default_rng(
+        [seed, generation] if stream == 0 else [seed, generation, 2, stream]
+    )
     # every rollout draws every quantity, used or not: a world's push stays the same when the
     # mix gains a slope, and the worlds of two mixes share what they have in common
     directions = [d for d in mix.push_directions if not (config.planar and d == "sideways")]
     window = mix.push_window_s or (0.25 * config.duration, 0.75 * config.duration)
     parts: dict[str, np.ndarray] = {}
     if stratified:  # each quantity's part of its range, per world (a stream of their own)
-        deal = np.random.default_rng([seed, generation, 1])
+        deal = np.random.default_rng(
+            [seed, generation, 1] if stream == 0 else [seed, generation, 3, stream]
+        )
         parts = {name: deal.permutation(k) for name in ("force", "slope", "mass")}
 
     def draw(name: str, i: int, lo: float, hi: float) -> float:
