@@ -40,3 +40,22 @@ def test_flight_phase_in_every_stride_or_not():
     one_missing = recording(3.0, airborne=[(1.5, 1.6), (3.5, 3.6)])
     assert flight_in_strides(Result(one_missing, strikes)) == (2, 3)
     assert flight_in_strides(Result(every, [1.0])) == (0, 0)
+
+
+def test_a_controller_replayed_on_a_later_revision_is_judged_on_its_complete_set() -> None:
+    """A revision-3 walk replayed on revision 6 lacks the knee's stance-preparation gains
+    (revision 5): the bounds check reads the values the rollout ran, inherited from K_sp and
+    D_sp, instead of failing on the missing names."""
+    from bench.gaits import human_checks_of
+    from worker.optimize.library import load_controller
+    from worker.sim import param_space, simulate
+
+    c = load_controller("walk-1.25-rev3")
+    assert "K_sp_knee" not in c.values
+    config = c.config(duration=0.5, record=True).replace(model=6)
+    result = simulate(dict(c.values), config)
+    _, checks, bounds = human_checks_of(result, dict(c.values), config)
+    complete = param_space(config).validate(c.values)
+    assert complete["K_sp_knee"] == c.values["K_sp"]
+    assert ("K_sp_knee" in bounds) == ("K_sp" in bounds)  # inherited, so on a bound with it
+    assert checks[-1][0].startswith("free parameters on a bound")
