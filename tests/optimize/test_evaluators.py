@@ -56,6 +56,9 @@ def test_celery_evaluator_matches_in_process(planar_config, population):
     assert failed[0].error and "gaitlab.no_such_task" in failed[0].error
 
 
+HANG_S = 3600.0  # how long a hung candidate sleeps
+
+
 def crash_on_marker(config_dict, values):
     """Runs in a pool process: dies like a native crash, or hangs, on a marked candidate."""
     import os
@@ -66,7 +69,7 @@ def crash_on_marker(config_dict, values):
     if values.get("crash"):
         os._exit(1)
     if values.get("hang"):
-        time.sleep(3600)
+        time.sleep(HANG_S)
     time.sleep(values.get("sleep", 0.0))
     return Evaluation(cost=float(values["x"]))
 
@@ -95,7 +98,9 @@ def test_a_hung_rollout_times_out_and_the_generation_goes_on():
         )
         elapsed = time.monotonic() - begin
         after = pool.evaluate({"duration": 1.0}, [{"x": 5.0}, {"x": 6.0}])
-    assert elapsed < 30
+    # it gave the hung rollout up after its timeout instead of waiting for it (a bound on
+    # logic, not on speed: a loaded machine may take a while to start the processes)
+    assert elapsed < HANG_S / 10
     assert result[0].error and "timed out" in result[0].error and result[0].cost >= 1e6
     assert [e.cost for e in result[1:]] == [2.0, 3.0, 4.0]
     assert [e.cost for e in after] == [5.0, 6.0]
