@@ -1,9 +1,10 @@
 """How the gait library survives the world: survival rates under perturbations, no re-optimizing.
 
-    nice -n 5 python -m bench.robustness [--markdown] [--workers 2] [--duration 20] [NAME ...]
+    nice -n 5 python -m bench.robustness [--markdown] [--workers 2] [--duration 20] [--model N]
+                                         [NAME ...]
 
 Every shipped controller (data/controllers/*.json, each on the model revision its metadata
-names) is replayed for 20 s under each perturbation alone (docs/model.md, "Perturbations"):
+names, or on revision N with --model) is replayed for 20 s under each perturbation alone (docs/model.md, "Perturbations"):
 
 - torso pushes of 50 N and 100 N for 0.1 s, sideways (to the left; 3D models only), forward
   and backward (heading frame), each starting at six phases of the gait: 6.0, 6.18, …, 6.9 s;
@@ -26,10 +27,12 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from worker.optimize.library import controller_path, list_controllers, load_controller
+from worker.sim import MODELS
 
 PUSH_TIMES = tuple(float(t) for t in np.round(np.linspace(6.0, 6.9, 6), 3))
 PUSH_DURATION = 0.1  # s
@@ -72,9 +75,19 @@ def _init(duration: float) -> None:
     DURATION[0] = duration
 
 
-def tasks_for(path: Path, duration: float) -> list[Task]:
+def tasks_for(path: Path, duration: float, model: int | None = None) -> list[Task]:
+    """The controller's rollouts, on its own model revision or on `model`."""
     c = load_controller(path)
     config = c.config(duration=duration)
+    if model is not None:
+        config = config.replace(model=model)
+    out = _tasks(path, config)
+    if model is None:
+        return out
+    return [Task(t.controller, t.row, {"model": model, **t.changes}) for t in out]
+
+
+def _tasks(path: Path, config: Any) -> list[Task]:
     out = [Task(str(path), "unperturbed", {})]
     for direction, unit in DIRECTIONS.items():
         if direction == "sideways" and config.planar:
@@ -134,6 +147,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--markdown", action="store_true", help="print the table in Markdown")
+    parser.add_argument(
+        "--model",
+        type=int,
+        choices=MODELS,
+        help="replay on this model revision instead of the one each controller was made on",
+    )
     args = parser.parse_args(argv)
     paths = [controller_path(c) for c in args.controllers] or list_controllers()
     if not paths:
@@ -141,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     # the 3D controllers first, then the planar ones, in the library's order
     paths = sorted(paths, key=lambda p: (load_controller(p).config().planar, p.stem))
-    tasks = [t for p in paths for t in tasks_for(p, args.duration)]
+    tasks = [t for p in paths for t in tasks_for(p, args.duration, args.model)]
     results: dict[str, dict[str, list[tuple[bool, float | None]]]] = {
         load_controller(p).name: {} for p in paths
     }
@@ -152,7 +171,9 @@ def main(argv: list[str] | None = None) -> int:
             results[names[task.controller]].setdefault(task.row, []).append((ok, fall))
     print(
         f"{len(tasks)} rollouts of {args.duration:g} s in {time.monotonic() - start:.0f} s "
-        f"({args.workers} workers); survival over push phases {', '.join(map(str, PUSH_TIMES))} s"
+        f"({args.workers} workers"
+        + (f", on model revision {args.model}" if args.model is not None else "")
+        + f"); survival over push phases {', '.join(map(str, PUSH_TIMES))} s"
     )
     print(table(results, args.markdown))
     return 0
