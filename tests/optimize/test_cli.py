@@ -1,6 +1,7 @@
 """gaitlab optimize: bad input is one line on stderr; a run writes resumable files."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -39,6 +40,8 @@ SHORT = [
         ["--resume", "{out}/nothing-here"],
         ["--from", "{out}/absent.json", "--out", "{out}"],
         ["--resume", "{out}", "--seed", "4"],
+        ["--model", "9", "--out", "{out}"],
+        ["--resume", "{out}", "--model", "2"],
     ],
 )
 def test_bad_input_is_one_line_and_non_zero(argv, tmp_path, capsys):
@@ -113,6 +116,29 @@ def test_warm_start_from_a_run_into_3d(tmp_path):
     assert doc["metadata"]["total_wall_time_s"] >= planar_meta["wall_time_s"]
     assert "--objective bootstrap" in doc["metadata"]["command"]
     assert set(planar_best) < set(doc["values"])
+
+
+LIBRARY = Path(__file__).resolve().parents[2] / "data" / "controllers"
+
+
+def test_a_controller_is_re_tuned_on_its_own_model_revision_unless_told(tmp_path):
+    source = LIBRARY / "walk-1.25-rev6-robust-cp.json"
+    argv = ["--preset", "walk-1.25", "--from", str(source), "--duration", "0.2"]
+    argv += ["--generations", "1", "--popsize", "4", "--workers", "1", "--quiet"]
+    own, told = tmp_path / "own", tmp_path / "told"
+    assert optimize_main([*argv, "--out", str(own)]) == 0
+    assert optimize_main([*argv, "--model", "4", "--out", str(told)]) == 0
+    own_doc = json.loads((own / BEST_FILE).read_text())
+    told_doc = json.loads((told / BEST_FILE).read_text())
+    assert own_doc["metadata"]["config"]["model"] == 6
+    assert "--model 6" in own_doc["metadata"]["command"]
+    # revision 5's knee gains are searched on 6 and not on 4 (catalogue/parameters.py)
+    assert "K_sp_knee" in own_doc["values"] and "K_sp_knee" not in told_doc["values"]
+    assert told_doc["metadata"]["config"]["model"] == 4
+    # the preset alone stays on the preset's revision
+    plain = tmp_path / "plain"
+    assert optimize_main([*SHORT, "--generations", "1", "--out", str(plain)]) == 0
+    assert json.loads((plain / BEST_FILE).read_text())["metadata"]["config"]["model"] == 1
 
 
 def test_report_bad_input(tmp_path, capsys):

@@ -25,7 +25,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from catalogue.bodies import MODELS
 from catalogue.choices import EFFORTS, OBJECTIVES
+from catalogue.controllers import model_of
 from catalogue.world import sim_fields
 from worker.argtypes import nonnegative_int, positive_float, positive_int
 from worker.optimize import robust, whatif
@@ -52,6 +54,7 @@ DEFINING = (
     "target_speed",
     "effort",
     "objective",
+    "model",
 )
 
 
@@ -106,6 +109,12 @@ def build_parser() -> argparse.ArgumentParser:
         "or the paper's cost holding the target speed (paced)",
     )
     parser.add_argument("--planar", action="store_true", help="the planar (sagittal) model")
+    parser.add_argument(
+        "--model",
+        type=int,
+        choices=MODELS,
+        help="model revision (docs/model.md); default: the --from controller's, else the preset's",
+    )
     parser.add_argument(
         "--time-budget", type=positive_float, metavar="S", help="stop after S s of generations"
     )
@@ -163,6 +172,8 @@ def reproduce_command(opt: Optimization) -> str:
         parts += ["--objective", str(cfg["objective"])]
     if cfg.get("planar") and not meta.get("preset_planar"):
         parts.append("--planar")
+    if cfg.get("model") is not None:
+        parts += ["--model", str(cfg["model"])]
     if meta.get("preset") in _presets():
         parts += whatif.to_flags(cfg, config_to_dict(_presets()[meta["preset"]].config))
     parts += worldflags.to_flags(cfg)
@@ -315,9 +326,21 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         body.update(sim_fields(worldflags.from_args(args, [duration])))
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
+    source = None
+    if args.from_ is not None:
+        try:
+            source = load_parameter_set(args.from_)
+        except WarmStartError as exc:
+            raise UsageError(f"--from: {exc}") from exc
+    model = args.model
+    if model is None and source is not None:
+        # a controller re-tuned goes on on the revision that made it, as `gaitlab simulate`
+        # replays it there (a set that cannot say takes the preset's)
+        model = model_of(source.metadata)
     try:
         config = replace_config(
             preset_config,
+            model=model,
             duration=args.duration,
             target_speed=args.target_speed,
             effort=args.effort,
@@ -344,9 +367,8 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         raise UsageError(str(exc)) from exc
     start = None
     lineage: dict[str, Any] = {}
-    if args.from_ is not None:
+    if source is not None:
         try:
-            source = load_parameter_set(args.from_)
             warm = adapt_values(source.values, param_space(config))
         except WarmStartError as exc:
             raise UsageError(f"--from: {exc}") from exc
