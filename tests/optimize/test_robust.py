@@ -94,6 +94,13 @@ def test_the_pool_spreads_the_pairs_and_gives_what_one_process_gives():
             ["--robust", "2", "--robust-quantile", "2"],
             "--robust-quantile: 2.0 is outside [0.0, 1.0]",
         ),
+        (["--select-worlds", "4"], "--select-worlds needs --robust K"),
+        (["--robust", "2", "--select-worlds", "1"], "--select-worlds: expected an integer in"),
+        (["--robust", "2", "--select-last", "3"], "--select-last needs --select-worlds M"),
+        (
+            ["--robust", "2", "--select-worlds", "3", "--select-last", "0"],
+            "--select-last: expected an integer >= 1, got 0",
+        ),
     ],
 )
 def test_bad_robust_options_are_one_line_naming_the_option(extra, message, tmp_path, capsys):
@@ -127,6 +134,40 @@ def test_a_robust_run_records_its_settings_and_resumes_into_the_same_worlds(tmp_
     }
     assert "--robust 3 --push 40:120 --mass-fraction 0.1" in meta["command"]
     assert meta["metrics"]["robust_k"] == 3
+
+
+def test_a_selecting_run_keeps_the_held_out_best_and_a_resumed_one_chooses_the_same(tmp_path):
+    from worker.optimize.cli import CANDIDATES_FILE
+
+    short = [
+        "--preset", "planar-walk-1.25", "--duration", "0.4", "--popsize", "4", "--workers", "1",
+        "--quiet", "--seed", "6", "--robust", "2", "--push", "40:120", "--mass-fraction", "0.1",
+        "--select-worlds", "3", "--select-last", "2",
+    ]  # fmt: skip
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    assert optimize_main([*short, "--generations", "3", "--out", str(straight)]) == 0
+    assert optimize_main([*short, "--generations", "2", "--out", str(split)]) == 0
+    resume = ["--resume", str(split), "--generations", "3", "--workers", "1", "--quiet"]
+    assert optimize_main([*resume, "--select-worlds", "5"]) == 2  # it keeps its own
+    assert optimize_main(resume) == 0
+    a = json.loads((straight / BEST_FILE).read_text())
+    b = json.loads((split / BEST_FILE).read_text())
+    chosen = a["metadata"]["selection"]
+    # generations 1 and 2's bests, the kept best unless it is one of them, the final mean
+    labels = [line["label"] for line in chosen["candidates"]]
+    assert labels[:2] == ["gen 1 best", "gen 2 best"] and labels[-1] == "mean after gen 2"
+    assert chosen["worlds"] == 3 and chosen["chosen"] in labels
+    costs = [line["cost"] for line in chosen["candidates"]]
+    assert chosen["cost"] == min(costs) == a["metadata"]["cost"]
+    assert a["metadata"]["metrics"]["robust_k"] == 3  # judged on the held-out worlds
+    # the split run noted the same bests across its restart and chose the same
+    assert b["metadata"]["selection"] == chosen and b["values"] == a["values"]
+    assert "--select-worlds 3 --select-last 2" in a["metadata"]["command"]
+    assert [d["generation"] for d in json.loads((split / CANDIDATES_FILE).read_text())] == [1, 2]
+    # a finished run resumed again does not choose again
+    assert optimize_main(["--resume", str(split), "--workers", "1", "--quiet"]) == 0
+    after = json.loads((split / BEST_FILE).read_text())
+    assert after["values"] == b["values"] and after["metadata"]["selection"] == chosen
 
 
 def test_the_optimizer_tells_the_evaluator_each_generation_before_it_evaluates():

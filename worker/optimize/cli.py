@@ -43,6 +43,8 @@ from worker.optimize.warmstart import WarmStartError, adapt_values, load_paramet
 CHECKPOINT_FILE = "checkpoint.bin"
 HISTORY_FILE = "history.json"
 BEST_FILE = "best.json"
+#: the last generations' bests a held-out selection judges (--select-worlds), kept for --resume
+CANDIDATES_FILE = "candidates.json"
 #: options that define a run; a resumed run keeps its own
 DEFINING = (
     "preset",
@@ -122,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     whatif.add_arguments(parser)
     worldflags.add_arguments(parser)
     robust.add_arguments(parser)
+    robust.add_selection_arguments(parser, None)
     return parser
 
 
@@ -178,6 +181,9 @@ def reproduce_command(opt: Optimization) -> str:
         parts += whatif.to_flags(cfg, config_to_dict(_presets()[meta["preset"]].config))
     parts += worldflags.to_flags(cfg)
     parts += robust.to_flags(meta.get("robust"))
+    if meta.get("select"):
+        parts += ["--select-worlds", str(meta["select"]["worlds"])]
+        parts += ["--select-last", str(meta["select"]["last"])]
     if meta.get("from"):
         parts += ["--from", str(meta["from"])]
     if meta.get("out"):
@@ -227,7 +233,15 @@ def best_document(opt: Optimization) -> dict[str, Any]:
         "written": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "config": cfg,
     }
-    return {"name": controller_name(opt), "values": opt.best_values, "metadata": metadata}
+    values = opt.best_values
+    chosen = opt.metadata.get("selection")
+    if chosen:  # the candidate kept on held-out worlds, with its cost and metrics there
+        values = dict(chosen["values"])
+        metadata.update(
+            cost=chosen["cost"], breakdown=chosen["breakdown"], metrics=chosen["metrics"]
+        )
+        metadata["selection"] = {k: v for k, v in chosen.items() if k != "values"}
+    return {"name": controller_name(opt), "values": values, "metadata": metadata}
 
 
 def save_run(opt: Optimization, out: Path) -> None:
@@ -283,7 +297,12 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
         given = [name for name in DEFINING if getattr(args, name) is not None]
         given += [
             flag[2:]
-            for flag, attr in (*whatif.FLAGS, *worldflags.FLAGS, *robust.FLAGS)
+            for flag, attr in (
+                *whatif.FLAGS,
+                *worldflags.FLAGS,
+                *robust.FLAGS,
+                *robust.SELECT_FLAGS,
+            )
             if getattr(args, attr) is not None
         ]
         if args.planar:
@@ -363,6 +382,7 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
     )
     try:
         robust_settings = robust.settings_from_args(args, settings.seed)
+        robust.check_selection(robust_settings, args.select_worlds, args.select_last)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
     start = None
@@ -390,6 +410,9 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
     }
     if robust_settings is not None:
         metadata["robust"] = robust_settings.to_dict()
+    if args.select_worlds is not None:
+        last = robust.SELECT_LAST if args.select_last is None else args.select_last
+        metadata["select"] = {"worlds": args.select_worlds, "last": last}
     opt = Optimization.create(config, settings, start=start, metadata=metadata)
     return opt, args.out
 
@@ -421,6 +444,12 @@ def _summary(opt: Optimization, out: Path) -> Any:
     ):
         if key in metrics:
             rows.append((label, metrics[key]))
+    chosen = opt.metadata.get("selection")
+    if chosen:
+        rows += [
+            (f"kept on {chosen['worlds']} held-out worlds", chosen["chosen"]),
+            ("  its held-out cost", chosen["cost"]),
+        ]
     rows += [("wall time [s]", opt.elapsed_s), ("run directory", str(out))]
     for label, value in rows:
         table.add_row(Text(label), Text(_fmt(value)))
@@ -443,13 +472,18 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
     err = Console(stderr=True)
     out_console = Console()
     save_run(opt, out)
-    if opt.stop_reason is not None:
+    select = opt.metadata.get("select")
+    candidates = robust.Candidates(int(select["last"])) if select else None
+    if candidates is not None:
+        candidates.restore_tail(_read_json(out / CANDIDATES_FILE), opt.generation)
+    if opt.stop_reason is not None and (candidates is None or "selection" in opt.metadata):
         out_console.print(_summary(opt, out))
         return 0
-    evaluator: Any = InProcessEvaluator() if workers == 1 else ProcessPoolEvaluator(workers)
+    inner: Any = InProcessEvaluator() if workers == 1 else ProcessPoolEvaluator(workers)
+    evaluator = inner
     if opt.metadata.get("robust"):
         evaluator = robust.RobustEvaluator(
-            evaluator, robust.RobustSettings.from_dict(opt.metadata["robust"])
+            inner, robust.RobustSettings.from_dict(opt.metadata["robust"])
         )
     live = not quiet and err.is_terminal
     progress = Progress(
@@ -472,6 +506,9 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
     display = Live(Group(progress, terms), console=err, refresh_per_second=4) if live else None
 
     def on_generation(opt: Optimization, evaluations: list[Evaluation]) -> None:
+        if candidates is not None:  # before the checkpoint: a resumed run tells it again
+            candidates.after_generation(opt)
+            write_json_atomic(out / CANDIDATES_FILE, candidates.tail_document())
         save_run(opt, out)
         progress.update(task, completed=opt.generation, headline=headline(opt))
         terms.plain = breakdown_line(opt)
@@ -486,6 +523,10 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
     try:
         with evaluator, display or contextlib.nullcontext():
             opt.run(evaluator, on_generation)
+        if candidates is not None and select is not None:
+            with inner:
+                _select_held_out(opt, inner, candidates, int(select["worlds"]), err)
+            save_run(opt, out)
     except KeyboardInterrupt:
         err.print(
             f"interrupted after generation {opt.generation}; continue with --resume {out}",
@@ -495,6 +536,42 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
         return 130
     out_console.print(_summary(opt, out))
     return 0
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _select_held_out(
+    opt: Optimization, inner: Any, candidates: robust.Candidates, m: int, err: Any
+) -> None:
+    """The run's keep, chosen on M held-out worlds (``robust.select``) among its last
+    generations' bests, its kept best and its final mean; stored in ``metadata.selection``."""
+    candidates.after_run(opt)
+    settings = robust.RobustSettings.from_dict(opt.metadata["robust"])
+    chosen, lines, judged = robust.select(inner, opt.config, settings, candidates.entries, m)
+    label, values = candidates.entries[chosen]
+    err.print(f"judged {len(lines)} candidates on {m} held-out worlds", markup=False)
+    for i, line in enumerate(lines):
+        mark = "*" if i == chosen else " "
+        err.print(
+            f" {mark} {line['label']}: cost {line['cost']:.2f} "
+            f"survived {100 * (line['survived'] or 0):.0f} %",
+            markup=False,
+            highlight=False,
+        )
+    opt.metadata["selection"] = {
+        "worlds": m,
+        "chosen": label,
+        "candidates": lines,
+        "values": dict(values),
+        "cost": lines[chosen]["cost"],
+        "breakdown": judged[chosen].breakdown,
+        "metrics": judged[chosen].metrics,
+    }
 
 
 def optimize_main(argv: Sequence[str] | None = None) -> int:

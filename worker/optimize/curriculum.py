@@ -179,31 +179,11 @@ def main(argv: list[str] | None = None) -> int:
     whatif.add_arguments(p)
     worldflags.add_arguments(p)
     robust.add_arguments(p)
-    p.add_argument(
-        "--select-worlds",
-        type=int,
-        metavar="M",
-        help="a robust stage keeps, of its last generations' bests, its kept best and its "
-        "final mean, the lowest on M held-out worlds from the same mix (with --robust)",
-    )
-    p.add_argument(
-        "--select-last",
-        type=int,
-        default=10,
-        metavar="N",
-        help="the generations whose bests --select-worlds judges (default 10)",
-    )
+    robust.add_selection_arguments(p, robust.SELECT_LAST)
     a = p.parse_args(argv)
     try:
         robust_settings = robust.settings_from_args(a, a.seed)
-        if a.select_worlds is not None:
-            if robust_settings is None:
-                raise ValueError("--select-worlds needs --robust K")
-            if not 2 <= a.select_worlds <= 256:
-                raise ValueError(
-                    f"--select-worlds: expected an integer in [2, 256], got {a.select_worlds}"
-                )
-            robust.Candidates(a.select_last)  # checks --select-last
+        robust.check_selection(robust_settings, a.select_worlds, a.select_last)
         body = whatif.changes_from_args(a)
         preset = PRESETS[a.preset]
         stages = parse_stages(a.stages)

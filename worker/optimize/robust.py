@@ -156,6 +156,7 @@ class Candidates:
         self.last = last
         self.entries: list[tuple[str, dict[str, float]]] = []
         self._tail: list[tuple[str, dict[str, float]]] = []
+        self._told: list[int] = []  # the generation of each of the tail's bests
 
     def after_generation(self, opt: Any, label: str = "") -> None:
         """Note the generation just told (its best), keeping the last ``last``."""
@@ -163,11 +164,35 @@ class Candidates:
             return
         name = f"{label}gen {opt.generation - 1} best"
         self._tail = [*self._tail, (name, opt.to_values(opt.generation_best_z))][-self.last :]
+        self._told = [*self._told, opt.generation - 1][-self.last :]
+
+    def tail_document(self) -> list[dict[str, Any]]:
+        """The generations' bests noted so far, as JSON (a resumable run keeps them on disk:
+        ``generation_best_z`` is not in the checkpoint)."""
+        told = self._told
+        return [
+            {"label": name, "generation": g, "values": dict(values)}
+            for (name, values), g in zip(self._tail, told, strict=True)
+        ]
+
+    def restore_tail(self, document: Any, generations: int) -> None:
+        """The tail from ``tail_document``, less any generation past the checkpoint's
+        ``generations`` (told again on resuming)."""
+        items = [
+            d
+            for d in document or []
+            if isinstance(d, dict) and isinstance(d.get("generation"), int)
+            if d["generation"] < generations and isinstance(d.get("values"), dict)
+        ][-self.last :]
+        self._tail = [
+            (str(d["label"]), {k: float(v) for k, v in d["values"].items()}) for d in items
+        ]
+        self._told = [d["generation"] for d in items]
 
     def after_run(self, opt: Any, label: str = "") -> None:
         """The run's tail, its kept best (when not in the tail) and its final mean."""
         tail = self._tail
-        self._tail = []
+        self._tail, self._told = [], []
         kept = opt.best_values
         self.entries += tail
         if opt.best_generation is not None and all(v != kept for _, v in tail):
@@ -408,6 +433,42 @@ def settings_from_args(args: argparse.Namespace, seed: int) -> RobustSettings | 
             if text.startswith(field):
                 raise ValueError(f"{flag}: {text[len(field) :].lstrip(': ')}") from exc
         raise
+
+
+#: the generations whose bests a held-out selection judges, unless told (--select-last)
+SELECT_LAST = 10
+SELECT_FLAGS = (("--select-worlds", "select_worlds"), ("--select-last", "select_last"))
+
+
+def add_selection_arguments(parser: argparse.ArgumentParser, default_last: int | None) -> None:
+    """--select-worlds M and --select-last N: what a robust run keeps, chosen on held-out worlds."""
+    parser.add_argument(
+        "--select-worlds",
+        type=int,
+        metavar="M",
+        help="keep, of the last generations' bests, the kept best and the final mean, the "
+        "lowest on M held-out worlds from the same mix (with --robust)",
+    )
+    parser.add_argument(
+        "--select-last",
+        type=int,
+        default=default_last,
+        metavar="N",
+        help=f"the generations whose bests --select-worlds judges (default {SELECT_LAST})",
+    )
+
+
+def check_selection(settings: RobustSettings | None, worlds: int | None, last: int | None) -> None:
+    """Raises ValueError naming the option for a selection that cannot be made."""
+    if worlds is None:
+        if last is not None and last != SELECT_LAST:
+            raise ValueError("--select-last needs --select-worlds M")
+        return
+    if settings is None:
+        raise ValueError("--select-worlds needs --robust K")
+    if isinstance(worlds, bool) or not 2 <= worlds <= 256:
+        raise ValueError(f"--select-worlds: expected an integer in [2, 256], got {worlds}")
+    Candidates(SELECT_LAST if last is None else last)  # checks --select-last
 
 
 def to_flags(settings: Mapping[str, Any] | None) -> list[str]:
