@@ -113,11 +113,8 @@ def human_checks_of(
     human = result.human or {}
     checks = humanlike.criteria(human, config.gait, float(config.target_speed))
     space = param_space(config)
-    # the complete set the rollout ran (a set made on an earlier revision, replayed on a later
-    # one, lacks the later parameters: they take their inherited or initial values)
-    complete = space.validate(values)
-    bounds = humanlike.gains_on_bounds(complete, space)
-    floors = humanlike.gains_on_bounds(complete, space, floors=True)
+    bounds = humanlike.gains_on_bounds(values, space)
+    floors = humanlike.gains_on_bounds(values, space, floors=True)
     checks.append(
         (
             f"free parameters on a bound: {', '.join(bounds) if bounds else 'none'}"

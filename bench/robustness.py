@@ -77,18 +77,10 @@ def _init(duration: float) -> None:
 
 def tasks_for(path: Path, duration: float, model: int | None = None) -> list[Task]:
     """The controller's rollouts, on its own model revision or on `model`."""
-    c = load_controller(path)
-    config = c.config(duration=duration)
-    if model is not None:
-        config = config.replace(model=model)
-    out = _tasks(path, config)
-    if model is None:
-        return out
-    return [Task(t.controller, t.row, {"model": model, **t.changes}) for t in out]
-
-
-def _tasks(path: Path, config: Any) -> list[Task]:
-    out = [Task(str(path), "unperturbed", {})]
+    config = load_controller(path).config(duration=duration)
+    base: dict[str, Any] = {} if model is None else {"model": model}
+    config = config.replace(**base)
+    out = [Task(str(path), "unperturbed", dict(base))]
     for direction, unit in DIRECTIONS.items():
         if direction == "sideways" and config.planar:
             continue
@@ -101,9 +93,10 @@ def _tasks(path: Path, config: Any) -> list[Task]:
                     "body": "torso",
                     "frame": "heading",
                 }
-                out.append(Task(str(path), f"{direction} {force:g} N", {"pushes": [push]}))
+                row = f"{direction} {force:g} N"
+                out.append(Task(str(path), row, {**base, "pushes": [push]}))
     for label, change in SINGLE.items():
-        out.append(Task(str(path), label, change(config)))
+        out.append(Task(str(path), label, {**base, **change(config)}))
     return out
 
 

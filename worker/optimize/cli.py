@@ -124,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     whatif.add_arguments(parser)
     worldflags.add_arguments(parser)
     robust.add_arguments(parser)
-    robust.add_selection_arguments(parser, None)
+    robust.add_selection_arguments(parser)
     return parser
 
 
@@ -411,7 +411,7 @@ def _prepare(args: argparse.Namespace) -> tuple[Optimization, Path]:
     if robust_settings is not None:
         metadata["robust"] = robust_settings.to_dict()
     if args.select_worlds is not None:
-        last = robust.SELECT_LAST if args.select_last is None else args.select_last
+        last = robust.Candidates(args.select_last).last
         metadata["select"] = {"worlds": args.select_worlds, "last": last}
     opt = Optimization.create(config, settings, start=start, metadata=metadata)
     return opt, args.out
@@ -472,7 +472,7 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
     err = Console(stderr=True)
     out_console = Console()
     save_run(opt, out)
-    select = opt.metadata.get("select")
+    select = opt.metadata.get("select") or {}
     candidates = robust.Candidates(int(select["last"])) if select else None
     if candidates is not None:
         candidates.restore_tail(_read_json(out / CANDIDATES_FILE), opt.generation)
@@ -523,10 +523,9 @@ def _run(opt: Optimization, out: Path, workers: int | None, quiet: bool) -> int:
     try:
         with evaluator, display or contextlib.nullcontext():
             opt.run(evaluator, on_generation)
-        if candidates is not None and select is not None:
-            with inner:
+            if candidates is not None:  # on the same processes
                 _select_held_out(opt, inner, candidates, int(select["worlds"]), err)
-            save_run(opt, out)
+                save_run(opt, out)
     except KeyboardInterrupt:
         err.print(
             f"interrupted after generation {opt.generation}; continue with --resume {out}",
@@ -548,29 +547,20 @@ def _read_json(path: Path) -> Any:
 def _select_held_out(
     opt: Optimization, inner: Any, candidates: robust.Candidates, m: int, err: Any
 ) -> None:
-    """The run's keep, chosen on M held-out worlds (``robust.select``) among its last
+    """The run's keep, chosen on M held-out worlds (``robust.choose``) among its last
     generations' bests, its kept best and its final mean; stored in ``metadata.selection``."""
     candidates.after_run(opt)
     settings = robust.RobustSettings.from_dict(opt.metadata["robust"])
-    chosen, lines, judged = robust.select(inner, opt.config, settings, candidates.entries, m)
-    label, values = candidates.entries[chosen]
-    err.print(f"judged {len(lines)} candidates on {m} held-out worlds", markup=False)
-    for i, line in enumerate(lines):
-        mark = "*" if i == chosen else " "
-        err.print(
-            f" {mark} {line['label']}: cost {line['cost']:.2f} "
-            f"survived {100 * (line['survived'] or 0):.0f} %",
-            markup=False,
-            highlight=False,
-        )
+    choice = robust.choose(inner, opt.config, settings, candidates, m)
+    for line in choice.report():
+        err.print(line, markup=False, highlight=False)
+    e = choice.evaluation
     opt.metadata["selection"] = {
-        "worlds": m,
-        "chosen": label,
-        "candidates": lines,
-        "values": dict(values),
-        "cost": lines[chosen]["cost"],
-        "breakdown": judged[chosen].breakdown,
-        "metrics": judged[chosen].metrics,
+        **choice.record(),
+        "values": choice.values,
+        "cost": e.cost,
+        "breakdown": e.breakdown,
+        "metrics": e.metrics,
     }
 
 

@@ -132,19 +132,12 @@ def _select(
 ) -> tuple[dict[str, float], float, dict[str, Any] | None, dict[str, Any]]:
     """A robust stage's keep, chosen on M held-out worlds: its values, held-out cost and
     metrics, and the record of the choice for the controller's metadata."""
-    inner = evaluator.inner  # the RobustEvaluator's: the held-out worlds are given here
-    chosen, lines, judged = robust.select(inner, config, settings, candidates.entries, m)
-    label, values = candidates.entries[chosen]
-    print(f"stage {stage}: judged {len(lines)} candidates on {m} held-out worlds", flush=True)
-    for i, line in enumerate(lines):
-        mark = "*" if i == chosen else " "
-        print(
-            f" {mark} {line['label']}: cost {line['cost']:.2f} "
-            f"survived {100 * (line['survived'] or 0):.0f} %",
-            flush=True,
-        )
-    record = {"stage": stage, "worlds": m, "chosen": label, "candidates": lines}
-    return dict(values), lines[chosen]["cost"], judged[chosen].metrics, record
+    # the RobustEvaluator's inner evaluator: the held-out worlds are given here
+    choice = robust.choose(evaluator.inner, config, settings, candidates, m)
+    first, *rest = choice.report()
+    print(f"stage {stage}: {first}", *rest, sep="\n", flush=True)
+    record = {"stage": stage, **choice.record()}
+    return choice.values, choice.evaluation.cost, choice.evaluation.metrics, record
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -179,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     whatif.add_arguments(p)
     worldflags.add_arguments(p)
     robust.add_arguments(p)
-    robust.add_selection_arguments(p, robust.SELECT_LAST)
+    robust.add_selection_arguments(p)
     a = p.parse_args(argv)
     try:
         robust_settings = robust.settings_from_args(a, a.seed)

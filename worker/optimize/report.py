@@ -202,8 +202,10 @@ def _bounds(controller: Controller) -> tuple[list[str], list[str]] | None:
 
     try:
         space = param_space(controller.config())
-        values = space.validate(controller.values)  # the complete set its rollout runs
-        return gains_on_bounds(values, space), gains_on_bounds(values, space, floors=True)
+        return (
+            gains_on_bounds(controller.values, space),
+            gains_on_bounds(controller.values, space, floors=True),
+        )
     except Exception:  # values that do not fit their space: nothing to say about bounds
         return None
 

@@ -144,55 +144,54 @@ def held_out_worlds(config: ConfigLike, settings: RobustSettings, m: int) -> lis
     return [config_to_dict(w) for w in worlds]
 
 
+#: the generations whose bests a held-out selection judges, unless told (--select-last)
+SELECT_LAST = 10
+
+
 class Candidates:
     """What a robust stage may keep: the best of each of its last ``last`` generations, the
     best it kept, and the search's mean at its end. A robust run ranks each generation on its
     own K worlds, so the lowest cost of the run can be an easy generation's; ``select`` judges
     these few on one set of held-out worlds and keeps the lowest there."""
 
-    def __init__(self, last: int) -> None:
+    def __init__(self, last: int | None = None) -> None:
+        last = SELECT_LAST if last is None else last
         if isinstance(last, bool) or not isinstance(last, int) or last < 1:
             raise ValueError(f"--select-last: expected an integer >= 1, got {last!r}")
         self.last = last
         self.entries: list[tuple[str, dict[str, float]]] = []
-        self._tail: list[tuple[str, dict[str, float]]] = []
-        self._told: list[int] = []  # the generation of each of the tail's bests
+        # the last generations' bests: (label, values, generation)
+        self._tail: list[tuple[str, dict[str, float], int]] = []
 
     def after_generation(self, opt: Any, label: str = "") -> None:
         """Note the generation just told (its best), keeping the last ``last``."""
         if opt.generation_best_z is None:
             return
-        name = f"{label}gen {opt.generation - 1} best"
-        self._tail = [*self._tail, (name, opt.to_values(opt.generation_best_z))][-self.last :]
-        self._told = [*self._told, opt.generation - 1][-self.last :]
+        g = opt.generation - 1
+        best = (f"{label}gen {g} best", opt.to_values(opt.generation_best_z), g)
+        self._tail = [*self._tail, best][-self.last :]
 
     def tail_document(self) -> list[dict[str, Any]]:
         """The generations' bests noted so far, as JSON (a resumable run keeps them on disk:
         ``generation_best_z`` is not in the checkpoint)."""
-        told = self._told
-        return [
-            {"label": name, "generation": g, "values": dict(values)}
-            for (name, values), g in zip(self._tail, told, strict=True)
-        ]
+        return [{"label": n, "generation": g, "values": dict(v)} for n, v, g in self._tail]
 
     def restore_tail(self, document: Any, generations: int) -> None:
         """The tail from ``tail_document``, less any generation past the checkpoint's
         ``generations`` (told again on resuming)."""
-        items = [
-            d
-            for d in document or []
-            if isinstance(d, dict) and isinstance(d.get("generation"), int)
-            if d["generation"] < generations and isinstance(d.get("values"), dict)
-        ][-self.last :]
         self._tail = [
-            (str(d["label"]), {k: float(v) for k, v in d["values"].items()}) for d in items
-        ]
-        self._told = [d["generation"] for d in items]
+            (str(d["label"]), {k: float(v) for k, v in d["values"].items()}, d["generation"])
+            for d in document or []
+            if isinstance(d, dict)
+            and isinstance(d.get("values"), dict)
+            and isinstance(d.get("generation"), int)
+            and d["generation"] < generations
+        ][-self.last :]
 
     def after_run(self, opt: Any, label: str = "") -> None:
         """The run's tail, its kept best (when not in the tail) and its final mean."""
-        tail = self._tail
-        self._tail, self._told = [], []
+        tail = [(name, values) for name, values, _ in self._tail]
+        self._tail = []
         kept = opt.best_values
         self.entries += tail
         if opt.best_generation is not None and all(v != kept for _, v in tail):
@@ -200,6 +199,43 @@ class Candidates:
         self.entries.append(
             (f"{label}mean after gen {opt.generation - 1}", opt.to_values(opt.mean_z))
         )
+
+
+@dataclass(frozen=True)
+class Choice:
+    """What ``choose`` kept: the candidate's label and values, its pooled evaluation on the M
+    held-out worlds, and every candidate's line (label, held-out cost, survival, speed)."""
+
+    index: int  # of the chosen among the lines
+    label: str
+    values: dict[str, float]
+    evaluation: Evaluation
+    worlds: int
+    lines: list[dict[str, Any]]
+
+    def record(self) -> dict[str, Any]:
+        """The choice as a controller file's metadata keeps it."""
+        return {"worlds": self.worlds, "chosen": self.label, "candidates": self.lines}
+
+    def report(self) -> list[str]:
+        """The choice as the command lines print it, a line a candidate after the first."""
+        out = [f"judged {len(self.lines)} candidates on {self.worlds} held-out worlds"]
+        for i, line in enumerate(self.lines):
+            mark = "*" if i == self.index else " "
+            out.append(
+                f" {mark} {line['label']}: cost {line['cost']:.2f} "
+                f"survived {100 * (line['survived'] or 0):.0f} %"
+            )
+        return out
+
+
+def choose(
+    inner: Any, config: ConfigLike, settings: RobustSettings, candidates: Candidates, m: int
+) -> Choice:
+    """``select`` over the candidates noted, as a ``Choice``."""
+    chosen, lines, judged = select(inner, config, settings, candidates.entries, m)
+    label, values = candidates.entries[chosen]
+    return Choice(chosen, label, dict(values), judged[chosen], m, lines)
 
 
 def select(
@@ -435,13 +471,12 @@ def settings_from_args(args: argparse.Namespace, seed: int) -> RobustSettings | 
         raise
 
 
-#: the generations whose bests a held-out selection judges, unless told (--select-last)
-SELECT_LAST = 10
 SELECT_FLAGS = (("--select-worlds", "select_worlds"), ("--select-last", "select_last"))
 
 
-def add_selection_arguments(parser: argparse.ArgumentParser, default_last: int | None) -> None:
-    """--select-worlds M and --select-last N: what a robust run keeps, chosen on held-out worlds."""
+def add_selection_arguments(parser: argparse.ArgumentParser) -> None:
+    """--select-worlds M and --select-last N: what a robust run keeps, chosen on held-out worlds
+    (both None when not given)."""
     parser.add_argument(
         "--select-worlds",
         type=int,
@@ -452,7 +487,6 @@ def add_selection_arguments(parser: argparse.ArgumentParser, default_last: int |
     parser.add_argument(
         "--select-last",
         type=int,
-        default=default_last,
         metavar="N",
         help=f"the generations whose bests --select-worlds judges (default {SELECT_LAST})",
     )
@@ -461,14 +495,14 @@ def add_selection_arguments(parser: argparse.ArgumentParser, default_last: int |
 def check_selection(settings: RobustSettings | None, worlds: int | None, last: int | None) -> None:
     """Raises ValueError naming the option for a selection that cannot be made."""
     if worlds is None:
-        if last is not None and last != SELECT_LAST:
+        if last is not None:
             raise ValueError("--select-last needs --select-worlds M")
         return
     if settings is None:
         raise ValueError("--select-worlds needs --robust K")
     if isinstance(worlds, bool) or not 2 <= worlds <= 256:
         raise ValueError(f"--select-worlds: expected an integer in [2, 256], got {worlds}")
-    Candidates(SELECT_LAST if last is None else last)  # checks --select-last
+    Candidates(last)  # checks --select-last
 
 
 def to_flags(settings: Mapping[str, Any] | None) -> list[str]:

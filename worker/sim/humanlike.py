@@ -397,14 +397,18 @@ def gains_on_bounds(
 ) -> list[str]:
     """The free parameters within `margin` of their range's width from a bound: a gain that the
     optimizer drove to its bound is a sign that the model lacks something (docs/model.md).
+    Read from the complete set the rollout runs (``space.validate``): a set made on an earlier
+    revision, replayed on a later one, lacks the later parameters, which take their inherited
+    or initial values.
 
     A pre-stimulation at the excitation minimum or a reflex gain at 0 is the optimizer turning
     that term off, which the range cannot widen: those are listed only with `floors=True`
     (and only those then)."""
+    complete = space.validate(values)
     out = []
     for name in space.free:
         lo, hi = space.lower[name], space.upper[name]
-        x = values[name]
+        x = complete[name]
         at_lo = x <= lo + margin * (hi - lo)
         at_hi = x >= hi - margin * (hi - lo)
         floor = at_lo and name.startswith(FLOOR_PREFIXES) and lo in (0.0, 0.01)
