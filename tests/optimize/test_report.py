@@ -111,6 +111,15 @@ def test_speed_of_the_second_half_when_known():
     assert "| speed [m/s] | 1.26 (second half; whole rollout 1.10) |" in table
 
 
+def test_the_grf_row_compares_the_filtered_peak_with_the_filtered_human_data():
+    table = metrics_table({"peak_grf_bw": 1.72}, "walk", 1.25, filtered_grf=1.37)
+    assert (
+        "| peak vertical GRF [BW] | 1.37 (15 Hz low-pass, as the human data; 10 ms peak 1.72) |"
+        in table
+    )
+    assert "| peak vertical GRF [BW] | 1.72 |" in metrics_table({"peak_grf_bw": 1.72}, "walk", 1.25)
+
+
 def test_running_table_uses_running_figures():
     table = metrics_table({"mean_speed": 3.0, "cost_of_transport": 4.9}, "run", 3.0)
     assert "net ≈ 4.2" in table and "Margaria" in table

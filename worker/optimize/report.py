@@ -358,8 +358,15 @@ def _number(value: Any, digits: int = 2) -> str:
     return str(value)
 
 
-def metrics_table(metrics: Mapping[str, Any], gait: str, target_speed: float | None) -> str:
-    """Markdown table: the simulation's figures beside the human ones."""
+def metrics_table(
+    metrics: Mapping[str, Any],
+    gait: str,
+    target_speed: float | None,
+    filtered_grf: float | None = None,
+) -> str:
+    """Markdown table: the simulation's figures beside the human ones. With ``filtered_grf``
+    (the recording's peak after a 15 Hz low-pass, as the human data were filtered) the GRF row
+    compares that, with the rollout's 10 ms peak beside it."""
     figures = human_figures(gait, target_speed)
     order = (
         "mean_speed",
@@ -382,6 +389,10 @@ def metrics_table(metrics: Mapping[str, Any], gait: str, target_speed: float | N
         if key == "mean_speed" and metrics.get("speed_last_half") is not None:
             # the steady gait, as the library's criterion judges it
             value = f"{_number(metrics['speed_last_half'])} (second half; whole rollout {value})"
+        if key == "peak_grf_bw" and filtered_grf is not None:
+            value = (
+                f"{_number(filtered_grf)} (15 Hz low-pass, as the human data; 10 ms peak {value})"
+            )
         lines.append(
             f"| {labels[key]} | {value} | "
             f"{human.value if human else '–'} | {human.source if human else ''} |"
@@ -462,7 +473,12 @@ def write_report(
         + f" Gait-cycle averages over {strides['left']} (left) and {strides['right']} (right)"
         " complete strides.",
         "",
-        metrics_table(metrics, gait, getattr(config, "target_speed", None)),
+        metrics_table(
+            metrics,
+            gait,
+            getattr(config, "target_speed", None),
+            human.get("peak_grf_filtered_bw"),
+        ),
         "",
         "Simulation figures: mean over the rollout (speed, cost of transport: the model's "
         "metabolic energy including basal, per kg and metre) or over its strides.",
