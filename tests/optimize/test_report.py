@@ -113,10 +113,7 @@ def test_speed_of_the_second_half_when_known():
 
 def test_the_grf_row_compares_the_filtered_peak_with_the_filtered_human_data():
     table = metrics_table({"peak_grf_bw": 1.72}, "walk", 1.25, filtered_grf=1.37)
-    assert (
-        "| peak vertical GRF [BW] | 1.37 (15 Hz low-pass, as the human data; 10 ms peak 1.72) |"
-        in table
-    )
+    assert "| peak vertical GRF [BW] | 1.37 (15 Hz low-pass; 10 ms peak 1.72) |" in table
     assert "| peak vertical GRF [BW] | 1.72 |" in metrics_table({"peak_grf_bw": 1.72}, "walk", 1.25)
 
 

@@ -390,9 +390,7 @@ def metrics_table(
             # the steady gait, as the library's criterion judges it
             value = f"{_number(metrics['speed_last_half'])} (second half; whole rollout {value})"
         if key == "peak_grf_bw" and filtered_grf is not None:
-            value = (
-                f"{_number(filtered_grf)} (15 Hz low-pass, as the human data; 10 ms peak {value})"
-            )
+            value = f"{_number(filtered_grf)} (15 Hz low-pass; 10 ms peak {value})"
         lines.append(
             f"| {labels[key]} | {value} | "
             f"{human.value if human else '–'} | {human.source if human else ''} |"
