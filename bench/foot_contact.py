@@ -12,8 +12,9 @@ foot on its toe box or its ball alone) are what it charges; "BT" is a person's p
 heel up and the foot rolled over the ball onto the toes. Also printed: the foot term of the
 cost and the toes' extension in stance (5th, 50th, 95th percentiles), the load on the toes' hard
 range (Table 2's 0–30°: the share of loaded samples it pushes back in, and its mean torque then),
-and the toe spring's positive power (k_p,toe and the servo's damping, from the 100 Hz recording:
-what revisions 2 and 3 charge, at 25 % efficiency, as if a muscle did it).
+and the toe spring's positive power (the recorded spring, k_p,toe θ or from revision 7 on its
+windlass' stiffer one, and the servo's damping, from the 100 Hz recording: what revisions 2 and 3
+charge, at 25 % efficiency, as if a muscle did it).
 """
 
 from __future__ import annotations
@@ -130,7 +131,10 @@ def toe_loads(values, trajectories: dict) -> tuple[tuple[float, float], float]:
             pushing.append(np.abs(np.asarray(hard[f"toe_extension_{s}"]))[loaded])
         q = np.radians(np.asarray(trajectories["joint_angles_deg"][f"toe_extension_{s}"]))
         dq = np.gradient(q, t)
-        tau = -kp * q - TOE_DAMPING * dq
+        # the spring as applied (recorded: stiffer under load from the windlass' revision 7 on)
+        recorded = trajectories.get("toe_spring_nm", {}).get(f"toe_extension_{s}")
+        spring = -kp * q if recorded is None else np.asarray(recorded)
+        tau = spring - TOE_DAMPING * dq
         power += float(np.mean(np.maximum(0.0, tau * dq)[after]))
     load = np.concatenate(pushing) if pushing else np.zeros(0)
     on = load > 0.5

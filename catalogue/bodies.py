@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 #: The model revisions (docs/model.md, "Model revisions"); a controller names the one it was made on.
-MODELS = (1, 2, 3, 4, 5, 6)
+MODELS = (1, 2, 3, 4, 5, 6, 7)
 DEFAULT_MODEL = 1
 #: each revision in a line (docs/model.md, "Model revisions", gives the evidence)
 MODEL_LABELS: dict[int, tuple[str, str]] = {
@@ -37,6 +37,11 @@ MODEL_LABELS: dict[int, tuple[str, str]] = {
         "Revision 6",
         "revision 5 with the trunk's and thighs' lean, the head's pitch and the torso's tilt "
         "measured from gravity's vertical, not the ground's normal (the same on level ground)",
+    ),
+    7: (
+        "Revision 7",
+        "revision 6 with toes that stiffen under their load (the plantar fascia's windlass), so "
+        "a running push-off no longer bends them onto their range",
     ),
 }
 

@@ -20,7 +20,7 @@ from worker.optimize.library import list_controllers, load_controller
 GOLDEN = Path(__file__).parent / "data" / "golden.json"
 #: Recorded signals added after the numbers were held: left out of the digests, so that a new
 #: signal does not hide a change of the old ones (tests of their own cover the new ones).
-NEW_TRAJECTORY_KEYS = {"com", "joint_moments_nm", "stop_torques_nm"}
+NEW_TRAJECTORY_KEYS = {"com", "joint_moments_nm", "stop_torques_nm", "toe_spring_nm"}
 NEW_CYCLE_SIGNALS = {
     "hip_moment_nm_kg",
     "knee_moment_nm_kg",

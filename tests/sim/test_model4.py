@@ -23,7 +23,19 @@ def one_side(toe_passive: bool, toe_angle: float, toe_velocity: float):
     damping = np.zeros(N_JOINTS)
     pw = np.zeros(1)
     tau2 = servos.arms_and_toe(
-        par, 0, qpos, qvel, qfrc, damping, qadr, dadr, True, toe_passive, pw, 0.0
+        par,
+        0,
+        qpos,
+        qvel,
+        qfrc,
+        damping,
+        qadr,
+        dadr,
+        True,
+        toe_passive,
+        par[servos.P.kp_toe],
+        pw,
+        0.0,
     )
     return par, qfrc, damping, pw[0], tau2
 

@@ -48,7 +48,8 @@ from .layout import BODY_NAMES
 #: (catalogue.parameters, `since`), not the hip's K_sp and D_sp. 6: revision 5 with the leans the
 #: reflexes read and the objective charges measured from gravity's vertical
 #: (kernel.VESTIBULAR_FROM): on level ground revision 5 bit for bit, on a slope the trunk held
-#: upright to gravity rather than square to the ground.
+#: upright to gravity rather than square to the ground. 7: revision 6 with the toes' spring
+#: stiffening under the toe box's load (servos.WINDLASS_FROM, the plantar fascia's windlass).
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of

@@ -176,8 +176,9 @@ N_C = 9
     F_SLOPE_RAD,
     F_SLOPE_FROM,
     F_GRAVITY,
-) = range(14)
-N_F = 14
+    F_WINDLASS,
+) = range(15)
+N_F = 15
 
 # Columns of the push table (one row a push, in world coordinates; steps, not seconds).
 PUSH_STEP0, PUSH_STEP1, PUSH_BODY, PUSH_FX, PUSH_FY, PUSH_FZ = range(6)
@@ -609,8 +610,22 @@ def run_steps(
         p_yaw = _wrap(_yaw_of(xmat, pel) - heading)
         for s in range(2):
             o = 1 - s
+            # the toe box's load stiffens the toes' spring from revision 7 on (F_WINDLASS > 0)
+            kp_toe = servos.toe_stiffness(par[P.kp_toe], F[F_WINDLASS], sensor[sadr[3 * s + 2]])
             tau2 = servos.arms_and_toe(
-                par, s, qpos, qvel, qfrc, damping, qadr, dadr, full_servo, toe_passive, pw, tau2
+                par,
+                s,
+                qpos,
+                qvel,
+                qfrc,
+                damping,
+                qadr,
+                dadr,
+                full_servo,
+                toe_passive,
+                kp_toe,
+                pw,
+                tau2,
             )
             if planar:
                 continue

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from . import body as bd
-from . import humanlike, noise, world
+from . import humanlike, noise, servos, world
 from . import kernel as K
 from . import muscles as mu
 from .body import SIDES, anthropometry, build_model
@@ -360,6 +360,7 @@ class Rollout:
         self.F[K.F_SLOPE_RAD] = math.radians(c.slope_deg)
         self.F[K.F_SLOPE_FROM] = c.slope_start_m
         self.F[K.F_GRAVITY] = float(np.linalg.norm(self.m.opt.gravity))
+        self.F[K.F_WINDLASS] = windlass_gain(self.m) if c.model >= servos.WINDLASS_FROM else 0.0
         self.total_steps = int(round(c.duration / dt))
         self.half_com: float | None = None
 
@@ -543,6 +544,14 @@ def _stride_stats(ev: np.ndarray) -> tuple[float | None, float | None]:
     return float(np.mean(lengths)), float(1.0 / np.mean(times))
 
 
+def windlass_gain(m: mujoco.MjModel) -> float:
+    """The windlass' stiffness per newton on the toe box, k_w (N·m/rad per N;
+    servos.WINDLASS_FROM): the box's centre's lever ahead of the toes' hinge (5.8 cm; the feet
+    are the same for every stature) over servos.WINDLASS_ANGLE."""
+    lever = float(m.geom_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "toe_l"), 0])
+    return lever / servos.WINDLASS_ANGLE
+
+
 class _Recorder:
     """Samples trajectories at 100 Hz between compiled chunks (only when config.record)."""
 
@@ -571,6 +580,7 @@ class _Recorder:
                 "soft_stops",
                 "hard_stops",
                 "toe_stops",
+                "toe_springs",
             )
         }
         # the muscle-driven joints: (name, joint table index, stops.py's index), per side
@@ -661,6 +671,14 @@ class _Recorder:
         r["soft_stops"].append(soft)
         r["hard_stops"].append(hard)
         r["toe_stops"].append([range_torque(jid) for _, jid in self.toe_ids])
+        # the toes' spring as the kernel applies it (its stiffness under the toe box's load from
+        # the windlass' revision on), without its damping
+        kp = ro.par[K.P.kp_toe]
+        springs = []
+        for si, (_, jid) in enumerate(self.toe_ids):
+            k = servos.toe_stiffness(kp, ro.F[K.F_WINDLASS], d.sensordata[sa[3 * si + 2]])
+            springs.append(-k * d.qpos[m.jnt_qposadr[jid]])
+        r["toe_springs"].append(springs)
 
     def finish(self) -> dict:
         r = self.rows
@@ -718,6 +736,10 @@ class _Recorder:
                         for i, (name, _) in enumerate(self.toe_ids)
                     },
                 },
+            },
+            "toe_spring_nm": {
+                name: np.array(r["toe_springs"])[:, i].round(4).tolist()
+                for i, (name, _) in enumerate(self.toe_ids)
             },
             "bodies": {
                 "names": self.ro.tab.body_names,

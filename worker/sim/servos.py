@@ -43,6 +43,18 @@ TOE_DAMPING = 0.5
 #: effort. Revisions 2–3 charge it like an actuated servo (docs/model.md, "Revision 4").
 TOE_SPRING_PASSIVE_FROM = 4
 
+#: From this model revision on the toes' spring stiffens under the toes' load, as the foot's
+#: plantar fascia does by the windlass (it wraps the metatarsal heads as the toes extend, and the
+#: load on the forefoot tensions it): k = k_p,toe + k_w F_toe, with F_toe the toe box's normal
+#: load and k_w such that a load on the box's centre, however large, bends the toes by less than
+#: WINDLASS_ANGLE (F l / (k_p,toe + k_w F) < l / k_w). Unloaded (in swing) the toes keep Table
+#: 2's 30 N·m/rad. Revisions 3–6 bend a running push-off's toes onto their 30° range
+#: (docs/model.md, "Revision 7").
+WINDLASS_FROM = 7
+#: The angle the loaded toes tend to (rad): 20° [ours], within Table 2's 0–30° range, where a
+#: runner's metatarsophalangeal joint stands at its peak moment.
+WINDLASS_ANGLE = 0.349066
+
 
 #: Model 2's range of the swing-thigh target (rad from vertical, + forward) [ours]: a human
 #: thigh reaches about 25–35° of flexion before heel strike (Bovi et al. 2011's hip band peaks
@@ -95,10 +107,21 @@ def spine(par, qpos, qvel, qfrc, damping, qadr, dadr, full, pw, tau2):
 
 
 @njit(cache=True)
-def arms_and_toe(par, s, qpos, qvel, qfrc, damping, qadr, dadr, full, toe_passive, pw, tau2):
+def toe_stiffness(kp_toe, windlass, f_toe):
+    """The toes' spring stiffness (N·m/rad) under a load f_toe (N) on the toe box: k_p,toe, plus
+    windlass · f_toe from WINDLASS_FROM on (`windlass` is the rollout's k_w in N·m/rad per N,
+    0 before)."""
+    return kp_toe + windlass * max(f_toe, 0.0)
+
+
+@njit(cache=True)
+def arms_and_toe(
+    par, s, qpos, qvel, qfrc, damping, qadr, dadr, full, toe_passive, kp_toe, pw, tau2
+):
     """Side s's arm and toe: the shoulder's flexion follows the opposite hip's (arm swing), the
-    elbow holds its flexion target, the other arm DOFs and the toe hold 0. With `toe_passive`
-    (TOE_SPRING_PASSIVE_FROM) the toe spring's torque and power are left out of the efforts."""
+    elbow holds its flexion target, the other arm DOFs and the toe hold 0; the toe's spring has
+    the stiffness `kp_toe` (`toe_stiffness`). With `toe_passive` (TOE_SPRING_PASSIVE_FROM) the
+    toe spring's torque and power are left out of the efforts."""
     o = 1 - s
     base = N_CENTRE_JOINTS + s * N_SIDE_JOINTS
     tgt = par[P.arm_coupling] * qpos[qadr[N_CENTRE_JOINTS + o * N_SIDE_JOINTS + HIP_FLEX]]
@@ -108,7 +131,7 @@ def arms_and_toe(par, s, qpos, qvel, qfrc, damping, qadr, dadr, full, toe_passiv
         (SH_ROT, 0.0, par[P.kp_shoulder], par[P.kd_shoulder]),
         (EL_FLEX, par[P.elbow_target], par[P.kp_elbow], par[P.kd_elbow]),
         (EL_PRON, 0.0, par[P.kp_elbow], par[P.kd_elbow]),
-        (TOE, 0.0, par[P.kp_toe], TOE_DAMPING),
+        (TOE, 0.0, kp_toe, TOE_DAMPING),
     ):
         a = qadr[base + jj]
         if a < 0:
