@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 #: The model revisions (docs/model.md, "Model revisions"); a controller names the one it was made on.
-MODELS = (1, 2, 3, 4, 5, 6, 7)
+MODELS = (1, 2, 3, 4, 5, 6, 7, 8)
 DEFAULT_MODEL = 1
 #: each revision in a line (docs/model.md, "Model revisions", gives the evidence)
 MODEL_LABELS: dict[int, tuple[str, str]] = {
@@ -42,6 +42,11 @@ MODEL_LABELS: dict[int, tuple[str, str]] = {
         "Revision 7",
         "revision 6 with toes that stiffen under their load (the plantar fascia's windlass), so "
         "a running push-off no longer bends them onto their range",
+    ),
+    8: (
+        "Revision 8",
+        "revision 7 with the ankle's dorsiflexion stop at 30° instead of Geyer's 20°, so a "
+        "running stance carries its load on the calf muscles, not on the stop",
     ),
 }
 

@@ -49,7 +49,9 @@ from .layout import BODY_NAMES
 #: reflexes read and the objective charges measured from gravity's vertical
 #: (kernel.VESTIBULAR_FROM): on level ground revision 5 bit for bit, on a slope the trunk held
 #: upright to gravity rather than square to the ground. 7: revision 6 with the toes' spring
-#: stiffening under the toe box's load (servos.WINDLASS_FROM, the plantar fascia's windlass).
+#: stiffening under the toe box's load (servos.WINDLASS_FROM, the plantar fascia's windlass). 8:
+#: revision 7 with the ankle's dorsiflexion stop at 30° instead of 20° (stops.WIDE_DORSIFLEXION_FROM),
+#: so a running stance no longer leans on it.
 
 #: Default weight of the effort term. The metabolic effort is a cost of transport in J/(kg·m)
 #: (about 3–5 for a human-like gait); with weight 1 a 10 s rollout's effort is of the order of

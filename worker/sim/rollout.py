@@ -28,7 +28,7 @@ from .metabolics import basal_rate
 from .objective import EVAL_INTERVAL_S, FLIGHT_FREE_STEPS, evaluate
 from .params import ParamError, param_space
 from .result import Result
-from .stops import GUARD_RANGES_DEG, joint_stop
+from .stops import guard_ranges_deg, joint_stop
 
 RECORD_INTERVAL_S = 0.01  # trajectories at 100 Hz
 MAX_EVENTS = 4096
@@ -101,7 +101,7 @@ def _model(config: SimConfig, base: mujoco.MjModel | None = None) -> mujoco.MjMo
     if config.model >= 2:
         # the hard ranges of the muscle-driven joints only as a last guard (stops.py)
         for side in SIDES:
-            for joint, (lo, hi) in GUARD_RANGES_DEG.items():
+            for joint, (lo, hi) in guard_ranges_deg(config.model).items():
                 m.joint(f"{joint}_{side}").range[:] = (math.radians(lo), math.radians(hi))
     if config.slope_deg != 0.0 and config.slope_start_m == 0.0:
         # the slope from the start; one ahead turns gravity in the compiled loop (slope_angle)

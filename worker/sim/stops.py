@@ -9,6 +9,10 @@ Model 2 (Geyer & Herr 2010's form and angles): τ = c·Δφ·max(0, 1 + Δφ̇/�
 not bounce, and that pushes back hardest while the joint is driven into it. Limits
 `GEYER_LIMITS`: hip extension −50°, knee 5° of flexion (the knee may not straighten fully under
 the stop), ankle −40° to +20°; the upper hip and knee limits are the joint table's.
+
+Model 8: the ankle's dorsiflexion limit at a loaded ankle's range, `DORSIFLEXION_LIMIT` (30°)
+instead of Geyer's 20°, a walking model's: a runner's stance ankle dorsiflexes 20–25° (docs/model.md,
+"Revision 8"); its hard guard moves out with it (`guard_ranges_deg`).
 """
 
 from __future__ import annotations
@@ -36,6 +40,9 @@ GEYER_LIMITS = np.array(
         [-40.0 * DEG, 20.0 * DEG],  # ankle: Geyer's 70°–130°
     ]
 )
+#: the first revision whose ankle may dorsiflex to DORSIFLEXION_LIMIT before its stop pushes back
+WIDE_DORSIFLEXION_FROM = 8
+DORSIFLEXION_LIMIT = 30.0 * DEG
 #: Model 2's hard MuJoCo ranges of the sagittal joints (deg): a last guard well beyond the soft
 #: stops, which must carry no load in normal gait.
 GUARD_RANGES_DEG = {
@@ -43,6 +50,18 @@ GUARD_RANGES_DEG = {
     "knee_flexion": (-20.0, 170.0),
     "ankle_dorsiflexion": (-55.0, 35.0),
 }
+
+#: model 8's ankle guard: as far beyond its stop as model 2's is beyond Geyer's (15°)
+WIDE_DORSIFLEXION_GUARD_DEG = 45.0
+
+
+def guard_ranges_deg(model: int) -> dict[str, tuple[float, float]]:
+    """The hard ranges (deg) of a model revision from 2 on."""
+    ranges = dict(GUARD_RANGES_DEG)
+    if model >= WIDE_DORSIFLEXION_FROM:
+        lo, _ = ranges["ankle_dorsiflexion"]
+        ranges["ankle_dorsiflexion"] = (lo, WIDE_DORSIFLEXION_GUARD_DEG)
+    return ranges
 
 
 @njit(cache=True)
@@ -56,10 +75,12 @@ def stop_torque(j, q, dq):
 
 
 @njit(cache=True)
-def geyer_stop_torque(j, q, dq):
-    """Model 2's stop torque: c·Δφ·max(0, 1 + Δφ̇/ω_max), toward the allowed range."""
+def geyer_stop_torque(j, q, dq, hi=np.nan):
+    """Model 2's stop torque: c·Δφ·max(0, 1 + Δφ̇/ω_max), toward the allowed range (the upper
+    limit Geyer's unless `hi` is given)."""
     lo = GEYER_LIMITS[j, 0]
-    hi = GEYER_LIMITS[j, 1]
+    if np.isnan(hi):
+        hi = GEYER_LIMITS[j, 1]
     if q < lo:
         return SOFT_LIMIT_K * (lo - q) * max(0.0, 1.0 - dq / OMEGA_MAX)
     if q > hi:
@@ -70,6 +91,8 @@ def geyer_stop_torque(j, q, dq):
 @njit(cache=True)
 def joint_stop(model, j, q, dq):
     """The stop torque of the given model revision."""
+    if model >= WIDE_DORSIFLEXION_FROM and j == 2:
+        return geyer_stop_torque(j, q, dq, DORSIFLEXION_LIMIT)
     if model >= 2:
         return geyer_stop_torque(j, q, dq)
     return stop_torque(j, q, dq)
