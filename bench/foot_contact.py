@@ -103,7 +103,7 @@ def report(path: Path, duration: float) -> str:
         ]
     )
     pct = np.percentile(toe, [5, 50, 95]) if toe.size else [np.nan] * 3
-    range_load, spring_w = toe_loads(controller.values, tr)
+    range_load, spring_w = toe_loads(tr)
     single = sum(v for k, v in shares.items() if len(k) == 1)
     return (
         f"{controller.name} (model {config.model}): stance on "
@@ -115,7 +115,7 @@ def report(path: Path, duration: float) -> str:
     )
 
 
-def toe_loads(values, trajectories: dict) -> tuple[tuple[float, float], float]:
+def toe_loads(trajectories: dict) -> tuple[tuple[float, float], float]:
     """((share of loaded samples with the toes' range pushing back, its mean |torque| then),
     the toe springs' mean positive power in W, both feet, after the first second)."""
     from worker.sim.servos import TOE_DAMPING
@@ -123,7 +123,6 @@ def toe_loads(values, trajectories: dict) -> tuple[tuple[float, float], float]:
     t = np.asarray(trajectories["time"])
     hard = trajectories.get("stop_torques_nm", {}).get("hard", {})
     pushing, power = [], 0.0
-    kp = float(values.get("kp_toe", 30.0))
     after = t >= SETTLE_S
     for s, side in (("l", "left"), ("r", "right")):
         loaded = (np.asarray(trajectories["grf_bw"][f"{side}_vertical"]) > LOADED_BW) & after
@@ -131,10 +130,8 @@ def toe_loads(values, trajectories: dict) -> tuple[tuple[float, float], float]:
             pushing.append(np.abs(np.asarray(hard[f"toe_extension_{s}"]))[loaded])
         q = np.radians(np.asarray(trajectories["joint_angles_deg"][f"toe_extension_{s}"]))
         dq = np.gradient(q, t)
-        # the spring as applied (recorded: stiffer under load from the windlass' revision 7 on)
-        recorded = trajectories.get("toe_spring_nm", {}).get(f"toe_extension_{s}")
-        spring = -kp * q if recorded is None else np.asarray(recorded)
-        tau = spring - TOE_DAMPING * dq
+        # the spring as applied (stiffer under load from the windlass' revision 7 on)
+        tau = np.asarray(trajectories["toe_spring_nm"][f"toe_extension_{s}"]) - TOE_DAMPING * dq
         power += float(np.mean(np.maximum(0.0, tau * dq)[after]))
     load = np.concatenate(pushing) if pushing else np.zeros(0)
     on = load > 0.5

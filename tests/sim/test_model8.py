@@ -30,7 +30,7 @@ def test_revision_8_changes_nothing_else_in_the_stops():
 
 
 def test_revision_8s_hard_guard_moves_out_with_its_stop():
-    for model, hi in ((7, 35.0), (8, st.WIDE_DORSIFLEXION_GUARD_DEG)):
+    for model, hi in ((7, 35.0), (8, 45.0)):  # each 15° beyond its stop
         m = Rollout({}, SimConfig(model=model, duration=0.1)).m
         for side in ("l", "r"):
             lo_rad, hi_rad = m.joint(f"ankle_dorsiflexion_{side}").range
@@ -38,9 +38,6 @@ def test_revision_8s_hard_guard_moves_out_with_its_stop():
             assert math.degrees(lo_rad) == pytest.approx(
                 st.GUARD_RANGES_DEG["ankle_dorsiflexion"][0]
             )
-    assert st.WIDE_DORSIFLEXION_GUARD_DEG - math.degrees(st.DORSIFLEXION_LIMIT) == pytest.approx(
-        st.GUARD_RANGES_DEG["ankle_dorsiflexion"][1] - math.degrees(st.GEYER_LIMITS[2, 1])
-    )
 
 
 def test_revision_8_moves_as_revision_7_until_an_ankle_passes_20_degrees():

@@ -17,6 +17,8 @@ instead of Geyer's 20°, a walking model's: a runner's stance ankle dorsiflexes 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -43,6 +45,9 @@ GEYER_LIMITS = np.array(
 #: the first revision whose ankle may dorsiflex to DORSIFLEXION_LIMIT before its stop pushes back
 WIDE_DORSIFLEXION_FROM = 8
 DORSIFLEXION_LIMIT = 30.0 * DEG
+#: the limits of revisions 2–7 (index 0, Geyer's) and from WIDE_DORSIFLEXION_FROM on (index 1)
+REVISION_LIMITS = np.stack([GEYER_LIMITS, GEYER_LIMITS])
+REVISION_LIMITS[1, 2, 1] = DORSIFLEXION_LIMIT
 #: Model 2's hard MuJoCo ranges of the sagittal joints (deg): a last guard well beyond the soft
 #: stops, which must carry no load in normal gait.
 GUARD_RANGES_DEG = {
@@ -51,16 +56,17 @@ GUARD_RANGES_DEG = {
     "ankle_dorsiflexion": (-55.0, 35.0),
 }
 
-#: model 8's ankle guard: as far beyond its stop as model 2's is beyond Geyer's (15°)
-WIDE_DORSIFLEXION_GUARD_DEG = 45.0
-
 
 def guard_ranges_deg(model: int) -> dict[str, tuple[float, float]]:
-    """The hard ranges (deg) of a model revision from 2 on."""
+    """The hard ranges (deg) of a model revision from 2 on: each as far beyond its soft stop as
+    revision 2's is beyond Geyer's."""
     ranges = dict(GUARD_RANGES_DEG)
     if model >= WIDE_DORSIFLEXION_FROM:
-        lo, _ = ranges["ankle_dorsiflexion"]
-        ranges["ankle_dorsiflexion"] = (lo, WIDE_DORSIFLEXION_GUARD_DEG)
+        lo, hi = ranges["ankle_dorsiflexion"]
+        ranges["ankle_dorsiflexion"] = (
+            lo,
+            hi + math.degrees(DORSIFLEXION_LIMIT - GEYER_LIMITS[2, 1]),
+        )
     return ranges
 
 
@@ -75,12 +81,11 @@ def stop_torque(j, q, dq):
 
 
 @njit(cache=True)
-def geyer_stop_torque(j, q, dq, hi=np.nan):
-    """Model 2's stop torque: c·Δφ·max(0, 1 + Δφ̇/ω_max), toward the allowed range (the upper
-    limit Geyer's unless `hi` is given)."""
-    lo = GEYER_LIMITS[j, 0]
-    if np.isnan(hi):
-        hi = GEYER_LIMITS[j, 1]
+def geyer_stop_torque(j, q, dq, wide=False):
+    """Model 2's stop torque: c·Δφ·max(0, 1 + Δφ̇/ω_max), toward the allowed range (Geyer's, or
+    with `wide` revision 8's, REVISION_LIMITS)."""
+    lo = REVISION_LIMITS[int(wide), j, 0]
+    hi = REVISION_LIMITS[int(wide), j, 1]
     if q < lo:
         return SOFT_LIMIT_K * (lo - q) * max(0.0, 1.0 - dq / OMEGA_MAX)
     if q > hi:
@@ -91,8 +96,6 @@ def geyer_stop_torque(j, q, dq, hi=np.nan):
 @njit(cache=True)
 def joint_stop(model, j, q, dq):
     """The stop torque of the given model revision."""
-    if model >= WIDE_DORSIFLEXION_FROM and j == 2:
-        return geyer_stop_torque(j, q, dq, DORSIFLEXION_LIMIT)
     if model >= 2:
-        return geyer_stop_torque(j, q, dq)
+        return geyer_stop_torque(j, q, dq, model >= WIDE_DORSIFLEXION_FROM)
     return stop_torque(j, q, dq)
